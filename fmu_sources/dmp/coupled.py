@@ -1,0 +1,236 @@
+"""The desired DMP (paper eq. 8) and the virtual DMP with the -k e coupling (eq. 9), online.
+
+Both share one phase x and one adaptive time scaling tau_a (eq. 8, third line):
+
+    tau_a dy_d/dt = z_d,   tau_a dz_d/dt = -k y_d - d z_d + c(x)                      (8)
+    tau_a dy/dt   = z,     tau_a dz/dt   = -k y   - d z   + c(x) - k_c (p - y)        (9)
+
+with the drive c(x) of ``fmu_sources.dmp.formulation`` and e = p - y. The proposed scheme
+has k_c = k (eq. 9); the conventional scheme has k_c = 0, so the virtual DMP *is* the desired
+one (y = y_d) and e = p - y_d: one code path serves both.
+
+Sampled-data convention (used by every runner): a call to :meth:`CoupledDmp.step` holds the
+measured position p over the step (zero-order hold); tau_a comes from the error sampled at the
+start of the step and is held too, so the phase advances exactly. (y_d, y, z_d, z) are then a
+linear system with constant coefficients, integrated by classic RK4 with the drive evaluated
+at the stage phases. Because the system is linear, the four RK4 stages collapse into one
+matrix G(delta) = sum_n delta^n H_n, delta = dt / tau_a, applied to the stacked state and
+stage inputs: exactly RK4's numbers at a fraction of its cost (``_rk4_stage_polynomials``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fmu_sources.dmp.formulation import drive_coefficients
+from fmu_sources.dmp.kernels import KernelEvaluator
+from fmu_sources.dmp.model import DmpModel
+from fmu_sources.dmp.phase_stop import adaptive_tau, check_phase_stop
+
+#: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, drive c(x) (3).
+STATE_SIZE = 16
+
+
+def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
+    """H_n (n = 0..4), each 4 x 8, such that RK4 over one step is X1 = (sum delta^n H_n) S.
+
+    X = (y_d, y, z_d, z) stacked as rows; S = (X, c0, c_mid, c1, k_c p). With
+    dX/dt = (A0 X + Bc c(t) + Bp k_c p) / tau_a and N = delta A0, RK4 gives
+        X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X
+             + delta/6 [(I + N + N^2/2 + N^3/4) Bc c0 + (4I + 2N + N^2/2) Bc c_mid
+                        + Bc c1 + (6I + 3N + N^2 + N^3/4) Bp k_c p].
+    """
+    a0 = np.array(
+        [
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [-k, 0.0, -d, 0.0],
+            [0.0, -(k - k_c), 0.0, -d],
+        ]
+    )
+    bc = np.array([0.0, 0.0, 1.0, 1.0])
+    bp = np.array([0.0, 0.0, 0.0, -1.0])
+    powers = [np.linalg.matrix_power(a0, n) for n in range(5)]
+    c0_coef = (1.0, 1.0, 0.5, 0.25)
+    cm_coef = (4.0, 2.0, 0.5)
+    c1_coef = (1.0,)
+    p_coef = (6.0, 3.0, 1.0, 0.25)
+    h = np.zeros((5, 4, 8))
+    for n in range(5):
+        h[n, :, :4] = powers[n] / math.factorial(n)
+        if n >= 1:
+            j = n - 1
+            for col, coef, vec in ((4, c0_coef, bc), (5, cm_coef, bc), (6, c1_coef, bc), (7, p_coef, bp)):
+                if j < len(coef):
+                    h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
+    return h
+
+
+class CoupledDmp:
+    """Online desired + virtual DMP pair, stepped once per control cycle from a measured p.
+
+    Attributes updated by :meth:`evaluate` (the outputs at the current state and input p):
+    ``e`` (p - y), ``error_norm``, ``tau_a``, ``y_dot``, ``y_ddot`` (the reference for the
+    robot). States: ``y_d``, ``y``, ``z_d``, ``z`` (views into ``state``), ``phase``.
+    """
+
+    def __init__(
+        self,
+        model: DmpModel,
+        a_sig: float = 300.0,
+        c_sig: float = 0.13,
+        coupling: bool = True,
+        phase_stop: bool = True,
+    ) -> None:
+        self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
+        self.coupling = bool(coupling)
+        self.phase_stop = bool(phase_stop)
+        self.state = np.zeros(STATE_SIZE)
+        self._x_rows = self.state[:12].reshape(4, 3)
+        self.y_d = self.state[0:3]
+        self.y = self.state[3:6]
+        self.z_d = self.state[6:9]
+        self.z = self.state[9:12]
+        self._drive_now = self.state[13:16]
+        self.e = np.zeros(3)
+        self.error_norm = 0.0
+        self.tau_a = model.tau
+        self.y_dot = np.zeros(3)
+        self.y_ddot = np.zeros(3)
+        self._tmp = np.zeros(3)
+        self._stack = np.zeros((8, 3))
+        self._powers = np.ones(5)
+        self._g_flat = np.zeros(32)
+        self._g = self._g_flat.reshape(4, 8)
+        self.set_model(model)
+
+    # ---- configuration -------------------------------------------------------------------
+    def set_model(self, model: DmpModel) -> None:
+        """Use ``model`` (its goal, start, tau, gains, weights) and reset to its start."""
+        if model.dims != 3:
+            raise ValueError(f"CoupledDmp needs a 3-D DMP, got {model.dims} dimensions")
+        self.model = model
+        self.canonical = model.canonical()
+        self._gating = self.canonical.gating
+        self.k_c = model.k if self.coupling else 0.0
+        self._k_minus_kc = model.k - self.k_c
+        h = _rk4_stage_polynomials(model.k, model.d, self.k_c)
+        self._h_flat = h.reshape(5, 32)
+        self._set_goal_terms()
+        self.reset()
+
+    def _set_goal_terms(self) -> None:
+        """c(x) = k g + u (a + b phi) = k g + u sum_i psi_i (a + b w_i) / sum_i psi_i."""
+        m = self.model
+        self._kg = m.k * m.goal
+        a, b = drive_coefficients(m.formulation, m.goal, m.start, m.k)
+        drive_weights = a[:, None] + b[:, None] * m.weights
+        self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2)
+        self._single = KernelEvaluator(m.kernels(), drive_weights, 1)
+
+    def set_goal(self, goal) -> None:
+        """Move the goal online (spatial scaling); the states keep their values."""
+        self.model = self.model.with_goal(goal)
+        self._set_goal_terms()
+        self._refresh_drive()
+
+    def reset(self, start=None) -> None:
+        """Back to rest at the model's start (or ``start``), phase at its initial value."""
+        if start is not None:
+            self.model = self.model.with_start(start)
+            self._set_goal_terms()
+        self.state[:] = 0.0
+        self.y_d[:] = self.model.start
+        self.y[:] = self.model.start
+        self.state[12] = self.canonical.start
+        self._refresh_drive()
+        self.evaluate(self.y)
+
+    def _refresh_drive(self) -> None:
+        x = self.state[12]
+        ev = self._single
+        ev.x[0, 0] = x
+        ev.gain[0, 0] = self._gating(x)
+        np.add(ev.evaluate()[0], self._kg, out=self._drive_now)
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state saved from :attr:`state` (bit-exact rollback)."""
+        state = np.asarray(state, dtype=float)
+        if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
+        self.state[:] = state
+
+    @property
+    def phase(self) -> float:
+        """The phase s (exponential canonical system) or clock x (linear)."""
+        return float(self.state[12])
+
+    # ---- the two calls a controller makes every cycle ---------------------------------------
+    def adaptive_tau(self, error_norm: float) -> float:
+        """tau_a = tau (1 + exp(a_sig (|e| - c_sig))), eq. (8); tau when phase stop is off."""
+        if not self.phase_stop:
+            return self.model.tau
+        return adaptive_tau(self.model.tau, error_norm, self.a_sig, self.c_sig)
+
+    def evaluate(self, p: np.ndarray) -> None:
+        """Outputs at the current state for the measured position ``p``: e, tau_a, y_dot, y_ddot.
+
+        y_dot = z / tau_a and y_ddot = (tau_a dz/dt) / tau_a^2 from eq. (9), i.e.
+        (c - (k - k_c) y - d z - k_c p) / tau_a^2 (the rate of tau_a itself is not
+        differentiated, as usual for DMPs with phase stopping).
+        """
+        e = self.e
+        np.subtract(p, self.y, out=e)
+        self.error_norm = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        tau_a = self.adaptive_tau(self.error_norm)
+        self.tau_a = tau_a
+        inv = 1.0 / tau_a
+        np.multiply(self.z, inv, out=self.y_dot)
+        acc, tmp = self.y_ddot, self._tmp
+        np.multiply(self.y, self._k_minus_kc, out=acc)
+        np.multiply(self.z, self.model.d, out=tmp)
+        np.add(acc, tmp, out=acc)
+        np.multiply(p, self.k_c, out=tmp)
+        np.add(acc, tmp, out=acc)
+        np.subtract(self._drive_now, acc, out=acc)
+        np.multiply(acc, inv * inv, out=acc)
+
+    @property
+    def y_d_dot(self) -> np.ndarray:
+        """Desired velocity z_d / tau_a (eq. 8) at the last evaluated tau_a."""
+        return self.z_d / self.tau_a
+
+    def step(self, p: np.ndarray, dt: float) -> None:
+        """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc)."""
+        y = self.y
+        e0 = p[0] - y[0]
+        e1 = p[1] - y[1]
+        e2 = p[2] - y[2]
+        tau_a = self.adaptive_tau(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2))
+        delta = dt / tau_a
+        x0 = self.state[12]
+        advance = self.canonical.advance
+        x_mid = advance(x0, 0.5 * delta)
+        x_end = advance(x0, delta)
+        ev = self._evaluator
+        ev.x[0, 0] = x_mid
+        ev.x[1, 0] = x_end
+        ev.gain[0, 0] = self._gating(x_mid)
+        ev.gain[1, 0] = self._gating(x_end)
+        s = self._stack
+        c = s[5:7]
+        np.add(ev.evaluate(), self._kg, out=c)
+        s[0:4] = self._x_rows
+        s[4] = self._drive_now
+        np.multiply(p, self.k_c, out=s[7])
+        pw = self._powers
+        pw[1] = delta
+        pw[2] = delta * delta
+        pw[3] = pw[2] * delta
+        pw[4] = pw[3] * delta
+        np.dot(pw, self._h_flat, out=self._g_flat)
+        np.dot(self._g, s, out=self._x_rows)
+        self.state[12] = x_end
+        self._drive_now[:] = c[1]
