@@ -19,7 +19,7 @@ def _cmd_bench(args) -> int:
     from co_sim import bench
 
     if args.what == "dmp":
-        r = bench.bench_dmp()
+        r = bench.bench_dmp(steps=args.steps)
         print(f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us   (target <= 20 us)")
         print(f"  of which step only:                          {r['step_only_us']:8.2f} us")
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="print micro-benchmarks")
     bench.add_argument("what", choices=["dmp"], help="what to benchmark")
+    bench.add_argument("--steps", type=int, default=20000, help="steps per timed repetition (default: 20000)")
     bench.set_defaults(func=_cmd_bench)
     return parser
 
