@@ -1,0 +1,205 @@
+"""One FMI 2.0 Co-Simulation instance on fmpy's FMU2Slave, with names resolved once.
+
+The co-simulation master, the tests and the benchmarks drive FMUs through this: value references
+are looked up by name once (vectors written ``p[1..3]`` or ``p``), parameters are set by name with
+their declared type, and the per-step calls are batched ``getReal``/``setReal`` on prebuilt ctypes
+arrays (no lookup by name in the loop). Log messages of the FMU are collected in ``messages``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    defaultCallbacks,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2ValueReference,
+)
+from fmpy.logging import addLoggerProxy
+
+FMI2_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
+_RANGE = re.compile(r"^(?P<base>.+)\[(?P<lo>\d+)\.\.(?P<hi>\d+)\]$")
+
+
+class FmuError(RuntimeError):
+    """An FMU call returned an error status; the FMU's log messages are attached."""
+
+
+class ExtractedFmu:
+    """An FMU unpacked once into a temporary folder, with its model description."""
+
+    def __init__(self, path: str | Path) -> None:
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"FMU file not found: {path}")
+        self.path = path
+        self.description = read_model_description(str(path))
+        self.unzipdir = extract(str(path), unzipdir=tempfile.mkdtemp(prefix=f"{path.stem}_"))
+        self.variables = {v.name: v for v in self.description.modelVariables}
+
+    def names(self, pattern: str) -> list[str]:
+        """Expand ``p[1..3]`` to p[1], p[2], p[3]; a bare vector name ``p`` to all its elements."""
+        match = _RANGE.match(pattern)
+        if match:
+            names = [f"{match['base']}[{i}]" for i in range(int(match["lo"]), int(match["hi"]) + 1)]
+        elif pattern in self.variables:
+            names = [pattern]
+        else:
+            names, i = [], 1
+            while f"{pattern}[{i}]" in self.variables:
+                names.append(f"{pattern}[{i}]")
+                i += 1
+        missing = [n for n in names if n not in self.variables]
+        if not names or missing:
+            raise ValueError(f"{self.path.name} has no variable {pattern!r}")
+        return names
+
+    def cleanup(self) -> None:
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+class RealPort:
+    """Batched access to a fixed list of Real variables of one instance (vrs resolved once)."""
+
+    def __init__(self, instance: FmuInstance, names: list[str]) -> None:
+        self.names = names
+        self.size = len(names)
+        self._instance = instance
+        self._component = instance.slave.component
+        # fmpy's raw ctypes functions (argtypes set): no per-call Python wrapper in the hot loop
+        self._get_real = instance.slave._functions["fmi2GetReal"]
+        self._set_real = instance.slave._functions["fmi2SetReal"]
+        self._vr = (fmi2ValueReference * self.size)(*[instance.extracted.variables[n].valueReference for n in names])
+        self.values = np.zeros(self.size)
+        self._buffer = self.values.ctypes.data_as(ctypes.POINTER(fmi2Real))
+
+    def get(self) -> np.ndarray:
+        """Read the variables into ``values`` (in place) and return it."""
+        status = self._get_real(self._component, self._vr, self.size, self._buffer)
+        if status > 1:
+            self._instance.raise_status("getReal", status)
+        return self.values
+
+    def set(self, values=None) -> None:
+        """Write ``values`` (or the current content of ``self.values``) to the FMU."""
+        if values is not None:
+            self.values[:] = values
+        status = self._set_real(self._component, self._vr, self.size, self._buffer)
+        if status > 1:
+            self._instance.raise_status("setReal", status)
+
+
+class FmuInstance:
+    """An instantiated FMU: set parameters by name, initialise, step, read and write ports."""
+
+    def __init__(self, fmu: str | Path | ExtractedFmu, name: str = "instance", logging: bool = False) -> None:
+        self.extracted = fmu if isinstance(fmu, ExtractedFmu) else ExtractedFmu(fmu)
+        md = self.extracted.description
+        self.messages: list[str] = []
+        self.slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self.extracted.unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        self.slave.instantiate(loggingOn=logging, callbacks=self._callbacks())
+        self._do_step = self.slave._functions["fmi2DoStep"]
+        self.time = 0.0
+
+    def _callbacks(self):
+        """fmpy's default callbacks with a logger that keeps the messages of this instance."""
+
+        def logger(component, instance_name, status, category, message):
+            self.messages.append(f"[{FMI2_STATUS.get(status, status)}] {message.decode(errors='replace')}")
+
+        self._logger = fmi2CallbackLoggerTYPE(logger)  # kept alive as long as the instance
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = self._logger
+        callbacks.allocateMemory = defaultCallbacks.allocateMemory
+        callbacks.freeMemory = defaultCallbacks.freeMemory
+        addLoggerProxy(ctypes.byref(callbacks))
+        self._callbacks_struct = callbacks
+        return callbacks
+
+    def port(self, *patterns: str) -> RealPort:
+        """A batched port on the Real variables named by ``patterns`` (``p[1..3]``, ``tau``, ``s``)."""
+        names: list[str] = []
+        for pattern in patterns:
+            names += self.extracted.names(pattern)
+        return RealPort(self, names)
+
+    def set(self, name: str, value) -> None:
+        """Set one variable or vector by name, with its declared type (scalars, sequences, str, bool)."""
+        names = self.extracted.names(name)
+        values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
+        if len(values) != len(names):
+            raise ValueError(f"{name}: {len(values)} values for {len(names)} variables")
+        for n, v in zip(names, values):
+            var = self.extracted.variables[n]
+            vr = [var.valueReference]
+            if var.type == "Real":
+                self.slave.setReal(vr, [float(v)])
+            elif var.type == "Integer":
+                self.slave.setInteger(vr, [int(v)])
+            elif var.type == "Boolean":
+                self.slave.setBoolean(vr, [bool(v)])
+            else:
+                self.slave.setString(vr, [str(v)])
+
+    def get(self, name: str) -> np.ndarray:
+        """Read a Real variable or vector by name (outside the hot loop)."""
+        names = self.extracted.names(name)
+        return np.array(self.slave.getReal([self.extracted.variables[n].valueReference for n in names]))
+
+    def initialize(self, parameters: dict | None = None, start_time: float = 0.0, stop_time: float | None = None):
+        """setupExperiment, parameters, enter/exitInitializationMode."""
+        self.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+        self.slave.enterInitializationMode()
+        for name, value in (parameters or {}).items():
+            self.set(name, value)
+        self.slave.exitInitializationMode()
+        self.time = start_time
+
+    def enter_initialization(self, parameters: dict | None = None, start_time: float = 0.0) -> None:
+        self.slave.setupExperiment(startTime=start_time)
+        self.slave.enterInitializationMode()
+        for name, value in (parameters or {}).items():
+            self.set(name, value)
+        self.time = start_time
+
+    def exit_initialization(self) -> None:
+        self.slave.exitInitializationMode()
+
+    def step(self, h: float) -> None:
+        """doStep(time, h); FmuError (with the FMU's messages) on a non-OK status."""
+        status = self._do_step(self.slave.component, self.time, h, 1)
+        if status > 1:
+            self.raise_status(f"doStep at t = {self.time}", status)
+        self.time += h
+
+    def raise_status(self, call: str, status: int) -> None:
+        log = "; ".join(self.messages[-5:]) or "no message (instantiate with logging=True to see them)"
+        raise FmuError(f"{self.extracted.path.name}: {call} returned fmi2{FMI2_STATUS.get(status, status).title()}: {log}")
+
+    def get_state(self):
+        return self.slave.getFMUState()
+
+    def set_state(self, state, time: float) -> None:
+        self.slave.setFMUState(state)
+        self.time = time
+
+    def free(self) -> None:
+        try:
+            self.slave.terminate()
+        except Exception:
+            pass
+        self.slave.freeInstance()

@@ -1,0 +1,144 @@
+"""The disturbance / contact force source: F = sum of the enabled terms of ``terms`` (DESIGN §4).
+
+Inputs p[1..3] (m) and v[1..3] (m/s) of the end effector, output F[1..3] (N, world frame, on the
+end effector). F depends directly on p and v (direct feedthrough) and on t; the only internal
+state is the holding hand's latched grab point.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from fmu_sources.declarations import Variable, real, string, vector
+from fmu_sources.disturbance.terms import (
+    ForceTable,
+    HalfSinePulse,
+    HoldingHand,
+    Sinusoid,
+    SwitchedWeight,
+    Wall,
+)
+
+#: A time far beyond any simulation: the default release time of the hand (s).
+NEVER = 1.0e9
+
+
+def default_params(declarations: list[Variable]) -> dict:
+    """{base name: start value} of the parameters in ``declarations`` (vectors as numpy arrays)."""
+    params = {}
+    for var in declarations:
+        if var.causality != "parameter":
+            continue
+        params[var.name] = np.array(var.element_starts(), dtype=float) if var.size else var.start
+    return params
+
+
+class DisturbanceSource:
+    """F = F_sinusoid + F_pulse + F_weight + F_hand + F_wall + F_table (each off unless set).
+
+    Follows the core protocol of ``fmu_sources.declarations``; u = (p, v), y = F.
+    """
+
+    #: Which inputs each output depends on (for the FMU's ModelStructure).
+    output_dependencies = {"F": ("p", "v")}
+
+    @staticmethod
+    def declarations() -> list[Variable]:
+        """Inputs p, v; output F; the parameters of the six terms, in this order."""
+        return [
+            vector("p", "input", 3, "End-effector position, world frame", "m"),
+            vector("v", "input", 3, "End-effector linear velocity, world frame", "m/s"),
+            vector("F", "output", 3, "Force on the end effector, world frame (sum of the enabled terms)", "N"),
+            # 1. constant + sinusoid (Fig. 2)
+            vector("F0", "parameter", 3, "Constant force F0 of F0 + A sin(omega t + phi)", "N"),
+            vector("A", "parameter", 3, "Sinusoid amplitude A of F0 + A sin(omega t + phi)", "N"),
+            real("omega", "parameter", "Sinusoid angular frequency omega", "rad/s", 0.0),
+            real("phi", "parameter", "Sinusoid phase phi", "rad", 0.0),
+            # 2. half-sine force pulse (Figs. 6, 13)
+            vector("pulse_F", "parameter", 3, "Peak of the half-sine pulse F sin(pi (t - t0) / T) (zero: off)", "N"),
+            real("pulse_start", "parameter", "Pulse start time t0", "s", 0.0),
+            real("pulse_duration", "parameter", "Pulse duration T (> 0)", "s", 1.0),
+            # 3. payload weight switched on (Fig. 11)
+            real("weight_mass", "parameter", "Mass whose weight -m g along z acts from weight_on (0: off)", "kg"),
+            real("weight_on", "parameter", "Time the weight is put on", "s", 0.0),
+            real("g", "parameter", "Gravitational acceleration for the weight", "m/s2", 9.81),
+            # 4. holding hand (Figs. 11-12)
+            real("hand_stiffness", "parameter", "Hand spring to the grab point (0 with zero damping: off)", "N/m"),
+            real("hand_damping", "parameter", "Hand damping", "N.s/m"),
+            real("hand_on", "parameter", "Time the hand grabs (latches the grab point p)", "s", 0.0),
+            real("hand_off", "parameter", "Time the hand lets go (> hand_on)", "s", NEVER),
+            # 5. wall (unilateral contact)
+            real("wall_stiffness", "parameter", "Wall contact stiffness (0: off)", "N/m"),
+            real("wall_damping", "parameter", "Wall contact damping", "N.s/m"),
+            vector("wall_point", "parameter", 3, "A point on the wall plane", "m"),
+            vector("wall_normal", "parameter", 3, "Wall normal, into free space (normalized)", "1", (0.0, 0.0, 1.0)),
+            # 6. CSV force table
+            string("force_table", "CSV file t,Fx,Fy,Fz (s, N), linear interpolation, held outside (empty: off)"),
+        ]
+
+    @classmethod
+    def default_params(cls) -> dict:
+        """The declared start values of every parameter: all terms off."""
+        return default_params(cls.declarations())
+
+    def __init__(self, params: dict | None = None) -> None:
+        defaults = self.default_params()
+        unknown = sorted(set(params or {}) - set(defaults))
+        if unknown:
+            raise ValueError(f"unknown disturbance parameter(s) {', '.join(unknown)}; known: {', '.join(defaults)}")
+        p = {**defaults, **(params or {})}
+        self.params = p
+        self.sinusoid = Sinusoid(p["F0"], p["A"], p["omega"], p["phi"])
+        self.pulse = HalfSinePulse(p["pulse_F"], p["pulse_start"], p["pulse_duration"])
+        self.weight = SwitchedWeight(p["weight_mass"], p["weight_on"], p["g"])
+        self.hand = HoldingHand(p["hand_stiffness"], p["hand_damping"], p["hand_on"], p["hand_off"])
+        self.wall = Wall(p["wall_stiffness"], p["wall_damping"], p["wall_point"], p["wall_normal"])
+        table = p["force_table"]
+        if not isinstance(table, (str, os.PathLike)):
+            raise ValueError(f"force_table must be a file path (str), got {table!r}")
+        self.table = ForceTable.from_csv(table) if str(table).strip() else None
+        terms = (self.sinusoid, self.pulse, self.weight, self.hand, self.wall, self.table)
+        self._adders = tuple(term.add for term in terms if term is not None and term.enabled)
+        self._hand_on = self.hand.enabled
+        self._f = [0.0, 0.0, 0.0]
+
+    @property
+    def enabled_terms(self) -> list[str]:
+        """Names of the terms that contribute."""
+        names = ("sinusoid", "pulse", "weight", "hand", "wall", "table")
+        return [n for n in names if getattr(self, n) is not None and getattr(self, n).enabled]
+
+    def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """y[:] = F(t, p, v) with u = (p, v); latches the hand's grab point at its first t >= hand_on."""
+        pv = u.tolist()
+        f = self._f
+        f[0] = f[1] = f[2] = 0.0
+        for add in self._adders:
+            add(t, pv, f)
+        y[0] = f[0]
+        y[1] = f[1]
+        y[2] = f[2]
+
+    def step(self, t: float, h: float, u: np.ndarray) -> None:
+        """Nothing to integrate; an evaluation at (t, u) for the hand latch, as outputs() does."""
+        if self._hand_on:
+            self.hand.observe(t, u.tolist())
+
+    def force(self, t: float, p, v=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """F at (t, p, v) as a new array (convenience; an evaluation like outputs())."""
+        y = np.zeros(3)
+        self.outputs(t, np.concatenate([np.asarray(p, float).reshape(3), np.asarray(v, float).reshape(3)]), y)
+        return y
+
+    def get_state(self) -> list[float]:
+        """[hand latched (0/1), p_grab x, y, z]."""
+        return self.hand.get_state()
+
+    def set_state(self, state: list[float]) -> None:
+        self.hand.set_state(state)
+
+    def reset(self) -> None:
+        """Back to the state before any evaluation (the hand not yet grabbed)."""
+        self.hand.reset()

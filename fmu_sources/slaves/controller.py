@@ -1,0 +1,40 @@
+"""FMU skin of the coupled-DMP controller for one robot (fmu_sources.controller)."""
+
+from __future__ import annotations
+
+from fmu_sources.controller import ControllerCore
+from fmu_sources.slaves.robot_slave import bundled_robot
+from fmu_sources.slaves.skin import CoreSlave
+
+
+class ControllerSlave(CoreSlave):
+    """Coupled-DMP controller: reference generator (8), (9) and an impedance law on a nominal model.
+
+    Each communication point: p, v = FK(q, qd) on the nominal model; the reference y, y_dot, y_ddot of
+    the virtual DMP (9) (the desired DMP (8) when coupling = false) with phase stopping (8); then the
+    joint torque held over the next step by the selected law:
+
+    inverse_dynamics (realises the target impedance (10) Lambda_d e_t'' + D_d e_t' + K_d e_t = F_ext,
+    exact when Lambda_d equals the robot's operational inertia, as for cartesian3):
+        a   = y_ddot - Lambda_d^-1 (D_d (v - y_dot) + K_d (p - y))
+        tau = J^T Lambda_p (a - Jdot qd) + C(q, qd) qd + g(q)
+
+    jacobian_transpose (Sec. V, the authors' KUKA experiments):
+        tau = J_p^T (-K_d (p - y) - D_d (v - y_dot)) + g_nominal(q)
+              + J_w^T (K_o log(R0 R^T) - D_o w) + (I - J^T J^T+) (-D_null qd)
+
+    The nominal model carries nominal_payload_mass only: an unknown payload stays unknown.
+    """
+
+    robot_name = ""
+    default_stop_time = 20.0
+
+    def __init__(self, **kwargs) -> None:
+        self._robot = bundled_robot(self.robot_name, kwargs.get("resources"))
+        super().__init__(**kwargs)
+
+    def declarations(self):
+        return ControllerCore.declarations(self._robot)
+
+    def make_core(self, params: dict):
+        return ControllerCore(self._robot, params)

@@ -1,0 +1,29 @@
+"""FMU skin of the robot-agnostic coupled-DMP reference generator (fmu_sources.reference)."""
+
+from __future__ import annotations
+
+from fmu_sources.reference import ReferenceGenerator
+from fmu_sources.slaves.skin import CoreSlave
+
+
+class CoupledDmpSlave(CoreSlave):
+    """Coupled-DMP reference generator (paper Fig. 1, left block): desired DMP (8), virtual DMP (9).
+
+        tau_a dy_d/dt = z_d,  tau_a dz_d/dt = -k y_d - d z_d + c(s)                    (8)
+        tau_a dy/dt   = z,    tau_a dz/dt   = -k y   - d z   + c(s) - k_c (p - y)      (9)
+        tau dot(s) = -alpha_s s,  tau_a = tau (1 + exp(a_sig (|e| - c_sig)))           (3), (8)
+
+    e = p - y; the proposed scheme (coupling = true) has k_c = k, the conventional one (coupling =
+    false) k_c = 0 so the reference is y = y_d. The drive c(s) comes from a demonstration learned at
+    initialisation (demo_file, a CSV t,x,y,z; empty: a minimum-jerk motion from the start to g lasting
+    tau). The DMP starts at the first measured p. Input p is sampled at each communication point and
+    held over the step; tau_a is computed from the sampled error.
+    """
+
+    default_stop_time = 10.0
+
+    def declarations(self):
+        return ReferenceGenerator.declarations()
+
+    def make_core(self, params: dict):
+        return ReferenceGenerator(params)
