@@ -188,7 +188,8 @@ class FmuInstance:
 
     def raise_status(self, call: str, status: int) -> None:
         log = "; ".join(self.messages[-5:]) or "no message (instantiate with logging=True to see them)"
-        raise FmuError(f"{self.extracted.path.name}: {call} returned fmi2{FMI2_STATUS.get(status, status).title()}: {log}")
+        name = FMI2_STATUS.get(status, str(status)).title()
+        raise FmuError(f"{self.extracted.path.name}: {call} returned fmi2{name}: {log}")
 
     def get_state(self):
         return self.slave.getFMUState()

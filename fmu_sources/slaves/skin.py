@@ -58,7 +58,7 @@ class CoreSlave(Fmi2Slave):
     # -- construction ---------------------------------------------------------------------------
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
-        self.description = (type(self).__doc__ or "").strip().splitlines()[0]
+        self.description = ((type(self).__doc__ or "").strip().splitlines() or [type(self).__name__])[0]
         decls = self.declarations()
         order = {"input": 0, "output": 1, "parameter": 2}
         self._decls = sorted(decls, key=lambda d: order[d.causality])
