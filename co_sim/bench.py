@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from fmu_sources import dmp
+from plant.robots import load_robot
 
 
 def _best_of(repeats: int, fn, *args) -> float:
@@ -42,3 +43,54 @@ def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
         "learn_1000_samples_ms": learn_s * 1e3,
         "learn_1000_samples_lwr_ms": learn_lwr_s * 1e3,
     }
+
+
+def _fmu_inputs(name: str) -> dict[str, np.ndarray]:
+    """Representative constant inputs per FMU (the arm held near home, the controller at home)."""
+    import pinocchio as pin
+
+    if name == "Disturbance":
+        return {"p": np.array([0.3, 0.0, 0.5]), "v": np.array([0.01, 0.0, 0.0])}
+    if name == "CoupledDmp":
+        return {"p": np.array([0.0, -0.2, -0.2])}
+    robot = load_robot(name.rsplit("_", 1)[1])
+    if name.startswith("Arm_"):
+        tau = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), robot.q_home)
+        return {"tau": tau, "F_ext": np.zeros(3)}
+    return {"q": robot.q_home, "qd": np.zeros(robot.nq)}
+
+
+def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, progress=print) -> dict[str, float]:
+    """Microseconds per 1 ms communication step of each FMU driven by fmpy's FMU2Slave.
+
+    One step = batched setReal of all inputs + batched getReal of all outputs + doStep, on fmpy's
+    ctypes functions with value references resolved once (co_sim.fmu_instance).
+    """
+    from pathlib import Path
+
+    from co_sim.fmu_instance import ExtractedFmu, FmuInstance
+
+    results = {}
+    for path in sorted(Path(fmu_dir).glob("*.fmu")):
+        fmu = ExtractedFmu(path)
+        inst = FmuInstance(fmu, "bench")
+        try:
+            inst.initialize({})
+            inputs = _fmu_inputs(path.stem)
+            u = inst.port(*inputs)
+            u.values[:] = np.concatenate(list(inputs.values()))
+            y = inst.port(*fmu.output_names())
+
+            def loop(n, u=u, y=y, inst=inst):
+                for _ in range(n):
+                    u.set()
+                    y.get()
+                    inst.step(1e-3)
+
+            loop(200)  # warm up
+            results[path.stem] = _best_of(3, loop, steps) / steps * 1e6
+            progress(f"{path.stem:34s} {results[path.stem]:8.2f} us per doStep (+ set inputs, get outputs)")
+        finally:
+            inst.free()
+            fmu.cleanup()
+    return results

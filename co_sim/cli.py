@@ -18,12 +18,25 @@ def _cmd_demo(args) -> int:
 def _cmd_bench(args) -> int:
     from co_sim import bench
 
+    if args.what == "fmu":
+        targets = {"Arm_panda": 60.0, "CoupledDmpController_panda": 40.0}
+        results = bench.bench_fmus(args.fmu_dir, steps=args.steps, progress=lambda m: None)
+        for name, us in results.items():
+            target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
+            print(f"{name:34s} {us:8.2f} us per 1 ms step{target}")
     if args.what == "dmp":
         r = bench.bench_dmp(steps=args.steps)
         print(f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us   (target <= 20 us)")
         print(f"  of which step only:                          {r['step_only_us']:8.2f} us")
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
         print(f"learning a 1000-sample demo, 30 kernels, LWR:  {r['learn_1000_samples_lwr_ms']:8.3f} ms")
+    return 0
+
+
+def _cmd_build(args) -> int:
+    from co_sim.fmu_build import build_fmus
+
+    build_fmus(args.out, robots=tuple(args.robot or ("cartesian3", "panda")), force=args.force)
     return 0
 
 
@@ -35,9 +48,18 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="results/demo", help="output folder (default: results/demo)")
     demo.set_defaults(func=_cmd_demo)
 
+    build = sub.add_parser("build", help="build the FMUs with pythonfmu into build/fmus (skips what is up to date)")
+    build.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
+    build.add_argument(
+        "--robot", action="append", help="robot to build a controller and an arm for (repeatable; default: all)"
+    )
+    build.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    build.set_defaults(func=_cmd_build)
+
     bench = sub.add_parser("bench", help="print micro-benchmarks")
-    bench.add_argument("what", choices=["dmp"], help="what to benchmark")
-    bench.add_argument("--steps", type=int, default=20000, help="steps per timed repetition (default: 20000)")
+    bench.add_argument("what", choices=["dmp", "fmu"], help="what to benchmark")
+    bench.add_argument("--steps", type=int, default=5000, help="steps per timed repetition (default: 5000)")
+    bench.add_argument("--fmu-dir", default="build/fmus", help="where the built FMUs are (bench fmu)")
     bench.set_defaults(func=_cmd_bench)
     return parser
 

@@ -63,6 +63,12 @@ class ExtractedFmu:
             raise ValueError(f"{self.path.name} has no variable {pattern!r}")
         return names
 
+    def output_names(self) -> list[str]:
+        return [v.name for v in self.description.modelVariables if v.causality == "output"]
+
+    def input_names(self) -> list[str]:
+        return [v.name for v in self.description.modelVariables if v.causality == "input"]
+
     def cleanup(self) -> None:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 

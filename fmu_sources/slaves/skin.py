@@ -88,7 +88,8 @@ class CoreSlave(Fmi2Slave):
         self._scratch = np.zeros(self._n_out)
         self._time = 0.0
         self._core = None
-        self._failed = ""
+        self._failed = ""  # sticky: bad parameters, a failed step
+        self._output_problem = ""  # transient: the outputs cannot be computed for the current inputs
         self._stale = True
         self._params_changed = False
         self._bad_input_reported = False
@@ -153,28 +154,32 @@ class CoreSlave(Fmi2Slave):
     def _input_problem(self) -> str:
         """A message naming the first non-finite input, or '' when all are finite."""
         u = self._inputs
-        if np.isfinite(u).all():
+        if math.isfinite(u.dot(u)) or np.isfinite(u).all():  # the dot product: fast path, no warning
             return ""
         i = int(np.flatnonzero(~np.isfinite(u))[0])
         return f"input {self._names[i]} = {u[i]!r} is not finite"
 
     def _refresh_outputs(self) -> None:
+        """Recompute the outputs for the current state and inputs; on a problem keep the last ones."""
         self._stale = False
+        self._output_problem = ""
         if self._core is None:
             return
         problem = self._input_problem()
         if problem:
-            return  # outputs keep their last finite values; doStep reports the input
+            self._output_problem = problem
+            return
         try:
             self._core.outputs(self._time, self._inputs, self._scratch)
         except Exception as err:
-            self._fail(f"output evaluation failed at t = {self._time}: {type(err).__name__}: {err}")
+            self._output_problem = f"outputs cannot be computed at t = {self._time}: {type(err).__name__}: {err}"
             return
-        if not np.isfinite(self._scratch).all():
-            i = int(np.flatnonzero(~np.isfinite(self._scratch))[0])
-            self._fail(f"output {self._names[self._n_in + i]} became {self._scratch[i]!r} at t = {self._time}")
+        out = self._scratch
+        if not (math.isfinite(out.dot(out)) or np.isfinite(out).all()):
+            i = int(np.flatnonzero(~np.isfinite(out))[0])
+            self._output_problem = f"output {self._names[self._n_in + i]} would be {out[i]!r} at t = {self._time}"
             return
-        self._outputs[:] = self._scratch
+        self._outputs[:] = out
 
     def _fail(self, message: str) -> None:
         self._failed = message
@@ -190,9 +195,10 @@ class CoreSlave(Fmi2Slave):
         if self._core is None or self._failed:
             self.log(f"{self.instance_name}: doStep at t = {current_time} refused: {self._failed}", Fmi2Status.error)
             return False
-        problem = self._input_problem()
-        if problem:
-            self.log(f"{self.instance_name}: doStep at t = {current_time}: {problem}", Fmi2Status.error)
+        if self._stale:
+            self._refresh_outputs()
+        if self._output_problem:
+            self.log(f"{self.instance_name}: doStep at t = {current_time}: {self._output_problem}", Fmi2Status.error)
             return False
         if not (step_size > 0.0 and math.isfinite(step_size)):
             self.log(f"{self.instance_name}: doStep step size {step_size!r} must be > 0", Fmi2Status.error)

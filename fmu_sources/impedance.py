@@ -1,0 +1,299 @@
+"""Joint-space impedance laws on a nominal Pinocchio model: paper eq. (10) and Sec. V.
+
+Each law reads the joint state (q, qd) and a Cartesian reference (y, y_dot, y_ddot) — the
+virtual DMP of eq. (9), or the desired one of eq. (8) in the conventional scheme — and returns
+the joint torque. Pure numpy + Pinocchio, no FMI; one ``pin.Data`` per law, hot path without
+numpy.linalg (its per-call overhead is several times the arithmetic on these sizes).
+
+Conventions: p is the origin of the robot's end-effector frame (``RobotModel.end_effector_id``),
+its velocity v and the angular velocity w are world-frame (Pinocchio LOCAL_WORLD_ALIGNED), and
+J = [J_p; J_w] (6 x n) maps qd to (v, w). The orientation task exists only on robots with a
+revolute joint (cartesian3 has none: J_w = 0); an arm is redundant when it has more joints than
+task coordinates (6 with orientation, 3 without).
+
+* :class:`InverseDynamicsImpedance` — the target impedance (10) by inverse dynamics;
+* :class:`JacobianTransposePd` — the Jacobian-transpose PD + gravity compensation of Sec. V.
+
+The model is the *nominal* one (no payload unless declared): an unknown payload, friction or a
+model error shows up as the disturbance F_e(t) of eq. (10), which is the point of the paper.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dposv
+
+from fmu_sources import checks
+from plant.robots import RobotModel
+
+_WORLD = pin.LOCAL_WORLD_ALIGNED
+
+
+def _gains(name: str, value, positive: bool = False) -> np.ndarray:
+    """A diagonal gain as 3 floats (a scalar is broadcast); ValueError naming ``name[i]``."""
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
+    check = checks.positive if positive else checks.non_negative
+    for i, x in enumerate(arr):
+        check(f"{name}[{i + 1}]", x)
+    return arr
+
+
+def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x = a^-1 b for a symmetric positive definite ``a`` (LAPACK dposv, no numpy.linalg overhead)."""
+    x, info = dposv(a, b)[1:]
+    if info != 0:
+        raise ValueError(f"task-space matrix is not positive definite (singular configuration?), dposv info {info}")
+    return x
+
+
+class EndEffectorKinematics:
+    """p, R, v, w and J = [J_p; J_w] of the end-effector frame at (q, qd), nominal model."""
+
+    def __init__(self, robot: RobotModel) -> None:
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.frame = robot.end_effector_id
+        self.nv = self.model.nv
+        self.orientation = not all(robot.prismatic)
+        self.task_dims = 6 if self.orientation else 3
+        self.redundant = self.nv > self.task_dims
+        self.p = np.zeros(3)
+        self.R = np.eye(3)
+        self.J = np.zeros((6, self.nv))
+        self.twist = np.zeros(6)
+        self.v = self.twist[:3]
+        self.w = self.twist[3:]
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Forward kinematics, frame Jacobian (LOCAL_WORLD_ALIGNED) and (v, w) = J qd."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        placement = pin.updateFramePlacement(model, data, self.frame)
+        self.p = placement.translation
+        self.R = placement.rotation
+        self.J = pin.getFrameJacobian(model, data, self.frame, _WORLD)
+        np.dot(self.J, qd, out=self.twist)
+
+    def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p, R) at q by forward kinematics only (no Jacobian); leaves the cached state alone."""
+        pin.forwardKinematics(self.model, self.data, q)
+        placement = pin.updateFramePlacement(self.model, self.data, self.frame)
+        return placement.translation, placement.rotation
+
+
+class _Law:
+    """Shared parts: kinematics, the held orientation R0, the torque buffer."""
+
+    def __init__(self, robot: RobotModel, K_o: float, D_o: float, D_null: float) -> None:
+        self.robot = robot
+        self.kin = EndEffectorKinematics(robot)
+        self.K_o = checks.non_negative("K_o", K_o)
+        self.D_o = checks.non_negative("D_o", D_o)
+        self.D_null = checks.non_negative("D_null", D_null)
+        self.R0: np.ndarray | None = None
+        self.tau = np.zeros(self.kin.nv)
+
+    def reset(self) -> None:
+        """Forget the held orientation: the next torque call latches R0 = R."""
+        self.R0 = None
+
+    def hold_orientation(self, R0: np.ndarray) -> None:
+        """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
+        self.R0 = np.array(R0, dtype=float).reshape(3, 3)
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Kinematics at (q, qd): afterwards ``kin.p``, ``kin.v`` are the measured p, v."""
+        self._q = q
+        self._qd = qd
+        self.kin.update(q, qd)
+
+    def _orientation_moment(self) -> list[float]:
+        """m_o = K_o log3(R0 R^T) - D_o w (world frame), R0 latched at the first call."""
+        kin = self.kin
+        if self.R0 is None:
+            self.R0 = kin.R.copy()
+        dx, dy, dz = pin.log3(self.R0 @ kin.R.T).tolist()
+        wx, wy, wz = kin.w.tolist()
+        k, d = self.K_o, self.D_o
+        return [k * dx - d * wx, k * dy - d * wy, k * dz - d * wz]
+
+
+class JacobianTransposePd(_Law):
+    """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V):
+
+        tau = J_p^T (-K_p (p - y) - D (v - y_dot)) + g_nom(q)
+              + J_w^T (K_o log3(R0 R^T) - D_o w)                        (orientation held at R0)
+              + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
+
+    with J^T+ = (J J^T)^-1 J. R0 is the orientation latched at the first call (or set by
+    :meth:`hold_orientation`). No inertia shaping: the uncompensated dynamics and any unknown
+    payload act as the disturbance F_e(t) of eq. (10) with Lambda_d = Lambda_p(q) (Sec. V).
+    y_ddot is not used. Gains are diagonal (3 entries or a scalar), K_o/D_o/D_null scalars.
+
+    Without the y_ddot feed-forward of (10) the coupling -k e / tau^2 of eq. (9) closes a loop
+    through the arm's inertia Lambda: per axis, near the goal, the characteristic polynomial is
+    (s^2 + (d/tau) s)(Lambda s^2 + D s + K_p) + (k/tau^2)(D s + K_p). With K_p = 200, D = 40,
+    k = 1600, d = 80 it is stable for Lambda below 9.8 kg at tau = 3 s, 14 kg at 6 s and 21 kg at
+    10 s; the Panda's translational inertia with the hand orientation held reaches ~12.7 kg, so
+    keep tau >~ 8 s there (the paper's demonstrations lasted 6-12.5 s; DESIGN uses 10 s).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        K_p=200.0,
+        D=40.0,
+        K_o: float = 50.0,
+        D_o: float = 5.0,
+        D_null: float = 1.0,
+    ) -> None:
+        super().__init__(robot, K_o, D_o, D_null)
+        self.K_p = _gains("K_p", K_p)
+        self.D = _gains("D", D)
+        self._kp = self.K_p.tolist()
+        self._dp = self.D.tolist()
+        self._wrench = np.zeros(self.kin.task_dims)
+        self._null = self.kin.redundant and self.D_null > 0.0
+        self._jjt = np.zeros((self.kin.task_dims, self.kin.task_dims))
+        self._tmp = np.zeros(self.kin.nv)
+
+    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
+        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
+        kin = self.kin
+        px, py, pz = kin.p.tolist()
+        vx, vy, vz = kin.v.tolist()
+        rx, ry, rz = y.tolist()
+        sx, sy, sz = y_dot.tolist()
+        kp, dp = self._kp, self._dp
+        wrench = [
+            -kp[0] * (px - rx) - dp[0] * (vx - sx),
+            -kp[1] * (py - ry) - dp[1] * (vy - sy),
+            -kp[2] * (pz - rz) - dp[2] * (vz - sz),
+        ]
+        if kin.orientation:
+            wrench += self._orientation_moment()
+        J = kin.J if kin.task_dims == 6 else kin.J[:3]
+        g = pin.computeGeneralizedGravity(kin.model, kin.data, self._q)
+        if self._null:
+            # (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd: one J^T product.
+            dn = self.D_null
+            np.dot(J, J.T, out=self._jjt)
+            x = _spd_solve(self._jjt, kin.twist[: kin.task_dims]).tolist()
+            wrench = [a + dn * b for a, b in zip(wrench, x, strict=True)]
+            np.multiply(self._qd, dn, out=self._tmp)
+            np.subtract(g, self._tmp, out=g)
+        w = self._wrench
+        w[:] = wrench
+        np.dot(w, J, out=self.tau)
+        self.tau += g
+        return self.tau
+
+
+class InverseDynamicsImpedance(_Law):
+    """Inverse-dynamics impedance realising the target dynamics of paper eq. (10) (Hogan 1984):
+
+        Lambda_d (p_dd - y_dd) + D_d (v - y_dot) + K_d (p - y) = F_ext                      (10)
+
+    by the commanded operational acceleration a = y_dd - Lambda_d^-1 (D_d (v - y_dot) + K_d (p - y))
+    and (Khatib's operational-space control, nominal model M, h = C qd + g, Lambda_p = (J_p M^-1 J_p^T)^-1)
+
+        tau = J_p^T Lambda_p (a - Jdot_p qd - J_p M^-1 tau_0) + tau_0 + h(q, qd),
+
+    so J_p qdd + Jdot_p qd = a exactly on the nominal model. With more than 3 joints tau_0 =
+    J_w^T (K_o log3(R0 R^T) - D_o w) - D_null qd holds the orientation and damps the self-motion
+    in the dynamically consistent null space of the position task (it adds no p_dd); otherwise
+    tau_0 = 0. F_ext is not measured, so the closed loop is Lambda_d (p_dd - y_dd) + ... =
+    Lambda_d Lambda_p^-1 F_ext: eq. (10) holds exactly only when Lambda_d = Lambda_p, e.g. on
+    cartesian3 (1 kg point mass, M = Lambda_p = I) with Lambda_d = I (the paper's Sec. IV).
+    ``Lambda_d`` is diagonal (3 entries or a scalar) or a full symmetric positive definite 3 x 3.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        K_d=100.0,
+        D_d=20.0,
+        Lambda_d=1.0,
+        K_o: float = 50.0,
+        D_o: float = 5.0,
+        D_null: float = 1.0,
+    ) -> None:
+        super().__init__(robot, K_o, D_o, D_null)
+        self.K_d = _gains("K_d", K_d)
+        self.D_d = _gains("D_d", D_d)
+        lam = np.asarray(Lambda_d, dtype=float)
+        if lam.shape == (3, 3):
+            if not (np.all(np.isfinite(lam)) and np.allclose(lam, lam.T) and np.all(np.linalg.eigvalsh(lam) > 0)):
+                raise ValueError(f"Lambda_d must be symmetric positive definite, got {lam.tolist()!r}")
+            inv = np.linalg.inv(lam)
+        else:
+            inv = np.diag(1.0 / _gains("Lambda_d", lam, positive=True))
+        self.Lambda_d = lam
+        self._lambda_inv = inv.tolist()
+        self._kd = self.K_d.tolist()
+        self._dd = self.D_d.tolist()
+        nv = self.kin.nv
+        self._zero = np.zeros(nv)
+        self._secondary = self.kin.nv > 3  # joints left over by the 3-D position task
+        self._bias = [0.0, 0.0, 0.0]
+        self._rhs = np.zeros(3)
+        self._jm = np.zeros((3, nv))
+        self._lp_inv = np.zeros((3, 3))
+        self._tau0 = np.zeros(nv)
+        self.a = np.zeros(3)  # commanded operational acceleration of the last call
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Kinematics at (q, qd) and the bias acceleration Jdot_p qd (classical, world frame)."""
+        model, data = self.kin.model, self.kin.data
+        pin.forwardKinematics(model, data, q, qd, self._zero)
+        self._bias = pin.getFrameClassicalAcceleration(model, data, self.kin.frame, _WORLD).linear.tolist()
+        super().update(q, qd)
+
+    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
+        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
+        kin, model, data = self.kin, self.kin.model, self.kin.data
+        q, qd = self._q, self._qd
+        px, py, pz = kin.p.tolist()
+        vx, vy, vz = kin.v.tolist()
+        rx, ry, rz = y.tolist()
+        sx, sy, sz = y_dot.tolist()
+        ax, ay, az = y_ddot.tolist()
+        kd, dd = self._kd, self._dd
+        fx = dd[0] * (vx - sx) + kd[0] * (px - rx)
+        fy = dd[1] * (vy - sy) + kd[1] * (py - ry)
+        fz = dd[2] * (vz - sz) + kd[2] * (pz - rz)
+        l0, l1, l2 = self._lambda_inv
+        a = [
+            ax - (l0[0] * fx + l0[1] * fy + l0[2] * fz),
+            ay - (l1[0] * fx + l1[1] * fy + l1[2] * fz),
+            az - (l2[0] * fx + l2[1] * fy + l2[2] * fz),
+        ]
+        self.a[:] = a
+        bx, by, bz = self._bias
+        rhs = self._rhs
+        rhs[:] = [a[0] - bx, a[1] - by, a[2] - bz]
+        J_p = kin.J[:3]
+        h = pin.nonLinearEffects(model, data, q, qd)
+        m_inv = pin.computeMinverse(model, data, q)
+        x_m = np.dot(J_p, m_inv, out=self._jm)  # J_p M^-1 (3 x n)
+        if self._secondary:
+            tau0 = np.multiply(qd, -self.D_null, out=self._tau0)
+            if kin.orientation:
+                tau0 += np.dot(self._orientation_moment(), kin.J[3:])
+            rhs -= np.dot(x_m, tau0)
+            h += tau0
+        x = _spd_solve(np.dot(x_m, J_p.T, out=self._lp_inv), rhs)  # Lambda_p (a - Jdot qd - J_p M^-1 tau_0)
+        np.dot(x, J_p, out=self.tau)
+        self.tau += h
+        return self.tau
+
+
+def operational_inertia(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Lambda_p(q) = (J_p M^-1 J_p^T)^-1 of the nominal model (paper eq. 6), for analysis and tests."""
+    model = robot.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    J_p = pin.getFrameJacobian(model, data, robot.end_effector_id, _WORLD)[:3]
+    m_inv = pin.computeMinverse(model, data, q)
+    return np.linalg.inv(J_p @ m_inv @ J_p.T)

@@ -1,0 +1,352 @@
+"""The CoupledDmp reference generator core: the paper's Fig. 1 left block, robot-agnostic.
+
+It wraps :class:`fmu_sources.dmp.CoupledDmp` — the desired DMP (eq. 8) and the virtual DMP
+with the -k e coupling (eq. 9), sharing the phase (eq. 3) and the phase stop tau_a (eq. 8) —
+behind the core protocol of ``fmu_sources.declarations``: input p, outputs the reference
+(y, y_dot, y_ddot), y_d, e = p - y, the phase s and tau_a.
+
+Learning: the DMP is learned once, at construction —
+* ``demo_file`` empty: a synthetic minimum-jerk motion (Flash & Hogan 1985) from the start to g
+  lasting tau. It is learned on a unit span per axis (start 0, goal 1); both drives are linear
+  in the span g - y0 (``fmu_sources.dmp.learning``), so the weights for the actual start are the
+  unit weights times the span (bio) or the unit weights (classic): what ``learn`` gives for
+  ``minimum_jerk(start, g, tau)``, up to rounding, without learning again;
+* ``demo_file`` a CSV ``t,x,y,z`` (a relative path is relative to the working directory):
+  learned at its own duration, then spatially scaled to the start and g (``with_start``,
+  ``with_goal``: the weights stay) and temporally to tau (``with_tau``).
+
+Start latch: the DMP starts where the robot is. The start y_0 = y_d0 is latched from the input
+p at the first :meth:`ReferenceGenerator.step` after construction. Before it, every
+:meth:`~ReferenceGenerator.outputs` call computes the outputs as if the motion started at the
+current p (at rest there, e = 0, phase at its start), so a host's initialization-mode calls see
+a consistent reference whatever p it propagates first. ``get_state`` carries the latch flag and
+the start, so a restored state needs no new latch.
+
+Sampled-data convention (``fmu_sources.dmp.coupled``): ``step(t, h, u)`` holds p over
+[t, t + h] (zero-order hold) and tau_a at its value for the error at t.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from fmu_sources import checks
+from fmu_sources.declarations import Variable, boolean, integer, real, string, vector
+from fmu_sources.dmp.coupled import STATE_SIZE, CoupledDmp
+from fmu_sources.dmp.demonstration import from_csv, minimum_jerk
+from fmu_sources.dmp.formulation import FORMULATIONS
+from fmu_sources.dmp.learning import learn
+from fmu_sources.dmp.model import DmpModel
+from fmu_sources.dmp.phase_stop import check_phase_stop
+
+#: Defaults of the paper's Sec. IV simulation (DESIGN §5).
+REFERENCE_DEFAULTS: dict[str, object] = {
+    "coupling": True,
+    "tau": 4.0,
+    "k": 1600.0,
+    "d": 80.0,
+    "alpha_s": 4.0,
+    "a_sig": 300.0,
+    "c_sig": 0.13,
+    "g": (0.4, 0.2, 0.2),
+    "demo_file": "",
+    "n_kernels": 30,
+    "formulation": "bio",
+    "canonical_clock": "auto",
+}
+
+CANONICAL_CLOCKS = ("auto", "exponential", "linear")
+#: The clock ``canonical_clock = "auto"`` picks for each formulation (DESIGN §4).
+AUTO_CLOCK = {"bio": "exponential", "classic": "linear"}
+#: Samples of the synthetic minimum-jerk demonstration (exact derivatives; ~0.1 mm fit, 30 kernels).
+SYNTHETIC_SAMPLES = 2001
+#: Length of :meth:`ReferenceGenerator.get_state`: the CoupledDmp state, the latch flag, the start.
+REFERENCE_STATE_SIZE = STATE_SIZE + 1 + 3
+
+
+def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[Variable]:
+    """The reference generator's parameter declarations, start values from ``defaults``."""
+    v = {**REFERENCE_DEFAULTS, **(defaults or {})}
+    return [
+        boolean(
+            "coupling",
+            "true: proposed scheme, virtual DMP with the -k e coupling (eq. 9); "
+            "false: conventional scheme, reference = desired DMP y_d (eq. 8)",
+            bool(v["coupling"]),
+        ),
+        real("tau", "parameter", "motion duration: temporal scaling tau of eqs. (8)-(9)", "s", v["tau"]),
+        real(
+            "k",
+            "parameter",
+            "DMP stiffness k = alpha_z beta_z (eqs. 5, 8, 9), also the coupling gain of eq. (9); "
+            "dimensionless because the DMP runs in the scaled time t/tau (natural frequency sqrt(k)/tau in rad/s)",
+            "1",
+            v["k"],
+        ),
+        real(
+            "d",
+            "parameter",
+            "DMP damping d = alpha_z (eqs. 5, 8, 9); dimensionless in the scaled time t/tau "
+            "(damping ratio d / (2 sqrt(k)))",
+            "1",
+            v["d"],
+        ),
+        real(
+            "alpha_s",
+            "parameter",
+            "phase decay, tau ds/dt = -alpha_s s (eq. 3); dimensionless in the scaled time t/tau "
+            "(not used by the linear clock)",
+            "1",
+            v["alpha_s"],
+        ),
+        real(
+            "a_sig",
+            "parameter",
+            "slope of the phase stop tau_a = tau (1 + exp(a_sig (|e| - c_sig))) (eq. 8)",
+            "1/m",
+            v["a_sig"],
+        ),
+        real(
+            "c_sig",
+            "parameter",
+            "centre of the phase stop: the error |e| at which the phase stops (eq. 8)",
+            "m",
+            v["c_sig"],
+        ),
+        vector("g", "parameter", 3, "goal position of the motion (eqs. 8, 9)", "m", start=v["g"]),
+        string(
+            "demo_file",
+            "demonstration CSV with columns t,x,y,z (s, m; header optional), learned once and scaled to the "
+            "start, g and tau; empty: a synthetic minimum-jerk motion from the start to g lasting tau",
+            str(v["demo_file"]),
+        ),
+        integer("n_kernels", "number of Gaussian kernels of the forcing term (eq. 4)", int(v["n_kernels"])),
+        string(
+            "formulation",
+            "bio: bio-inspired DMP of eq. (5) (Hoffmann 2009); classic: Ijspeert 2013, "
+            "tau dz = alpha_z (beta_z (g - y) - z) + u (g - y0) f",
+            str(v["formulation"]),
+        ),
+        string(
+            "canonical_clock",
+            "exponential: phase s of eq. (3); linear: clock x = t/tau with gating exp(-a_u x); "
+            "auto: exponential for bio, linear for classic",
+            str(v["canonical_clock"]),
+        ),
+    ]
+
+
+def reference_outputs() -> list[Variable]:
+    """The reference outputs, in the order :meth:`ReferenceGenerator.outputs` writes them."""
+    return [
+        vector("y", "output", 3, "reference position: virtual DMP (eq. 9), = y_d when coupling is false", "m"),
+        vector("y_dot", "output", 3, "reference velocity z / tau_a (eq. 9)", "m/s"),
+        vector("y_ddot", "output", 3, "reference acceleration (eq. 9; tau_a held)", "m/s2"),
+        vector("y_d", "output", 3, "desired DMP position (eq. 8)", "m"),
+        vector("e", "output", 3, "virtual tracking error e = p - y (eq. 9)", "m"),
+        real("s", "output", "phase s of eq. (3) (clock x for the linear canonical system)", "1", 1.0),
+        real("tau_a", "output", "adaptive time scaling tau_a = tau (1 + exp(a_sig (|e| - c_sig))) (eq. 8)", "s"),
+    ]
+
+
+@dataclass(frozen=True)
+class ReferenceConfig:
+    """Validated reference parameters (``canonical_clock`` resolved, never "auto")."""
+
+    coupling: bool
+    tau: float
+    k: float
+    d: float
+    alpha_s: float
+    a_sig: float
+    c_sig: float
+    g: np.ndarray
+    demo_file: str
+    n_kernels: int
+    formulation: str
+    canonical_clock: str
+
+
+def _float(name: str, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+
+
+def as_boolean(name: str, value) -> bool:
+    """A Boolean parameter: bool, numpy bool or the integers 0/1; ValueError otherwise."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer) and value in (0, 1):
+        return bool(value)
+    raise ValueError(f"{name} must be a Boolean (true or false), got {value!r}")
+
+
+def as_string(name: str, value) -> str:
+    """A String parameter; ValueError if it is not a str."""
+    if not isinstance(value, str):
+        raise ValueError(f"{name} must be a string, got {value!r}")
+    return value
+
+
+def vector_parameter(name: str, value) -> np.ndarray:
+    """A 3-vector parameter, finite; ValueError naming ``name``."""
+    try:
+        return checks.finite_vector(name, value, 3)
+    except (TypeError, ValueError) as err:
+        if isinstance(err, ValueError) and str(err).startswith(name):
+            raise
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}") from None
+
+
+def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
+    """Validate the reference parameters (missing ones take their defaults).
+
+    ValueError names the parameter and its value: tau, k, d, alpha_s, c_sig <= 0; a_sig < 0;
+    g not 3 finite numbers; n_kernels < 2; an unknown formulation or canonical_clock; a
+    demo_file that is not a string (its content is checked when it is learned).
+    """
+    v = {**REFERENCE_DEFAULTS, **params}
+    formulation = checks.one_of("formulation", as_string("formulation", v["formulation"]), FORMULATIONS)
+    clock = checks.one_of("canonical_clock", as_string("canonical_clock", v["canonical_clock"]), CANONICAL_CLOCKS)
+    a_sig, c_sig = check_phase_stop(_float("a_sig", v["a_sig"]), _float("c_sig", v["c_sig"]))
+    n_kernels = v["n_kernels"]
+    if isinstance(n_kernels, bool) or not isinstance(n_kernels, int | np.integer | float):
+        raise ValueError(f"n_kernels must be an integer >= 2, got {n_kernels!r}")
+    return ReferenceConfig(
+        coupling=as_boolean("coupling", v["coupling"]),
+        tau=checks.positive("tau", _float("tau", v["tau"])),
+        k=checks.positive("k", _float("k", v["k"])),
+        d=checks.positive("d", _float("d", v["d"])),
+        alpha_s=checks.positive("alpha_s", _float("alpha_s", v["alpha_s"])),
+        a_sig=a_sig,
+        c_sig=c_sig,
+        g=vector_parameter("g", v["g"]),
+        demo_file=as_string("demo_file", v["demo_file"]),
+        n_kernels=checks.at_least("n_kernels", n_kernels, 2),
+        formulation=formulation,
+        canonical_clock=AUTO_CLOCK[formulation] if clock == "auto" else clock,
+    )
+
+
+class DmpSource:
+    """The learned DMP of a :class:`ReferenceConfig`, placed at any start (learned once)."""
+
+    def __init__(self, cfg: ReferenceConfig) -> None:
+        self.cfg = cfg
+        options = dict(
+            n_kernels=cfg.n_kernels,
+            formulation=cfg.formulation,
+            canonical_clock=cfg.canonical_clock,
+            k=cfg.k,
+            d=cfg.d,
+            alpha_s=cfg.alpha_s,
+        )
+        self.synthetic = cfg.demo_file == ""
+        if self.synthetic:
+            unit = minimum_jerk(np.zeros(3), np.ones(3), cfg.tau, samples=SYNTHETIC_SAMPLES)
+            self._base = learn(unit, tau=cfg.tau, **options)
+        else:
+            try:
+                demo = from_csv(cfg.demo_file)
+            except ValueError as err:
+                raise ValueError(f"demo_file {cfg.demo_file!r}: {err}") from None
+            self._base = learn(demo, **options).with_tau(cfg.tau).with_goal(cfg.g)
+
+    def model(self, start: np.ndarray) -> DmpModel:
+        """The DMP from ``start`` to g (see the module docstring for the scaling)."""
+        if not self.synthetic:
+            return self._base.with_start(start)
+        start = checks.finite_vector("start", start, 3)
+        weights = self._base.weights
+        if self.cfg.formulation == "bio":
+            weights = (self.cfg.g - start)[:, None] * weights
+        return dataclasses.replace(self._base, start=start, goal=self.cfg.g, weights=weights)
+
+
+class ReferenceGenerator:
+    """The CoupledDmp core: desired DMP (8) + virtual DMP (9) + phase stop, input p.
+
+    Outputs (declaration order): y, y_dot, y_ddot, y_d, e (3 each), s, tau_a. With
+    ``coupling`` false the virtual DMP has k_c = 0, so y = y_d and e = p - y_d.
+    """
+
+    def __init__(self, params: Mapping[str, object]) -> None:
+        known = set(REFERENCE_DEFAULTS)
+        unknown = sorted(set(params) - known)
+        if unknown:
+            raise ValueError(f"unknown parameter {unknown[0]!r} = {params[unknown[0]]!r}; known: {', '.join(known)}")
+        self.config = cfg = parse_reference_parameters(params)
+        self.source = DmpSource(cfg)
+        self.start = cfg.g.copy()  # provisional: replaced by the first p
+        self.dmp = CoupledDmp(self.source.model(self.start), a_sig=cfg.a_sig, c_sig=cfg.c_sig, coupling=cfg.coupling)
+        self.latched = False
+
+    @staticmethod
+    def declarations(defaults: Mapping[str, object] | None = None) -> list[Variable]:
+        """Parameters, input p, outputs y, y_dot, y_ddot, y_d, e, s, tau_a."""
+        return [
+            *reference_parameters(defaults),
+            vector("p", "input", 3, "measured position of the controlled point (robot tip)", "m"),
+            *reference_outputs(),
+        ]
+
+    # ---- the two calls of a cycle, on a position p (used by the controller core too) --------------
+    def _place(self, p: np.ndarray) -> None:
+        """Start the DMP at rest at ``p`` (the start latch, or its provisional form)."""
+        start = checks.finite_vector("p", p, 3)
+        self.dmp.set_model(self.source.model(start))
+        self.start = start
+
+    def evaluate(self, p: np.ndarray) -> None:
+        """e, tau_a, y_dot, y_ddot at the current state for p (before the latch: as if starting at p)."""
+        if not self.latched and not np.array_equal(p, self.start):
+            self._place(p)
+        self.dmp.evaluate(p)
+
+    def advance(self, p: np.ndarray, h: float) -> None:
+        """Latch the start at the first call, then CoupledDmp.step(p, h) (p held over the step)."""
+        if not self.latched:
+            if not np.array_equal(p, self.start):
+                self._place(p)
+            self.latched = True
+        if not h > 0.0:
+            raise ValueError(f"communication step h must be > 0, got {h!r}")
+        self.dmp.step(p, h)
+
+    # ---- core protocol ---------------------------------------------------------------------------
+    def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """y = [y, y_dot, y_ddot, y_d, e, s, tau_a] at time t for the input u = p."""
+        dmp = self.dmp
+        self.evaluate(u[0:3])
+        y[0:3] = dmp.y
+        y[3:6] = dmp.y_dot
+        y[6:9] = dmp.y_ddot
+        y[9:12] = dmp.y_d
+        y[12:15] = dmp.e
+        y[15] = dmp.state[12]
+        y[16] = dmp.tau_a
+
+    def step(self, t: float, h: float, u: np.ndarray) -> None:
+        """Advance the DMPs over [t, t + h] with p = u held."""
+        self.advance(u[0:3], h)
+
+    def get_state(self) -> list[float]:
+        """CoupledDmp state (y_d, y, z_d, z, phase, drive), latch flag (0/1), start (3)."""
+        return [*self.dmp.state.tolist(), 1.0 if self.latched else 0.0, *self.start.tolist()]
+
+    def set_state(self, state) -> None:
+        """Restore a :meth:`get_state` list (bit-exact)."""
+        arr = np.asarray(state, dtype=float).reshape(-1)
+        if arr.size != REFERENCE_STATE_SIZE or not np.all(np.isfinite(arr)):
+            raise ValueError(f"a ReferenceGenerator state is {REFERENCE_STATE_SIZE} finite numbers, got {state!r}")
+        start = arr[STATE_SIZE + 1 :]
+        if not np.array_equal(start, self.start):
+            self._place(start)
+        self.dmp.set_state(arr[:STATE_SIZE])
+        self.latched = bool(arr[STATE_SIZE])

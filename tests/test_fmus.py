@@ -1,0 +1,302 @@
+"""Tests on the exported .fmu files (not on the Python classes): validity, equality with the cores,
+rollback, independence of instances, the arm's physics, and bad input.
+
+The FMUs are built once per session into build/fmus (a rebuild skips what is up to date).
+"""
+
+from __future__ import annotations
+
+import zipfile
+from xml.etree import ElementTree
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from fmpy.validation import validate_fmu
+
+from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from fmu_sources.disturbance import DisturbanceSource
+from plant.arm import ArmModel
+from plant.robots import load_robot
+from tests.fmu_fixtures import H, build_all, run_fmu
+
+ALL_FMUS = (
+    "CoupledDmp",
+    "Disturbance",
+    "CoupledDmpController_cartesian3",
+    "CoupledDmpController_panda",
+    "Arm_cartesian3",
+    "Arm_panda",
+)
+
+
+@pytest.fixture(scope="session")
+def fmu_paths():
+    return build_all()
+
+
+@pytest.fixture(scope="session")
+def fmus(fmu_paths):
+    extracted = {name: ExtractedFmu(path) for name, path in fmu_paths.items()}
+    yield extracted
+    for fmu in extracted.values():
+        fmu.cleanup()
+
+
+# -- validity and documentation -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ALL_FMUS)
+def test_fmpy_validate_finds_no_problem(fmu_paths, name):
+    assert validate_fmu(str(fmu_paths[name])) == []
+
+
+@pytest.mark.parametrize("name", ALL_FMUS)
+def test_model_description_is_complete(fmu_paths, name):
+    with zipfile.ZipFile(fmu_paths[name]) as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+        docs = z.read("documentation/index.html").decode()
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    assert root.find("CoSimulation").get("canGetAndSetFMUstate") == "true"
+    assert float(root.find("DefaultExperiment").get("stepSize")) == 1e-3
+    variables = list(root.find("ModelVariables"))
+    for sv in variables:
+        assert sv.get("description"), sv.get("name")
+        assert sv.get("variability"), sv.get("name")
+        real = sv.find("Real")
+        if real is not None:
+            assert real.get("unit") in units, sv.get("name")
+        assert sv.get("name") in docs
+    outputs = [sv for sv in variables if sv.get("causality") == "output"]
+    structure = root.find("ModelStructure")
+    assert len(structure.find("Outputs")) == len(outputs) > 0
+    assert len(structure.find("InitialUnknowns")) == len(outputs)
+
+
+# -- each FMU alone equals its core ---------------------------------------------------------------
+
+DISTURBANCE_PARAMS = {
+    "F0": [0.4, 0.4, 1.0],
+    "A": [0.2, 0.2, 0.8],
+    "omega": 0.785,
+    "pulse_F": [0.0, 0.0, -50.0],
+    "pulse_start": 0.2,
+    "pulse_duration": 0.3,
+    "hand_stiffness": 5000.0,
+    "hand_damping": 200.0,
+    "hand_on": 0.35,
+    "hand_off": 0.8,
+}
+
+
+def _pv_signal(t: float) -> np.ndarray:
+    return np.array([0.1 * np.sin(3 * t), -0.2 + 0.05 * t, 0.3 * t * t, 0.3 * np.cos(3 * t), 0.05, 0.6 * t])
+
+
+def _as_core_params(params: dict) -> dict:
+    return {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in params.items()}
+
+
+def test_disturbance_fmu_equals_core(fmus):
+    steps = 1000
+    out = run_fmu(fmus["Disturbance"], DISTURBANCE_PARAMS, ("p", "v"), ("F",), _pv_signal, steps)
+    core = DisturbanceSource(_as_core_params(DISTURBANCE_PARAMS))
+    ref = np.zeros((steps, 3))
+    for i in range(steps):
+        u = _pv_signal(i * H)
+        core.outputs(i * H, u, ref[i])
+        core.step(i * H, H, u)
+    assert np.abs(out - ref).max() < 1e-9
+    assert np.abs(ref).max() > 40.0  # the pulse and the hand were active
+
+
+@pytest.mark.parametrize("robot", ["cartesian3", "panda"])
+def test_arm_fmu_equals_core(fmus, robot):
+    model = load_robot(robot)
+    n = model.nq
+    params = {"payload_mass": 0.3, "viscous_friction": [0.5] * n, "coulomb_friction": [0.2] * n}
+    g0 = pin.computeGeneralizedGravity(model.model, model.model.createData(), model.q_home)
+
+    def signal(t):
+        return np.r_[g0 + 0.5 * np.sin(2 * t + np.arange(n)), [2.0 * np.sin(t), 0.0, -1.0]]
+
+    steps = 500
+    out = run_fmu(fmus[f"Arm_{robot}"], params, ("tau", "F_ext"), ("q", "qd", "p", "v"), signal, steps)
+    core = ArmModel(model, _as_core_params(params))
+    ref = np.zeros((steps, out.shape[1]))
+    for i in range(steps):
+        u = signal(i * H)
+        core.outputs(i * H, u, ref[i])
+        core.step(i * H, H, u)
+    assert np.abs(out - ref).max() < 1e-9
+    assert np.abs(out[-1, :n] - out[0, :n]).max() > 1e-3  # it moved
+
+
+# -- rollback, instances ----------------------------------------------------------------------------
+
+
+def _rollback_case(name: str):
+    if name == "Disturbance":
+        return DISTURBANCE_PARAMS | {"hand_on": 1.2, "hand_off": 1.6}, ("p", "v"), ("F",), _pv_signal
+    robot = name.split("_")[1]
+    model = load_robot(robot)
+    g0 = pin.computeGeneralizedGravity(model.model, model.model.createData(), model.q_home)
+    return (
+        {"payload_mass": 0.2},
+        ("tau", "F_ext"),
+        ("q", "qd", "p", "v"),
+        lambda t: np.r_[g0 + 0.3 * np.sin(t), [0.0, 1.0, 0.0]],
+    )
+
+
+@pytest.mark.parametrize("name", ["Disturbance", "Arm_cartesian3", "Arm_panda"])
+def test_state_rollback_is_bit_identical(fmus, name):
+    params, inputs, outputs, signal = _rollback_case(name)
+    inst = FmuInstance(fmus[name], "rollback", logging=True)
+    try:
+        inst.initialize(params)
+        u, y = inst.port(*inputs), inst.port(*outputs)
+
+        def run(seconds):
+            rows = []
+            for _ in range(round(seconds / H)):
+                u.set(signal(inst.time))
+                rows.append(y.get().copy())
+                inst.step(H)
+            return np.array(rows)
+
+        run(1.0)
+        state, t_saved = inst.get_state(), inst.time
+        serialized = inst.slave.serializeFMUState(state)
+        first = run(1.0)
+        inst.set_state(state, t_saved)
+        again = run(1.0)
+        inst.set_state(inst.slave.deserializeFMUState(serialized), t_saved)
+        from_bytes = run(1.0)
+        inst.slave.freeFMUState(state)
+    finally:
+        inst.free()
+    assert np.array_equal(first, again)
+    assert np.array_equal(first, from_bytes)
+    assert np.ptp(first, axis=0).max() > 0.0
+
+
+def test_two_instances_are_independent(fmus):
+    a = FmuInstance(fmus["Arm_panda"], "a")
+    b = FmuInstance(fmus["Arm_panda"], "b")
+    try:
+        a.initialize({"payload_mass": 0.0})
+        b.initialize({"payload_mass": 2.0})
+        for inst in (a, b):
+            for _ in range(200):
+                inst.step(H)
+        qa, qb = a.get("q"), b.get("q")
+        a2 = FmuInstance(fmus["Arm_panda"], "a2")
+        a2.initialize({"payload_mass": 0.0})
+        for _ in range(200):
+            a2.step(H)
+        assert np.array_equal(a2.get("q"), qa)
+        assert np.abs(qa - qb).max() > 1e-3
+        a2.free()
+    finally:
+        a.free()
+        b.free()
+
+
+@pytest.mark.parametrize("name", ["Disturbance", "Arm_panda"])
+def test_hundred_instantiate_free_cycles(fmus, name):
+    for k in range(100):
+        inst = FmuInstance(fmus[name], f"cycle{k}")
+        inst.initialize({})
+        inst.step(H)
+        inst.free()
+
+
+# -- the arm's physics through the FMU --------------------------------------------------------------
+
+
+def test_arm_held_by_gravity_torque_stays_still(fmus):
+    """tau = Pinocchio's gravity torque g(q) of the measured q, 10 s at 1 ms: p moves < 1e-6 m."""
+    model = load_robot("panda")
+    data = model.model.createData()
+    inst = FmuInstance(fmus["Arm_panda"], "gravity")
+    try:
+        inst.initialize({})
+        tau, q, p = inst.port("tau"), inst.port("q"), inst.port("p")
+        p0 = p.get().copy()
+        drift = 0.0
+        for _ in range(10_000):
+            tau.set(pin.computeGeneralizedGravity(model.model, data, q.get()))
+            inst.step(H)
+            drift = max(drift, np.linalg.norm(p.get() - p0))
+    finally:
+        inst.free()
+    assert drift < 1e-6
+
+
+def test_arm_energy_is_conserved_without_torque_and_friction(fmus):
+    """tau = 0, no friction: total energy drifts < 1e-6 (relative) over 2 s of free motion."""
+    model = load_robot("panda")
+    data = model.model.createData()
+    inst = FmuInstance(fmus["Arm_panda"], "energy")
+
+    def energy(q, qd):
+        return pin.computeKineticEnergy(model.model, data, q, qd) + pin.computePotentialEnergy(model.model, data, q)
+
+    try:
+        inst.initialize({})
+        q, qd = inst.port("q"), inst.port("qd")
+        e0 = energy(q.get(), qd.get())
+        worst = 0.0
+        for _ in range(2000):
+            inst.step(H)
+            worst = max(worst, abs(energy(q.get(), qd.get()) - e0))
+        moved = np.abs(q.get() - model.q_home).max()
+    finally:
+        inst.free()
+    assert moved > 0.1  # it fell
+    assert worst / abs(e0) < 1e-6
+
+
+# -- bad input -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+@pytest.mark.parametrize("name,inputs", [("Disturbance", "p[2]"), ("Arm_panda", "tau[3]")])
+def test_non_finite_input_fails_the_step_with_a_message(fmus, name, inputs, bad):
+    inst = FmuInstance(fmus[name], "bad_input", logging=True)
+    try:
+        inst.initialize({})
+        inst.step(H)
+        outputs_before = inst.port(*fmus[name].output_names()).get().copy()
+        inst.set(inputs, bad)
+        with pytest.raises(FmuError, match=r"doStep.*" + inputs.replace("[", r"\[").replace("]", r"\]")):
+            inst.step(H)
+        outputs_after = inst.port(*fmus[name].output_names()).get()
+        assert np.isfinite(outputs_after).all()
+        assert np.array_equal(outputs_before, outputs_after)
+    finally:
+        inst.free()
+
+
+@pytest.mark.parametrize(
+    "name,parameter,value",
+    [
+        ("Disturbance", "hand_stiffness", -1.0),
+        ("Disturbance", "pulse_duration", 0.0),
+        ("Disturbance", "force_table", "/nonexistent/forces.csv"),
+        ("Arm_panda", "payload_mass", -0.5),
+        ("Arm_panda", "h_max", 0.0),
+        ("Arm_panda", "viscous_friction[2]", -1.0),
+    ],
+)
+def test_bad_parameter_is_reported_at_initialization(fmus, name, parameter, value):
+    inst = FmuInstance(fmus[name], "bad_parameter", logging=True)
+    try:
+        inst.initialize({parameter: value})
+        errors = [m for m in inst.messages if m.startswith("[error]")]
+        assert errors and parameter.split("[")[0] in errors[0] and str(value) in errors[0]
+        with pytest.raises(FmuError, match="refused: bad parameter"):
+            inst.step(H)
+    finally:
+        inst.free()
