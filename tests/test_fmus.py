@@ -15,7 +15,9 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from fmu_sources.controller import ControllerCore
 from fmu_sources.disturbance import DisturbanceSource
+from fmu_sources.reference import ReferenceGenerator
 from plant.arm import ArmModel
 from plant.robots import load_robot
 from tests.fmu_fixtures import H, build_all, run_fmu
@@ -132,13 +134,66 @@ def test_arm_fmu_equals_core(fmus, robot):
     assert np.abs(out[-1, :n] - out[0, :n]).max() > 1e-3  # it moved
 
 
+def _p_signal(t: float) -> np.ndarray:
+    """A robot that lags and is pushed: |p - y| crosses c_sig = 0.13 m around t = 0.3 s."""
+    return np.array([0.05 * np.sin(5 * t), -0.2 + 0.4 * t, -0.2 + 0.1 * t])
+
+
+def test_coupled_dmp_fmu_equals_core(fmus):
+    steps = 1000
+    params = {"a_sig": 300.0, "c_sig": 0.13, "g": [0.4, 0.2, 0.2], "tau": 4.0}
+    outputs = ("y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a")
+    out = run_fmu(fmus["CoupledDmp"], params, ("p",), outputs, _p_signal, steps)
+    core = ReferenceGenerator(_as_core_params(params))
+    ref = np.zeros((steps, 17))
+    for i in range(steps):
+        u = _p_signal(i * H)
+        core.outputs(i * H, u, ref[i])
+        core.step(i * H, H, u)
+    assert np.abs(out - ref).max() < 1e-9
+    assert out[:, 16].max() > 10 * 4.0  # the phase stop acted (tau_a >> tau)
+
+
+def _q_signal(robot_name: str):
+    model = load_robot(robot_name)
+    q0 = model.q_home
+    n = model.nq
+
+    def signal(t):
+        return np.r_[q0 + 0.05 * np.sin(2 * t + np.arange(n)), 0.1 * np.cos(2 * t + np.arange(n))]
+
+    return model, signal
+
+
+@pytest.mark.parametrize("robot", ["cartesian3", "panda"])
+def test_controller_fmu_equals_core(fmus, robot):
+    model, signal = _q_signal(robot)
+    steps = 600
+    outputs = (f"tau[1..{model.nq}]", "p", "v", "y", "y_d", "e", "s", "tau_a")
+    params = {"nominal_payload_mass": 0.1}
+    out = run_fmu(fmus[f"CoupledDmpController_{robot}"], params, ("q", "qd"), outputs, signal, steps)
+    core = ControllerCore(model, _as_core_params(params))
+    ref = np.zeros((steps, model.nq + 17))
+    for i in range(steps):
+        u = signal(i * H)
+        core.outputs(i * H, u, ref[i])
+        core.step(i * H, H, u)
+    assert np.abs(out - ref).max() < 1e-9
+    assert np.abs(out[:, : model.nq]).max() > 1.0  # real torques
+
+
 # -- rollback, instances ----------------------------------------------------------------------------
 
 
 def _rollback_case(name: str):
     if name == "Disturbance":
         return DISTURBANCE_PARAMS | {"hand_on": 1.2, "hand_off": 1.6}, ("p", "v"), ("F",), _pv_signal
+    if name == "CoupledDmp":
+        return {}, ("p",), ("y", "y_dot", "y_d", "e", "s", "tau_a"), _p_signal
     robot = name.split("_")[1]
+    if name.startswith("CoupledDmpController"):
+        model, signal = _q_signal(robot)
+        return {}, ("q", "qd"), (f"tau[1..{model.nq}]", "y", "s", "tau_a"), signal
     model = load_robot(robot)
     g0 = pin.computeGeneralizedGravity(model.model, model.model.createData(), model.q_home)
     return (
@@ -149,7 +204,7 @@ def _rollback_case(name: str):
     )
 
 
-@pytest.mark.parametrize("name", ["Disturbance", "Arm_cartesian3", "Arm_panda"])
+@pytest.mark.parametrize("name", ALL_FMUS)
 def test_state_rollback_is_bit_identical(fmus, name):
     params, inputs, outputs, signal = _rollback_case(name)
     inst = FmuInstance(fmus[name], "rollback", logging=True)
@@ -203,7 +258,7 @@ def test_two_instances_are_independent(fmus):
         b.free()
 
 
-@pytest.mark.parametrize("name", ["Disturbance", "Arm_panda"])
+@pytest.mark.parametrize("name", ["Disturbance", "Arm_panda", "CoupledDmpController_panda"])
 def test_hundred_instantiate_free_cycles(fmus, name):
     for k in range(100):
         inst = FmuInstance(fmus[name], f"cycle{k}")
@@ -262,7 +317,10 @@ def test_arm_energy_is_conserved_without_torque_and_friction(fmus):
 
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
-@pytest.mark.parametrize("name,inputs", [("Disturbance", "p[2]"), ("Arm_panda", "tau[3]")])
+@pytest.mark.parametrize(
+    "name,inputs",
+    [("Disturbance", "p[2]"), ("Arm_panda", "tau[3]"), ("CoupledDmp", "p[1]"), ("CoupledDmpController_panda", "qd[7]")],
+)
 def test_non_finite_input_fails_the_step_with_a_message(fmus, name, inputs, bad):
     inst = FmuInstance(fmus[name], "bad_input", logging=True)
     try:
@@ -288,6 +346,16 @@ def test_non_finite_input_fails_the_step_with_a_message(fmus, name, inputs, bad)
         ("Arm_panda", "payload_mass", -0.5),
         ("Arm_panda", "h_max", 0.0),
         ("Arm_panda", "viscous_friction[2]", -1.0),
+        ("CoupledDmp", "tau", 0.0),
+        ("CoupledDmp", "tau", -4.0),
+        ("CoupledDmp", "c_sig", 0.0),
+        ("CoupledDmp", "k", -1600.0),
+        ("CoupledDmp", "demo_file", "/nonexistent/demo.csv"),
+        ("CoupledDmp", "formulation", "spline"),
+        ("CoupledDmpController_panda", "K_d[2]", -200.0),
+        ("CoupledDmpController_panda", "c_sig", -0.05),
+        ("CoupledDmpController_panda", "law", "magic"),
+        ("CoupledDmpController_cartesian3", "D_d[1]", -20.0),
     ],
 )
 def test_bad_parameter_is_reported_at_initialization(fmus, name, parameter, value):
@@ -300,3 +368,48 @@ def test_bad_parameter_is_reported_at_initialization(fmus, name, parameter, valu
             inst.step(H)
     finally:
         inst.free()
+
+
+@pytest.mark.parametrize(
+    "content,problem",
+    [
+        ("t,x,y,z\n0,0,0,0\n", "sample"),
+        ("t,x,y\n0,0,0\n1,1,1\n", "column"),
+        ("t,x,y,z\n0,0,0,0\n0.5,1,nan,1\n", "non-finite"),
+    ],
+)
+def test_malformed_demo_file_is_reported_at_initialization(fmus, tmp_path, content, problem):
+    demo = tmp_path / "demo.csv"
+    demo.write_text(content)
+    inst = FmuInstance(fmus["CoupledDmp"], "bad_demo", logging=True)
+    try:
+        inst.initialize({"demo_file": str(demo)})
+        errors = [m for m in inst.messages if m.startswith("[error]")]
+        assert errors and "demo" in errors[0] and problem in errors[0]
+        with pytest.raises(FmuError, match="refused: bad parameter"):
+            inst.step(H)
+    finally:
+        inst.free()
+
+
+def test_demo_file_is_learned(fmus, tmp_path):
+    """A CSV demonstration reproduces the synthetic one it was written from."""
+    from fmu_sources import dmp
+
+    demo = tmp_path / "demo.csv"
+    dmp.to_csv(dmp.minimum_jerk([0.0, -0.2, -0.2], [0.4, 0.2, 0.2], duration=4.0, samples=2001), demo)
+    p0 = np.array([0.0, -0.2, -0.2])
+    runs = [
+        run_fmu(fmus["CoupledDmp"], params, ("p",), ("y_d",), lambda t: p0, 5000, name="demo")
+        for params in ({"demo_file": str(demo)}, {})
+    ]
+    assert np.abs(runs[0] - runs[1]).max() < 1e-3
+
+
+def test_unknown_robot_is_refused_by_the_build(tmp_path, capsys):
+    from co_sim.cli import main
+
+    assert main(["build", "--out", str(tmp_path), "--robot", "ur5"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown robot 'ur5'" in err and "cartesian3" in err
+    assert not list(tmp_path.glob("*.fmu"))
