@@ -1,0 +1,206 @@
+"""The fixed-step co-simulation master on fmpy's FMU2Slave.
+
+Ordering (Gauss-Seidel on the outputs, the convention of every runner of this project), at each
+communication point t_k = k h:
+
+1. read the outputs of the components without direct feedthrough (the arm: q, qd, p, v at t_k);
+2. for the components with direct feedthrough, in the order of their connections (disturbance and
+   controller): set their inputs from what was read, read their outputs (F(t_k), tau(t_k));
+3. set the inputs of the components without feedthrough (the arm's tau and F_ext);
+4. doStep(t_k, h) on every component: each holds its inputs over [t_k, t_k + h].
+
+So the torque applied over a step is computed from the arm's state at its start, as a sampled-data
+controller does, with no extra delay. Value references are resolved once; per step there is one
+batched getReal per component, one batched setReal per component with inputs, and one doStep each;
+connections are index maps applied with ``np.take`` into preallocated buffers. Results stay in one
+numpy array (time and every output of every component, named ``Component.variable``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from co_sim.progress import Progress
+from co_sim.results import Results
+from co_sim.system import System
+
+
+@dataclass
+class _Wire:
+    """Copy source outputs (indices into the source's output buffer) into a slice of the target's inputs."""
+
+    source_values: np.ndarray
+    source_index: np.ndarray
+    target_view: np.ndarray
+
+
+class _Node:
+    def __init__(self, name: str, instance: FmuInstance) -> None:
+        self.name = name
+        self.instance = instance
+        self.output_names = instance.extracted.output_names()
+        self.outputs = instance.port(*self.output_names)
+        self.feedthrough = any(u.dependencies != [] for u in instance.extracted.description.outputs)
+        self.inputs = None
+        self.wires: list[_Wire] = []
+
+    def pull(self) -> None:
+        """Gather the connected inputs from the sources' output buffers and set them."""
+        for w in self.wires:
+            np.take(w.source_values, w.source_index, out=w.target_view)
+        self.inputs.set()
+
+
+def resolve_fmu(fmu: str, fmu_dir: Path) -> Path:
+    """A component's FMU: a path to a .fmu file, or a model name built into ``fmu_dir``."""
+    if fmu.endswith(".fmu"):
+        path = Path(fmu)
+    else:
+        path = fmu_dir / f"{fmu}.fmu"
+    if not path.is_file():
+        raise ValueError(f"FMU {fmu!r} not found at {path} (run `dmp-cosim build`)")
+    return path
+
+
+class Master:
+    """Instantiates the FMUs of a :class:`System` and wires them; :meth:`run` co-simulates it once."""
+
+    def __init__(self, system: System, fmu_dir: str | Path = "build/fmus", logging: bool = True) -> None:
+        self.system = system
+        self.fmu_dir = Path(fmu_dir)
+        self._extracted: dict[str, ExtractedFmu] = {}
+        self.nodes: list[_Node] = []
+        for component in system.components:
+            path = resolve_fmu(component.fmu, self.fmu_dir)
+            fmu = self._extracted.get(str(path)) or ExtractedFmu(path)
+            self._extracted[str(path)] = fmu
+            self.nodes.append(_Node(component.name, FmuInstance(fmu, component.name, logging=logging)))
+        self._by_name = {n.name: n for n in self.nodes}
+        self._wire()
+        self._order()
+        self.column_names = ["time"] + [f"{n.name}.{v}" for n in self.nodes for v in n.output_names]
+        self._initialized = False
+
+    def _wire(self) -> None:
+        targets: dict[str, list[tuple[list[str], _Node, list[int]]]] = {}
+        for connection in self.system.connections:
+            (src_c, src_v), (dst_c, dst_v) = connection.endpoints()
+            src, dst = self._by_name[src_c], self._by_name[dst_c]
+            src_names = src.instance.extracted.names(src_v)
+            dst_names = dst.instance.extracted.names(dst_v)
+            if len(src_names) != len(dst_names):
+                raise ValueError(f"connection {connection.source} -> {connection.target}: sizes differ")
+            for n in src_names:
+                if n not in src.output_names:
+                    raise ValueError(f"connection {connection.source}: {src_c}.{n} is not an output")
+            for n in dst_names:
+                if dst.instance.extracted.variables[n].causality != "input":
+                    raise ValueError(f"connection {connection.target}: {dst_c}.{n} is not an input")
+            index = [src.output_names.index(n) for n in src_names]
+            targets.setdefault(dst_c, []).append((dst_names, src, index))
+        for dst_name, items in targets.items():
+            dst = self._by_name[dst_name]
+            names = [n for dst_names, _, _ in items for n in dst_names]
+            if len(set(names)) != len(names):
+                raise ValueError(f"an input of {dst_name} is connected twice")
+            dst.inputs = dst.instance.port(*names)
+            offset = 0
+            for dst_names, src, index in items:
+                view = dst.inputs.values[offset : offset + len(dst_names)]
+                dst.wires.append(_Wire(src.outputs.values, np.array(index, dtype=np.intp), view))
+                offset += len(dst_names)
+
+    def _order(self) -> None:
+        """Gauss-Seidel order: state-only outputs first, then feedthrough components topologically."""
+        self.free_nodes = [n for n in self.nodes if not n.feedthrough]
+        pending = [n for n in self.nodes if n.feedthrough]
+        ordered: list[_Node] = []
+        while pending:
+            ready = [
+                n
+                for n in pending
+                if all(w.source_values is not m.outputs.values for w in n.wires for m in pending if m is not n)
+            ]
+            if not ready:
+                raise ValueError(f"algebraic loop between {', '.join(n.name for n in pending)}")
+            ordered += ready
+            pending = [n for n in pending if n not in ready]
+        self.feedthrough_nodes = ordered
+
+    def _initialize(self, parameters: dict[str, dict]) -> None:
+        if self._initialized:
+            raise RuntimeError("a Master runs once; create a new one for the next run")
+        for node in self.nodes:
+            node.instance.messages.clear()
+            node.instance.enter_initialization(parameters.get(node.name, {}))
+        for node in self.nodes:
+            node.instance.exit_initialization()
+            bad = [m for m in node.instance.messages if m.startswith("[error]")]
+            if bad:
+                raise ValueError(f"{node.name}: {bad[0]}")
+        self._initialized = True
+
+    def run(self, progress: Progress | None = None, parameters: dict[str, dict] | None = None) -> Results:
+        """Co-simulate from 0 to stop_time; the parameters default to the system's."""
+        system = self.system
+        params = parameters or {c.name: c.parameters for c in system.components}
+        self._initialize(params)
+        h = system.step_size
+        steps = int(round(system.stop_time / h))
+        data = np.empty((steps + 1, len(self.column_names)))
+        columns = []
+        col = 1
+        for node in self.nodes:
+            columns.append((node.outputs.values, data[:, col : col + node.outputs.size]))
+            col += node.outputs.size
+        free, feed, nodes = self.free_nodes, self.feedthrough_nodes, self.nodes
+        free_inputs = [n for n in free if n.inputs is not None]
+        progress = progress or Progress(steps, label="co-simulation", enabled=False)
+        t = 0.0
+        try:
+            for k in range(steps + 1):
+                t = k * h
+                for n in free:
+                    n.outputs.get()
+                for n in feed:
+                    if n.inputs is not None:
+                        n.pull()
+                    n.outputs.get()
+                data[k, 0] = t
+                for values, target in columns:
+                    target[k] = values
+                if k == steps:
+                    break
+                for n in free_inputs:
+                    n.pull()
+                for n in nodes:
+                    n.instance.time = t
+                    n.instance.step(h)
+                progress.update(k + 1)
+        except FmuError as err:
+            raise RuntimeError(f"co-simulation failed at t = {t:.4f} s: {err}") from None
+        finally:
+            progress.close()
+        return Results(self.column_names, data)
+
+    def close(self) -> None:
+        for node in self.nodes:
+            node.instance.free()
+        for fmu in self._extracted.values():
+            fmu.cleanup()
+
+    def __enter__(self) -> Master:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def simulate(system: System, fmu_dir: str | Path = "build/fmus", progress: Progress | None = None) -> Results:
+    """Instantiate, co-simulate and free: one run of ``system``."""
+    with Master(system, fmu_dir) as master:
+        return master.run(progress)

@@ -1,0 +1,103 @@
+"""Named scenarios: a system (TOML, possibly ``extends`` a shared one) and the schemes it runs.
+
+A scenario file adds to a system file a ``title`` and ``[schemes.<name>]`` tables of parameter
+overrides ``"Component.parameter" = value`` (e.g. proposed: coupling = true, conventional: false).
+The shipped scenarios live in ``co_sim/scenarios/``; a path to any TOML file works too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from co_sim.master import Master
+from co_sim.progress import Progress
+from co_sim.results import Results
+from co_sim.system import System, read_toml, system_from_dict
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+PAPER_SCENARIOS = (
+    "paper-bounded",
+    "paper-collision",
+    "paper-stiff-conventional",
+    "experiment-payload",
+    "experiment-human-stop",
+    "experiment-contact",
+)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    title: str
+    system: System
+    schemes: dict[str, dict[str, object]]
+
+    def scheme_system(self, scheme: str, overrides: dict[str, object] | None = None) -> System:
+        if scheme not in self.schemes:
+            raise ValueError(f"scenario {self.name!r} has no scheme {scheme!r}; schemes: {', '.join(self.schemes)}")
+        return self.system.with_parameters({**self.schemes[scheme], **(overrides or {})})
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for key, value in extra.items():
+        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _read_with_extends(path: Path, depth: int = 0) -> dict:
+    doc = read_toml(path)
+    parent = doc.pop("extends", None)
+    if parent is None:
+        return doc
+    if depth > 5:
+        raise ValueError(f"{path}: 'extends' nests too deep")
+    return _merge(_read_with_extends(path.parent / parent, depth + 1), doc)
+
+
+def scenario_path(name: str) -> Path:
+    path = Path(name)
+    if path.suffix == ".toml":
+        return path
+    path = SCENARIO_DIR / f"{name}.toml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml") if not p.stem.startswith("system-")))
+        raise ValueError(f"unknown scenario {name!r}; shipped scenarios: {known}")
+    return path
+
+
+def load_scenario(name: str) -> Scenario:
+    """A shipped scenario by name, or a TOML file by path."""
+    path = scenario_path(name)
+    doc = _read_with_extends(path)
+    schemes = doc.pop("schemes", None) or {"default": {}}
+    title = str(doc.pop("title", path.stem))
+    system = system_from_dict(doc, base=path.parent)
+    for scheme, overrides in schemes.items():
+        system.with_parameters(overrides)  # ValueError on a bad override now, not mid-run
+    return Scenario(path.stem, title, system, schemes)
+
+
+def run_scheme(
+    scenario: Scenario,
+    scheme: str,
+    fmu_dir: str | Path = "build/fmus",
+    overrides: dict[str, object] | None = None,
+    progress: bool = False,
+) -> Results:
+    """Co-simulate one scheme of ``scenario`` on the built FMUs."""
+    system = scenario.scheme_system(scheme, overrides)
+    steps = int(round(system.stop_time / system.step_size))
+    with Master(system, fmu_dir) as master:
+        return master.run(Progress(steps, label=f"{scenario.name} {scheme:>12s}", enabled=progress))
+
+
+def write_json(path: Path, doc: dict) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_text(json.dumps(doc, indent=2, sort_keys=True))
+    os.replace(tmp, path)
+    return path

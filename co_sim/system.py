@@ -1,0 +1,140 @@
+"""A co-simulation system: components (an FMU and parameter values) and connections by name.
+
+Buildable in Python or loadable from TOML::
+
+    stop_time = 10.0
+    step_size = 0.001
+    connections = [["Arm.q[1..3]", "Controller.q[1..3]"], ["Controller.tau[1..3]", "Arm.tau[1..3]"]]
+
+    [components.Arm]
+    fmu = "Arm_cartesian3"              # a built FMU's model name (build/fmus/<name>.fmu) or a path
+    parameters = { q0 = [0.0, -0.2, -0.2] }
+
+Connections go from an output to an input; a vector is written ``p[1..3]`` (or ``p[2]`` for one
+element). Parameter values are numbers, booleans, strings or lists (vectors).
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+_ENDPOINT = re.compile(r"^(?P<component>[A-Za-z_]\w*)\.(?P<variable>[A-Za-z_]\w*(\[\d+(\.\.\d+)?\])?)$")
+
+
+@dataclass(frozen=True)
+class Component:
+    """One FMU instance of the system."""
+
+    name: str
+    fmu: str  # model name of a built FMU, or a path to a .fmu file
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """output ``source`` ("Component.var[1..3]") feeds input ``target``."""
+
+    source: str
+    target: str
+
+    def endpoints(self) -> tuple[tuple[str, str], tuple[str, str]]:
+        return split_endpoint(self.source), split_endpoint(self.target)
+
+
+@dataclass(frozen=True)
+class System:
+    components: tuple[Component, ...]
+    connections: tuple[Connection, ...]
+    stop_time: float = 10.0
+    step_size: float = 1e-3
+
+    def __post_init__(self) -> None:
+        names = [c.name for c in self.components]
+        if len(set(names)) != len(names):
+            raise ValueError(f"component names must be unique, got {names}")
+        if not (self.step_size > 0.0 and self.stop_time > 0.0):
+            raise ValueError(f"step_size and stop_time must be > 0, got {self.step_size}, {self.stop_time}")
+        for connection in self.connections:
+            for component, _ in connection.endpoints():
+                if component not in names:
+                    raise ValueError(f"connection {connection.source} -> {connection.target}: no component {component!r}")
+
+    def component(self, name: str) -> Component:
+        for c in self.components:
+            if c.name == name:
+                return c
+        raise ValueError(f"no component {name!r}; components: {', '.join(c.name for c in self.components)}")
+
+    def with_parameters(self, overrides: dict[str, object]) -> System:
+        """A copy with ``{"Component.parameter": value}`` applied."""
+        components = {c.name: dict(c.parameters) for c in self.components}
+        for key, value in overrides.items():
+            component, parameter = split_endpoint(key)
+            self.component(component)
+            components[component][parameter] = value
+        return replace(
+            self, components=tuple(replace(c, parameters=components[c.name]) for c in self.components)
+        )
+
+
+def split_endpoint(text: str) -> tuple[str, str]:
+    """"Arm.q[1..3]" -> ("Arm", "q[1..3]"); ValueError naming the text when malformed."""
+    match = _ENDPOINT.match(text.strip())
+    if not match:
+        raise ValueError(f"{text!r} is not 'Component.variable' (vectors as 'p[1..3]')")
+    return match["component"], match["variable"]
+
+
+def system_from_dict(doc: dict, base: Path | None = None) -> System:
+    """A :class:`System` from a parsed TOML document (keys: components, connections, stop_time, step_size)."""
+    if "components" not in doc or not isinstance(doc["components"], dict):
+        raise ValueError("a system needs a [components.<name>] table per component")
+    components = []
+    for name, table in doc["components"].items():
+        if "fmu" not in table:
+            raise ValueError(f"component {name!r} has no 'fmu'")
+        fmu = str(table["fmu"])
+        if fmu.endswith(".fmu") and base is not None and not Path(fmu).is_absolute():
+            fmu = str(base / fmu)
+        components.append(Component(name, fmu, dict(table.get("parameters", {}))))
+    connections = []
+    for item in doc.get("connections", []):
+        if not (isinstance(item, list) and len(item) == 2):
+            raise ValueError(f"a connection is [source, target], got {item!r}")
+        connections.append(Connection(str(item[0]), str(item[1])))
+    return System(
+        tuple(components),
+        tuple(connections),
+        stop_time=float(doc.get("stop_time", 10.0)),
+        step_size=float(doc.get("step_size", 1e-3)),
+    )
+
+
+def load_system(path: str | Path) -> System:
+    path = Path(path)
+    return system_from_dict(read_toml(path), base=path.parent)
+
+
+def read_toml(path: Path) -> dict:
+    if not path.is_file():
+        raise ValueError(f"file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: {err}") from None
+
+
+def parse_assignment(text: str) -> tuple[str, object]:
+    """"Controller.K_d=[200, 200, 200]" -> ("Controller.K_d", [200, 200, 200]); bare words are strings."""
+    key, sep, raw = text.partition("=")
+    if not sep:
+        raise ValueError(f"--set expects Component.parameter=value, got {text!r}")
+    split_endpoint(key)
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key.strip(), value
