@@ -40,6 +40,25 @@ def _cmd_build(args) -> int:
     return 0
 
 
+def _cmd_run(args) -> int:
+    from co_sim.run import run_scenario
+    from co_sim.system import parse_assignment
+
+    overrides = dict(parse_assignment(text) for text in args.set or [])
+    result = run_scenario(args.scenario, args.out, overrides, fmu_dir=args.fmu_dir, plots=not args.no_plots)
+    print(json.dumps({"scenario": result["scenario"], "out": result["out"], "schemes": result["schemes"]}, indent=2))
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from co_sim.reproduce import reproduce
+
+    result = reproduce(args.out, fmu_dir=args.fmu_dir)
+    print(open(result["summary"]).read())
+    print(f"written: {result['summary']}")
+    return 0 if result["passed"] == len(result["claims"]) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dmp-cosim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -55,6 +74,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     build.add_argument("--force", action="store_true", help="rebuild even when up to date")
     build.set_defaults(func=_cmd_build)
+
+    run = sub.add_parser("run", help="co-simulate a scenario (every scheme): CSV results, metrics JSON, figures")
+    run.add_argument("scenario", help="a shipped scenario (paper-bounded, ...) or a scenario TOML file")
+    run.add_argument("--set", action="append", metavar="Component.param=value", help="override a parameter")
+    run.add_argument("--out", default=None, help="output folder (default: results/SCENARIO)")
+    run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+    run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.set_defaults(func=_cmd_run)
+
+    rep = sub.add_parser("reproduce", help="run every paper scenario and write results/paper/summary.md")
+    rep.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
+    rep.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+    rep.set_defaults(func=_cmd_reproduce)
 
     bench = sub.add_parser("bench", help="print micro-benchmarks")
     bench.add_argument("what", choices=["dmp", "fmu"], help="what to benchmark")

@@ -76,7 +76,7 @@ def load_scenario(name: str) -> Scenario:
     schemes = doc.pop("schemes", None) or {"default": {}}
     title = str(doc.pop("title", path.stem))
     system = system_from_dict(doc, base=path.parent)
-    for scheme, overrides in schemes.items():
+    for overrides in schemes.values():
         system.with_parameters(overrides)  # ValueError on a bad override now, not mid-run
     return Scenario(path.stem, title, system, schemes)
 

@@ -60,7 +60,9 @@ class System:
         for connection in self.connections:
             for component, _ in connection.endpoints():
                 if component not in names:
-                    raise ValueError(f"connection {connection.source} -> {connection.target}: no component {component!r}")
+                    raise ValueError(
+                        f"connection {connection.source} -> {connection.target}: no component {component!r}"
+                    )
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -75,13 +77,11 @@ class System:
             component, parameter = split_endpoint(key)
             self.component(component)
             components[component][parameter] = value
-        return replace(
-            self, components=tuple(replace(c, parameters=components[c.name]) for c in self.components)
-        )
+        return replace(self, components=tuple(replace(c, parameters=components[c.name]) for c in self.components))
 
 
 def split_endpoint(text: str) -> tuple[str, str]:
-    """"Arm.q[1..3]" -> ("Arm", "q[1..3]"); ValueError naming the text when malformed."""
+    """ "Arm.q[1..3]" -> ("Arm", "q[1..3]"); ValueError naming the text when malformed."""
     match = _ENDPOINT.match(text.strip())
     if not match:
         raise ValueError(f"{text!r} is not 'Component.variable' (vectors as 'p[1..3]')")
@@ -128,7 +128,7 @@ def read_toml(path: Path) -> dict:
 
 
 def parse_assignment(text: str) -> tuple[str, object]:
-    """"Controller.K_d=[200, 200, 200]" -> ("Controller.K_d", [200, 200, 200]); bare words are strings."""
+    """ "Controller.K_d=[200, 200, 200]" -> ("Controller.K_d", [200, 200, 200]); bare words are strings."""
     key, sep, raw = text.partition("=")
     if not sep:
         raise ValueError(f"--set expects Component.parameter=value, got {text!r}")

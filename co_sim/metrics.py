@@ -1,0 +1,64 @@
+"""Metrics of one co-simulation run, as the paper reports them (Sec. IV and V).
+
+All on the true end-effector position p of the arm and the controller's outputs:
+
+* tracking error e_t = p - y_d (paper Figs. 4, 7, 10, 15): final, max, RMS after a transient;
+* apparent stiffness K_a = max |F| / max |e_t| (Sec. IV: "the ratio of maximum exerted force over
+  the maximum error"; Sec. V);
+* target reaching |p(T) - g|;
+* phase stop: time with tau_a > 2 tau, and the relative change of s from the first instant
+  |e| > c_sig until a given time (the hand's release).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from co_sim.results import Results
+
+
+def tracking_error(r: Results, arm: str = "Arm", controller: str = "Controller") -> np.ndarray:
+    """|e_t| = |p - y_d| at every communication point."""
+    return np.linalg.norm(r[f"{arm}.p"] - r[f"{controller}.y_d"], axis=1)
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else float("nan")
+
+
+def apparent_stiffness(r: Results, disturbance: str = "Disturbance") -> float:
+    """K_a = max |F| / max |e_t| (N/m)."""
+    peak_error = tracking_error(r).max()
+    return float(np.linalg.norm(r[f"{disturbance}.F"], axis=1).max() / peak_error) if peak_error > 0 else float("inf")
+
+
+def phase_change_while_stopped(r: Results, c_sig: float, until: float, controller: str = "Controller") -> dict:
+    """From the first |e| > c_sig until ``until``: the relative change of s, and when it began."""
+    t = r.time
+    e = np.linalg.norm(r[f"{controller}.e"], axis=1)
+    s = r[f"{controller}.s"]
+    above = np.flatnonzero(e > c_sig)
+    if above.size == 0:
+        return {"stopped_from_s": None, "relative_change": None}
+    i = int(above[0])
+    j = min(int(np.searchsorted(t, until)), t.size - 1)
+    return {"stopped_from_s": float(t[i]), "relative_change": float(abs(s[i] - s[j]) / abs(s[i]))}
+
+
+def run_metrics(r: Results, goal, tau: float, transient: float = 6.0) -> dict:
+    """The standard metrics of a run (SI units: m, N/m, s)."""
+    t = r.time
+    et = tracking_error(r)
+    after = et[t > transient]
+    tau_a = r["Controller.tau_a"]
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    return {
+        "final_tracking_error_m": float(et[-1]),
+        "max_tracking_error_m": float(et.max()),
+        f"rms_tracking_error_after_{transient:g}s_m": rms(after),
+        "final_distance_to_goal_m": float(np.linalg.norm(r["Arm.p"][-1] - np.asarray(goal, dtype=float))),
+        "max_force_N": float(np.linalg.norm(r["Disturbance.F"], axis=1).max()),
+        "apparent_stiffness_N_per_m": apparent_stiffness(r),
+        "phase_stopped_s": float(np.count_nonzero(tau_a > 2.0 * tau) * dt),
+        "final_phase": float(r["Controller.s"][-1]),
+    }

@@ -1,0 +1,51 @@
+"""`dmp-cosim run`: every scheme of a scenario co-simulated, results as CSV, metrics as JSON, figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from co_sim import figures
+from co_sim.fmu_build import build_fmus
+from co_sim.metrics import run_metrics
+from co_sim.results import Results
+from co_sim.scenarios import Scenario, load_scenario, run_scheme, write_json
+
+#: axis of the contact force, for the "with and without contact" figure (Fig. 8: z; Fig. 14: x)
+CONTACT_AXIS = {"paper-collision": 2, "experiment-contact": 0}
+
+
+def robots_of(scenario: Scenario) -> tuple[str, ...]:
+    names = {c.fmu.rsplit("_", 1)[1] for c in scenario.system.components if c.fmu.startswith(("Arm_", "CoupledDmpC"))}
+    return tuple(sorted(names))
+
+
+def run_scenario(
+    name: str,
+    out_dir: str | Path | None = None,
+    overrides: dict[str, object] | None = None,
+    fmu_dir: str | Path = "build/fmus",
+    progress: bool = True,
+    plots: bool = True,
+) -> dict:
+    """Run every scheme of scenario ``name``; write ``<scheme>.csv``, ``metrics.json`` and the figures.
+
+    The FMUs the scenario needs are built first when missing or out of date. Returns the metrics
+    {scheme: {...}}. Files are written only for complete runs (a failed run raises).
+    """
+    scenario = load_scenario(name)
+    out = Path(out_dir) if out_dir is not None else Path("results") / scenario.name
+    build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
+    runs: dict[str, Results] = {}
+    metrics: dict[str, dict] = {}
+    for scheme in scenario.schemes:
+        system = scenario.scheme_system(scheme, overrides)
+        controller = system.component("Controller").parameters
+        r = run_scheme(scenario, scheme, fmu_dir, overrides, progress=progress)
+        runs[scheme] = r
+        metrics[scheme] = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]))
+    for scheme, r in runs.items():
+        r.to_csv(out / f"{scheme}.csv")
+    write_json(out / "metrics.json", {"scenario": scenario.name, "title": scenario.title, "schemes": metrics})
+    if plots:
+        figures.scenario_figures(scenario.name, scenario.name, runs, out, CONTACT_AXIS.get(scenario.name))
+    return {"scenario": scenario.name, "out": str(out), "schemes": metrics, "runs": runs}
