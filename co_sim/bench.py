@@ -94,3 +94,35 @@ def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, progress=print) -> dict[
             inst.free()
             fmu.cleanup()
     return results
+
+
+def bench_cosim(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, float]]:
+    """Real-time factors of paper-bounded (cartesian3) and experiment-payload (panda), proposed scheme:
+    co-simulated through the FMUs on fmpy, and the same loop stepped in-process on the core objects.
+
+    Wall time of the stepping loop only (instantiation and initialization excluded).
+    """
+    from co_sim.inprocess import simulate_in_process
+    from co_sim.master import Master
+    from co_sim.scenarios import load_scenario
+
+    out = {}
+    for name in ("paper-bounded", "experiment-payload"):
+        system = load_scenario(name).scheme_system("proposed")
+        with Master(system, fmu_dir) as master:
+            t0 = time.perf_counter()
+            master.run()
+            cosim = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        simulate_in_process(system)
+        inproc = time.perf_counter() - t0
+        out[name] = {
+            "simulated_s": system.stop_time,
+            "cosim_wall_s": cosim,
+            "inprocess_wall_s": inproc,
+            "cosim_rtf": system.stop_time / cosim,
+            "inprocess_rtf": system.stop_time / inproc,
+            "cosim_over_inprocess": cosim / inproc,
+        }
+        progress(f"{name}: done")
+    return out

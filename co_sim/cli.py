@@ -24,6 +24,14 @@ def _cmd_bench(args) -> int:
         for name, us in results.items():
             target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
             print(f"{name:34s} {us:8.2f} us per 1 ms step{target}")
+    if args.what == "cosim":
+        for name, r in bench.bench_cosim(args.fmu_dir, progress=lambda m: None).items():
+            target = 20 if name == "paper-bounded" else 10
+            print(
+                f"{name:20s} {r['simulated_s']:4.0f} s simulated: co-simulation {r['cosim_rtf']:6.1f} x real time"
+                f" (target >= {target}), in-process {r['inprocess_rtf']:6.1f} x,"
+                f" co-sim / in-process time {r['cosim_over_inprocess']:.2f} (target <= 1.5)"
+            )
     if args.what == "dmp":
         r = bench.bench_dmp(steps=args.steps)
         print(f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us   (target <= 20 us)")
@@ -89,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_cmd_reproduce)
 
     bench = sub.add_parser("bench", help="print micro-benchmarks")
-    bench.add_argument("what", choices=["dmp", "fmu"], help="what to benchmark")
+    bench.add_argument("what", choices=["dmp", "fmu", "cosim"], help="what to benchmark")
     bench.add_argument("--steps", type=int, default=5000, help="steps per timed repetition (default: 5000)")
     bench.add_argument("--fmu-dir", default="build/fmus", help="where the built FMUs are (bench fmu)")
     bench.set_defaults(func=_cmd_bench)

@@ -1,0 +1,100 @@
+"""The same system stepped in one process through the core objects, without FMI.
+
+Same ordering as ``co_sim.master`` (state-only outputs, then feedthrough components, then the
+inputs of the rest, then every step), same cores as inside the FMUs: the reference the
+co-simulation is measured against (equal trajectories, and the cost of FMI in ``bench cosim``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from co_sim.results import Results
+from co_sim.system import System
+from fmu_sources.controller import ControllerCore
+from fmu_sources.declarations import Variable
+from fmu_sources.disturbance import DisturbanceSource
+from fmu_sources.reference import ReferenceGenerator
+from plant.arm import ArmModel
+from plant.robots import load_robot
+
+
+def _core(fmu: str, params: dict):
+    """(core, declarations, feedthrough) for a component's FMU model name."""
+    params = {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in params.items()}
+    if fmu.startswith("Arm_"):
+        robot = load_robot(fmu.split("_", 1)[1])
+        return ArmModel(robot, params), ArmModel.declarations(robot), False
+    if fmu.startswith("CoupledDmpController_"):
+        robot = load_robot(fmu.split("_", 1)[1])
+        return ControllerCore(robot, params), ControllerCore.declarations(robot), True
+    if fmu == "Disturbance":
+        return DisturbanceSource(params), DisturbanceSource.declarations(), True
+    if fmu == "CoupledDmp":
+        return ReferenceGenerator(params), ReferenceGenerator.declarations(), True
+    raise ValueError(f"no core for FMU {fmu!r}")
+
+
+def _names(decls: list[Variable], causality: str) -> list[str]:
+    return [n for d in decls if d.causality == causality for n in d.element_names()]
+
+
+def _expand(name: str, available: list[str]) -> list[str]:
+    if "[" in name and ".." in name:
+        base, rng = name[:-1].split("[")
+        lo, hi = (int(x) for x in rng.split(".."))
+        return [f"{base}[{i}]" for i in range(lo, hi + 1)]
+    if name in available:
+        return [name]
+    return [n for n in available if n.startswith(f"{name}[")]
+
+
+class _Node:
+    def __init__(self, name: str, fmu: str, params: dict) -> None:
+        self.name = name
+        self.core, decls, self.feedthrough = _core(fmu, params)
+        self.input_names = _names(decls, "input")
+        self.output_names = _names(decls, "output")
+        self.u = np.zeros(len(self.input_names))
+        self.y = np.zeros(len(self.output_names))
+        starts = [s for d in decls if d.causality == "input" for s in d.element_starts()]
+        self.u[:] = starts
+        self.wires: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def pull(self) -> None:
+        for src, src_idx, dst_idx in self.wires:
+            self.u[dst_idx] = src[src_idx]
+
+
+def simulate_in_process(system: System) -> Results:
+    """Co-simulate ``system`` with the cores directly (no FMI)."""
+    nodes = {c.name: _Node(c.name, c.fmu, c.parameters) for c in system.components}
+    for connection in system.connections:
+        (sc, sv), (dc, dv) = connection.endpoints()
+        src, dst = nodes[sc], nodes[dc]
+        s_idx = [src.output_names.index(n) for n in _expand(sv, src.output_names)]
+        d_idx = [dst.input_names.index(n) for n in _expand(dv, dst.input_names)]
+        dst.wires.append((src.y, np.array(s_idx), np.array(d_idx)))
+    order = list(nodes.values())
+    free = [n for n in order if not n.feedthrough]
+    feed = [n for n in order if n.feedthrough]  # the shipped systems have no chains among these
+    h = system.step_size
+    steps = int(round(system.stop_time / h))
+    names = ["time"] + [f"{n.name}.{v}" for n in order for v in n.output_names]
+    data = np.empty((steps + 1, len(names)))
+    for k in range(steps + 1):
+        t = k * h
+        for n in free:
+            n.core.outputs(t, n.u, n.y)
+        for n in feed:
+            n.pull()
+            n.core.outputs(t, n.u, n.y)
+        data[k, 0] = t
+        data[k, 1:] = np.concatenate([n.y for n in order])
+        if k == steps:
+            break
+        for n in free:
+            n.pull()
+        for n in order:
+            n.core.step(t, h, n.u)
+    return Results(names, data)
