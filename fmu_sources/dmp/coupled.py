@@ -127,8 +127,9 @@ class CoupledDmp:
         self._kg = m.k * m.goal
         a, b = drive_coefficients(m.formulation, m.goal, m.start, m.k)
         drive_weights = a[:, None] + b[:, None] * m.weights
-        self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2)
-        self._single = KernelEvaluator(m.kernels(), drive_weights, 1)
+        self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2, offset=self._kg)
+        self._single = KernelEvaluator(m.kernels(), drive_weights, 1, offset=self._kg)
+        self._cached_delta = None
 
     def set_goal(self, goal) -> None:
         """Move the goal online (spatial scaling); the states keep their values."""
@@ -149,11 +150,8 @@ class CoupledDmp:
         self.evaluate(self.y)
 
     def _refresh_drive(self) -> None:
-        x = self.state[12]
-        ev = self._single
-        ev.x[0, 0] = x
-        ev.gain[0, 0] = self._gating(x)
-        np.add(ev.evaluate()[0], self._kg, out=self._drive_now)
+        x = float(self.state[12])
+        self._single.evaluate_into((x,), (self._gating(x),), self._drive_now.reshape(1, 3))
 
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state saved from :attr:`state` (bit-exact rollback)."""
@@ -181,21 +179,25 @@ class CoupledDmp:
         (c - (k - k_c) y - d z - k_c p) / tau_a^2 (the rate of tau_a itself is not
         differentiated, as usual for DMPs with phase stopping).
         """
-        e = self.e
-        np.subtract(p, self.y, out=e)
-        self.error_norm = math.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+        # 3-vectors in Python floats: cheaper than a numpy call per operation at this size
+        p0, p1, p2 = p.tolist()
+        y0, y1, y2 = self.y.tolist()
+        z0, z1, z2 = self.z.tolist()
+        c0, c1, c2 = self._drive_now.tolist()
+        e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
+        self.e[:] = (e0, e1, e2)
+        self.error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         tau_a = self.adaptive_tau(self.error_norm)
         self.tau_a = tau_a
         inv = 1.0 / tau_a
-        np.multiply(self.z, inv, out=self.y_dot)
-        acc, tmp = self.y_ddot, self._tmp
-        np.multiply(self.y, self._k_minus_kc, out=acc)
-        np.multiply(self.z, self.model.d, out=tmp)
-        np.add(acc, tmp, out=acc)
-        np.multiply(p, self.k_c, out=tmp)
-        np.add(acc, tmp, out=acc)
-        np.subtract(self._drive_now, acc, out=acc)
-        np.multiply(acc, inv * inv, out=acc)
+        self.y_dot[:] = (z0 * inv, z1 * inv, z2 * inv)
+        k_y, d, k_c = self._k_minus_kc, self.model.d, self.k_c
+        inv2 = inv * inv
+        self.y_ddot[:] = (
+            (c0 - (k_y * y0 + d * z0 + k_c * p0)) * inv2,
+            (c1 - (k_y * y1 + d * z1 + k_c * p1)) * inv2,
+            (c2 - (k_y * y2 + d * z2 + k_c * p2)) * inv2,
+        )
 
     @property
     def y_d_dot(self) -> np.ndarray:
@@ -210,27 +212,24 @@ class CoupledDmp:
         e2 = p[2] - y[2]
         tau_a = self.adaptive_tau(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2))
         delta = dt / tau_a
-        x0 = self.state[12]
+        x0 = float(self.state[12])
         advance = self.canonical.advance
         x_mid = advance(x0, 0.5 * delta)
         x_end = advance(x0, delta)
-        ev = self._evaluator
-        ev.x[0, 0] = x_mid
-        ev.x[1, 0] = x_end
-        ev.gain[0, 0] = self._gating(x_mid)
-        ev.gain[1, 0] = self._gating(x_end)
+        gating = self._gating
         s = self._stack
-        c = s[5:7]
-        np.add(ev.evaluate(), self._kg, out=c)
+        self._evaluator.evaluate_into((x_mid, x_end), (gating(x_mid), gating(x_end)), s[5:7])
         s[0:4] = self._x_rows
         s[4] = self._drive_now
         np.multiply(p, self.k_c, out=s[7])
-        pw = self._powers
-        pw[1] = delta
-        pw[2] = delta * delta
-        pw[3] = pw[2] * delta
-        pw[4] = pw[3] * delta
-        np.dot(pw, self._h_flat, out=self._g_flat)
+        if delta != self._cached_delta:  # tau_a == tau exactly while |e| is well below c_sig
+            pw = self._powers
+            pw[1] = delta
+            pw[2] = delta * delta
+            pw[3] = pw[2] * delta
+            pw[4] = pw[3] * delta
+            np.dot(pw, self._h_flat, out=self._g_flat)
+            self._cached_delta = delta
         np.dot(self._g, s, out=self._x_rows)
         self.state[12] = x_end
-        self._drive_now[:] = c[1]
+        self._drive_now[:] = s[6]

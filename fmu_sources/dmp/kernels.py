@@ -59,40 +59,54 @@ class GaussianKernels:
 
 
 class KernelEvaluator:
-    """u * phi(x) for a fixed, small number of phase values without allocating: the hot path.
+    """offset + gain * phi(x) at a fixed, small number of phase values without allocating: the hot path.
 
-    Same arithmetic as ``u * GaussianKernels.normalized_sum``, into preallocated buffers. The
-    rescaling of psi to peak at 1 is skipped while every x lies within the kernels' span
-    (there the largest exponent is at least -overlap / 4, so nothing underflows).
+    The same sum as ``gain * GaussianKernels.normalized_sum`` plus a constant ``offset``, into
+    preallocated buffers. One matrix product gives both sums of eq. (4), sum_i w_i psi_i and
+    sum_i psi_i (the weights carry a column of ones). The rescaling of psi to peak at 1 is
+    skipped while every x lies within the kernels' span (there the largest exponent is at least
+    -overlap / 4, so nothing underflows). All element-wise operations act on arrays of one shape
+    (broadcasting costs more than the arithmetic at this size).
     """
 
-    def __init__(self, kernels: GaussianKernels, weights: np.ndarray, count: int) -> None:
+    def __init__(self, kernels: GaussianKernels, weights: np.ndarray, count: int, offset=None) -> None:
         self.centers = kernels.centers
         self.neg_widths = -kernels.widths
         self._lo = float(self.centers.min())
         self._hi = float(self.centers.max())
         self.weights = np.asarray(weights, dtype=float)
-        self._weights_t = np.ascontiguousarray(self.weights.T)
-        self.x = np.zeros((count, 1))
-        self.gain = np.ones((count, 1))
+        dims = self.weights.shape[0]
+        self.dims = dims
+        self._weights_aug = np.ascontiguousarray(np.hstack([self.weights.T, np.ones((kernels.size, 1))]))
+        self.offset = np.zeros(dims) if offset is None else np.array(offset, dtype=float)
+        self._offset = self.offset.tolist()
+        self.count = count
+        self._centers = np.tile(self.centers, (count, 1))
+        self._neg_widths = np.tile(self.neg_widths, (count, 1))
+        self._x = np.zeros((count, kernels.size))
         self._exponent = np.empty((count, kernels.size))
         self._peak = np.empty((count, 1))
-        self._total = np.empty((count, 1))
-        self.out = np.empty((count, self.weights.shape[0]))
+        self._sums = np.empty((count, dims + 1))
 
-    def evaluate(self) -> np.ndarray:
-        """gain * phi at the phase values in ``self.x``; returns ``self.out`` (count, dims)."""
+    def evaluate_into(self, xs, gains, out: np.ndarray) -> np.ndarray:
+        """out[j] = offset + gains[j] * phi(xs[j]) for the ``count`` phase values ``xs`` (floats)."""
+        x = self._x
+        for j, xj in enumerate(xs):
+            x[j].fill(xj)
         ex = self._exponent
-        np.subtract(self.x, self.centers, out=ex)
+        np.subtract(x, self._centers, out=ex)
         np.square(ex, out=ex)
-        np.multiply(ex, self.neg_widths, out=ex)
-        lo, hi = self._lo, self._hi
-        if not all(lo <= x <= hi for x in self.x[:, 0]):
+        np.multiply(ex, self._neg_widths, out=ex)
+        if min(xs) < self._lo or max(xs) > self._hi:
             np.maximum.reduce(ex, axis=1, keepdims=True, out=self._peak)
             np.subtract(ex, self._peak, out=ex)
         np.exp(ex, out=ex)
-        np.add.reduce(ex, axis=1, keepdims=True, out=self._total)
-        np.divide(self.gain, self._total, out=self._total)
-        np.dot(ex, self._weights_t, out=self.out)
-        np.multiply(self.out, self._total, out=self.out)
-        return self.out
+        sums = self._sums
+        np.dot(ex, self._weights_aug, out=sums)
+        offset = self._offset
+        rows = []
+        for row, gj in zip(sums.tolist(), gains):
+            scale = gj / row[-1]
+            rows.append([o + scale * w for o, w in zip(offset, row)])
+        out[:] = rows
+        return out
