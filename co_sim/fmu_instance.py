@@ -80,17 +80,17 @@ class RealPort:
         self.names = names
         self.size = len(names)
         self._instance = instance
-        self._component = instance.slave.component
-        # fmpy's raw ctypes functions (argtypes set): no per-call Python wrapper in the hot loop
-        self._get_real = instance.slave._functions["fmi2GetReal"]
-        self._set_real = instance.slave._functions["fmi2SetReal"]
         self._vr = (fmi2ValueReference * self.size)(*[instance.extracted.variables[n].valueReference for n in names])
         self.values = np.zeros(self.size)
         self._buffer = self.values.ctypes.data_as(ctypes.POINTER(fmi2Real))
+        # raw ctypes functions with their arguments converted once: no per-call wrapper or conversion
+        self._get_real = instance.raw_function("fmi2GetReal")
+        self._set_real = instance.raw_function("fmi2SetReal")
+        self._args = (instance.component_pointer, self._vr, ctypes.c_size_t(self.size), self._buffer)
 
     def get(self) -> np.ndarray:
         """Read the variables into ``values`` (in place) and return it."""
-        status = self._get_real(self._component, self._vr, self.size, self._buffer)
+        status = self._get_real(*self._args)
         if status > 1:
             self._instance.raise_status("getReal", status)
         return self.values
@@ -99,7 +99,7 @@ class RealPort:
         """Write ``values`` (or the current content of ``self.values``) to the FMU."""
         if values is not None:
             self.values[:] = values
-        status = self._set_real(self._component, self._vr, self.size, self._buffer)
+        status = self._set_real(*self._args)
         if status > 1:
             self._instance.raise_status("setReal", status)
 
@@ -118,8 +118,27 @@ class FmuInstance:
             instanceName=name,
         )
         self.slave.instantiate(loggingOn=logging, callbacks=self._callbacks())
-        self._do_step = self.slave._functions["fmi2DoStep"]
+        self._hold_gil()
+        self.component_pointer = ctypes.c_void_p(self.slave.component)
+        self._do_step = self.raw_function("fmi2DoStep")
+        self._true = ctypes.c_int(1)
         self.time = 0.0
+
+    def _hold_gil(self) -> None:
+        """Load the FMU's binary a second time as ctypes.PyDLL (same library, same handle).
+
+        fmpy loads it with CDLL, which releases the GIL around every call; a pythonfmu FMU takes it
+        straight back (PyGILState_Ensure). The round trip costs several microseconds per call, a
+        large share of a 1 ms step. The per-step calls (:meth:`raw_function`) go through the PyDLL
+        and keep the GIL: the master is single-threaded, nothing else waits for it meanwhile.
+        """
+        self._pydll = ctypes.PyDLL(self.slave.dll._name)
+
+    def raw_function(self, name: str):
+        """FMI function ``name`` without fmpy's wrapper or argument conversion (returns the status)."""
+        function = getattr(self._pydll, name)
+        function.restype = ctypes.c_int
+        return function
 
     def _callbacks(self):
         """fmpy's default callbacks with a logger that keeps the messages of this instance."""
@@ -187,7 +206,7 @@ class FmuInstance:
 
     def step(self, h: float) -> None:
         """doStep(time, h); FmuError (with the FMU's messages) on a non-OK status."""
-        status = self._do_step(self.slave.component, self.time, h, 1)
+        status = self._do_step(self.component_pointer, ctypes.c_double(self.time), ctypes.c_double(h), self._true)
         if status > 1:
             self.raise_status(f"doStep at t = {self.time}", status)
         self.time += h

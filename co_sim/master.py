@@ -37,6 +37,12 @@ class _Wire:
     source_index: np.ndarray
     target_view: np.ndarray
 
+    def __post_init__(self) -> None:
+        idx = self.source_index
+        contiguous = idx.size > 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size))
+        # a contiguous range (the usual p[1..3]) is a view: one slice copy per step, no gather
+        self.source_view = self.source_values[idx[0] : idx[0] + idx.size] if contiguous else None
+
 
 class _Node:
     def __init__(self, name: str, instance: FmuInstance) -> None:
@@ -51,7 +57,10 @@ class _Node:
     def pull(self) -> None:
         """Gather the connected inputs from the sources' output buffers and set them."""
         for w in self.wires:
-            np.take(w.source_values, w.source_index, out=w.target_view)
+            if w.source_view is not None:
+                w.target_view[:] = w.source_view
+            else:
+                w.source_values.take(w.source_index, out=w.target_view)
         self.inputs.set()
 
 

@@ -86,13 +86,15 @@ class CoreSlave(Fmi2Slave):
         self._inputs = self._real[: self._n_in]
         self._outputs = self._real[self._n_in : self._n_in + self._n_out]
         self._scratch = np.zeros(self._n_out)
+        self._input_vrs = list(range(self._n_in))
+        self._output_vrs = list(range(self._n_in, self._n_in + self._n_out))
         self._time = 0.0
         self._core = None
         self._failed = ""  # sticky: bad parameters, a failed step
         self._output_problem = ""  # transient: the outputs cannot be computed for the current inputs
         self._stale = True
         self._params_changed = False
-        self._bad_input_reported = False
+        self._inputs_checked = False
         for vr, (name, kind, c, desc) in enumerate(zip(names, kinds, causal, descs)):
             self._register(vr, name, kind, c, desc)
 
@@ -169,6 +171,7 @@ class CoreSlave(Fmi2Slave):
         if problem:
             self._output_problem = problem
             return
+        self._inputs_checked = True
         try:
             self._core.outputs(self._time, self._inputs, self._scratch)
         except Exception as err:
@@ -200,6 +203,12 @@ class CoreSlave(Fmi2Slave):
         if self._output_problem:
             self.log(f"{self.instance_name}: doStep at t = {current_time}: {self._output_problem}", Fmi2Status.error)
             return False
+        if not self._inputs_checked:  # inputs set since the outputs were computed (no feedthrough)
+            problem = self._input_problem()
+            if problem:
+                self.log(f"{self.instance_name}: doStep at t = {current_time}: {problem}", Fmi2Status.error)
+                return False
+            self._inputs_checked = True
         if not (step_size > 0.0 and math.isfinite(step_size)):
             self.log(f"{self.instance_name}: doStep step size {step_size!r} must be > 0", Fmi2Status.error)
             return False
@@ -224,16 +233,24 @@ class CoreSlave(Fmi2Slave):
     def get_real(self, vrs):
         if self._stale:
             self._refresh_outputs()
+        if vrs == self._output_vrs:  # the usual batched call: all outputs in order
+            return self._outputs.tolist()
         real = self._real
         return [real[vr] for vr in vrs]
 
     def set_real(self, vrs, values):
+        if vrs == self._input_vrs:  # the usual batched call: all inputs in order
+            self._inputs[:] = values
+            self._inputs_checked = False
+            self._stale = self._stale or self.feedthrough
+            return
         real = self._real
         first_param = self._n_in + self._n_out
         for vr, value in zip(vrs, values):
             real[vr] = value
             if vr >= first_param:
                 self._params_changed = self._core is not None
+        self._inputs_checked = False
         self._stale = True
 
     def _get_other(self, vrs, default):
