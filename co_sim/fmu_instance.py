@@ -216,6 +216,11 @@ class FmuInstance:
         name = FMI2_STATUS.get(status, str(status)).title()
         raise FmuError(f"{self.extracted.path.name}: {call} returned fmi2{name}: {log}")
 
+    def reset(self) -> None:
+        """fmi2Reset: the instance is as just instantiated (pythonfmu builds a fresh slave object)."""
+        self.slave.reset()
+        self.time = 0.0
+
     def get_state(self):
         return self.slave.getFMUState()
 

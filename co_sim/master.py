@@ -76,7 +76,7 @@ def resolve_fmu(fmu: str, fmu_dir: Path) -> Path:
 
 
 class Master:
-    """Instantiates the FMUs of a :class:`System` and wires them; :meth:`run` co-simulates it once."""
+    """Instantiates the FMUs of a :class:`System` and wires them; :meth:`run` co-simulates it."""
 
     def __init__(self, system: System, fmu_dir: str | Path = "build/fmus", logging: bool = True) -> None:
         self.system = system
@@ -141,9 +141,9 @@ class Master:
         self.feedthrough_nodes = ordered
 
     def _initialize(self, parameters: dict[str, dict]) -> None:
-        if self._initialized:
-            raise RuntimeError("a Master runs once; create a new one for the next run")
         for node in self.nodes:
+            if self._initialized:
+                node.instance.reset()  # fmi2Reset: back to the state after instantiation
             node.instance.messages.clear()
             node.instance.enter_initialization(parameters.get(node.name, {}))
         for node in self.nodes:
@@ -154,9 +154,12 @@ class Master:
         self._initialized = True
 
     def run(self, progress: Progress | None = None, parameters: dict[str, dict] | None = None) -> Results:
-        """Co-simulate from 0 to stop_time; the parameters default to the system's."""
+        """Co-simulate from 0 to stop_time with the system's parameters updated by ``parameters``
+        ({component: {parameter: value}}). A Master runs any number of times: from the second run
+        on, every FMU is reset (fmi2Reset) first, so the FMUs are loaded once."""
         system = self.system
-        params = parameters or {c.name: c.parameters for c in system.components}
+        extra = parameters or {}
+        params = {c.name: {**c.parameters, **extra.get(c.name, {})} for c in system.components}
         self._initialize(params)
         h = system.step_size
         steps = int(round(system.stop_time / h))
