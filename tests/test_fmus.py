@@ -99,15 +99,21 @@ def _as_core_params(params: dict) -> dict:
     return {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in params.items()}
 
 
+def _step_core(core, signal, steps: int, n_out: int) -> np.ndarray:
+    """The core library stepped directly, as the FMU is: outputs at t_i, then step over [t_i, t_i + h]."""
+    ref = np.zeros((steps, n_out))
+    for i in range(steps):
+        u = signal(i * H)
+        core.outputs(i * H, u, ref[i])
+        core.step(i * H, H, u)
+    return ref
+
+
 def test_disturbance_fmu_equals_core(fmus):
     steps = 1000
     out = run_fmu(fmus["Disturbance"], DISTURBANCE_PARAMS, ("p", "v"), ("F",), _pv_signal, steps)
     core = DisturbanceSource(_as_core_params(DISTURBANCE_PARAMS))
-    ref = np.zeros((steps, 3))
-    for i in range(steps):
-        u = _pv_signal(i * H)
-        core.outputs(i * H, u, ref[i])
-        core.step(i * H, H, u)
+    ref = _step_core(core, _pv_signal, steps, 3)
     assert np.abs(out - ref).max() < 1e-9
     assert np.abs(ref).max() > 40.0  # the pulse and the hand were active
 
@@ -125,11 +131,7 @@ def test_arm_fmu_equals_core(fmus, robot):
     steps = 500
     out = run_fmu(fmus[f"Arm_{robot}"], params, ("tau", "F_ext"), ("q", "qd", "p", "v"), signal, steps)
     core = ArmModel(model, _as_core_params(params))
-    ref = np.zeros((steps, out.shape[1]))
-    for i in range(steps):
-        u = signal(i * H)
-        core.outputs(i * H, u, ref[i])
-        core.step(i * H, H, u)
+    ref = _step_core(core, signal, steps, out.shape[1])
     assert np.abs(out - ref).max() < 1e-9
     assert np.abs(out[-1, :n] - out[0, :n]).max() > 1e-3  # it moved
 
@@ -145,11 +147,7 @@ def test_coupled_dmp_fmu_equals_core(fmus):
     outputs = ("y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a")
     out = run_fmu(fmus["CoupledDmp"], params, ("p",), outputs, _p_signal, steps)
     core = ReferenceGenerator(_as_core_params(params))
-    ref = np.zeros((steps, 17))
-    for i in range(steps):
-        u = _p_signal(i * H)
-        core.outputs(i * H, u, ref[i])
-        core.step(i * H, H, u)
+    ref = _step_core(core, _p_signal, steps, 17)
     assert np.abs(out - ref).max() < 1e-9
     assert out[:, 16].max() > 10 * 4.0  # the phase stop acted (tau_a >> tau)
 
@@ -173,11 +171,7 @@ def test_controller_fmu_equals_core(fmus, robot):
     params = {"nominal_payload_mass": 0.1}
     out = run_fmu(fmus[f"CoupledDmpController_{robot}"], params, ("q", "qd"), outputs, signal, steps)
     core = ControllerCore(model, _as_core_params(params))
-    ref = np.zeros((steps, model.nq + 17))
-    for i in range(steps):
-        u = signal(i * H)
-        core.outputs(i * H, u, ref[i])
-        core.step(i * H, H, u)
+    ref = _step_core(core, signal, steps, model.nq + 17)
     assert np.abs(out - ref).max() < 1e-9
     assert np.abs(out[:, : model.nq]).max() > 1.0  # real torques
 

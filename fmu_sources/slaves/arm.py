@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from fmu_sources.slaves.robot_slave import bundled_robot
-from fmu_sources.slaves.skin import CoreSlave
+from fmu_sources.slaves.robot_slave import RobotCoreSlave
 from plant.arm import ArmModel
 
 
-class ArmSlave(CoreSlave):
+class ArmSlave(RobotCoreSlave):
     """Rigid-body arm on Pinocchio: true model with payload and joint friction, driven by joint torques.
 
     Continuous-time model (Modelica style, plant/arm.py), integrated inside each doStep by classic RK4
@@ -22,16 +21,6 @@ class ArmSlave(CoreSlave):
     No direct feedthrough: the outputs depend on the state only.
     """
 
-    robot_name = ""
+    core_class = ArmModel
     feedthrough = False
     default_stop_time = 20.0
-
-    def __init__(self, **kwargs) -> None:
-        self._robot = bundled_robot(self.robot_name, kwargs.get("resources"))
-        super().__init__(**kwargs)
-
-    def declarations(self):
-        return ArmModel.declarations(self._robot)
-
-    def make_core(self, params: dict):
-        return ArmModel(self._robot, params)

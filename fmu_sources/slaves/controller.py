@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 from fmu_sources.controller import ControllerCore
-from fmu_sources.slaves.robot_slave import bundled_robot
-from fmu_sources.slaves.skin import CoreSlave
+from fmu_sources.slaves.robot_slave import RobotCoreSlave
 
 
-class ControllerSlave(CoreSlave):
+class ControllerSlave(RobotCoreSlave):
     """Coupled-DMP controller: reference generator (8), (9) and an impedance law on a nominal model.
 
     Each communication point: p, v = FK(q, qd) on the nominal model; the reference y, y_dot, y_ddot of
@@ -26,15 +25,5 @@ class ControllerSlave(CoreSlave):
     The nominal model carries nominal_payload_mass only: an unknown payload stays unknown.
     """
 
-    robot_name = ""
+    core_class = ControllerCore
     default_stop_time = 20.0
-
-    def __init__(self, **kwargs) -> None:
-        self._robot = bundled_robot(self.robot_name, kwargs.get("resources"))
-        super().__init__(**kwargs)
-
-    def declarations(self):
-        return ControllerCore.declarations(self._robot)
-
-    def make_core(self, params: dict):
-        return ControllerCore(self._robot, params)
