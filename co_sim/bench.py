@@ -35,6 +35,12 @@ def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
         for _ in range(steps):
             ref.step(p, 1e-3)
 
+    a, b = np.zeros(3), np.ones(3)
+
+    def numpy_calls():
+        for _ in range(steps):
+            np.add(a, b, out=a)
+
     learn_s = _best_of(repeats, lambda: [dmp.learn(demo, n_kernels=30) for _ in range(10)]) / 10
     learn_lwr_s = _best_of(repeats, lambda: [dmp.learn(demo, n_kernels=30, regression="lwr") for _ in range(10)]) / 10
     return {
@@ -42,6 +48,7 @@ def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
         "step_only_us": _best_of(repeats, step_only) / steps * 1e6,
         "learn_1000_samples_ms": learn_s * 1e3,
         "learn_1000_samples_lwr_ms": learn_lwr_s * 1e3,
+        "numpy_call_us": _best_of(repeats, numpy_calls) / steps * 1e6,
     }
 
 

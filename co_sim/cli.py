@@ -38,6 +38,7 @@ def _cmd_bench(args) -> int:
         print(f"  of which step only:                          {r['step_only_us']:8.2f} us")
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
         print(f"learning a 1000-sample demo, 30 kernels, LWR:  {r['learn_1000_samples_lwr_ms']:8.3f} ms")
+        print(f"machine calibration: one small numpy call      {r['numpy_call_us']:8.2f} us (np.add of two 3-vectors)")
     return 0
 
 

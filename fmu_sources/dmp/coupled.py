@@ -206,10 +206,9 @@ class CoupledDmp:
 
     def step(self, p: np.ndarray, dt: float) -> None:
         """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc)."""
-        y = self.y
-        e0 = p[0] - y[0]
-        e1 = p[1] - y[1]
-        e2 = p[2] - y[2]
+        p0, p1, p2 = p.tolist()
+        y0, y1, y2 = self.y.tolist()
+        e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
         tau_a = self.adaptive_tau(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2))
         delta = dt / tau_a
         x0 = float(self.state[12])
