@@ -75,10 +75,14 @@ def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, progress=print) -> dict[
     """
     from pathlib import Path
 
+    from co_sim.fmu_build import targets
     from co_sim.fmu_instance import ExtractedFmu, FmuInstance
 
+    components = {t.model_name for t in targets()}
     results = {}
     for path in sorted(Path(fmu_dir).glob("*.fmu")):
+        if path.stem not in components:  # e.g. a system FMU written by dmp-cosim export-fmu
+            continue
         fmu = ExtractedFmu(path)
         inst = FmuInstance(fmu, "bench")
         try:

@@ -9,6 +9,10 @@ maps the declared variables to FMI scalar variables and forwards the FMI calls:
   after any ``setReal`` or ``doStep`` (direct feedthrough where the core has it);
 * ``exitInitializationMode`` builds the core from the parameters; ``doStep(t, h)`` advances it with
   the inputs held over [t, t + h];
+* in Initialization Mode the outputs are already computed (``initial="calculated"``): ``getReal``
+  builds a provisional core from the parameters and inputs set so far (silently: a bad parameter
+  is reported at ``exitInitializationMode``), so a host that propagates values before leaving
+  Initialization Mode (fmpy's container, SSP hosts) sees consistent outputs, not start values;
 * ``canGetAndSetFMUstate``: the state is the core's full internal state plus every variable value,
   as JSON-able lists (serialisable with no pickle).
 
@@ -95,6 +99,7 @@ class CoreSlave(Fmi2Slave):
         self._stale = True
         self._params_changed = False
         self._inputs_checked = False
+        self._initializing = False  # between enterInitializationMode and exitInitializationMode
         for vr, (name, kind, c, desc) in enumerate(zip(names, kinds, causal, descs)):
             self._register(vr, name, kind, c, desc)
 
@@ -148,7 +153,20 @@ class CoreSlave(Fmi2Slave):
             self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
         self._stale = True
 
+    def enter_initialization_mode(self):
+        self._initializing = True
+        self._stale = True
+
+    def _provisional_core(self) -> bool:
+        """Initialization Mode: a core from the values set so far, for the outputs only (no log)."""
+        try:
+            self._core = self.make_core(self.parameters())
+        except Exception:  # reported by the real build at exitInitializationMode
+            self._core = None
+        return self._core is not None
+
     def exit_initialization_mode(self):
+        self._initializing = False
         self._build_core()
         self._params_changed = False
         self._refresh_outputs()
@@ -165,7 +183,7 @@ class CoreSlave(Fmi2Slave):
         """Recompute the outputs for the current state and inputs; on a problem keep the last ones."""
         self._stale = False
         self._output_problem = ""
-        if self._core is None:
+        if self._core is None and not (self._initializing and not self._failed and self._provisional_core()):
             return
         problem = self._input_problem()
         if problem:
@@ -250,6 +268,8 @@ class CoreSlave(Fmi2Slave):
             real[vr] = value
             if vr >= first_param:
                 self._params_changed = self._core is not None
+                if self._initializing:
+                    self._core = None  # provisional: rebuilt from the new values when read
         self._inputs_checked = False
         self._stale = True
 
@@ -261,6 +281,8 @@ class CoreSlave(Fmi2Slave):
         for vr, value in zip(vrs, values):
             self._other[vr] = value
         self._params_changed = self._core is not None
+        if self._initializing:
+            self._core = None  # provisional: rebuilt from the new values when read
         self._stale = True
 
     def get_integer(self, vrs):

@@ -1,0 +1,131 @@
+"""The FMU's Python environment, found again in any host and checked at instantiation.
+
+pythonfmu runs an FMU's Python code in whatever interpreter the host process has. In a Python host
+(fmpy in the builder's virtual environment) that is the builder's environment; in a C/C++ host
+(Ecos, libcosim, a container FMU) it is an interpreter embedded by the FMU's binary, which knows
+only the base installation of Python: not the virtual environment where numpy, scipy and
+Pinocchio were installed. So, before the FMU imports anything beyond the standard library,
+:func:`prepare` (called by the generated FMU script):
+
+1. makes libpython's symbols global when libpython is loaded but local to the FMU's binary (a C
+   host dlopens the FMU with RTLD_LOCAL; the build patched libpython in as a dependency of the
+   binary): without this no C extension (math, numpy) can be imported. Done with the import
+   machinery's dlopen (``RTLD_NOLOAD | RTLD_GLOBAL``: it never loads a second libpython);
+2. adds the builder's site-packages (``resources/dmpcosim_environment.json``, written at build
+   time) to ``sys.path`` right after the FMU's resources, with their ``.pth`` files;
+3. imports the packages the FMU needs; the first that fails is named in the returned message.
+
+Only standard-library modules that are pure Python or built in: this module runs before libpython's
+symbols are global, when even ``math`` (a C extension in most builds) cannot be imported yet.
+
+When something is missing the generated script defines the FMU's class on
+:class:`fmu_sources.slaves.unavailable.UnavailableSlave` instead.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.machinery
+import importlib.util
+import json
+import os
+import site
+import sys
+import sysconfig
+
+ENVIRONMENT_FILE = "dmpcosim_environment.json"
+
+
+def builder_environment() -> dict:
+    """What the build records: the Python version, executable, site-packages and libpython."""
+    paths = sysconfig.get_paths()
+    site_packages = []
+    for path in [paths["purelib"], paths["platlib"], *site.getsitepackages()]:
+        if path not in site_packages and os.path.isdir(path):
+            site_packages.append(path)
+    return {
+        "python": f"{sys.version_info.major}.{sys.version_info.minor}",
+        "executable": sys.executable,
+        "site_packages": site_packages,
+        "libpython": shared_libpython() or "",
+    }
+
+
+def shared_libpython() -> str | None:
+    """Path of this interpreter's shared libpython, or None for a statically linked Python."""
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        return None
+    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
+    path = os.path.join(sysconfig.get_config_var("LIBDIR") or "", name or "")
+    return path if name and os.path.isfile(path) else None
+
+
+def _make_libpython_global() -> None:
+    """dlopen(libpython, RTLD_NOW | RTLD_GLOBAL | RTLD_NOLOAD) through the extension loader.
+
+    ctypes cannot do it (``_ctypes`` is itself a C extension that needs the global symbols). The
+    loader's ``create_dynamic`` dlopens the path with ``sys.getdlopenflags()``, then fails to find
+    ``PyInit_...`` in libpython (ImportError, expected): the dlopen has promoted it meanwhile.
+    """
+    libpython = shared_libpython()
+    if libpython is None or not hasattr(os, "RTLD_NOLOAD"):
+        return
+    flags = sys.getdlopenflags()
+    sys.setdlopenflags(os.RTLD_NOW | os.RTLD_GLOBAL | os.RTLD_NOLOAD)
+    try:
+        loader = importlib.machinery.ExtensionFileLoader("_dmpcosim_libpython", libpython)
+        spec = importlib.util.spec_from_file_location("_dmpcosim_libpython", libpython, loader=loader)
+        importlib.util.module_from_spec(spec)
+    except ImportError:
+        pass  # no PyInit__dmpcosim_libpython in libpython: expected, the promotion is done
+    finally:
+        sys.setdlopenflags(flags)
+
+
+def _read_environment(resources: str) -> dict:
+    try:
+        with open(os.path.join(resources, ENVIRONMENT_FILE), encoding="utf-8") as f:
+            doc = json.load(f)
+        return doc if isinstance(doc, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _add_site_packages(resources: str, site_packages: list) -> None:
+    """Add the missing site-packages (and what their .pth files add) right after ``resources``."""
+    before = list(sys.path)
+    for path in site_packages:
+        if isinstance(path, str) and path not in sys.path and os.path.isdir(path):
+            site.addsitedir(path)
+    added = [p for p in sys.path if p not in before]
+    if not added:
+        return
+    for p in added:
+        sys.path.remove(p)
+    where = sys.path.index(resources) + 1 if resources in sys.path else 0
+    sys.path[where:where] = added
+
+
+def prepare(script_file: str, model: str, requires: tuple[str, ...]) -> str:
+    """Make the FMU's packages importable; '' when all of ``requires`` import, else what is missing."""
+    resources = os.path.dirname(os.path.abspath(script_file))
+    try:
+        _make_libpython_global()
+        env = _read_environment(resources)
+        _add_site_packages(resources, env.get("site_packages", []))
+        running = f"{sys.version_info.major}.{sys.version_info.minor}"
+        built = env.get("python", running)
+        for name in requires:
+            try:
+                importlib.import_module(name)
+            except Exception as err:  # ImportError, or a broken build of the package
+                version = f"Python {running}" + (f", FMU built with Python {built}" if built != running else "")
+                return (
+                    f"dmp-cosim FMU {model} needs the Python package '{name}' (not importable from "
+                    f"{sys.executable}, {version}; searched {os.pathsep.join(sys.path)}): "
+                    f"{type(err).__name__}: {err}. Install it there, or run the FMU on the machine and in "
+                    f"the Python environment it was built with ({env.get('executable', 'unknown')})."
+                )
+    except Exception as err:  # never let the check itself fail the instantiation
+        return f"dmp-cosim FMU {model}: the environment check failed: {type(err).__name__}: {err}"
+    return ""
