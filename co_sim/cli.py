@@ -39,6 +39,10 @@ def _cmd_bench(args) -> int:
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
         print(f"learning a 1000-sample demo, 30 kernels, LWR:  {r['learn_1000_samples_lwr_ms']:8.3f} ms")
         print(f"machine calibration: one small numpy call      {r['numpy_call_us']:8.2f} us (np.add of two 3-vectors)")
+    if args.what == "sweep":
+        from co_sim.sweep import bench_lines, bench_sweep
+
+        print("\n".join(bench_lines(bench_sweep(args.fmu_dir))))
     return 0
 
 
@@ -66,6 +70,37 @@ def _cmd_reproduce(args) -> int:
     print(open(result["summary"]).read())
     print(f"written: {result['summary']}")
     return 0 if result["passed"] == len(result["claims"]) else 1
+
+
+def _cmd_sweep(args) -> int:
+    from co_sim.sweep import run_sweep
+
+    options = {"scheduler": args.scheduler, "workers": args.workers, "fmu_dir": args.fmu_dir}
+    result = run_sweep(args.spec, args.out, plots=not args.no_plots, **options)
+    print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=2))
+    return 0
+
+
+def _overrides(args) -> dict:
+    from co_sim.system import parse_assignment
+
+    return dict(parse_assignment(text) for text in args.set or [])
+
+
+def _cmd_export_ssp(args) -> int:
+    from co_sim.ssp import export_ssp
+
+    path = export_ssp(args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args))
+    print(f"written: {path} (SSP 1.0, valid against the schemas fmpy ships)")
+    return 0
+
+
+def _cmd_export_fmu(args) -> int:
+    from co_sim.system_fmu import export_fmu
+
+    path = export_fmu(args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args))
+    print(f"written: {path} (run it: fmpy simulate {path} --output-interval 0.001)")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,10 +133,31 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_cmd_reproduce)
 
     bench = sub.add_parser("bench", help="print micro-benchmarks")
-    bench.add_argument("what", choices=["dmp", "fmu", "cosim"], help="what to benchmark")
+    bench.add_argument("what", choices=["dmp", "fmu", "cosim", "sweep"], help="what to benchmark")
     bench.add_argument("--steps", type=int, default=5000, help="steps per timed repetition (default: 5000)")
     bench.add_argument("--fmu-dir", default="build/fmus", help="where the built FMUs are (bench fmu)")
     bench.set_defaults(func=_cmd_bench)
+
+    sweep = sub.add_parser("sweep", help="a parameter sweep on dask: a LocalCluster, or --scheduler ADDRESS")
+    sweep.add_argument("spec", help="a sweep spec TOML, or a shipped spec (payload, frequency)")
+    sweep.add_argument("--out", default=None, help="output folder (default: results/sweeps/SPEC)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS", help="an existing dask scheduler (tcp://...)")
+    sweep.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: the cores)")
+    sweep.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built; workers must see it")
+    sweep.add_argument("--no-plots", action="store_true", help="skip the plot")
+    sweep.set_defaults(func=_cmd_sweep)
+
+    for name, what, default in (
+        ("export-ssp", "an SSP 1.0 package", "build/ssp/SCENARIO.ssp"),
+        ("export-fmu", "one system FMU (fmpy's container FMU)", "build/fmus/SCENARIO.fmu"),
+    ):
+        export = sub.add_parser(name, help=f"one scheme of a scenario as {what}: {default}")
+        export.add_argument("scenario", help="a shipped scenario (paper-bounded, ...) or a scenario TOML file")
+        export.add_argument("--scheme", default=None, help="the scheme to export (default: proposed, else the first)")
+        export.add_argument("--set", action="append", metavar="Component.param=value", help="override a parameter")
+        export.add_argument("--out", default=None, help=f"output file (default: {default}, SCENARIO-SCHEME for others)")
+        export.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+        export.set_defaults(func=_cmd_export_ssp if name == "export-ssp" else _cmd_export_fmu)
     return parser
 
 
