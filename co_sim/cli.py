@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 
@@ -170,5 +171,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
 
+def console() -> None:
+    """The ``dmp-cosim`` executable: :func:`main`, then end the process without interpreter teardown.
+
+    Every result is written (atomically) and flushed before this returns. pythonfmu's binaries stay
+    loaded in the process, and the interpreter's teardown after them has been seen to abort with
+    heap corruption at exit (once in a ``reproduce``, about 1 in 6 libcosim runs) after all the
+    work was done; skipping the teardown keeps the exit status the command's own.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
