@@ -30,6 +30,23 @@ FMI2_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "
 _RANGE = re.compile(r"^(?P<base>.+)\[(?P<lo>\d+)\.\.(?P<hi>\d+)\]$")
 
 
+def expand_names(pattern: str, variables, where: str) -> list[str]:
+    """``p[1..3]`` -> p[1], p[2], p[3]; a bare vector name -> all its elements; ValueError if unknown."""
+    match = _RANGE.match(pattern)
+    if match:
+        names = [f"{match['base']}[{i}]" for i in range(int(match["lo"]), int(match["hi"]) + 1)]
+    elif pattern in variables:
+        names = [pattern]
+    else:
+        names, i = [], 1
+        while f"{pattern}[{i}]" in variables:
+            names.append(f"{pattern}[{i}]")
+            i += 1
+    if not names or any(n not in variables for n in names):
+        raise ValueError(f"{where} has no variable {pattern!r}")
+    return names
+
+
 class FmuError(RuntimeError):
     """An FMU call returned an error status; the FMU's log messages are attached."""
 
@@ -48,20 +65,7 @@ class ExtractedFmu:
 
     def names(self, pattern: str) -> list[str]:
         """Expand ``p[1..3]`` to p[1], p[2], p[3]; a bare vector name ``p`` to all its elements."""
-        match = _RANGE.match(pattern)
-        if match:
-            names = [f"{match['base']}[{i}]" for i in range(int(match["lo"]), int(match["hi"]) + 1)]
-        elif pattern in self.variables:
-            names = [pattern]
-        else:
-            names, i = [], 1
-            while f"{pattern}[{i}]" in self.variables:
-                names.append(f"{pattern}[{i}]")
-                i += 1
-        missing = [n for n in names if n not in self.variables]
-        if not names or missing:
-            raise ValueError(f"{self.path.name} has no variable {pattern!r}")
-        return names
+        return expand_names(pattern, self.variables, self.path.name)
 
     def output_names(self) -> list[str]:
         return [v.name for v in self.description.modelVariables if v.causality == "output"]

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import io
 import os
-import re
 import tempfile
 import zipfile
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ from pathlib import Path
 from fmpy import read_model_description
 from lxml import etree
 
+from co_sim.fmu_instance import expand_names
 from co_sim.system import System
 
 NS = {
@@ -41,7 +41,6 @@ NS = {
 }
 SSD_FILE = "SystemStructure.ssd"
 DEFAULT_OUT = Path("build") / "ssp"
-_RANGE = re.compile(r"^(?P<base>.+)\[(?P<lo>\d+)\.\.(?P<hi>\d+)\]$")
 _FILE_PARAMETERS = ("demo_file", "force_table")
 
 
@@ -72,19 +71,7 @@ class FmuInterface:
 
     def names(self, pattern: str) -> list[str]:
         """``p[1..3]`` -> p[1], p[2], p[3]; a bare vector name -> all its elements; ValueError if unknown."""
-        match = _RANGE.match(pattern)
-        if match:
-            names = [f"{match['base']}[{i}]" for i in range(int(match["lo"]), int(match["hi"]) + 1)]
-        elif pattern in self.variables:
-            names = [pattern]
-        else:
-            names, i = [], 1
-            while f"{pattern}[{i}]" in self.variables:
-                names.append(f"{pattern}[{i}]")
-                i += 1
-        if not names or any(n not in self.variables for n in names):
-            raise ValueError(f"{self.path.name} has no variable {pattern!r}")
-        return names
+        return expand_names(pattern, self.variables, self.path.name)
 
 
 def _literal(value, kind: str, where: str) -> str:
