@@ -33,7 +33,8 @@ structure (the FMUs are loaded once) and resets it between cases (fmi2Reset). A 
 row with status ``error`` (a bad parameter, rejected at initialization; anything else unexpected) or
 ``diverged`` (a step failed on a non-finite state, or the metrics are not finite), with its message;
 the sweep goes on. A worker that dies mid-case loses nothing: the scheduler runs its cases again on
-another worker (up to ``ALLOWED_FAILURES`` deaths per case, then that case is an ``error`` row).
+another worker (up to ``ALLOWED_FAILURES`` deaths per case on the LocalCluster, an existing
+cluster's ``distributed.scheduler.allowed-failures`` otherwise; then that case is an ``error`` row).
 
 Results, in the output folder: ``cases.csv`` and ``cases.json`` (one row per case, sorted by case
 id: the axis values, the status, the metrics, the error; no wall-clock value, so the same spec run
@@ -872,7 +873,8 @@ def run_sweep(
 
     Writes ``cases.csv``, ``cases.json``, ``run.json`` and ``sweep.png`` into ``out_dir`` (default
     ``results/sweeps/<spec name>``); returns the rows and the paths. ``on_case(case, result)`` is
-    called on the client as each case completes.
+    called on the client as each case completes. The LocalCluster spawns its worker processes: a
+    script that calls this needs the ``if __name__ == "__main__":`` guard.
     """
     from co_sim.fmu_build import build_fmus
     from co_sim.run import robots_of

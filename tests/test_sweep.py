@@ -1,10 +1,9 @@
 """Parameter sweeps on dask.distributed (``dmp-cosim sweep``): specs, cases, failures, a killed worker.
 
-The sweeps run in subprocesses (the CLI, ``dask scheduler``, ``dask worker``): this process runs FMUs
-in-process too (``run_case``), and a process that has run pythonfmu FMUs and then hosts a dask
-cluster sometimes aborts at exit with heap corruption (glibc "corrupted double-linked list" from
-libgfortran's exit handler), though every test has passed. Keeping dask out of pytest's process
-avoids that; it is also how a sweep runs for real.
+Every sweep runs in subprocesses (the CLI, ``dask scheduler``, ``dask worker``), as a sweep runs for
+real; this process neither runs FMUs nor hosts dask. (A process that has run pythonfmu FMUs and
+then hosted a dask cluster was seen to abort at exit, now and then, with glibc's "corrupted
+double-linked list" in libgfortran's exit handler, after every test had passed.)
 """
 
 from __future__ import annotations
@@ -22,7 +21,6 @@ from co_sim.sweep import (
     METRICS,
     bench_lines,
     cases,
-    close_masters,
     linear_rms_prediction,
     load_spec,
     natural_frequencies,
@@ -30,7 +28,6 @@ from co_sim.sweep import (
     points,
     read_table,
     reference_marks,
-    run_case,
     spec_from_dict,
 )
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
@@ -182,23 +179,30 @@ def test_shipped_specs_sweep_payload_and_frequency_with_both_schemes():
     assert reference_marks(plan_sweep(payload, FMU_DIR))[0][0] == pytest.approx(0.05 * 200 / 9.81)
 
 
-def test_linear_analysis_predicts_the_co_simulated_error_and_where_coupling_stops_helping():
-    """Eq. (17) against two cases run in this process (no dask): below omega_n2 / sqrt(2) the proposed
-    scheme attenuates the sinusoid, above it the conventional scheme's error is the smaller."""
-    plan = plan_sweep(load_spec("frequency"), FMU_DIR)
-    try:
-        for omega, better in ((1.0, "proposed"), (15.0, "conventional")):
-            rms = {}
-            for scheme, coupling in (("proposed", True), ("conventional", False)):
-                system = plan.base[scheme].with_parameters({"Disturbance.omega": omega})
-                result = run_case(system, str(plan.fmu_dir), plan.rms_after)
-                assert result["status"] == "ok", result["error"]
-                rms[scheme] = result["metrics"]["rms_tracking_error_m"]
-                predicted = linear_rms_prediction(system, coupling, omega, plan.rms_after)
-                assert rms[scheme] == pytest.approx(predicted, rel=0.02), (omega, scheme)
-            assert rms[better] < rms["conventional" if better == "proposed" else "proposed"]
-    finally:
-        close_masters()  # the FMU instances this process loaded for the cases above
+def test_linear_analysis_predicts_the_co_simulated_error_and_where_coupling_stops_helping(tmp_path):
+    """The shipped frequency spec at two frequencies, co-simulated, against eq. (17): below
+    omega_n2 / sqrt(2) the proposed scheme attenuates the sinusoid, above it the conventional
+    scheme's error is the smaller."""
+    text = (ROOT / "co_sim" / "sweeps" / "frequency.toml").read_text()
+    axis = next(line for line in text.splitlines() if line.startswith('"Disturbance.omega"'))
+    spec_file = tmp_path / "two-frequencies.toml"
+    spec_file.write_text(text.replace(axis, '"Disturbance.omega" = [1.0, 15.0]'))
+    out = tmp_path / "out"
+    command = _cli("sweep", str(spec_file), "--out", str(out), "--workers", "2", "--fmu-dir", str(FMU_DIR))
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    plan = plan_sweep(load_spec(spec_file), FMU_DIR)
+    rms = {}
+    for row in read_table(out / "cases.csv"):
+        assert row["status"] == "ok", row["error"]
+        omega, scheme = row["Disturbance.omega"], row["scheme"]
+        system = plan.base[scheme].with_parameters({"Disturbance.omega": omega})
+        predicted = linear_rms_prediction(system, scheme == "proposed", omega, plan.rms_after)
+        rms[omega, scheme] = row["rms_tracking_error_m"]
+        assert rms[omega, scheme] == pytest.approx(predicted, rel=0.02), (omega, scheme)
+    assert rms[1.0, "proposed"] < 0.3 * rms[1.0, "conventional"]
+    assert rms[15.0, "conventional"] < rms[15.0, "proposed"]
+    assert (out / "sweep.png").stat().st_size > 10_000  # with the eq. (17) curves and the ratio panel
 
 
 def test_sweep_records_failed_cases_and_goes_on(reference):
