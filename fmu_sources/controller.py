@@ -242,7 +242,7 @@ class ControllerCore:
             *dmp.y.tolist(),
             *dmp.y_d.tolist(),
             *dmp.e.tolist(),
-            dmp.state[12],
+            dmp.phase,
             dmp.tau_a,
         ]
 

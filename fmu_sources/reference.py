@@ -329,7 +329,7 @@ class ReferenceGenerator:
         y[6:9] = dmp.y_ddot
         y[9:12] = dmp.y_d
         y[12:15] = dmp.e
-        y[15] = dmp.state[12]
+        y[15] = dmp.phase
         y[16] = dmp.tau_a
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:

@@ -103,3 +103,21 @@ def test_csv_round_trip(tmp_path, demo):
     dmp.to_csv(demo, path)
     back = dmp.from_csv(path)
     assert np.allclose(back.y, demo.y, atol=1e-11) and np.allclose(back.t, demo.t)
+
+
+@pytest.mark.parametrize("formulation,clock", VARIANTS)
+def test_online_kernel_sum_equals_eq_4_at_any_phase(demo, formulation, clock):
+    """The hot-path evaluator (exponents as a polynomial product, rescaling only far outside the
+    kernels) gives u * phi(x) of eq. (4) inside the span, just outside it and far outside it."""
+    from fmu_sources.dmp.kernels import KernelEvaluator
+
+    model = dmp.learn(demo, n_kernels=30, formulation=formulation, canonical_clock=clock)
+    kernels = model.kernels()
+    evaluator = KernelEvaluator(kernels, model.weights, 2)
+    out = np.zeros((2, 3))
+    xs = np.concatenate([np.linspace(-0.5, 1.5, 401), [-50.0, 1e-9, 0.0, 7.0, 300.0]])
+    for x0, x1 in zip(xs, xs[::-1]):
+        evaluator.evaluate_into((x0, x1), (0.5, 2.0), out)
+        want = kernels.normalized_sum(np.array([x0, x1]), model.weights) * np.array([[0.5], [2.0]])
+        assert np.all(np.isfinite(out))
+        assert np.allclose(out, want, rtol=1e-9, atol=1e-12), (x0, x1)

@@ -16,6 +16,9 @@ linear system with constant coefficients, integrated by classic RK4 with the dri
 at the stage phases. Because the system is linear, the four RK4 stages collapse into one
 matrix G(delta) = sum_n delta^n H_n, delta = dt / tau_a, applied to the stacked state and
 stage inputs: exactly RK4's numbers at a fraction of its cost (``_rk4_stage_polynomials``).
+
+The drive is kept as its constant part k g plus the forcing part f(x) = u(x)(a + b phi(x)); the
+stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step.
 """
 
 from __future__ import annotations
@@ -29,18 +32,24 @@ from fmu_sources.dmp.kernels import KernelEvaluator
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import adaptive_tau, check_phase_stop
 
-#: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, drive c(x) (3).
+#: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
+#: of the drive c(x) = k g + f(x).
 STATE_SIZE = 16
+
+#: Rows of the step stack S: the state X (4 rows), f(x0), f(x_mid), f(x1), p, k g.
+_X, _F0, _FMID, _F1, _P, _KG = slice(0, 4), 4, 5, 6, 7, 8
 
 
 def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
-    """H_n (n = 0..4), each 4 x 8, such that RK4 over one step is X1 = (sum delta^n H_n) S.
+    """H_n (n = 0..4), each 4 x 9, such that RK4 over one step is X1 = (sum delta^n H_n) S.
 
-    X = (y_d, y, z_d, z) stacked as rows; S = (X, c0, c_mid, c1, k_c p). With
-    dX/dt = (A0 X + Bc c(t) + Bp k_c p) / tau_a and N = delta A0, RK4 gives
+    X = (y_d, y, z_d, z) stacked as rows; S = (X, f0, f_mid, f1, p, k g) with the drive
+    c = k g + f at the stage phases. With dX/dt = (A0 X + Bc c(t) + Bp k_c p) / tau_a and
+    N = delta A0, RK4 gives
         X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X
              + delta/6 [(I + N + N^2/2 + N^3/4) Bc c0 + (4I + 2N + N^2/2) Bc c_mid
-                        + Bc c1 + (6I + 3N + N^2 + N^3/4) Bp k_c p].
+                        + Bc c1 + (6I + 3N + N^2 + N^3/4) Bp k_c p],
+    so the column of k g is the sum of the three drive columns.
     """
     a0 = np.array(
         [
@@ -51,20 +60,21 @@ def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
         ]
     )
     bc = np.array([0.0, 0.0, 1.0, 1.0])
-    bp = np.array([0.0, 0.0, 0.0, -1.0])
+    bp = np.array([0.0, 0.0, 0.0, -k_c])
     powers = [np.linalg.matrix_power(a0, n) for n in range(5)]
     c0_coef = (1.0, 1.0, 0.5, 0.25)
     cm_coef = (4.0, 2.0, 0.5)
     c1_coef = (1.0,)
     p_coef = (6.0, 3.0, 1.0, 0.25)
-    h = np.zeros((5, 4, 8))
+    h = np.zeros((5, 4, 9))
     for n in range(5):
         h[n, :, :4] = powers[n] / math.factorial(n)
         if n >= 1:
             j = n - 1
-            for col, coef, vec in ((4, c0_coef, bc), (5, cm_coef, bc), (6, c1_coef, bc), (7, p_coef, bp)):
+            for col, coef, vec in ((_F0, c0_coef, bc), (_FMID, cm_coef, bc), (_F1, c1_coef, bc), (_P, p_coef, bp)):
                 if j < len(coef):
                     h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
+        h[n, :, _KG] = h[n, :, _F0] + h[n, :, _FMID] + h[n, :, _F1]
     return h
 
 
@@ -73,7 +83,7 @@ class CoupledDmp:
 
     Attributes updated by :meth:`evaluate` (the outputs at the current state and input p):
     ``e`` (p - y), ``error_norm``, ``tau_a``, ``y_dot``, ``y_ddot`` (the reference for the
-    robot). States: ``y_d``, ``y``, ``z_d``, ``z`` (views into ``state``), ``phase``.
+    robot). States: ``y_d``, ``y``, ``z_d``, ``z`` (views into the step stack), ``phase``.
     """
 
     def __init__(
@@ -87,23 +97,24 @@ class CoupledDmp:
         self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
         self.coupling = bool(coupling)
         self.phase_stop = bool(phase_stop)
-        self.state = np.zeros(STATE_SIZE)
-        self._x_rows = self.state[:12].reshape(4, 3)
-        self.y_d = self.state[0:3]
-        self.y = self.state[3:6]
-        self.z_d = self.state[6:9]
-        self.z = self.state[9:12]
-        self._drive_now = self.state[13:16]
+        self._stack = np.zeros((9, 3))
+        s = self._stack
+        self._x_rows = s[_X]
+        self.y_d, self.y, self.z_d, self.z = s[0], s[1], s[2], s[3]
+        self._f_now = s[_F0]
+        self._f_next = s[_FMID : _F1 + 1]
+        self._f_end = s[_F1]
+        self._p_row = s[_P]
+        self._x_next = np.zeros((4, 3))
+        self._x = 0.0
         self.e = np.zeros(3)
         self.error_norm = 0.0
         self.tau_a = model.tau
         self.y_dot = np.zeros(3)
         self.y_ddot = np.zeros(3)
-        self._tmp = np.zeros(3)
-        self._stack = np.zeros((8, 3))
         self._powers = np.ones(5)
-        self._g_flat = np.zeros(32)
-        self._g = self._g_flat.reshape(4, 8)
+        self._g_flat = np.zeros(36)
+        self._g = self._g_flat.reshape(4, 9)
         self.set_model(model)
 
     # ---- configuration -------------------------------------------------------------------
@@ -117,18 +128,19 @@ class CoupledDmp:
         self.k_c = model.k if self.coupling else 0.0
         self._k_minus_kc = model.k - self.k_c
         h = _rk4_stage_polynomials(model.k, model.d, self.k_c)
-        self._h_flat = h.reshape(5, 32)
+        self._h_flat = h.reshape(5, 36)
         self._set_goal_terms()
         self.reset()
 
     def _set_goal_terms(self) -> None:
-        """c(x) = k g + u (a + b phi) = k g + u sum_i psi_i (a + b w_i) / sum_i psi_i."""
+        """c(x) = k g + f(x), f(x) = u (a + b phi) = u sum_i psi_i (a + b w_i) / sum_i psi_i."""
         m = self.model
-        self._kg = m.k * m.goal
+        self._stack[_KG] = m.k * m.goal
+        self._kg = self._stack[_KG].tolist()
         a, b = drive_coefficients(m.formulation, m.goal, m.start, m.k)
         drive_weights = a[:, None] + b[:, None] * m.weights
-        self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2, offset=self._kg)
-        self._single = KernelEvaluator(m.kernels(), drive_weights, 1, offset=self._kg)
+        self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2)
+        self._single = KernelEvaluator(m.kernels(), drive_weights, 1)
         self._cached_delta = None
 
     def set_goal(self, goal) -> None:
@@ -142,28 +154,40 @@ class CoupledDmp:
         if start is not None:
             self.model = self.model.with_start(start)
             self._set_goal_terms()
-        self.state[:] = 0.0
+        self._x_rows[:] = 0.0
         self.y_d[:] = self.model.start
         self.y[:] = self.model.start
-        self.state[12] = self.canonical.start
+        self._x = float(self.canonical.start)
         self._refresh_drive()
         self.evaluate(self.y)
 
     def _refresh_drive(self) -> None:
-        x = float(self.state[12])
-        self._single.evaluate_into((x,), (self._gating(x),), self._drive_now.reshape(1, 3))
+        x = self._x
+        self._single.evaluate_into((x,), (self._gating(x),), self._f_now.reshape(1, 3))
+
+    @property
+    def state(self) -> np.ndarray:
+        """y_d, y, z_d, z, phase x, forcing part f(x) of the drive (``STATE_SIZE`` numbers, a copy)."""
+        return np.concatenate([self._x_rows.reshape(-1), [self._x], self._f_now])
 
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state saved from :attr:`state` (bit-exact rollback)."""
         state = np.asarray(state, dtype=float)
         if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
             raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
-        self.state[:] = state
+        self._x_rows[:] = state[:12].reshape(4, 3)
+        self._x = float(state[12])
+        self._f_now[:] = state[13:16]
 
     @property
     def phase(self) -> float:
         """The phase s (exponential canonical system) or clock x (linear)."""
-        return float(self.state[12])
+        return self._x
+
+    @property
+    def drive_now(self) -> np.ndarray:
+        """The drive c(x) = k g + f(x) at the current phase (a copy)."""
+        return self._stack[_KG] + self._f_now
 
     # ---- the two calls a controller makes every cycle ---------------------------------------
     def adaptive_tau(self, error_norm: float) -> float:
@@ -183,7 +207,8 @@ class CoupledDmp:
         p0, p1, p2 = p.tolist()
         y0, y1, y2 = self.y.tolist()
         z0, z1, z2 = self.z.tolist()
-        c0, c1, c2 = self._drive_now.tolist()
+        f0, f1, f2 = self._f_now.tolist()
+        g0, g1, g2 = self._kg
         e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
         self.e[:] = (e0, e1, e2)
         self.error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
@@ -194,9 +219,9 @@ class CoupledDmp:
         k_y, d, k_c = self._k_minus_kc, self.model.d, self.k_c
         inv2 = inv * inv
         self.y_ddot[:] = (
-            (c0 - (k_y * y0 + d * z0 + k_c * p0)) * inv2,
-            (c1 - (k_y * y1 + d * z1 + k_c * p1)) * inv2,
-            (c2 - (k_y * y2 + d * z2 + k_c * p2)) * inv2,
+            ((g0 + f0) - (k_y * y0 + d * z0 + k_c * p0)) * inv2,
+            ((g1 + f1) - (k_y * y1 + d * z1 + k_c * p1)) * inv2,
+            ((g2 + f2) - (k_y * y2 + d * z2 + k_c * p2)) * inv2,
         )
 
     @property
@@ -211,16 +236,13 @@ class CoupledDmp:
         e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
         tau_a = self.adaptive_tau(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2))
         delta = dt / tau_a
-        x0 = float(self.state[12])
+        x0 = self._x
         advance = self.canonical.advance
         x_mid = advance(x0, 0.5 * delta)
         x_end = advance(x0, delta)
         gating = self._gating
-        s = self._stack
-        self._evaluator.evaluate_into((x_mid, x_end), (gating(x_mid), gating(x_end)), s[5:7])
-        s[0:4] = self._x_rows
-        s[4] = self._drive_now
-        np.multiply(p, self.k_c, out=s[7])
+        self._evaluator.evaluate_into((x_mid, x_end), (gating(x_mid), gating(x_end)), self._f_next)
+        self._p_row[:] = p
         if delta != self._cached_delta:  # tau_a == tau exactly while |e| is well below c_sig
             pw = self._powers
             pw[1] = delta
@@ -229,6 +251,7 @@ class CoupledDmp:
             pw[4] = pw[3] * delta
             np.dot(pw, self._h_flat, out=self._g_flat)
             self._cached_delta = delta
-        np.dot(self._g, s, out=self._x_rows)
-        self.state[12] = x_end
-        self._drive_now[:] = s[6]
+        np.dot(self._g, self._stack, out=self._x_next)
+        self._x_rows[:] = self._x_next
+        self._f_now[:] = self._f_end
+        self._x = x_end

@@ -58,55 +58,65 @@ class GaussianKernels:
         return (psi @ weights.T) / psi.sum(axis=1, keepdims=True)
 
 
-class KernelEvaluator:
-    """offset + gain * phi(x) at a fixed, small number of phase values without allocating: the hot path.
+#: Exponent below which a kernel's activation is treated as possibly underflowing (exp(-600) ~ 1e-261).
+SAFE_EXPONENT = -600.0
 
-    The same sum as ``gain * GaussianKernels.normalized_sum`` plus a constant ``offset``, into
-    preallocated buffers. One matrix product gives both sums of eq. (4), sum_i w_i psi_i and
-    sum_i psi_i (the weights carry a column of ones). The rescaling of psi to peak at 1 is
-    skipped while every x lies within the kernels' span (there the largest exponent is at least
-    -overlap / 4, so nothing underflows). All element-wise operations act on arrays of one shape
-    (broadcasting costs more than the arithmetic at this size).
+
+class KernelEvaluator:
+    """gain * phi(x) at a fixed, small number of phase values without allocating: the hot path.
+
+    The same sum as ``gain * GaussianKernels.normalized_sum``, into preallocated buffers, in four
+    numpy calls. The exponents -h_i (x - c_i)^2 = -h_i x^2 + 2 h_i c_i x - h_i c_i^2 of all phase
+    values come from one product of the rows (x^2, x, 1) with a 3 x n coefficient matrix; one
+    more product gives both sums of eq. (4), sum_i w_i psi_i and sum_i psi_i (the weights carry
+    a column of ones). The rescaling of psi to peak at 1 is needed only where the nearest kernel's
+    exponent could underflow, i.e. for x farther than sqrt(600 / h) outside the kernels' span;
+    everywhere else it is skipped (the ratio is the same).
     """
 
-    def __init__(self, kernels: GaussianKernels, weights: np.ndarray, count: int, offset=None) -> None:
-        self.centers = kernels.centers
-        self.neg_widths = -kernels.widths
-        self._lo = float(self.centers.min())
-        self._hi = float(self.centers.max())
+    def __init__(self, kernels: GaussianKernels, weights: np.ndarray, count: int) -> None:
+        c = kernels.centers
+        h = kernels.widths
         self.weights = np.asarray(weights, dtype=float)
         dims = self.weights.shape[0]
         self.dims = dims
-        self._weights_aug = np.ascontiguousarray(np.hstack([self.weights.T, np.ones((kernels.size, 1))]))
-        self.offset = np.zeros(dims) if offset is None else np.array(offset, dtype=float)
-        self._offset = self.offset.tolist()
         self.count = count
-        self._centers = np.tile(self.centers, (count, 1))
-        self._neg_widths = np.tile(self.neg_widths, (count, 1))
-        self._x = np.zeros((count, kernels.size))
+        self._coef = np.ascontiguousarray(np.vstack([-h, 2.0 * h * c, -h * c * c]))
+        self._weights_aug = np.ascontiguousarray(np.hstack([self.weights.T, np.ones((kernels.size, 1))]))
+        lo, hi = int(np.argmin(c)), int(np.argmax(c))
+        self._safe_lo = float(c[lo] - np.sqrt(-SAFE_EXPONENT / h[lo]))
+        self._safe_hi = float(c[hi] + np.sqrt(-SAFE_EXPONENT / h[hi]))
+        self._centers = c
+        self._neg_widths = -h
+        self._poly = np.ones((count, 3))
+        self._poly_flat = self._poly.reshape(-1)
         self._exponent = np.empty((count, kernels.size))
         self._peak = np.empty((count, 1))
         self._sums = np.empty((count, dims + 1))
+        self._weighted = self._sums[:, :dims]
+        self._scale = np.empty((count, 1))
+        self._scale_flat = self._scale.reshape(-1)
 
     def evaluate_into(self, xs, gains, out: np.ndarray) -> np.ndarray:
-        """out[j] = offset + gains[j] * phi(xs[j]) for the ``count`` phase values ``xs`` (floats)."""
-        x = self._x
+        """out[j] = gains[j] * phi(xs[j]) for the ``count`` phase values ``xs`` (floats)."""
+        poly = self._poly_flat
         for j, xj in enumerate(xs):
-            x[j].fill(xj)
+            poly[3 * j] = xj * xj
+            poly[3 * j + 1] = xj
         ex = self._exponent
-        np.subtract(x, self._centers, out=ex)
-        np.square(ex, out=ex)
-        np.multiply(ex, self._neg_widths, out=ex)
-        if min(xs) < self._lo or max(xs) > self._hi:
+        if min(xs) < self._safe_lo or max(xs) > self._safe_hi:  # far outside: the exact form, rescaled
+            np.subtract(self._poly[:, 1:2], self._centers, out=ex)
+            np.square(ex, out=ex)
+            np.multiply(ex, self._neg_widths, out=ex)
             np.maximum.reduce(ex, axis=1, keepdims=True, out=self._peak)
             np.subtract(ex, self._peak, out=ex)
+        else:
+            np.dot(self._poly, self._coef, out=ex)
         np.exp(ex, out=ex)
         sums = self._sums
         np.dot(ex, self._weights_aug, out=sums)
-        offset = self._offset
-        rows = []
-        for row, gj in zip(sums.tolist(), gains):
-            scale = gj / row[-1]
-            rows.append([o + scale * w for o, w in zip(offset, row)])
-        out[:] = rows
+        scale, last = self._scale_flat, self.dims
+        for j, gj in enumerate(gains):
+            scale[j] = gj / sums[j, last]
+        np.multiply(self._weighted, self._scale, out=out)
         return out
