@@ -9,6 +9,7 @@ arrays (no lookup by name in the loop). Log messages of the FMU are collected in
 from __future__ import annotations
 
 import ctypes
+import itertools
 import re
 import shutil
 import tempfile
@@ -45,6 +46,39 @@ def expand_names(pattern: str, variables, where: str) -> list[str]:
     if not names or any(n not in variables for n in names):
         raise ValueError(f"{where} has no variable {pattern!r}")
     return names
+
+
+class _LogRouter:
+    """Delivers each FMU log message to the instance it belongs to.
+
+    fmpy's native logger proxy (``fmpy.logging.addLoggerProxy``) keeps one logger for the whole
+    process: the last one registered receives the messages of every instance. So all instances
+    register this one callback, each with its own key as the FMI ``componentEnvironment`` (which an
+    FMU passes back with every message), and the router files a message under its key.
+    """
+
+    def __init__(self) -> None:
+        self._inboxes: dict[int, list[str]] = {}
+        self._keys = itertools.count(1)
+        self.callback = fmi2CallbackLoggerTYPE(self._deliver)  # lives as long as the process
+
+    def register(self, inbox: list[str]) -> int:
+        key = next(self._keys)
+        self._inboxes[key] = inbox
+        return key
+
+    def unregister(self, key: int) -> None:
+        self._inboxes.pop(key, None)
+
+    def _deliver(self, environment, instance_name, status, category, message) -> None:
+        inbox = self._inboxes.get(environment or 0)
+        if inbox is not None:
+            text = message.decode(errors="replace") if message else ""
+            inbox.append(f"[{FMI2_STATUS.get(status, status)}] {text}")
+
+
+#: the one logger every FmuInstance registers (see _LogRouter: fmpy's proxy is process-wide)
+_LOG_ROUTER = _LogRouter()
 
 
 class FmuError(RuntimeError):
@@ -145,16 +179,13 @@ class FmuInstance:
         return function
 
     def _callbacks(self):
-        """fmpy's default callbacks with a logger that keeps the messages of this instance."""
-
-        def logger(component, instance_name, status, category, message):
-            self.messages.append(f"[{FMI2_STATUS.get(status, status)}] {message.decode(errors='replace')}")
-
-        self._logger = fmi2CallbackLoggerTYPE(logger)  # kept alive as long as the instance
+        """fmpy's default callbacks with the process's log router, keyed to this instance's messages."""
+        self._log_key = _LOG_ROUTER.register(self.messages)
         callbacks = fmi2CallbackFunctions()
-        callbacks.logger = self._logger
+        callbacks.logger = _LOG_ROUTER.callback
         callbacks.allocateMemory = defaultCallbacks.allocateMemory
         callbacks.freeMemory = defaultCallbacks.freeMemory
+        callbacks.componentEnvironment = self._log_key
         addLoggerProxy(ctypes.byref(callbacks))
         self._callbacks_struct = callbacks
         return callbacks
@@ -238,3 +269,4 @@ class FmuInstance:
         except Exception:
             pass
         self.slave.freeInstance()
+        _LOG_ROUTER.unregister(self._log_key)

@@ -633,11 +633,7 @@ _NO_MESSAGE = "no message (instantiate with logging=True to see them)"
 
 
 def _fmu_errors(master) -> list[str]:
-    """The error messages the FMUs logged in the last run, from every instance of ``master``.
-
-    (The FMUs' logger may file a message under another instance than the one it is about; each
-    message names its component, so they are gathered from all.)
-    """
+    """The error messages the FMUs logged in the last run, from every instance of ``master``."""
     if master is None:
         return []
     return [m.removeprefix("[error] ") for n in master.nodes for m in n.instance.messages if m.startswith("[error]")]

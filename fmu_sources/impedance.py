@@ -93,6 +93,7 @@ class _Law:
         self.D_null = checks.non_negative("D_null", D_null)
         self.R0: np.ndarray | None = None
         self.tau = np.zeros(self.kin.nv)
+        self._relative = np.zeros((3, 3))
 
     def reset(self) -> None:
         """Forget the held orientation: the next torque call latches R0 = R."""
@@ -113,7 +114,7 @@ class _Law:
         kin = self.kin
         if self.R0 is None:
             self.R0 = kin.R.copy()
-        dx, dy, dz = pin.log3(self.R0 @ kin.R.T).tolist()
+        dx, dy, dz = pin.log3(np.dot(self.R0, kin.R.T, out=self._relative)).tolist()
         wx, wy, wz = kin.w.tolist()
         k, d = self.K_o, self.D_o
         return [k * dx - d * wx, k * dy - d * wy, k * dz - d * wz]
@@ -175,16 +176,14 @@ class JacobianTransposePd(_Law):
             wrench += self._orientation_moment()
         J = kin.J if kin.task_dims == 6 else kin.J[:3]
         g = pin.computeGeneralizedGravity(kin.model, kin.data, self._q)
-        if self._null:
-            # (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd: one J^T product.
-            dn = self.D_null
-            np.dot(J, J.T, out=self._jjt)
-            x = _spd_solve(self._jjt, kin.twist[: kin.task_dims]).tolist()
-            wrench = [a + dn * b for a, b in zip(wrench, x, strict=True)]
-            np.multiply(self._qd, dn, out=self._tmp)
-            np.subtract(g, self._tmp, out=g)
         w = self._wrench
         w[:] = wrench
+        if self._null:
+            # (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd: one J^T product.
+            x = _spd_solve(np.dot(J, J.T, out=self._jjt), kin.twist[: kin.task_dims])
+            x *= self.D_null  # in place: x is dposv's own result array
+            w += x
+            g -= np.multiply(self._qd, self.D_null, out=self._tmp)
         np.dot(w, J, out=self.tau)
         self.tau += g
         return self.tau

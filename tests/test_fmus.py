@@ -331,6 +331,30 @@ def test_non_finite_input_fails_the_step_with_a_message(fmus, name, inputs, bad)
         inst.free()
 
 
+def test_log_messages_reach_the_instance_they_are_about(fmus):
+    """fmpy's logger proxy is process-wide: each message must still land in its own instance's list."""
+    first = FmuInstance(fmus["Disturbance"], "first", logging=True)
+    second = FmuInstance(fmus["Disturbance"], "second", logging=True)
+    later = FmuInstance(fmus["Arm_panda"], "later", logging=True)  # the last one registered
+    try:
+        for inst in (first, second, later):
+            inst.initialize({})
+        first.set("p[2]", float("nan"))
+        with pytest.raises(FmuError, match=r"first: doStep.*p\[2\]"):
+            first.step(H)
+        second.set("v[1]", float("inf"))
+        with pytest.raises(FmuError, match=r"second: doStep.*v\[1\]"):
+            second.step(H)
+        assert any("first" in m and "p[2]" in m for m in first.messages)
+        assert not any("second" in m for m in first.messages)
+        assert any("second" in m and "v[1]" in m for m in second.messages)
+        assert not any("first" in m for m in second.messages)
+        assert later.messages == []
+    finally:
+        for inst in (first, second, later):
+            inst.free()
+
+
 @pytest.mark.parametrize(
     "name,parameter,value",
     [
