@@ -174,10 +174,12 @@ def main(argv: list[str] | None = None) -> int:
 def console() -> None:
     """The ``dmp-cosim`` executable: :func:`main`, then end the process without interpreter teardown.
 
-    Every result is written (atomically) and flushed before this returns. pythonfmu's binaries stay
-    loaded in the process, and the interpreter's teardown after them has been seen to abort with
-    heap corruption at exit (once in a ``reproduce``, about 1 in 6 libcosim runs) after all the
-    work was done; skipping the teardown keeps the exit status the command's own.
+    Every result is written (atomically) and flushed before this returns. A pythonfmu 0.7.0 binary
+    writes into freed memory from its exit-time clean-up unless its state was released before
+    (``co_sim.fmu_instance.release_pythonfmu_runtime``), which sometimes aborts the process
+    ("corrupted double-linked list") after all the work is done. ``FmuInstance.free`` releases
+    it, but a host that loads the FMUs itself (libcosim, Ecos) or an error path that frees nothing
+    does not; skipping the teardown keeps the exit status the command's own.
     """
     code = main()
     sys.stdout.flush()

@@ -81,6 +81,28 @@ class _LogRouter:
 _LOG_ROUTER = _LogRouter()
 
 
+def release_pythonfmu_runtime(library: ctypes.CDLL, description) -> None:
+    """Release the interpreter-state object of a pythonfmu binary now, not at process exit.
+
+    A pythonfmu 0.7.0 binary keeps a static ``std::shared_ptr<PyState>`` and an
+    ``__attribute__((destructor))`` that resets it. At process exit the C++ runtime destroys the
+    static first (its block is freed) and the destructor then decrements the use count inside the
+    freed block: a write to freed heap memory, which sometimes aborts the process after all the
+    work is done ("corrupted double-linked list"). The library cannot be unloaded earlier (it has
+    STB_GNU_UNIQUE symbols, so dlclose keeps it). Calling the binary's exported
+    ``finalizePythonInterpreter`` (the body of that destructor: ``pyState = nullptr``) empties
+    the static while it is alive, so both exit-time steps find nothing to do. In a Python host the
+    state owns no interpreter (the host's was already running), so this only frees the object;
+    the next fmi2Instantiate creates a new one.
+    """
+    if not (description.generationTool or "").startswith("PythonFMU"):
+        return
+    finalize = getattr(library, "finalizePythonInterpreter", None)
+    if finalize is not None:
+        finalize.restype = None
+        finalize()
+
+
 class FmuError(RuntimeError):
     """An FMU call returned an error status; the FMU's log messages are attached."""
 
@@ -269,4 +291,5 @@ class FmuInstance:
         except Exception:
             pass
         self.slave.freeInstance()
+        release_pythonfmu_runtime(self._pydll, self.extracted.description)
         _LOG_ROUTER.unregister(self._log_key)

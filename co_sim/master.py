@@ -83,14 +83,18 @@ class Master:
         self.fmu_dir = Path(fmu_dir)
         self._extracted: dict[str, ExtractedFmu] = {}
         self.nodes: list[_Node] = []
-        for component in system.components:
-            path = resolve_fmu(component.fmu, self.fmu_dir)
-            fmu = self._extracted.get(str(path)) or ExtractedFmu(path)
-            self._extracted[str(path)] = fmu
-            self.nodes.append(_Node(component.name, FmuInstance(fmu, component.name, logging=logging)))
-        self._by_name = {n.name: n for n in self.nodes}
-        self._wire()
-        self._order()
+        try:
+            for component in system.components:
+                path = resolve_fmu(component.fmu, self.fmu_dir)
+                fmu = self._extracted.get(str(path)) or ExtractedFmu(path)
+                self._extracted[str(path)] = fmu
+                self.nodes.append(_Node(component.name, FmuInstance(fmu, component.name, logging=logging)))
+            self._by_name = {n.name: n for n in self.nodes}
+            self._wire()
+            self._order()
+        except BaseException:
+            self.close()  # a system that cannot be wired leaves no instance or extracted FMU behind
+            raise
         self.column_names = ["time"] + [f"{n.name}.{v}" for n in self.nodes for v in n.output_names]
         self._initialized = False
 

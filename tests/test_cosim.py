@@ -179,6 +179,42 @@ def test_system_description_in_python_and_toml(tmp_path):
         System((Component("Arm", "Arm_cartesian3"),), (Connection("Nope.F[1..3]", "Arm.F_ext[1..3]"),))
 
 
+@pytest.mark.parametrize(
+    "connection,message",
+    [
+        (("Arm.q[1..3]", "Dist.v[1..2]"), "sizes differ"),
+        (("Arm.tau[1..3]", "Dist.p[1..3]"), "is not an output"),
+        (("Dist.F[1..3]", "Arm.p[1..3]"), "is not an input"),
+        (("Dist.F[1..3]", "Arm.F_ext[1..4]"), "has no variable 'F_ext\\[1..4\\]'"),
+    ],
+)
+def test_a_miswired_system_is_refused_and_leaves_nothing_behind(monkeypatch, connection, message):
+    """A wiring error names the connection; every FMU instantiated so far is freed and unpacked copy removed."""
+    import co_sim.master as master_module
+
+    created = []
+
+    class Recorded(master_module.FmuInstance):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.freed = False
+            created.append(self)
+
+        def free(self):
+            self.freed = True
+            super().free()
+
+    monkeypatch.setattr(master_module, "FmuInstance", Recorded)
+    system = System(
+        (Component("Arm", "Arm_cartesian3"), Component("Dist", "Disturbance")),
+        (Connection(*connection),),
+    )
+    with pytest.raises(ValueError, match=message):
+        Master(system, FMU_DIR)
+    assert len(created) == 2 and all(inst.freed for inst in created)
+    assert not any(Path(inst.extracted.unzipdir).exists() for inst in created)
+
+
 def test_fmpy_simulate_of_one_fmu_with_an_input_csv(tmp_path):
     """The README's command line: fmpy simulate CoupledDmp.fmu with the robot position from a CSV."""
     out = tmp_path / "out.csv"

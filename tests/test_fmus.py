@@ -6,7 +6,11 @@ The FMUs are built once per session into build/fmus (a rebuild skips what is up 
 
 from __future__ import annotations
 
+import ctypes
+import shutil
+import subprocess
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
@@ -250,6 +254,46 @@ def test_two_instances_are_independent(fmus):
     finally:
         a.free()
         b.free()
+
+
+def _pythonfmu_state(binary: Path) -> tuple[int | None, int | None]:
+    """The two pointers of the pythonfmu binary's static ``std::shared_ptr<PyState>`` (from ``nm``)."""
+    listing = subprocess.run(["nm", "-C", str(binary)], capture_output=True, text=True, check=True).stdout
+    offsets = {}
+    for line in listing.splitlines():
+        fields = line.split(" ", 2)
+        if len(fields) == 3 and fields[0]:
+            offsets[fields[2]] = int(fields[0], 16)
+    library = ctypes.CDLL(str(binary))  # the already loaded library (same path, same handle)
+    base = ctypes.cast(library.finalizePythonInterpreter, ctypes.c_void_p).value - offsets["finalizePythonInterpreter"]
+    pointers = (ctypes.c_void_p * 2).from_address(base + offsets["(anonymous namespace)::pyState"])
+    return pointers[0], pointers[1]
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="needs binutils' nm to find the static")
+def test_free_releases_the_pythonfmu_state_before_exit(fmus):
+    """pythonfmu 0.7.0 resets its static interpreter state from a library destructor that runs after
+    the C++ runtime has freed it (a write to freed memory at exit). FmuInstance.free releases the
+    state while it is alive, so nothing is left for exit; a later instance still works."""
+    fmu = fmus["Disturbance"]
+    binary = next((Path(fmu.unzipdir) / "binaries" / "linux64").glob("*.so"))
+    a = FmuInstance(fmu, "a")
+    b = FmuInstance(fmu, "b")
+    a.initialize({})
+    b.initialize({})
+    assert _pythonfmu_state(binary) != (None, None)  # created by fmi2Instantiate
+    a.free()
+    assert _pythonfmu_state(binary) == (None, None)
+    b.step(H)  # the other instance does not need it
+    b.free()
+    c = FmuInstance(fmu, "c")
+    try:
+        c.initialize({})
+        c.step(H)
+        assert _pythonfmu_state(binary) != (None, None)
+    finally:
+        c.free()
+    assert _pythonfmu_state(binary) == (None, None)
 
 
 @pytest.mark.parametrize("name", ["Disturbance", "Arm_panda", "CoupledDmpController_panda"])
