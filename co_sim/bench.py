@@ -35,12 +35,6 @@ def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
         for _ in range(steps):
             ref.step(p, 1e-3)
 
-    a, b = np.zeros(3), np.ones(3)
-
-    def numpy_calls():
-        for _ in range(steps):
-            np.add(a, b, out=a)
-
     learn_s = _best_of(repeats, lambda: [dmp.learn(demo, n_kernels=30) for _ in range(10)]) / 10
     learn_lwr_s = _best_of(repeats, lambda: [dmp.learn(demo, n_kernels=30, regression="lwr") for _ in range(10)]) / 10
     return {
@@ -48,8 +42,82 @@ def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
         "step_only_us": _best_of(repeats, step_only) / steps * 1e6,
         "learn_1000_samples_ms": learn_s * 1e3,
         "learn_1000_samples_lwr_ms": learn_lwr_s * 1e3,
-        "numpy_call_us": _best_of(repeats, numpy_calls) / steps * 1e6,
+        "numpy_call_us": numpy_call_us(steps, repeats),
     }
+
+
+def numpy_call_us(steps: int = 20000, repeats: int = 5) -> float:
+    """Machine calibration: microseconds per np.add of two 3-vectors (how fast Python runs now)."""
+    a, b = np.zeros(3), np.ones(3)
+
+    def numpy_calls():
+        for _ in range(steps):
+            np.add(a, b, out=a)
+
+    return _best_of(repeats, numpy_calls) / steps * 1e6
+
+
+_NO_OP_SLAVE = """from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+
+
+class {name}(Fmi2Slave):
+    \"\"\"Does nothing: the cost of pythonfmu's FMI calls alone (dmp-cosim bench fmu).\"\"\"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.values = [0.0] * {n_out}
+        for i in range({n_in}):
+            variable = Real(f"u{{i}}", causality=Fmi2Causality.input, getter=float, setter=lambda value: None)
+            self.register_variable(variable)
+        for i in range({n_out}):
+            self.register_variable(Real(f"y{{i}}", causality=Fmi2Causality.output, getter=float))
+
+    def set_real(self, vrs, values):
+        pass
+
+    def get_real(self, vrs):
+        return self.values
+
+    def do_step(self, current_time, step_size):
+        return True
+"""
+
+
+def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
+    """Microseconds per set + get + doStep of a pythonfmu FMU that does nothing, with these sizes.
+
+    The floor under every FMU of this project: what pythonfmu's C++ layer costs per step (a Python
+    call per FMI call, Python lists of value references and values), before any skin or core runs.
+    """
+    import tempfile
+    from pathlib import Path
+
+    from pythonfmu import FmuBuilder
+
+    from co_sim.fmu_instance import ExtractedFmu, FmuInstance
+
+    name = f"NoOp{n_inputs}x{n_outputs}"
+    with tempfile.TemporaryDirectory(prefix="dmpcosim_floor_") as tmp:
+        script = Path(tmp) / f"{name.lower()}.py"
+        script.write_text(_NO_OP_SLAVE.format(name=name, n_in=n_inputs, n_out=n_outputs))
+        fmu = ExtractedFmu(FmuBuilder.build_FMU(script, dest=tmp))
+        inst = FmuInstance(fmu, "floor")
+        try:
+            inst.initialize({})
+            u = inst.port(*[f"u{i}" for i in range(n_inputs)])
+            y = inst.port(*[f"y{i}" for i in range(n_outputs)])
+
+            def loop(n):
+                for _ in range(n):
+                    u.set()
+                    y.get()
+                    inst.step(1e-3)
+
+            loop(200)
+            return _best_of(3, loop, steps) / steps * 1e6
+        finally:
+            inst.free()
+            fmu.cleanup()
 
 
 def _fmu_inputs(name: str) -> dict[str, np.ndarray]:

@@ -25,6 +25,10 @@ def _cmd_bench(args) -> int:
         for name, us in results.items():
             target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
             print(f"{name:34s} {us:8.2f} us per 1 ms step{target}")
+        floor = bench.bench_call_floor(14, 24, steps=args.steps)
+        label = "pythonfmu floor (no-op, 14 in/24 out)"
+        print(f"{label:34s} {floor:8.2f} us per 1 ms step (a no-op FMU of the controller_panda's sizes)")
+        print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
     if args.what == "cosim":
         for name, r in bench.bench_cosim(args.fmu_dir, progress=lambda m: None).items():
             target = 20 if name == "paper-bounded" else 10
@@ -33,6 +37,7 @@ def _cmd_bench(args) -> int:
                 f" (target >= {target}), in-process {r['inprocess_rtf']:6.1f} x,"
                 f" co-sim / in-process time {r['cosim_over_inprocess']:.2f} (target <= 1.5)"
             )
+        print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
     if args.what == "dmp":
         r = bench.bench_dmp(steps=args.steps)
         print(f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us   (target <= 20 us)")

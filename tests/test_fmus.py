@@ -475,3 +475,22 @@ def test_unknown_robot_is_refused_by_the_build(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "unknown robot 'ur5'" in err and "cartesian3" in err
     assert not list(tmp_path.glob("*.fmu"))
+
+
+# -- the benchmark ---------------------------------------------------------------------------------
+
+
+def test_bench_fmu_prints_every_fmu_the_call_floor_and_the_calibration(fmu_paths, capsys):
+    """`dmp-cosim bench fmu`: a number per FMU, pythonfmu's own cost (a no-op FMU) below each of them."""
+    import re
+
+    from co_sim.cli import main
+    from tests.fmu_fixtures import FMU_DIR
+
+    assert main(["bench", "fmu", "--steps", "300", "--fmu-dir", str(FMU_DIR)]) == 0
+    out = capsys.readouterr().out
+    per_fmu = {m[1]: float(m[2]) for m in re.finditer(r"^(\w+)\s+([0-9.]+) us per 1 ms step", out, re.M)}
+    assert set(per_fmu) == set(ALL_FMUS)
+    floor = float(re.search(r"pythonfmu floor.*?([0-9.]+) us per 1 ms step", out)[1])
+    assert 0.0 < floor < min(per_fmu["CoupledDmpController_panda"], per_fmu["Arm_panda"])
+    assert re.search(r"machine calibration: .* [0-9.]+ us", out)
