@@ -10,13 +10,19 @@ from fmu_sources import dmp
 from plant.robots import load_robot
 
 
-def _best_of(repeats: int, fn, *args) -> float:
-    best = float("inf")
+def _timings(repeats: int, fn, *args) -> list[float]:
+    """Wall seconds of ``repeats`` calls of ``fn(*args)``."""
+    out = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn(*args)
-        best = min(best, time.perf_counter() - t0)
-    return best
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def _best_of(repeats: int, fn, *args) -> float:
+    """The fastest of ``repeats`` runs (timeit's convention: the others were slowed by the machine)."""
+    return min(_timings(repeats, fn, *args))
 
 
 def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
@@ -135,11 +141,12 @@ def _fmu_inputs(name: str) -> dict[str, np.ndarray]:
     return {"q": robot.q_home, "qd": np.zeros(robot.nq)}
 
 
-def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, progress=print) -> dict[str, float]:
+def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, repeats: int = 10, progress=print) -> dict[str, dict]:
     """Microseconds per 1 ms communication step of each FMU driven by fmpy's FMU2Slave.
 
     One step = batched setReal of all inputs + batched getReal of all outputs + doStep, on fmpy's
-    ctypes functions with value references resolved once (co_sim.fmu_instance).
+    ctypes functions with value references resolved once (co_sim.fmu_instance). Per FMU
+    {"best": us, "median": us} over ``repeats`` runs of ``steps`` steps.
     """
     from pathlib import Path
 
@@ -167,8 +174,9 @@ def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, progress=print) -> dict[
                     inst.step(1e-3)
 
             loop(200)  # warm up
-            results[path.stem] = _best_of(3, loop, steps) / steps * 1e6
-            progress(f"{path.stem:34s} {results[path.stem]:8.2f} us per doStep (+ set inputs, get outputs)")
+            us = sorted(t / steps * 1e6 for t in _timings(repeats, loop, steps))
+            results[path.stem] = {"best": us[0], "median": us[len(us) // 2]}
+            progress(f"{path.stem:34s} {us[0]:8.2f} us per doStep (+ set inputs, get outputs)")
         finally:
             inst.free()
             fmu.cleanup()

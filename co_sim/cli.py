@@ -22,9 +22,10 @@ def _cmd_bench(args) -> int:
     if args.what == "fmu":
         targets = {"Arm_panda": 60.0, "CoupledDmpController_panda": 40.0}
         results = bench.bench_fmus(args.fmu_dir, steps=args.steps, progress=lambda m: None)
+        print(f"best and median of 10 runs of {args.steps} steps")
         for name, us in results.items():
             target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
-            print(f"{name:34s} {us:8.2f} us per 1 ms step{target}")
+            print(f"{name:34s} {us['best']:8.2f} us per 1 ms step (median {us['median']:6.2f}){target}")
         floor = bench.bench_call_floor(14, 24, steps=args.steps)
         label = "pythonfmu floor (no-op, 14 in/24 out)"
         print(f"{label:34s} {floor:8.2f} us per 1 ms step (a no-op FMU of the controller_panda's sizes)")
