@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from co_sim.fmu_instance import expand_names
 from co_sim.results import Results
 from co_sim.system import System
 from fmu_sources.controller import ControllerCore
@@ -39,16 +40,6 @@ def _names(decls: list[Variable], causality: str) -> list[str]:
     return [n for d in decls if d.causality == causality for n in d.element_names()]
 
 
-def _expand(name: str, available: list[str]) -> list[str]:
-    if "[" in name and ".." in name:
-        base, rng = name[:-1].split("[")
-        lo, hi = (int(x) for x in rng.split(".."))
-        return [f"{base}[{i}]" for i in range(lo, hi + 1)]
-    if name in available:
-        return [name]
-    return [n for n in available if n.startswith(f"{name}[")]
-
-
 class _Node:
     def __init__(self, name: str, fmu: str, params: dict) -> None:
         self.name = name
@@ -72,8 +63,8 @@ def simulate_in_process(system: System) -> Results:
     for connection in system.connections:
         (sc, sv), (dc, dv) = connection.endpoints()
         src, dst = nodes[sc], nodes[dc]
-        s_idx = [src.output_names.index(n) for n in _expand(sv, src.output_names)]
-        d_idx = [dst.input_names.index(n) for n in _expand(dv, dst.input_names)]
+        s_idx = [src.output_names.index(n) for n in expand_names(sv, src.output_names, sc)]
+        d_idx = [dst.input_names.index(n) for n in expand_names(dv, dst.input_names, dc)]
         dst.wires.append((src.y, np.array(s_idx), np.array(d_idx)))
     order = list(nodes.values())
     free = [n for n in order if not n.feedthrough]
