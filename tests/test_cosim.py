@@ -109,6 +109,22 @@ def test_master_equals_a_hand_written_loop_over_the_fmus():
     assert np.array_equal(np.array(p_hand), r["Arm.p"])
 
 
+@pytest.mark.parametrize("scenario", ["paper-bounded", "experiment-payload"])
+def test_in_process_run_equals_the_co_simulation(scenario):
+    """The cores stepped without FMI (the reference of `bench cosim`) give the co-simulation's numbers."""
+    import dataclasses
+
+    from co_sim.inprocess import simulate_in_process
+
+    system = dataclasses.replace(load_scenario(scenario).scheme_system("proposed"), stop_time=0.3)
+    with Master(system, FMU_DIR) as master:
+        cosim = master.run()
+    inproc = simulate_in_process(system)
+    assert inproc.names == cosim.names
+    assert np.allclose(inproc.data, cosim.data, rtol=0.0, atol=1e-9)
+    assert np.ptp(cosim["Arm.p"], axis=0).max() > 1e-4  # it moved
+
+
 def test_cli_run_writes_csv_metrics_and_figures(tmp_path):
     from co_sim.cli import main
 
