@@ -147,7 +147,13 @@ class ArmModel:
         self._u = np.zeros(n + 3)
         self._tau_in = self._u[:n]
         self._F = self._u[n:]
-        self._f_on = False
+        self._f_on = False  # J_p(q)^T F_ext needed at every RK4 stage
+        #: J_p of a chain of prismatic joints does not depend on q: J_p^T F_ext is then added once per step
+        self._fixed_jp = None
+        if all(robot.prismatic):
+            self._fixed_jp = pin.computeFrameJacobian(true_model, self._data, q0, self._fid, _LWA)[:3].copy()
+        self._tau_ext = np.zeros(n)
+        self._tau_held = self._tau_in  # tau, or tau + J_p^T F_ext with a fixed J_p (see _load_inputs)
         self._viscous_on = bool(np.any(self.viscous_friction > 0.0))
         self._coulomb_on = bool(np.any(self.coulomb_friction > 0.0))
         self._derivative = self._make_derivative()
@@ -245,20 +251,24 @@ class ArmModel:
         u_held = self._u
         u_held[:] = u
         n = self.n
-        self._f_on = u_held[n] != 0.0 or u_held[n + 1] != 0.0 or u_held[n + 2] != 0.0
+        force = u_held[n] != 0.0 or u_held[n + 1] != 0.0 or u_held[n + 2] != 0.0
+        self._f_on = force and self._fixed_jp is None
+        self._tau_held = self._tau_in
         if self._f_on:
             self._wrench[:3] = self._F
+        elif force:  # fixed J_p: the generalized force J_p^T F_ext is the same at every stage
+            np.dot(self._F, self._fixed_jp, out=self._tau_ext)
+            self._tau_held = np.add(self._tau_in, self._tau_ext, out=self._tau_ext)
 
     def _make_derivative(self):
         """dx/dt with the inputs held by :meth:`_load_inputs` (its u and t are not read again).
 
         A closure over preallocated buffers: no allocation beyond Pinocchio's returned arrays,
-        no attribute lookup but the input flag, and the J_p^T F_ext and friction terms skipped
-        when they are zero.
+        no attribute lookup but the held torque and the input flag, and the J_p^T F_ext and friction
+        terms skipped when they are zero (J_p^T F_ext is in the held torque when J_p is fixed).
         """
         n = self.n
         model, data, fid = self._model, self._data, self._fid
-        tau_in = self._tau_in
         wrench = self._wrench = np.zeros(6)  # (F_ext, 0): J^T wrench = J_p^T F_ext, no [:3] slice
         tau_buf, tmp = np.zeros(n), np.zeros(n)
         b, f_c, inv_vs = self.viscous_friction, self.coulomb_friction, 1.0 / self.coulomb_velocity
@@ -277,7 +287,7 @@ class ArmModel:
         def derivative(x: np.ndarray, u: np.ndarray, t: float, out: np.ndarray) -> None:
             q = x[:n]
             qd = x[n:]
-            tau = tau_in
+            tau = arm._tau_held
             if arm._f_on:  # tau + J_p(q)^T F_ext
                 dot(wrench, jacobian(model, data, q, fid, _LWA), out=tmp)
                 tau = add(tau, tmp, out=tau_buf)

@@ -94,7 +94,8 @@ class RobotModel:
 
     @property
     def prismatic(self) -> list[bool]:
-        return [j.shortname().startswith("JointModelP") for j in self.model.joints[1:]]
+        prismatic = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismatic")  # not JointModelPlanar
+        return [j.shortname().startswith(prismatic) for j in self.model.joints[1:]]
 
     @property
     def position_units(self) -> list[str]:

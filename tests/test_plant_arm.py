@@ -98,27 +98,31 @@ def test_declarations_names_units_and_starts(panda, cartesian3):
 # ---- the derivative against an independent formulation -----------------------------------------
 
 
-def test_der_matches_crba_rnea_with_friction_and_force(panda):
-    """qdd = M^-1 (tau + tau_f + J_p^T F - C qd - g), computed with CRBA + RNEA instead of ABA."""
+@pytest.mark.parametrize("robot_name", ["panda", "cartesian3"])
+def test_der_matches_crba_rnea_with_friction_and_force(request, robot_name):
+    """qdd = M^-1 (tau + tau_f + J_p^T F - C qd - g), computed with CRBA + RNEA instead of ABA
+    (cartesian3: the fixed J_p of its prismatic chain, held once per step, against J_p(q))."""
+    robot = request.getfixturevalue(robot_name)
+    n = robot.nq
     rng = np.random.default_rng(1)
-    b, fc, vs = rng.uniform(0.1, 1.0, 7), rng.uniform(0.1, 2.0, 7), 0.05
-    arm = ArmModel(panda, {"viscous_friction": b, "coulomb_friction": fc, "coulomb_velocity": vs, "payload_mass": 0.7})
+    b, fc, vs = rng.uniform(0.1, 1.0, n), rng.uniform(0.1, 2.0, n), 0.05
+    arm = ArmModel(robot, {"viscous_friction": b, "coulomb_friction": fc, "coulomb_velocity": vs, "payload_mass": 0.7})
     model = arm.robot.model
     data = model.createData()
     for _ in range(3):
-        q, qd = rng.uniform(-2, 2, 7), rng.uniform(-1, 1, 7)
-        tau, F = rng.normal(0, 5, 7), rng.normal(0, 10, 3)
-        out = np.zeros(14)
+        q, qd = rng.uniform(-2, 2, n), rng.uniform(-1, 1, n)
+        tau, F = rng.normal(0, 5, n), rng.normal(0, 10, 3)
+        out = np.zeros(2 * n)
         arm.der(np.concatenate([q, qd]), np.concatenate([tau, F]), 0.0, out)
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        nle = pin.rnea(model, data, q, qd, np.zeros(7))
+        nle = pin.rnea(model, data, q, qd, np.zeros(n))
         pin.computeJointJacobians(model, data, q)
         Jp = pin.getFrameJacobian(model, data, arm.robot.end_effector_id, pin.LOCAL_WORLD_ALIGNED)[:3]
         tau_f = -b * qd - fc * np.tanh(qd / vs)
         expected = np.linalg.solve(M, tau + tau_f + Jp.T @ F - nle)
-        np.testing.assert_allclose(out[:7], qd, rtol=0, atol=0)
-        np.testing.assert_allclose(out[7:], expected, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(out[:n], qd, rtol=0, atol=0)
+        np.testing.assert_allclose(out[n:], expected, rtol=1e-9, atol=1e-9)
 
 
 def test_outputs_are_forward_kinematics_and_its_derivative(panda):
