@@ -50,11 +50,20 @@ class _Node:
         self.y = np.zeros(len(self.output_names))
         starts = [s for d in decls if d.causality == "input" for s in d.element_starts()]
         self.u[:] = starts
-        self.wires: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.wires: list[tuple[np.ndarray, np.ndarray]] = []  # (source outputs, target inputs) views
 
     def pull(self) -> None:
-        for src, src_idx, dst_idx in self.wires:
-            self.u[dst_idx] = src[src_idx]
+        """Copy the connected source outputs into the inputs (slice copies, no allocation)."""
+        for source, target in self.wires:
+            target[:] = source
+
+
+def _block(array: np.ndarray, index: list[int]) -> np.ndarray:
+    """``array[index]`` as a view: the connections of the shipped systems are contiguous ranges."""
+    lo = index[0]
+    if index != list(range(lo, lo + len(index))):
+        raise ValueError(f"in-process runs need contiguous connections, got elements {index}")
+    return array[lo : lo + len(index)]
 
 
 def simulate_in_process(system: System) -> Results:
@@ -65,7 +74,7 @@ def simulate_in_process(system: System) -> Results:
         src, dst = nodes[sc], nodes[dc]
         s_idx = [src.output_names.index(n) for n in expand_names(sv, src.output_names, sc)]
         d_idx = [dst.input_names.index(n) for n in expand_names(dv, dst.input_names, dc)]
-        dst.wires.append((src.y, np.array(s_idx), np.array(d_idx)))
+        dst.wires.append((_block(src.y, s_idx), _block(dst.u, d_idx)))
     order = list(nodes.values())
     free = [n for n in order if not n.feedthrough]
     feed = [n for n in order if n.feedthrough]  # the shipped systems have no chains among these
@@ -73,6 +82,10 @@ def simulate_in_process(system: System) -> Results:
     steps = int(round(system.stop_time / h))
     names = ["time"] + [f"{n.name}.{v}" for n in order for v in n.output_names]
     data = np.empty((steps + 1, len(names)))
+    columns, col = [], 1
+    for n in order:
+        columns.append((n.y, data[:, col : col + n.y.size]))
+        col += n.y.size
     for k in range(steps + 1):
         t = k * h
         for n in free:
@@ -81,7 +94,8 @@ def simulate_in_process(system: System) -> Results:
             n.pull()
             n.core.outputs(t, n.u, n.y)
         data[k, 0] = t
-        data[k, 1:] = np.concatenate([n.y for n in order])
+        for values, target in columns:
+            target[k] = values
         if k == steps:
             break
         for n in free:
