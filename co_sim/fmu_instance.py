@@ -181,7 +181,8 @@ class FmuInstance:
         self._hold_gil()
         self.component_pointer = ctypes.c_void_p(self.slave.component)
         self._do_step = self.raw_function("fmi2DoStep")
-        self._true = ctypes.c_int(1)
+        # declared argument types: ctypes converts the two Python floats itself, no c_double per call
+        self._do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
         self.time = 0.0
 
     def _hold_gil(self) -> None:
@@ -263,7 +264,7 @@ class FmuInstance:
 
     def step(self, h: float) -> None:
         """doStep(time, h); FmuError (with the FMU's messages) on a non-OK status."""
-        status = self._do_step(self.component_pointer, ctypes.c_double(self.time), ctypes.c_double(h), self._true)
+        status = self._do_step(self.component_pointer, self.time, h, 1)
         if status > 1:
             self.raise_status(f"doStep at t = {self.time}", status)
         self.time += h
