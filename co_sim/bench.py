@@ -25,8 +25,9 @@ def _best_of(repeats: int, fn, *args) -> float:
     return min(_timings(repeats, fn, *args))
 
 
-def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
-    """Microseconds per online step (evaluate + step) of the coupled 3-D DMP, and ms per learning."""
+def bench_dmp(steps: int = 5000, repeats: int = 10) -> dict:
+    """Microseconds per online step (evaluate + step) of the coupled 3-D DMP (best and median of
+    ``repeats`` runs of ``steps`` steps), and ms per learning."""
     demo = dmp.minimum_jerk([0.0, -0.2, -0.2], [0.4, 0.2, 0.2], duration=4.0, samples=1000)
     model = dmp.learn(demo, n_kernels=30)
     ref = dmp.CoupledDmp(model, coupling=True)
@@ -43,8 +44,10 @@ def bench_dmp(steps: int = 20000, repeats: int = 5) -> dict:
 
     learn_s = _best_of(repeats, lambda: [dmp.learn(demo, n_kernels=30) for _ in range(10)]) / 10
     learn_lwr_s = _best_of(repeats, lambda: [dmp.learn(demo, n_kernels=30, regression="lwr") for _ in range(10)]) / 10
+    online_us = sorted(t / steps * 1e6 for t in _timings(repeats, online))
     return {
-        "online_step_us": _best_of(repeats, online) / steps * 1e6,
+        "online_step_us": online_us[0],
+        "online_step_median_us": online_us[len(online_us) // 2],
         "step_only_us": _best_of(repeats, step_only) / steps * 1e6,
         "learn_1000_samples_ms": learn_s * 1e3,
         "learn_1000_samples_lwr_ms": learn_lwr_s * 1e3,

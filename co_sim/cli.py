@@ -41,7 +41,10 @@ def _cmd_bench(args) -> int:
         print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
     if args.what == "dmp":
         r = bench.bench_dmp(steps=args.steps)
-        print(f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us   (target <= 20 us)")
+        print(
+            f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us"
+            f" (median {r['online_step_median_us']:.2f})   (target <= 20 us)"
+        )
         print(f"  of which step only:                          {r['step_only_us']:8.2f} us")
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
         print(f"learning a 1000-sample demo, 30 kernels, LWR:  {r['learn_1000_samples_lwr_ms']:8.3f} ms")

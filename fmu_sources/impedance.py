@@ -73,7 +73,7 @@ class EndEffectorKinematics:
         self.p = placement.translation
         self.R = placement.rotation
         self.J = pin.getFrameJacobian(model, data, self.frame, _WORLD)
-        np.dot(self.J, qd, out=self.twist)
+        self.J.dot(qd, out=self.twist)
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(p, R) at q by forward kinematics only (no Jacobian); leaves the cached state alone."""
@@ -114,7 +114,7 @@ class _Law:
         kin = self.kin
         if self.R0 is None:
             self.R0 = kin.R.copy()
-        dx, dy, dz = pin.log3(np.dot(self.R0, kin.R.T, out=self._relative)).tolist()
+        dx, dy, dz = pin.log3(self.R0.dot(kin.R.T, out=self._relative)).tolist()
         wx, wy, wz = kin.w.tolist()
         k, d = self.K_o, self.D_o
         return [k * dx - d * wx, k * dy - d * wy, k * dz - d * wz]
@@ -180,11 +180,11 @@ class JacobianTransposePd(_Law):
         w[:] = wrench
         if self._null:
             # (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd: one J^T product.
-            x = _spd_solve(np.dot(J, J.T, out=self._jjt), kin.twist[: kin.task_dims])
+            x = _spd_solve(J.dot(J.T, out=self._jjt), kin.twist[: kin.task_dims])
             x *= self.D_null  # in place: x is dposv's own result array
             w += x
             g -= np.multiply(self._qd, self.D_null, out=self._tmp)
-        np.dot(w, J, out=self.tau)
+        w.dot(J, out=self.tau)
         self.tau += g
         return self.tau
 
@@ -275,15 +275,15 @@ class InverseDynamicsImpedance(_Law):
         J_p = kin.J[:3]
         h = pin.nonLinearEffects(model, data, q, qd)
         m_inv = pin.computeMinverse(model, data, q)
-        x_m = np.dot(J_p, m_inv, out=self._jm)  # J_p M^-1 (3 x n)
+        x_m = J_p.dot(m_inv, out=self._jm)  # J_p M^-1 (3 x n)
         if self._secondary:
             tau0 = np.multiply(qd, -self.D_null, out=self._tau0)
             if kin.orientation:
                 tau0 += np.dot(self._orientation_moment(), kin.J[3:])
             rhs -= np.dot(x_m, tau0)
             h += tau0
-        x = _spd_solve(np.dot(x_m, J_p.T, out=self._lp_inv), rhs)  # Lambda_p (a - Jdot qd - J_p M^-1 tau_0)
-        np.dot(x, J_p, out=self.tau)
+        x = _spd_solve(x_m.dot(J_p.T, out=self._lp_inv), rhs)  # Lambda_p (a - Jdot qd - J_p M^-1 tau_0)
+        x.dot(J_p, out=self.tau)
         self.tau += h
         return self.tau
 

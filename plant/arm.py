@@ -205,7 +205,7 @@ class ArmModel:
             raise ValueError(f"step size h must be a finite number >= 0, got {h!r}")
         x = self._x
         self._load_inputs(u)
-        np.copyto(self._x_prev, x)
+        self._x_prev[:] = x
         self.integrator.integrate(x, u, t, h)
         self._y_valid = False
         if not math.isfinite(x.dot(x)):
@@ -257,7 +257,7 @@ class ArmModel:
         if self._f_on:
             self._wrench[:3] = self._F
         elif force:  # fixed J_p: the generalized force J_p^T F_ext is the same at every stage
-            np.dot(self._F, self._fixed_jp, out=self._tau_ext)
+            self._F.dot(self._fixed_jp, out=self._tau_ext)
             self._tau_held = np.add(self._tau_in, self._tau_ext, out=self._tau_ext)
 
     def _make_derivative(self):
@@ -273,10 +273,9 @@ class ArmModel:
         tau_buf, tmp = np.zeros(n), np.zeros(n)
         b, f_c, inv_vs = self.viscous_friction, self.coulomb_friction, 1.0 / self.coulomb_velocity
         viscous_on, coulomb_on = self._viscous_on, self._coulomb_on
-        aba, jacobian, dot, add, sub, mul, tanh = (
+        aba, jacobian, add, sub, mul, tanh = (
             pin.aba,
             pin.computeFrameJacobian,
-            np.dot,
             np.add,
             np.subtract,
             np.multiply,
@@ -289,7 +288,7 @@ class ArmModel:
             qd = x[n:]
             tau = arm._tau_held
             if arm._f_on:  # tau + J_p(q)^T F_ext
-                dot(wrench, jacobian(model, data, q, fid, _LWA), out=tmp)
+                wrench.dot(jacobian(model, data, q, fid, _LWA), out=tmp)
                 tau = add(tau, tmp, out=tau_buf)
             if viscous_on:  # - b qd
                 mul(b, qd, out=tmp)

@@ -83,20 +83,20 @@ class FixedStepRK4:
         if dt != self._dt:
             self._set_tableau(dt)
         half = 0.5 * dt
-        der, dot = self.der, np.dot
+        der = self.der
         x0, k1, k2, k3, k4, xt = self._x0, self._k1, self._k2, self._k3, self._k4, self._xt
         z, z2, z3, z4 = self._z, self._z2, self._z3, self._z4
         a2, a3, a4, b = self._a2, self._a3, self._a4, self._b
         for i in range(n):
             ti = t + i * dt
-            np.copyto(x0, x)
+            x0[:] = x
             der(x0, u, ti, k1)
-            dot(a2, z2, out=xt)  # x + dt/2 k1
+            a2.dot(z2, out=xt)  # x + dt/2 k1
             der(xt, u, ti + half, k2)
-            dot(a3, z3, out=xt)  # x + dt/2 k2
+            a3.dot(z3, out=xt)  # x + dt/2 k2
             der(xt, u, ti + half, k3)
-            dot(a4, z4, out=xt)  # x + dt k3
+            a4.dot(z4, out=xt)  # x + dt k3
             der(xt, u, ti + dt, k4)
-            dot(b, z, out=x)  # x + dt/6 (k1 + 2 k2 + 2 k3 + k4)
+            b.dot(z, out=x)  # x + dt/6 (k1 + 2 k2 + 2 k3 + k4)
         self.last_substeps = n
         self.last_dt = dt

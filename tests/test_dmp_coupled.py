@@ -193,3 +193,18 @@ def test_online_step_is_rk4_of_the_classic_dmp(demo):
         ref.step(ref.y.copy(), dt)
         assert np.allclose(np.concatenate([ref.y_d, ref.z_d]), state, rtol=1e-10, atol=1e-12)
         assert ref.phase == pytest.approx(x, rel=1e-12)
+
+
+@pytest.mark.parametrize("clock", ["exponential", "linear"])
+def test_stage_phases_are_the_exact_phase_solution_and_gating(clock):
+    """The phase at the RK4 stages of one step: eq. (3) (or the linear clock) solved exactly, and u(x)."""
+    canonical = dmp.make_canonical(clock, alpha_s=4.0)
+    rng = np.random.default_rng(3)
+    for x, delta in zip(rng.uniform(0.0, 1.2, 50), 10.0 ** rng.uniform(-12, -1, 50)):
+        x_mid, x_end, u_mid, u_end = canonical.stage_phases(float(x), float(delta))
+        assert (x_mid, x_end) == (canonical.advance(x, 0.5 * delta), canonical.advance(x, delta))
+        assert (u_mid, u_end) == (canonical.gating(x_mid), canonical.gating(x_end))
+        if clock == "exponential":
+            assert x_end == pytest.approx(x * math.exp(-4.0 * delta), rel=1e-15)
+        else:
+            assert x_end == pytest.approx(x + delta, rel=1e-15)

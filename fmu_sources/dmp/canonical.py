@@ -33,6 +33,15 @@ class ExponentialPhase:
         """Exact solution of eq. (3) over ``delta = dt / tau_a``: s exp(-alpha_s delta)."""
         return x * math.exp(-self.alpha_s * delta)
 
+    def stage_phases(self, x: float, delta: float) -> tuple[float, float, float, float]:
+        """Phase and gating at the middle and the end of a step of ``delta``: (x_mid, x_end, u_mid, u_end).
+
+        The values of :meth:`advance` (x, delta / 2) and (x, delta) and of :meth:`gating`, in one call.
+        """
+        x_mid = x * math.exp(-self.alpha_s * (0.5 * delta))
+        x_end = x * math.exp(-self.alpha_s * delta)
+        return x_mid, x_end, x_mid, x_end
+
     def at(self, t_over_tau: np.ndarray) -> np.ndarray:
         """Phase at scaled times ``t / tau`` from the start: exp(-alpha_s t / tau)."""
         return np.exp(-self.alpha_s * np.asarray(t_over_tau, dtype=float))
@@ -61,6 +70,13 @@ class LinearClock:
     def advance(self, x: float, delta: float) -> float:
         """Exact solution over ``delta = dt / tau_a``: x + delta."""
         return x + delta
+
+    def stage_phases(self, x: float, delta: float) -> tuple[float, float, float, float]:
+        """Clock and gating at the middle and the end of a step of ``delta``: (x_mid, x_end, u_mid, u_end)."""
+        x_mid = x + 0.5 * delta
+        x_end = x + delta
+        a_u = self.gating_decay
+        return x_mid, x_end, math.exp(-a_u * x_mid), math.exp(-a_u * x_end)
 
     def at(self, t_over_tau: np.ndarray) -> np.ndarray:
         """Clock at scaled times: x = t / tau."""

@@ -107,11 +107,10 @@ class CoupledDmp:
         self._p_row = s[_P]
         self._x_next = np.zeros((4, 3))
         self._x = 0.0
-        self.e = np.zeros(3)
+        self._evaluated = np.zeros(9)  # e, y_dot, y_ddot: one buffer, written by one assignment
+        self.e, self.y_dot, self.y_ddot = self._evaluated[0:3], self._evaluated[3:6], self._evaluated[6:9]
         self.error_norm = 0.0
         self.tau_a = model.tau
-        self.y_dot = np.zeros(3)
-        self.y_ddot = np.zeros(3)
         self._powers = np.ones(5)
         self._g_flat = np.zeros(36)
         self._g = self._g_flat.reshape(4, 9)
@@ -210,15 +209,20 @@ class CoupledDmp:
         f0, f1, f2 = self._f_now.tolist()
         g0, g1, g2 = self._kg
         e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
-        self.e[:] = (e0, e1, e2)
         self.error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        tau_a = self.adaptive_tau(self.error_norm)
+        tau = self.model.tau
+        tau_a = adaptive_tau(tau, self.error_norm, self.a_sig, self.c_sig) if self.phase_stop else tau
         self.tau_a = tau_a
         inv = 1.0 / tau_a
-        self.y_dot[:] = (z0 * inv, z1 * inv, z2 * inv)
         k_y, d, k_c = self._k_minus_kc, self.model.d, self.k_c
         inv2 = inv * inv
-        self.y_ddot[:] = (
+        self._evaluated[:] = (
+            e0,
+            e1,
+            e2,
+            z0 * inv,
+            z1 * inv,
+            z2 * inv,
             ((g0 + f0) - (k_y * y0 + d * z0 + k_c * p0)) * inv2,
             ((g1 + f1) - (k_y * y1 + d * z1 + k_c * p1)) * inv2,
             ((g2 + f2) - (k_y * y2 + d * z2 + k_c * p2)) * inv2,
@@ -234,14 +238,15 @@ class CoupledDmp:
         p0, p1, p2 = p.tolist()
         y0, y1, y2 = self.y.tolist()
         e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
-        tau_a = self.adaptive_tau(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2))
+        tau = self.model.tau
+        tau_a = (
+            adaptive_tau(tau, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.a_sig, self.c_sig)
+            if self.phase_stop
+            else tau
+        )
         delta = dt / tau_a
-        x0 = self._x
-        advance = self.canonical.advance
-        x_mid = advance(x0, 0.5 * delta)
-        x_end = advance(x0, delta)
-        gating = self._gating
-        self._evaluator.evaluate_into((x_mid, x_end), (gating(x_mid), gating(x_end)), self._f_next)
+        x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
+        self._evaluator.evaluate_into((x_mid, x_end), (u_mid, u_end), self._f_next)
         self._p_row[:] = p
         if delta != self._cached_delta:  # tau_a == tau exactly while |e| is well below c_sig
             pw = self._powers
@@ -249,9 +254,9 @@ class CoupledDmp:
             pw[2] = delta * delta
             pw[3] = pw[2] * delta
             pw[4] = pw[3] * delta
-            np.dot(pw, self._h_flat, out=self._g_flat)
+            pw.dot(self._h_flat, out=self._g_flat)
             self._cached_delta = delta
-        np.dot(self._g, self._stack, out=self._x_next)
+        self._g.dot(self._stack, out=self._x_next)
         self._x_rows[:] = self._x_next
         self._f_now[:] = self._f_end
         self._x = x_end

@@ -111,10 +111,10 @@ class KernelEvaluator:
             np.maximum.reduce(ex, axis=1, keepdims=True, out=self._peak)
             np.subtract(ex, self._peak, out=ex)
         else:
-            np.dot(self._poly, self._coef, out=ex)
+            self._poly.dot(self._coef, out=ex)
         np.exp(ex, out=ex)
         sums = self._sums
-        np.dot(ex, self._weights_aug, out=sums)
+        ex.dot(self._weights_aug, out=sums)
         scale, last = self._scale_flat, self.dims
         for j, gj in enumerate(gains):
             scale[j] = gj / sums[j, last]
