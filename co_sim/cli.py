@@ -185,10 +185,10 @@ def console() -> None:
 
     Every result is written (atomically) and flushed before this returns. A pythonfmu 0.7.0 binary
     writes into freed memory from its exit-time clean-up unless its state was released before
-    (``co_sim.fmu_instance.release_pythonfmu_runtime``), which sometimes aborts the process
-    ("corrupted double-linked list") after all the work is done. ``FmuInstance.free`` releases
-    it, but a host that loads the FMUs itself (libcosim, Ecos) or an error path that frees nothing
-    does not; skipping the teardown keeps the exit status the command's own.
+    (:mod:`co_sim.pythonfmu_runtime`), which sometimes aborts the process ("corrupted
+    double-linked list") after all the work is done. ``FmuInstance.free`` and an exit handler
+    release it for the FMUs this process loaded, but a C++ host inside it (libcosim, Ecos) loads
+    its own; skipping the teardown keeps the exit status the command's own.
     """
     code = main()
     sys.stdout.flush()

@@ -27,6 +27,8 @@ from fmpy.fmi2 import (
 )
 from fmpy.logging import addLoggerProxy
 
+from co_sim import pythonfmu_runtime
+
 FMI2_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _RANGE = re.compile(r"^(?P<base>.+)\[(?P<lo>\d+)\.\.(?P<hi>\d+)\]$")
 
@@ -79,28 +81,6 @@ class _LogRouter:
 
 #: the one logger every FmuInstance registers (see _LogRouter: fmpy's proxy is process-wide)
 _LOG_ROUTER = _LogRouter()
-
-
-def release_pythonfmu_runtime(library: ctypes.CDLL, description) -> None:
-    """Release the interpreter-state object of a pythonfmu binary now, not at process exit.
-
-    A pythonfmu 0.7.0 binary keeps a static ``std::shared_ptr<PyState>`` and an
-    ``__attribute__((destructor))`` that resets it. At process exit the C++ runtime destroys the
-    static first (its block is freed) and the destructor then decrements the use count inside the
-    freed block: a write to freed heap memory, which sometimes aborts the process after all the
-    work is done ("corrupted double-linked list"). The library cannot be unloaded earlier (it has
-    STB_GNU_UNIQUE symbols, so dlclose keeps it). Calling the binary's exported
-    ``finalizePythonInterpreter`` (the body of that destructor: ``pyState = nullptr``) empties
-    the static while it is alive, so both exit-time steps find nothing to do. In a Python host the
-    state owns no interpreter (the host's was already running), so this only frees the object;
-    the next fmi2Instantiate creates a new one.
-    """
-    if not (description.generationTool or "").startswith("PythonFMU"):
-        return
-    finalize = getattr(library, "finalizePythonInterpreter", None)
-    if finalize is not None:
-        finalize.restype = None
-        finalize()
 
 
 class FmuError(RuntimeError):
@@ -292,5 +272,6 @@ class FmuInstance:
         except Exception:
             pass
         self.slave.freeInstance()
-        release_pythonfmu_runtime(self._pydll, self.extracted.description)
+        if (self.extracted.description.generationTool or "").startswith("PythonFMU"):
+            pythonfmu_runtime.release_runtime(self._pydll)
         _LOG_ROUTER.unregister(self._log_key)

@@ -6,7 +6,6 @@ The FMUs are built once per session into build/fmus (a rebuild skips what is up 
 
 from __future__ import annotations
 
-import ctypes
 import shutil
 import subprocess
 import zipfile
@@ -24,7 +23,7 @@ from fmu_sources.disturbance import DisturbanceSource
 from fmu_sources.reference import ReferenceGenerator
 from plant.arm import ArmModel
 from plant.robots import load_robot
-from tests.fmu_fixtures import H, build_all, run_fmu
+from tests.fmu_fixtures import H, build_all, pythonfmu_state, run_fmu
 
 ALL_FMUS = (
     "CoupledDmp",
@@ -256,21 +255,10 @@ def test_two_instances_are_independent(fmus):
         b.free()
 
 
-def _pythonfmu_state(binary: Path) -> tuple[int | None, int | None]:
-    """The two pointers of the pythonfmu binary's static ``std::shared_ptr<PyState>`` (from ``nm``)."""
-    listing = subprocess.run(["nm", "-C", str(binary)], capture_output=True, text=True, check=True).stdout
-    offsets = {}
-    for line in listing.splitlines():
-        fields = line.split(" ", 2)
-        if len(fields) == 3 and fields[0]:
-            offsets[fields[2]] = int(fields[0], 16)
-    library = ctypes.CDLL(str(binary))  # the already loaded library (same path, same handle)
-    base = ctypes.cast(library.finalizePythonInterpreter, ctypes.c_void_p).value - offsets["finalizePythonInterpreter"]
-    pointers = (ctypes.c_void_p * 2).from_address(base + offsets["(anonymous namespace)::pyState"])
-    return pointers[0], pointers[1]
+needs_nm = pytest.mark.skipif(shutil.which("nm") is None, reason="needs binutils' nm to find the static")
 
 
-@pytest.mark.skipif(shutil.which("nm") is None, reason="needs binutils' nm to find the static")
+@needs_nm
 def test_free_releases_the_pythonfmu_state_before_exit(fmus):
     """pythonfmu 0.7.0 resets its static interpreter state from a library destructor that runs after
     the C++ runtime has freed it (a write to freed memory at exit). FmuInstance.free releases the
@@ -281,19 +269,59 @@ def test_free_releases_the_pythonfmu_state_before_exit(fmus):
     b = FmuInstance(fmu, "b")
     a.initialize({})
     b.initialize({})
-    assert _pythonfmu_state(binary) != (None, None)  # created by fmi2Instantiate
+    assert pythonfmu_state(binary) != (None, None)  # created by fmi2Instantiate
     a.free()
-    assert _pythonfmu_state(binary) == (None, None)
+    assert pythonfmu_state(binary) == (None, None)
     b.step(H)  # the other instance does not need it
     b.free()
     c = FmuInstance(fmu, "c")
     try:
         c.initialize({})
         c.step(H)
-        assert _pythonfmu_state(binary) != (None, None)
+        assert pythonfmu_state(binary) != (None, None)
     finally:
         c.free()
-    assert _pythonfmu_state(binary) == (None, None)
+    assert pythonfmu_state(binary) == (None, None)
+
+
+_PLAIN_FMPY_RUN = """
+import ctypes, json, os, shutil, sys
+from pathlib import Path
+import fmpy
+from co_sim import pythonfmu_runtime
+from tests.fmu_fixtures import pythonfmu_state
+fmu, work = sys.argv[1], Path(sys.argv[2])
+unpacked = work / "unpacked"
+fmpy.extract(fmu, unzipdir=str(unpacked))
+binary = next((unpacked / "binaries" / "linux64").glob("*.so"))
+copy = work / "copy.so"
+shutil.copy(binary, copy)
+fmpy.simulate_fmu(str(unpacked), stop_time=0.01, output_interval=1e-3)
+library = ctypes.CDLL(str(binary), mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+before = pythonfmu_state(copy, library)
+shutil.rmtree(unpacked)
+listed = str(binary) in pythonfmu_runtime.loaded_fmu_binaries()
+released = pythonfmu_runtime.release_loaded_runtimes()
+print(json.dumps({"before": before, "listed": listed, "released": released, "after": pythonfmu_state(copy, library)}))
+"""
+
+
+@needs_nm
+def test_exit_handler_releases_fmus_loaded_by_plain_fmpy_even_once_deleted(fmu_paths, tmp_path):
+    """An FMU run by fmpy itself (simulate_fmu, a container) and already cleaned up: the exit handler
+    finds its binary by name and releases the state too (in a fresh process, where it is the only copy)."""
+    import json
+    import sys
+
+    from tests.fmu_fixtures import ROOT
+
+    command = [sys.executable, "-c", _PLAIN_FMPY_RUN, str(fmu_paths["Disturbance"]), str(tmp_path)]
+    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    assert report["before"] != [None, None]  # fmpy freed its instance, the state stays
+    assert report["listed"] and report["released"] >= 1
+    assert report["after"] == [None, None]
 
 
 @pytest.mark.parametrize("name", ["Disturbance", "Arm_panda", "CoupledDmpController_panda"])
