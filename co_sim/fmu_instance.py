@@ -272,6 +272,5 @@ class FmuInstance:
         except Exception:
             pass
         self.slave.freeInstance()
-        if (self.extracted.description.generationTool or "").startswith("PythonFMU"):
-            pythonfmu_runtime.release_runtime(self._pydll)
+        pythonfmu_runtime.release_runtime(self._pydll)  # a no-op for binaries not made by pythonfmu
         _LOG_ROUTER.unregister(self._log_key)

@@ -183,18 +183,7 @@ class CoupledDmp:
         """The phase s (exponential canonical system) or clock x (linear)."""
         return self._x
 
-    @property
-    def drive_now(self) -> np.ndarray:
-        """The drive c(x) = k g + f(x) at the current phase (a copy)."""
-        return self._stack[_KG] + self._f_now
-
     # ---- the two calls a controller makes every cycle ---------------------------------------
-    def adaptive_tau(self, error_norm: float) -> float:
-        """tau_a = tau (1 + exp(a_sig (|e| - c_sig))), eq. (8); tau when phase stop is off."""
-        if not self.phase_stop:
-            return self.model.tau
-        return adaptive_tau(self.model.tau, error_norm, self.a_sig, self.c_sig)
-
     def evaluate(self, p: np.ndarray) -> None:
         """Outputs at the current state for the measured position ``p``: e, tau_a, y_dot, y_ddot.
 
