@@ -40,8 +40,11 @@ def _gains(name: str, value, positive: bool = False) -> np.ndarray:
 
 
 def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x = a^-1 b for a symmetric positive definite ``a`` (LAPACK dposv, no numpy.linalg overhead)."""
-    x, info = dposv(a, b)[1:]
+    """x = a^-1 b for a symmetric positive definite ``a`` (LAPACK dposv, no numpy.linalg overhead).
+
+    ``a`` is overwritten by its Cholesky factor when it is Fortran-ordered (no copy then).
+    """
+    x, info = dposv(a, b, overwrite_a=1)[1:]
     if info != 0:
         raise ValueError(f"task-space matrix is not positive definite (singular configuration?), dposv info {info}")
     return x
@@ -68,11 +71,10 @@ class EndEffectorKinematics:
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Forward kinematics, frame Jacobian (LOCAL_WORLD_ALIGNED) and (v, w) = J qd."""
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
+        self.J = pin.computeFrameJacobian(model, data, q, self.frame, _WORLD)  # FK of the frame's chain too
         placement = pin.updateFramePlacement(model, data, self.frame)
         self.p = placement.translation
         self.R = placement.rotation
-        self.J = pin.getFrameJacobian(model, data, self.frame, _WORLD)
         self.J.dot(qd, out=self.twist)
 
     def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,6 +94,7 @@ class _Law:
         self.D_o = checks.non_negative("D_o", D_o)
         self.D_null = checks.non_negative("D_null", D_null)
         self.R0: np.ndarray | None = None
+        self._R0_T = np.eye(3)  # R0 transposed, contiguous
         self.tau = np.zeros(self.kin.nv)
         self._relative = np.zeros((3, 3))
 
@@ -102,6 +105,7 @@ class _Law:
     def hold_orientation(self, R0: np.ndarray) -> None:
         """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
         self.R0 = np.array(R0, dtype=float).reshape(3, 3)
+        self._R0_T = np.ascontiguousarray(self.R0.T)
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Kinematics at (q, qd): afterwards ``kin.p``, ``kin.v`` are the measured p, v."""
@@ -110,14 +114,17 @@ class _Law:
         self.kin.update(q, qd)
 
     def _orientation_moment(self) -> list[float]:
-        """m_o = K_o log3(R0 R^T) - D_o w (world frame), R0 latched at the first call."""
+        """m_o = K_o log3(R0 R^T) - D_o w (world frame), R0 latched at the first call.
+
+        Computed as -log3(R R0^T): the inverse rotation, one product on contiguous arrays.
+        """
         kin = self.kin
         if self.R0 is None:
-            self.R0 = kin.R.copy()
-        dx, dy, dz = pin.log3(self.R0.dot(kin.R.T, out=self._relative)).tolist()
+            self.hold_orientation(kin.R)
+        dx, dy, dz = pin.log3(kin.R.dot(self._R0_T, out=self._relative)).tolist()
         wx, wy, wz = kin.w.tolist()
         k, d = self.K_o, self.D_o
-        return [k * dx - d * wx, k * dy - d * wy, k * dz - d * wz]
+        return [-k * dx - d * wx, -k * dy - d * wy, -k * dz - d * wz]
 
 
 class JacobianTransposePd(_Law):
@@ -156,7 +163,9 @@ class JacobianTransposePd(_Law):
         self._dp = self.D.tolist()
         self._wrench = np.zeros(self.kin.task_dims)
         self._null = self.kin.redundant and self.D_null > 0.0
-        self._jjt = np.zeros((self.kin.task_dims, self.kin.task_dims))
+        self._jjt = np.zeros((self.kin.task_dims, self.kin.task_dims), order="F")  # dposv factors it in place
+        self._jjt_rows = self._jjt.T  # the same memory, C-ordered: J J^T (symmetric) is written here
+        self._d_null = np.full(self.kin.nv, self.D_null)
         self._tmp = np.zeros(self.kin.nv)
 
     def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
@@ -176,14 +185,16 @@ class JacobianTransposePd(_Law):
             wrench += self._orientation_moment()
         J = kin.J if kin.task_dims == 6 else kin.J[:3]
         g = pin.computeGeneralizedGravity(kin.model, kin.data, self._q)
-        w = self._wrench
-        w[:] = wrench
         if self._null:
             # (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd: one J^T product.
-            x = _spd_solve(J.dot(J.T, out=self._jjt), kin.twist[: kin.task_dims])
-            x *= self.D_null  # in place: x is dposv's own result array
-            w += x
-            g -= np.multiply(self._qd, self.D_null, out=self._tmp)
+            J.dot(J.T, out=self._jjt_rows)
+            x = _spd_solve(self._jjt, kin.twist[: kin.task_dims]).tolist()
+            dn = self.D_null
+            for i, xi in enumerate(x):
+                wrench[i] += dn * xi
+            g -= np.multiply(self._qd, self._d_null, out=self._tmp)
+        w = self._wrench
+        w[:] = wrench
         w.dot(J, out=self.tau)
         self.tau += g
         return self.tau

@@ -117,7 +117,7 @@ def test_online_kernel_sum_equals_eq_4_at_any_phase(demo, formulation, clock):
     out = np.zeros((2, 3))
     xs = np.concatenate([np.linspace(-0.5, 1.5, 401), [-50.0, 1e-9, 0.0, 7.0, 300.0]])
     for x0, x1 in zip(xs, xs[::-1]):
-        evaluator.evaluate_into((x0, x1), (0.5, 2.0), out)
+        evaluator.evaluate_into((x0, x1), (0.5, 2.0), out.reshape(-1))
         want = kernels.normalized_sum(np.array([x0, x1]), model.weights) * np.array([[0.5], [2.0]])
         assert np.all(np.isfinite(out))
         assert np.allclose(out, want, rtol=1e-9, atol=1e-12), (x0, x1)

@@ -102,7 +102,7 @@ class CoupledDmp:
         self._x_rows = s[_X]
         self.y_d, self.y, self.z_d, self.z = s[0], s[1], s[2], s[3]
         self._f_now = s[_F0]
-        self._f_next = s[_FMID : _F1 + 1]
+        self._f_next = s[_FMID : _F1 + 1].reshape(-1)  # f(x_mid), f(x1): one flat view
         self._f_end = s[_F1]
         self._p_row = s[_P]
         self._x_next = np.zeros((4, 3))
@@ -111,6 +111,7 @@ class CoupledDmp:
         self.e, self.y_dot, self.y_ddot = self._evaluated[0:3], self._evaluated[3:6], self._evaluated[6:9]
         self.error_norm = 0.0
         self.tau_a = model.tau
+        self._p_evaluated: list[float] | None = None  # p of the last evaluate(), None once the state moved
         self._powers = np.ones(5)
         self._g_flat = np.zeros(36)
         self._g = self._g_flat.reshape(4, 9)
@@ -162,7 +163,7 @@ class CoupledDmp:
 
     def _refresh_drive(self) -> None:
         x = self._x
-        self._single.evaluate_into((x,), (self._gating(x),), self._f_now.reshape(1, 3))
+        self._single.evaluate_into((x,), (self._gating(x),), self._f_now)
 
     @property
     def state(self) -> np.ndarray:
@@ -177,6 +178,7 @@ class CoupledDmp:
         self._x_rows[:] = state[:12].reshape(4, 3)
         self._x = float(state[12])
         self._f_now[:] = state[13:16]
+        self._p_evaluated = None
 
     @property
     def phase(self) -> float:
@@ -192,7 +194,8 @@ class CoupledDmp:
         differentiated, as usual for DMPs with phase stopping).
         """
         # 3-vectors in Python floats: cheaper than a numpy call per operation at this size
-        p0, p1, p2 = p.tolist()
+        p_list = p.tolist()
+        p0, p1, p2 = p_list
         y0, y1, y2 = self.y.tolist()
         z0, z1, z2 = self.z.tolist()
         f0, f1, f2 = self._f_now.tolist()
@@ -202,6 +205,7 @@ class CoupledDmp:
         tau = self.model.tau
         tau_a = adaptive_tau(tau, self.error_norm, self.a_sig, self.c_sig) if self.phase_stop else tau
         self.tau_a = tau_a
+        self._p_evaluated = p_list
         inv = 1.0 / tau_a
         k_y, d, k_c = self._k_minus_kc, self.model.d, self.k_c
         inv2 = inv * inv
@@ -223,20 +227,28 @@ class CoupledDmp:
         return self.z_d / self.tau_a
 
     def step(self, p: np.ndarray, dt: float) -> None:
-        """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc)."""
-        p0, p1, p2 = p.tolist()
-        y0, y1, y2 = self.y.tolist()
-        e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
-        tau = self.model.tau
-        tau_a = (
-            adaptive_tau(tau, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.a_sig, self.c_sig)
-            if self.phase_stop
-            else tau
-        )
+        """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc).
+
+        tau_a is that of :meth:`evaluate` when it ran at this p and state (the usual cycle).
+        """
+        p_list = p.tolist()
+        if p_list == self._p_evaluated:
+            tau_a = self.tau_a
+        else:
+            p0, p1, p2 = p_list
+            y0, y1, y2 = self.y.tolist()
+            e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
+            tau = self.model.tau
+            tau_a = (
+                adaptive_tau(tau, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.a_sig, self.c_sig)
+                if self.phase_stop
+                else tau
+            )
+        self._p_evaluated = None
         delta = dt / tau_a
         x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
         self._evaluator.evaluate_into((x_mid, x_end), (u_mid, u_end), self._f_next)
-        self._p_row[:] = p
+        self._p_row[:] = p_list
         if delta != self._cached_delta:  # tau_a == tau exactly while |e| is well below c_sig
             pw = self._powers
             pw[1] = delta

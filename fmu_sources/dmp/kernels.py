@@ -65,13 +65,14 @@ SAFE_EXPONENT = -600.0
 class KernelEvaluator:
     """gain * phi(x) at a fixed, small number of phase values without allocating: the hot path.
 
-    The same sum as ``gain * GaussianKernels.normalized_sum``, into preallocated buffers, in four
+    The same sum as ``gain * GaussianKernels.normalized_sum``, into preallocated buffers, in three
     numpy calls. The exponents -h_i (x - c_i)^2 = -h_i x^2 + 2 h_i c_i x - h_i c_i^2 of all phase
     values come from one product of the rows (x^2, x, 1) with a 3 x n coefficient matrix; one
     more product gives both sums of eq. (4), sum_i w_i psi_i and sum_i psi_i (the weights carry
-    a column of ones). The rescaling of psi to peak at 1 is needed only where the nearest kernel's
-    exponent could underflow, i.e. for x farther than sqrt(600 / h) outside the kernels' span;
-    everywhere else it is skipped (the ratio is the same).
+    a column of ones); the ratio and the gain are applied on Python floats (cheaper than two more
+    numpy calls at this size). The rescaling of psi to peak at 1 is needed only where the nearest
+    kernel's exponent could underflow, i.e. for x farther than sqrt(600 / h) outside the kernels'
+    span; everywhere else it is skipped (the ratio is the same). Weights are 3-D (the CoupledDmp's).
     """
 
     def __init__(self, kernels: GaussianKernels, weights: np.ndarray, count: int) -> None:
@@ -79,6 +80,8 @@ class KernelEvaluator:
         h = kernels.widths
         self.weights = np.asarray(weights, dtype=float)
         dims = self.weights.shape[0]
+        if dims != 3:
+            raise ValueError(f"KernelEvaluator weights must be 3 x {kernels.size}, got {self.weights.shape}")
         self.dims = dims
         self.count = count
         self._coef = np.ascontiguousarray(np.vstack([-h, 2.0 * h * c, -h * c * c]))
@@ -93,12 +96,12 @@ class KernelEvaluator:
         self._exponent = np.empty((count, kernels.size))
         self._peak = np.empty((count, 1))
         self._sums = np.empty((count, dims + 1))
-        self._weighted = self._sums[:, :dims]
-        self._scale = np.empty((count, 1))
-        self._scale_flat = self._scale.reshape(-1)
 
     def evaluate_into(self, xs, gains, out: np.ndarray) -> np.ndarray:
-        """out[j] = gains[j] * phi(xs[j]) for the ``count`` phase values ``xs`` (floats)."""
+        """out[3j : 3j + 3] = gains[j] * phi(xs[j]) for the ``count`` phase values ``xs`` (floats).
+
+        ``out`` is a flat array of 3 * count floats (a flat view of a (count, 3) block).
+        """
         poly = self._poly_flat
         for j, xj in enumerate(xs):
             poly[3 * j] = xj * xj
@@ -113,10 +116,10 @@ class KernelEvaluator:
         else:
             self._poly.dot(self._coef, out=ex)
         np.exp(ex, out=ex)
-        sums = self._sums
-        ex.dot(self._weights_aug, out=sums)
-        scale, last = self._scale_flat, self.dims
-        for j, gj in enumerate(gains):
-            scale[j] = gj / sums[j, last]
-        np.multiply(self._weighted, self._scale, out=out)
+        ex.dot(self._weights_aug, out=self._sums)
+        values = []
+        for (wx, wy, wz, total), gj in zip(self._sums.tolist(), gains):
+            scale = gj / total
+            values += (wx * scale, wy * scale, wz * scale)
+        out[:] = values
         return out
