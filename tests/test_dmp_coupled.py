@@ -43,6 +43,21 @@ def paper_rk4_step(state, s, p, dt, model, a_sig, c_sig, coupled):
     return state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4), s * math.exp(-model.alpha_s * dt / tau_a)
 
 
+def test_step_after_evaluate_uses_the_error_at_its_own_p(bio_model):
+    """step(p) reuses evaluate()'s tau_a (eq. 8) only for the same p and state: after evaluate(p1),
+    step(p2) equals a step(p2) with no evaluate, and evaluate(p) + step(p) equals step(p) alone."""
+    a_sig, c_sig = 300.0, 0.13
+    near, far = P0 + 0.01, P0 + np.array([0.2, 0.0, 0.0])  # far: past c_sig, tau_a much larger
+    for first, then in ((near, far), (far, near), (far, far)):
+        plain = dmp.CoupledDmp(bio_model, a_sig=a_sig, c_sig=c_sig)
+        evaluated = dmp.CoupledDmp(bio_model, a_sig=a_sig, c_sig=c_sig)
+        for _ in range(50):
+            plain.step(then, 1e-3)
+            evaluated.evaluate(first)
+            evaluated.step(then, 1e-3)
+            assert np.array_equal(evaluated.state, plain.state)
+
+
 @pytest.mark.parametrize("coupled", [True, False])
 def test_online_step_is_rk4_of_eqs_8_and_9(bio_model, coupled):
     a_sig, c_sig = 300.0, 0.13
