@@ -129,6 +129,80 @@ def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
             fmu.cleanup()
 
 
+class _NoOpCore:
+    """A core that computes nothing: under the project's skin it leaves the skin's own cost."""
+
+    def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, h: float, u: np.ndarray) -> None:
+        pass
+
+    def get_state(self) -> list[float]:
+        return []
+
+    def set_state(self, state) -> None:
+        pass
+
+
+def bench_skin(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
+    """Microseconds per set + get + doStep of the project's FMU skin over a no-op core, in Python.
+
+    The skin's share of every FMU's time (input and output checks, the lazy outputs, the flags of
+    fmu_sources.slaves.skin), called as pythonfmu calls it but without FMI: add the pythonfmu floor
+    (:func:`bench_call_floor`) and the core's own time to get an FMU's time, give or take the few
+    microseconds the three cost more when they run interleaved.
+    """
+    from fmu_sources.declarations import vector
+    from fmu_sources.slaves.skin import CoreSlave
+
+    class NoOpSkin(CoreSlave):
+        """The project's skin over a core that computes nothing (dmp-cosim bench fmu)."""
+
+        def declarations(self):
+            return [vector("u", "input", n_inputs, "input"), vector("y", "output", n_outputs, "output")]
+
+        def make_core(self, params: dict):
+            return _NoOpCore()
+
+    slave = NoOpSkin(instance_name="skin")
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    inputs, outputs = list(range(n_inputs)), list(range(n_inputs, n_inputs + n_outputs))
+    values = [0.0] * n_inputs
+
+    def loop(n):
+        for _ in range(n):
+            slave.set_real(inputs, values)
+            slave.get_real(outputs)
+            slave.do_step(0.0, 1e-3)
+
+    loop(200)
+    return _best_of(3, loop, steps) / steps * 1e6
+
+
+def bench_controller_core(robot: str = "panda", steps: int = 5000, repeats: int = 10) -> dict[str, float]:
+    """Microseconds per outputs + step of the CoupledDmpController core, in Python, no FMI.
+
+    Driven with the inputs of ``bench fmu`` (the robot at home, at rest). {"best": us, "median": us}.
+    """
+    from fmu_sources.controller import ControllerCore
+
+    core = ControllerCore(robot)
+    inputs = _fmu_inputs(f"CoupledDmpController_{robot}")
+    u = np.concatenate(list(inputs.values()))
+    y = np.zeros(core.n + 17)
+
+    def loop(n):
+        for _ in range(n):
+            core.outputs(0.0, u, y)
+            core.step(0.0, 1e-3, u)
+
+    loop(200)
+    us = sorted(t / steps * 1e6 for t in _timings(repeats, loop, steps))
+    return {"best": us[0], "median": us[len(us) // 2]}
+
+
 def _fmu_inputs(name: str) -> dict[str, np.ndarray]:
     """Representative constant inputs per FMU (the arm held near home, the controller at home)."""
     import pinocchio as pin

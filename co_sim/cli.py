@@ -26,9 +26,16 @@ def _cmd_bench(args) -> int:
         for name, us in results.items():
             target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
             print(f"{name:34s} {us['best']:8.2f} us per 1 ms step (median {us['median']:6.2f}){target}")
+        print("where CoupledDmpController_panda's time goes:")
         floor = bench.bench_call_floor(14, 24, steps=args.steps)
-        label = "pythonfmu floor (no-op, 14 in/24 out)"
-        print(f"{label:34s} {floor:8.2f} us per 1 ms step (a no-op FMU of the controller_panda's sizes)")
+        label = "  pythonfmu floor (no-op, 14 in/24 out)"
+        print(f"{label:40s} {floor:8.2f} us per 1 ms step (a no-op pythonfmu FMU of its sizes)")
+        skin = bench.bench_skin(14, 24, steps=args.steps)
+        label = "  project skin (no-op core, no FMI)"
+        print(f"{label:40s} {skin:8.2f} us per 1 ms step (fmu_sources.slaves.skin alone, in Python)")
+        core = bench.bench_controller_core("panda", steps=args.steps)
+        label = "  controller core (outputs + step, no FMI)"
+        print(f"{label:40s} {core['best']:8.2f} us per 1 ms step (median {core['median']:6.2f})")
         print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
     if args.what == "cosim":
         for name, r in bench.bench_cosim(args.fmu_dir, progress=lambda m: None).items():

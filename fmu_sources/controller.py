@@ -157,6 +157,8 @@ class ControllerCore:
         self.n = nominal.nq
         self.law_name = law
         self._q_seen: list[float] | None = None  # q of the last outputs() call (exact floats)
+        self._u: np.ndarray | None = None  # the input array of the last call and its q, qd views
+        self._q = self._qd = np.zeros(0)
 
     @staticmethod
     def declarations(robot: RobotModel | str) -> list[Variable]:
@@ -227,8 +229,10 @@ class ControllerCore:
         """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a] for u = [q (n), qd (n)] at time t."""
         n = self.n
         law, ref, dmp = self.law, self.reference, self.dmp
-        q = u[:n]
-        law.update(q, u[n : 2 * n])
+        if u is not self._u:  # a host passes the same array every step: slice it once
+            self._bind(u)
+        q = self._q
+        law.update(q, self._qd)
         kin = law.kin
         self._q_seen = q.tolist()
         ref.evaluate(kin.p)
@@ -249,7 +253,9 @@ class ControllerCore:
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance the DMPs over [t, t + h] with p = FK(q(t)) held (q = u[:n])."""
         ref, kin = self.reference, self.law.kin
-        q = u[: self.n]
+        if u is not self._u:
+            self._bind(u)
+        q = self._q
         if q.tolist() == self._q_seen:  # the usual case: the q of the last outputs() call
             p, R = kin.p, kin.R
         else:
@@ -257,6 +263,11 @@ class ControllerCore:
         if not ref.latched:
             self.law.hold_orientation(R)
         ref.advance(p, h)
+
+    def _bind(self, u: np.ndarray) -> None:
+        self._u = u
+        self._q = u[: self.n]
+        self._qd = u[self.n : 2 * self.n]
 
     def get_state(self) -> list[float]:
         """The reference state (CoupledDmp state, latch flag, start) and the held R0 (9, row-major)."""

@@ -508,8 +508,9 @@ def test_unknown_robot_is_refused_by_the_build(tmp_path, capsys):
 # -- the benchmark ---------------------------------------------------------------------------------
 
 
-def test_bench_fmu_prints_every_fmu_the_call_floor_and_the_calibration(fmu_paths, capsys):
-    """`dmp-cosim bench fmu`: a number per FMU, pythonfmu's own cost (a no-op FMU) below each of them."""
+def test_bench_fmu_prints_every_fmu_the_floor_skin_core_and_calibration(fmu_paths, capsys):
+    """`dmp-cosim bench fmu`: a number per FMU; below the controller's, pythonfmu's own cost (a no-op FMU),
+    the skin's (a no-op core) and the core's alone."""
     import re
 
     from co_sim.cli import main
@@ -521,4 +522,7 @@ def test_bench_fmu_prints_every_fmu_the_call_floor_and_the_calibration(fmu_paths
     assert set(per_fmu) == set(ALL_FMUS)
     floor = float(re.search(r"pythonfmu floor.*?([0-9.]+) us per 1 ms step", out)[1])
     assert 0.0 < floor < min(per_fmu["CoupledDmpController_panda"], per_fmu["Arm_panda"])
+    skin = float(re.search(r"project skin.*?([0-9.]+) us per 1 ms step", out)[1])
+    core = float(re.search(r"controller core.*?([0-9.]+) us per 1 ms step", out)[1])
+    assert skin > 0.0 and core > 0.0
     assert re.search(r"machine calibration: .* [0-9.]+ us", out)
