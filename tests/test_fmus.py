@@ -324,6 +324,40 @@ def test_exit_handler_releases_fmus_loaded_by_plain_fmpy_even_once_deleted(fmu_p
     assert report["after"] == [None, None]
 
 
+_FRESH_HOST_RUN = """
+import json, os, sys
+import fmpy
+result = fmpy.simulate_fmu(sys.argv[1], stop_time=0.05, output_interval=1e-3)
+origin = sys.modules["fmu_sources"].__file__
+print(json.dumps({"origin": origin, "names": result.dtype.names, "rows": [list(map(float, r)) for r in result]}))
+sys.stdout.flush()
+os._exit(0)  # the exit path is tested elsewhere; here only the run matters
+"""
+
+
+@pytest.mark.parametrize("name", ALL_FMUS)
+def test_a_host_without_the_project_runs_the_sources_inside_the_fmu(fmu_paths, tmp_path, name):
+    """In this process the project's modules are already imported, so an FMU runs them, not its own
+    copy. A host that never imported the project (plain fmpy in a fresh process, outside the
+    checkout) runs the Python sources bundled in the FMU, and they give the same outputs."""
+    import json
+    import sys
+
+    import fmpy
+
+    command = [sys.executable, "-c", _FRESH_HOST_RUN, str(fmu_paths[name])]
+    done = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    origin = Path(report["origin"])
+    assert origin.parts[-3:] == ("resources", "fmu_sources", "__init__.py"), origin
+    assert Path(__file__).resolve().parent.parent not in origin.parents
+    here = fmpy.simulate_fmu(str(fmu_paths[name]), stop_time=0.05, output_interval=1e-3)
+    assert tuple(report["names"]) == here.dtype.names
+    ours = np.array([list(row) for row in here.tolist()], dtype=float)
+    assert np.allclose(np.array(report["rows"]), ours, rtol=1e-12, atol=1e-15)
+
+
 @pytest.mark.parametrize("name", ["Disturbance", "Arm_panda", "CoupledDmpController_panda"])
 def test_hundred_instantiate_free_cycles(fmus, name):
     for k in range(100):
