@@ -19,6 +19,8 @@ stage inputs: exactly RK4's numbers at a fraction of its cost (``_rk4_stage_poly
 
 The drive is kept as its constant part k g plus the forcing part f(x) = u(x)(a + b phi(x)); the
 stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step.
+G has a fifth row that copies f1 (exactly: 1 f1 + 0 elsewhere), so the product also hands the
+drive at the step's end to the next step's f0.
 """
 
 from __future__ import annotations
@@ -103,9 +105,9 @@ class CoupledDmp:
         self.y_d, self.y, self.z_d, self.z = s[0], s[1], s[2], s[3]
         self._f_now = s[_F0]
         self._f_next = s[_FMID : _F1 + 1].reshape(-1)  # f(x_mid), f(x1): one flat view
-        self._f_end = s[_F1]
         self._p_row = s[_P]
-        self._x_next = np.zeros((4, 3))
+        self._carried = s[_X.start : _F0 + 1]  # X and f(x0): the rows one step product replaces
+        self._next = np.zeros((5, 3))
         self._x = 0.0
         self._evaluated = np.zeros(9)  # e, y_dot, y_ddot: one buffer, written by one assignment
         self.e, self.y_dot, self.y_ddot = self._evaluated[0:3], self._evaluated[3:6], self._evaluated[6:9]
@@ -113,8 +115,8 @@ class CoupledDmp:
         self.tau_a = model.tau
         self._p_evaluated: list[float] | None = None  # p of the last evaluate(), None once the state moved
         self._powers = np.ones(5)
-        self._g_flat = np.zeros(36)
-        self._g = self._g_flat.reshape(4, 9)
+        self._g_flat = np.zeros(45)
+        self._g = self._g_flat.reshape(5, 9)
         self.set_model(model)
 
     # ---- configuration -------------------------------------------------------------------
@@ -128,7 +130,9 @@ class CoupledDmp:
         self.k_c = model.k if self.coupling else 0.0
         self._k_minus_kc = model.k - self.k_c
         h = _rk4_stage_polynomials(model.k, model.d, self.k_c)
-        self._h_flat = h.reshape(5, 36)
+        carry = np.zeros((5, 1, 9))
+        carry[0, 0, _F1] = 1.0  # a fifth row of G(delta): f(x1) becomes the next step's f(x0)
+        self._h_flat = np.concatenate([h, carry], axis=1).reshape(5, 45)
         self._set_goal_terms()
         self.reset()
 
@@ -257,7 +261,6 @@ class CoupledDmp:
             pw[4] = pw[3] * delta
             pw.dot(self._h_flat, out=self._g_flat)
             self._cached_delta = delta
-        self._g.dot(self._stack, out=self._x_next)
-        self._x_rows[:] = self._x_next
-        self._f_now[:] = self._f_end
+        self._g.dot(self._stack, out=self._next)
+        self._carried[:] = self._next
         self._x = x_end
