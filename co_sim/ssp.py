@@ -233,6 +233,28 @@ def default_scheme(schemes) -> str:
     return "proposed" if "proposed" in schemes else next(iter(schemes))
 
 
+def prepare_export(
+    scenario_name: str, scheme: str | None, fmu_dir: str | Path, overrides: dict[str, object] | None
+) -> tuple[str, str, str, System]:
+    """What an export (SSP package, system FMU) starts from: the scenario's system for ``scheme``
+    (default: :func:`default_scheme`) with the FMUs it needs built into ``fmu_dir``.
+
+    Returns (scenario name, scheme, stem, system); the stem names the export: ``<scenario>``, or
+    ``<scenario>-<scheme>`` for a scheme other than the default one.
+    """
+    from co_sim.fmu_build import build_fmus
+    from co_sim.run import robots_of
+    from co_sim.scenarios import load_scenario
+
+    scenario = load_scenario(scenario_name)
+    default = default_scheme(scenario.schemes)
+    scheme = scheme or default
+    system = scenario.scheme_system(scheme, overrides)
+    build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
+    stem = scenario.name if scheme == default else f"{scenario.name}-{scheme}"
+    return scenario.name, scheme, stem, system
+
+
 def export_ssp(
     scenario_name: str,
     scheme: str | None = None,
@@ -242,18 +264,9 @@ def export_ssp(
 ) -> Path:
     """Build what is missing, then write ``build/ssp/<scenario>.ssp`` (``<scenario>-<scheme>.ssp``
     for a scheme other than the default one) and validate it; returns its path."""
-    from co_sim.fmu_build import build_fmus
-    from co_sim.run import robots_of
-    from co_sim.scenarios import load_scenario
-
-    scenario = load_scenario(scenario_name)
-    scheme = scheme or default_scheme(scenario.schemes)
-    system = scenario.scheme_system(scheme, overrides)
-    build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
-    if out is None:
-        suffix = "" if scheme == default_scheme(scenario.schemes) else f"-{scheme}"
-        out = DEFAULT_OUT / f"{scenario.name}{suffix}.ssp"
-    path = write_ssp(system, out, scenario.name, scheme, fmu_dir)
+    name, scheme, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides)
+    out = DEFAULT_OUT / f"{stem}.ssp" if out is None else out
+    path = write_ssp(system, out, name, scheme, fmu_dir)
     problems = validate_ssp(path)
     if problems:
         raise RuntimeError(f"{path} is not valid: " + "; ".join(problems))

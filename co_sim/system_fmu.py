@@ -41,7 +41,7 @@ from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component, Configuration, Connection
 from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
 
-from co_sim.ssp import FmuInterface, _literal, default_scheme
+from co_sim.ssp import FmuInterface, _literal, prepare_export
 from co_sim.system import System
 
 DEFAULT_OUT = Path("build") / "fmus"
@@ -222,16 +222,6 @@ def export_fmu(
 ) -> Path:
     """Build what is missing, then write ``build/fmus/<scenario>.fmu`` (``<scenario>-<scheme>.fmu``
     for a scheme other than the default one); returns its path."""
-    from co_sim.fmu_build import build_fmus
-    from co_sim.run import robots_of
-    from co_sim.scenarios import load_scenario
-
-    scenario = load_scenario(scenario_name)
-    scheme = scheme or default_scheme(scenario.schemes)
-    system = scenario.scheme_system(scheme, overrides)
-    build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
-    if out is None:
-        suffix = "" if scheme == default_scheme(scenario.schemes) else f"-{scheme}"
-        out = Path(fmu_dir) / f"{scenario.name}{suffix}.fmu"
-    model_name = f"{scenario.name}{'' if scheme == default_scheme(scenario.schemes) else '-' + scheme}"
-    return write_system_fmu(system, out, model_name, fmu_dir)
+    _, _, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides)
+    out = Path(fmu_dir) / f"{stem}.fmu" if out is None else out
+    return write_system_fmu(system, out, stem, fmu_dir)
