@@ -229,7 +229,7 @@ class FmuInstance:
         self.slave.enterInitializationMode()
         for name, value in (parameters or {}).items():
             self.set(name, value)
-        self.slave.exitInitializationMode()
+        self.exit_initialization()
         self.time = start_time
 
     def enter_initialization(self, parameters: dict | None = None, start_time: float = 0.0) -> None:
@@ -240,7 +240,10 @@ class FmuInstance:
         self.time = start_time
 
     def exit_initialization(self) -> None:
-        self.slave.exitInitializationMode()
+        """exitInitializationMode; FmuError naming what the FMU refused (a bad parameter)."""
+        status = self.raw_function("fmi2ExitInitializationMode")(self.component_pointer)
+        if status > 1:
+            self.raise_status("exitInitializationMode", status)
 
     def step(self, h: float) -> None:
         """doStep(time, h); FmuError (with the FMU's messages) on a non-OK status."""

@@ -29,6 +29,8 @@ from plant.integrator import FixedStepRK4
 from plant.robots import RobotModel, add_payload, load_robot
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: smallest h_max accepted (s): with MAX_SUBSTEPS per doStep it bounds a doStep's work
+MIN_H_MAX = 1e-6
 
 
 def _robot(robot: RobotModel | str) -> RobotModel:
@@ -87,7 +89,7 @@ class ArmModel:
                 vs_unit,
                 0.01,
             ),
-            real("h_max", "parameter", "Largest internal RK4 sub-step of the plant solver", "s", 1e-3),
+            real("h_max", "parameter", "Largest internal RK4 sub-step of the plant solver (>= 1e-6 s)", "s", 1e-3),
             vector(
                 "tau", "input", n, "Joint torques (forces for prismatic joints) applied by the actuators", units=eff
             ),
@@ -126,7 +128,7 @@ class ArmModel:
         self.viscous_friction = _vec("viscous_friction", get("viscous_friction"), n, minimum=0.0)
         self.coulomb_friction = _vec("coulomb_friction", get("coulomb_friction"), n, minimum=0.0)
         self.coulomb_velocity = _scalar("coulomb_velocity", get("coulomb_velocity"), minimum=0.0, strict=True)
-        self.h_max = _scalar("h_max", get("h_max"), minimum=0.0, strict=True)
+        self.h_max = _scalar("h_max", get("h_max"), minimum=MIN_H_MAX)
         self.q0, self.qd0 = q0, qd0
 
         true_model = model.copy()

@@ -18,6 +18,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+#: most sub-steps one communication step may take: a doStep's work is bounded (h / h_max <= this)
+MAX_SUBSTEPS = 10_000
+
 #: ``der(x, u, t, out)``: write dx/dt at state x, input u, time t into ``out`` (all float arrays).
 Derivative = Callable[[np.ndarray, np.ndarray, float, np.ndarray], None]
 
@@ -25,6 +28,8 @@ Derivative = Callable[[np.ndarray, np.ndarray, float, np.ndarray], None]
 def substep_count(h: float, h_max: float) -> int:
     """The least n >= 1 with h / n <= h_max in floating point (so no sub-step exceeds h_max)."""
     n = max(1, math.ceil(h / h_max))
+    if n > 10 * MAX_SUBSTEPS:  # far too many: the exact count does not matter (and could take long)
+        return n
     while h / n > h_max:
         n += 1
     while n > 1 and h / (n - 1) <= h_max:  # h / h_max = 3.0000000000000004 must give 3, not 4
@@ -63,7 +68,13 @@ class FixedStepRK4:
     def substeps(self, h: float) -> int:
         """Number of sub-steps for a step of length h (cached for the usual constant h)."""
         if h != self._last_h:
-            self._last_n = substep_count(h, self.h_max)
+            n = substep_count(h, self.h_max)
+            if n > MAX_SUBSTEPS:
+                raise ValueError(
+                    f"a step of {h!r} s needs {n} sub-steps of at most h_max = {self.h_max!r} s, more than the"
+                    f" {MAX_SUBSTEPS} allowed per step: use a shorter communication step or a larger h_max"
+                )
+            self._last_n = n
             self._last_h = h
         return self._last_n
 

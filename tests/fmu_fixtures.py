@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import ctypes
-import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -47,21 +44,3 @@ def run_fmu(
         return out
     finally:
         inst.free()
-
-
-def pythonfmu_state(binary: Path, library: ctypes.CDLL | None = None) -> tuple[int | None, int | None]:
-    """The two pointers of a loaded pythonfmu binary's static ``std::shared_ptr<PyState>``.
-
-    The offsets come from ``nm`` on ``binary`` (a copy of the loaded file does too), the base address
-    from the loaded library's exported finalizePythonInterpreter.
-    """
-    listing = subprocess.run(["nm", "-C", str(binary)], capture_output=True, text=True, check=True).stdout
-    offsets = {}
-    for line in listing.splitlines():
-        fields = line.split(" ", 2)
-        if len(fields) == 3 and fields[0]:
-            offsets[fields[2]] = int(fields[0], 16)
-    library = library or ctypes.CDLL(str(binary), mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
-    base = ctypes.cast(library.finalizePythonInterpreter, ctypes.c_void_p).value - offsets["finalizePythonInterpreter"]
-    pointers = (ctypes.c_void_p * 2).from_address(base + offsets["(anonymous namespace)::pyState"])
-    return pointers[0], pointers[1]

@@ -6,7 +6,6 @@ The FMUs are built once per session into build/fmus (a rebuild skips what is up 
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import zipfile
 from pathlib import Path
@@ -23,7 +22,7 @@ from fmu_sources.disturbance import DisturbanceSource
 from fmu_sources.reference import ReferenceGenerator
 from plant.arm import ArmModel
 from plant.robots import load_robot
-from tests.fmu_fixtures import H, build_all, pythonfmu_state, run_fmu
+from tests.fmu_fixtures import H, build_all, run_fmu
 
 ALL_FMUS = (
     "CoupledDmp",
@@ -255,75 +254,6 @@ def test_two_instances_are_independent(fmus):
         b.free()
 
 
-needs_nm = pytest.mark.skipif(shutil.which("nm") is None, reason="needs binutils' nm to find the static")
-
-
-@needs_nm
-def test_free_releases_the_pythonfmu_state_before_exit(fmus):
-    """pythonfmu 0.7.0 resets its static interpreter state from a library destructor that runs after
-    the C++ runtime has freed it (a write to freed memory at exit). FmuInstance.free releases the
-    state while it is alive, so nothing is left for exit; a later instance still works."""
-    fmu = fmus["Disturbance"]
-    binary = next((Path(fmu.unzipdir) / "binaries" / "linux64").glob("*.so"))
-    a = FmuInstance(fmu, "a")
-    b = FmuInstance(fmu, "b")
-    a.initialize({})
-    b.initialize({})
-    assert pythonfmu_state(binary) != (None, None)  # created by fmi2Instantiate
-    a.free()
-    assert pythonfmu_state(binary) == (None, None)
-    b.step(H)  # the other instance does not need it
-    b.free()
-    c = FmuInstance(fmu, "c")
-    try:
-        c.initialize({})
-        c.step(H)
-        assert pythonfmu_state(binary) != (None, None)
-    finally:
-        c.free()
-    assert pythonfmu_state(binary) == (None, None)
-
-
-_PLAIN_FMPY_RUN = """
-import ctypes, json, os, shutil, sys
-from pathlib import Path
-import fmpy
-from co_sim import pythonfmu_runtime
-from tests.fmu_fixtures import pythonfmu_state
-fmu, work = sys.argv[1], Path(sys.argv[2])
-unpacked = work / "unpacked"
-fmpy.extract(fmu, unzipdir=str(unpacked))
-binary = next((unpacked / "binaries" / "linux64").glob("*.so"))
-copy = work / "copy.so"
-shutil.copy(binary, copy)
-fmpy.simulate_fmu(str(unpacked), stop_time=0.01, output_interval=1e-3)
-library = ctypes.CDLL(str(binary), mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
-before = pythonfmu_state(copy, library)
-shutil.rmtree(unpacked)
-listed = str(binary) in pythonfmu_runtime.loaded_fmu_binaries()
-released = pythonfmu_runtime.release_loaded_runtimes()
-print(json.dumps({"before": before, "listed": listed, "released": released, "after": pythonfmu_state(copy, library)}))
-"""
-
-
-@needs_nm
-def test_exit_handler_releases_fmus_loaded_by_plain_fmpy_even_once_deleted(fmu_paths, tmp_path):
-    """An FMU run by fmpy itself (simulate_fmu, a container) and already cleaned up: the exit handler
-    finds its binary by name and releases the state too (in a fresh process, where it is the only copy)."""
-    import json
-    import sys
-
-    from tests.fmu_fixtures import ROOT
-
-    command = [sys.executable, "-c", _PLAIN_FMPY_RUN, str(fmu_paths["Disturbance"]), str(tmp_path)]
-    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    report = json.loads(done.stdout.strip().splitlines()[-1])
-    assert report["before"] != [None, None]  # fmpy freed its instance, the state stays
-    assert report["listed"] and report["released"] >= 1
-    assert report["after"] == [None, None]
-
-
 _FRESH_HOST_RUN = """
 import json, os, sys
 import fmpy
@@ -422,17 +352,23 @@ def test_arm_energy_is_conserved_without_torque_and_friction(fmus):
     [("Disturbance", "p[2]"), ("Arm_panda", "tau[3]"), ("CoupledDmp", "p[1]"), ("CoupledDmpController_panda", "qd[7]")],
 )
 def test_non_finite_input_fails_the_step_with_a_message(fmus, name, inputs, bad):
+    """The doStep is refused (fmi2Discard) before any change; once the inputs are finite again (one
+    setReal of all inputs, as a master does) the FMU steps on as if the bad step never happened."""
     inst = FmuInstance(fmus[name], "bad_input", logging=True)
     try:
         inst.initialize({})
         inst.step(H)
-        outputs_before = inst.port(*fmus[name].output_names()).get().copy()
+        u = inst.port(*fmus[name].input_names())
+        y = inst.port(*fmus[name].output_names())
+        good_inputs = u.get().copy()
+        outputs_before = y.get().copy()
         inst.set(inputs, bad)
-        with pytest.raises(FmuError, match=r"doStep.*" + inputs.replace("[", r"\[").replace("]", r"\]")):
+        with pytest.raises(FmuError, match=r"doStep.*fmi2Discard.*" + inputs.replace("[", r"\[").replace("]", r"\]")):
             inst.step(H)
-        outputs_after = inst.port(*fmus[name].output_names()).get()
-        assert np.isfinite(outputs_after).all()
-        assert np.array_equal(outputs_before, outputs_after)
+        u.set(good_inputs)
+        assert np.array_equal(y.get(), outputs_before)
+        inst.step(H)
+        assert np.isfinite(y.get()).all()
     finally:
         inst.free()
 
@@ -483,12 +419,13 @@ def test_log_messages_reach_the_instance_they_are_about(fmus):
     ],
 )
 def test_bad_parameter_is_reported_at_initialization(fmus, name, parameter, value):
-    inst = FmuInstance(fmus[name], "bad_parameter", logging=True)
+    inst = FmuInstance(fmus[name], "bad_parameter", logging=False)  # errors are logged even so
     try:
-        inst.initialize({parameter: value})
+        with pytest.raises(FmuError, match="exitInitializationMode returned fmi2Error"):
+            inst.initialize({parameter: value})
         errors = [m for m in inst.messages if m.startswith("[error]")]
         assert errors and parameter.split("[")[0] in errors[0] and str(value) in errors[0]
-        with pytest.raises(FmuError, match="refused: bad parameter"):
+        with pytest.raises(FmuError, match="not allowed in state error"):
             inst.step(H)
     finally:
         inst.free()
@@ -507,11 +444,10 @@ def test_malformed_demo_file_is_reported_at_initialization(fmus, tmp_path, conte
     demo.write_text(content)
     inst = FmuInstance(fmus["CoupledDmp"], "bad_demo", logging=True)
     try:
-        inst.initialize({"demo_file": str(demo)})
+        with pytest.raises(FmuError, match="exitInitializationMode returned fmi2Error"):
+            inst.initialize({"demo_file": str(demo)})
         errors = [m for m in inst.messages if m.startswith("[error]")]
         assert errors and "demo" in errors[0] and problem in errors[0]
-        with pytest.raises(FmuError, match="refused: bad parameter"):
-            inst.step(H)
     finally:
         inst.free()
 

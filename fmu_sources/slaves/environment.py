@@ -18,8 +18,8 @@ Pinocchio were installed. So, before the FMU imports anything beyond the standar
 Only standard-library modules that are pure Python or built in: this module runs before libpython's
 symbols are global, when even ``math`` (a C extension in most builds) cannot be imported yet.
 
-When something is missing the generated script defines the FMU's class on
-:class:`fmu_sources.slaves.unavailable.UnavailableSlave` instead.
+When something is missing the generated script raises ImportError with the message, and
+fmi2Instantiate logs it and returns NULL.
 """
 
 from __future__ import annotations

@@ -16,11 +16,15 @@ maps the declared variables to FMI scalar variables and forwards the FMI calls:
 * ``canGetAndSetFMUstate``: the state is the core's full internal state plus every variable value,
   as JSON-able lists (serialisable with no pickle).
 
-Errors. pythonfmu 0.7.0 turns a Python exception raised inside a callback into fmi2Fatal and, after
-a dozen such instances, leaves the host interpreter corrupt (segfault). So no callback here ever
-raises: a bad parameter is logged with status fmi2Error at exitInitializationMode (naming the
-variable and its value) and every later doStep returns fmi2Discard; a NaN/inf input is logged at
-the doStep that would use it, which returns fmi2Discard; outputs keep their last finite values.
+Errors. No callback raises: a bad parameter is logged with status fmi2Error at
+exitInitializationMode (naming the variable and its value, a non-finite Real among them); a NaN/inf
+input is logged at the doStep that would use it, which is refused (the instance is unchanged and
+steps again once its inputs are finite); outputs keep their last finite values.
+
+The FMI export layer (``co_sim/fmi_export``, through ``export_adapter``) calls the ``fmi_*`` methods:
+it writes Real inputs straight into the value array (``fmi_values``) and answers with the codes
+of :mod:`fmu_sources.slaves.export_adapter` (a doStep refused before any change is "discard", one
+that failed midway "step failed", a refused tunable value "error" with the old value kept).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from fmu_sources.declarations import Variable
+from fmu_sources.slaves.export_adapter import DISCARD, ERROR, MESSAGES, OK, STEP_FAILED
 from fmu_sources.units import UNITS
 
 STEP_SIZE = 1e-3  # DefaultExperiment step: the paper's 1 kHz control loop
@@ -100,6 +105,7 @@ class CoreSlave(Fmi2Slave):
         self._params_changed = False
         self._inputs_checked = False
         self._initializing = False  # between enterInitializationMode and exitInitializationMode
+        self._step_failed = False  # the last doStep failed after changing the state
         for vr, (name, kind, c, desc) in enumerate(zip(names, kinds, causal, descs)):
             self._register(vr, name, kind, c, desc)
 
@@ -139,8 +145,22 @@ class CoreSlave(Fmi2Slave):
             vr += n
         return params
 
+    def _non_finite_parameter(self) -> str:
+        """A message naming the first Real parameter that is NaN or infinite, or ''."""
+        first = self._n_in + self._n_out
+        params = self._real[first:]
+        if math.isfinite(params.dot(params)) or np.isfinite(params).all():
+            return ""
+        for vr in range(first, len(self._names)):
+            if self._kinds[vr] == "Real" and not math.isfinite(self._real[vr]):
+                return f"{self._names[vr]} = {float(self._real[vr])!r} is not finite"
+        return ""
+
     def _build_core(self) -> None:
         try:
+            problem = self._non_finite_parameter()
+            if problem:
+                raise ValueError(problem)
             self._core = self.make_core(self.parameters())
             self._failed = ""
         except ValueError as err:
@@ -177,7 +197,7 @@ class CoreSlave(Fmi2Slave):
         if math.isfinite(u.dot(u)) or np.isfinite(u).all():  # the dot product: fast path, no warning
             return ""
         i = int(np.flatnonzero(~np.isfinite(u))[0])
-        return f"input {self._names[i]} = {u[i]!r} is not finite"
+        return f"input {self._names[i]} = {float(u[i])!r} is not finite"
 
     def _refresh_outputs(self) -> None:
         """Recompute the outputs for the current state and inputs; on a problem keep the last ones."""
@@ -198,7 +218,8 @@ class CoreSlave(Fmi2Slave):
         out = self._scratch
         if not (math.isfinite(out.dot(out)) or np.isfinite(out).all()):
             i = int(np.flatnonzero(~np.isfinite(out))[0])
-            self._output_problem = f"output {self._names[self._n_in + i]} would be {out[i]!r} at t = {self._time}"
+            name = self._names[self._n_in + i]
+            self._output_problem = f"output {name} would be {float(out[i])!r} at t = {self._time}"
             return
         self._outputs[:] = out
 
@@ -230,11 +251,17 @@ class CoreSlave(Fmi2Slave):
         if not (step_size > 0.0 and math.isfinite(step_size)):
             self.log(f"{self.instance_name}: doStep step size {step_size!r} must be > 0", Fmi2Status.error)
             return False
+        self._step_failed = True  # until the core returns: an exception leaves it half-stepped
         try:
             self._core.step(current_time, step_size, self._inputs)
+        except ValueError as err:  # refused by the core before any change (e.g. too many sub-steps)
+            self._step_failed = False
+            self.log(f"{self.instance_name}: doStep at t = {current_time} refused: {err}", Fmi2Status.error)
+            return False
         except Exception as err:
             self._fail(f"doStep at t = {current_time} failed: {type(err).__name__}: {err}")
             return False
+        self._step_failed = False
         self._time = current_time + step_size
         self._stale = True
         return True
@@ -303,6 +330,80 @@ class CoreSlave(Fmi2Slave):
     def set_string(self, vrs, values):
         self._set_other(vrs, [str(v) for v in values])
 
+    # -- the FMI export layer's calls (fmu_sources.slaves.export_adapter) ------------------------
+    def fmi_values(self) -> np.ndarray:
+        """The float64 array of every Real value, indexed by value reference (written by the C layer)."""
+        return self._real
+
+    def _code(self, code: int) -> int:
+        return code | MESSAGES if self.log_queue else code
+
+    def fmi_refresh(self, inputs_changed: int) -> int:
+        """Outputs for the current state and inputs; discard (last outputs kept) when not computable."""
+        if inputs_changed:
+            self._inputs_checked = False
+        self._refresh_outputs()
+        if self._output_problem:
+            message = f"{self.instance_name}: getReal: outputs kept from before: {self._output_problem}"
+            self.log(message, Fmi2Status.discard)
+            return self._code(DISCARD)
+        return self._code(OK)
+
+    def fmi_do_step(self, t: float, h: float, inputs_changed: int) -> int:
+        """doStep: discard when refused before any change, step failed when the core failed midway.
+
+        Without direct feedthrough the outputs are computed here, right after the step, so the
+        C layer serves the next getReal from the value array.
+        """
+        if inputs_changed:
+            self._inputs_checked = False
+            self._stale = self._stale or self.feedthrough
+        ok = self.do_step(t, h)
+        if not ok:
+            return self._code(STEP_FAILED if self._step_failed else DISCARD)
+        if not self.feedthrough:
+            self._refresh_outputs()
+            if self._output_problem:
+                self._fail(f"doStep at t = {t}: {self._output_problem}")
+                return self._code(STEP_FAILED)
+        return self._code(OK)
+
+    def fmi_exit_initialization_mode(self) -> int:
+        self.exit_initialization_mode()
+        return self._code(ERROR if self._failed else OK)
+
+    def fmi_set_values(self, kind: str, vrs: list[int], values: list) -> int:
+        """Parameters (or non-Real values); after initialization a tunable one is checked at once.
+
+        A value the core refuses is answered with error, naming it, and the old values are kept.
+        """
+        if self._core is None or self._initializing:
+            setter = {"R": self.set_real, "I": self.set_integer, "B": self.set_boolean, "S": self.set_string}[kind]
+            setter(vrs, values)
+            return self._code(OK)
+        old_real, old_other = self._real.copy(), dict(self._other)
+        if kind == "R":
+            self._real[vrs] = values
+        else:
+            convert = {"I": int, "B": bool, "S": str}[kind]
+            for vr, value in zip(vrs, values):
+                self._other[vr] = convert(value)
+        state = self._core.get_state()
+        problem = self._non_finite_parameter()
+        try:
+            if problem:
+                raise ValueError(problem)
+            core = self.make_core(self.parameters())
+            core.set_state(state)
+        except Exception as err:
+            self._real[:] = old_real
+            self._other = old_other
+            self.log(f"{self.instance_name}: setReal refused, old value kept: {err}", Fmi2Status.error)
+            return self._code(ERROR)
+        self._core = core
+        self._stale = True
+        return self._code(OK)
+
     # -- FMU state ------------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict:
         return {
@@ -320,7 +421,9 @@ class CoreSlave(Fmi2Slave):
         self._other = {int(k): v for k, v in state["other"].items()}
         self._failed = state["failed"]
         self._params_changed = bool(state["params_changed"])
-        if state["core"] is not None:
+        if state["core"] is None:
+            self._core = None
+        else:
             if self._core is None:
                 self._build_core()
             if self._core is not None:

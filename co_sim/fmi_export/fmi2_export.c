@@ -1,0 +1,1232 @@
+/* dmp-cosim's FMI 2.0 Co-Simulation export layer: the binary of every dmp-cosim FMU.
+ *
+ * It replaces pythonfmu's binary under the same Python slave classes. What it adds:
+ *
+ * - the FMI 2.0 state machine (spec sec. 4.2.4): a call that is illegal in the instance's state
+ *   returns fmi2Error and logs "fmi2X: not allowed in state S"; fmi2Error moves the instance to
+ *   the error state, fmi2Fatal to the fatal state (every later call fmi2Fatal, no memory touched);
+ * - value references and types checked against the variable table written at build time
+ *   (resources/dmpcosim_fmi.txt), the GUID and the resource location checked at instantiate,
+ *   fixed parameters refused after initialization, outputs never settable;
+ * - Real inputs written straight into the slave's value array (no Python call per setReal), one
+ *   Python call per doStep and, with direct feedthrough, one per getReal after new inputs;
+ * - a Python exception becomes fmi2Error (fmi2Discard in doStep) with its message logged;
+ * - FMU states serialized with a header (magic, version, GUID, size, checksum), foreign or
+ *   corrupt states refused;
+ * - the embedded interpreter: in a process without Python, libpython (the path recorded at
+ *   build time) is loaded with RTLD_GLOBAL and initialised once, never finalised, so a host that
+ *   exits with or without fmi2FreeInstance exits cleanly; this library has no exit-time code.
+ *
+ * Error messages (status >= fmi2Error) reach the logger even when logging is off.
+ * No Python headers are needed: the few CPython functions used are looked up with dlsym.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <wchar.h>
+
+#include "fmi2_types.h"
+
+#define CONFIG_FILE "dmpcosim_fmi.txt"
+#define STATE_MAGIC "DMPCOSIM"
+#define STATE_VERSION 1u
+#define GUID_CHARS 64
+#define MESSAGE_CHARS 2048
+
+/* ---- the CPython functions used (stable ABI, looked up at run time) ------------------------- */
+typedef struct _object PyObject;
+typedef long Py_ssize_t_;
+
+static struct {
+    int ready;
+    int (*IsInitialized)(void);
+    void (*InitializeEx)(int);
+    void (*SetPythonHome)(const wchar_t *);
+    wchar_t *(*DecodeLocale)(const char *, size_t *);
+    void *(*EvalSaveThread)(void);
+    int (*GILEnsure)(void);
+    void (*GILRelease)(int);
+    int (*IsFinalizing)(void);
+    PyObject *(*ImportModule)(const char *);
+    PyObject *(*GetAttrString)(PyObject *, const char *);
+    PyObject *(*CallFunction)(PyObject *, const char *, ...);
+    PyObject *(*CallObject)(PyObject *, PyObject *);
+    PyObject *(*CallMethod)(PyObject *, const char *, const char *, ...);
+    PyObject *(*BuildValue)(const char *, ...);
+    long (*LongAsLong)(PyObject *);
+    long long (*LongAsLongLong)(PyObject *);
+    PyObject *(*ErrOccurred)(void);
+    void (*ErrFetch)(PyObject **, PyObject **, PyObject **);
+    void (*ErrClear)(void);
+    void (*IncRef)(PyObject *);
+    void (*DecRef)(PyObject *);
+    PyObject *(*ObjectStr)(PyObject *);
+    const char *(*UnicodeAsUTF8)(PyObject *);
+    PyObject *(*BytesFromStringAndSize)(const char *, Py_ssize_t_);
+    int (*BytesAsStringAndSize)(PyObject *, char **, Py_ssize_t_ *);
+    Py_ssize_t_ (*ListSize)(PyObject *);
+    PyObject *(*ListGetItem)(PyObject *, Py_ssize_t_);
+    PyObject *(*TupleGetItem)(PyObject *, Py_ssize_t_);
+    PyObject *(*ListNew)(Py_ssize_t_);
+    int (*ListSetItem)(PyObject *, Py_ssize_t_, PyObject *);
+    PyObject *(*LongFromLong)(long);
+    PyObject *(*FloatFromDouble)(double);
+    PyObject *(*UnicodeFromString)(const char *);
+    const char *(*GetVersion)(void);
+    PyObject *(*SysGetObject)(const char *);
+    int (*ListInsert)(PyObject *, Py_ssize_t_, PyObject *);
+    int (*SequenceContains)(PyObject *, PyObject *);
+} py;
+
+static pthread_mutex_t py_lock = PTHREAD_MUTEX_INITIALIZER;
+static int py_unusable; /* the interpreter cannot be used any more: every instance is fatal */
+
+/* ---- the variable table ------------------------------------------------------------------- */
+typedef struct {
+    char type;        /* R I B S, 0 = no variable with this value reference */
+    char causality;   /* p parameter, c calculatedParameter, i input, o output, l local, n independent */
+    char variability; /* k constant, f fixed, t tunable, d discrete, c continuous */
+    char initial;     /* e exact, a approx, c calculated, n none */
+} VarInfo;
+
+typedef struct {
+    char guid[GUID_CHARS];
+    char module[256], class_name[256];
+    char libpython[1024], python_home[1024], python_version[16];
+    unsigned n_vars;
+    VarInfo *vars;
+} Config;
+
+/* ---- the instance -------------------------------------------------------------------------- */
+typedef enum { S_INSTANTIATED, S_INIT, S_STEP_COMPLETE, S_STEP_FAILED, S_TERMINATED, S_ERROR, S_FATAL } State;
+static const char *STATE_NAMES[] = {"instantiated",  "initializationMode", "stepComplete", "stepFailed",
+                                    "terminated",    "error",              "fatal"};
+#define IN(s) (1u << (s))
+#define ANY_BUT_FATAL (IN(S_INSTANTIATED) | IN(S_INIT) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
+#define GETTABLE (IN(S_INIT) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
+#define SETTABLE (IN(S_INSTANTIATED) | IN(S_INIT) | IN(S_STEP_COMPLETE))
+
+/* codes returned by the Python adapter (fmu_sources/slaves/export_adapter.py) */
+enum { A_OK = 0, A_WARNING = 1, A_DISCARD = 2, A_ERROR = 3, A_FATAL = 4, A_STEP_FAILED = 6, A_MESSAGES = 0x100 };
+
+typedef struct Instance {
+    uint64_t magic;
+    struct Instance *next; /* the registry of live instances */
+    State state;
+    char *name;
+    fmi2CallbackFunctions callbacks;
+    int logging_on;
+    unsigned categories; /* bit per log category enabled by fmi2SetDebugLogging */
+    Config config;
+    double time;
+    int outputs_stale;
+    int inputs_changed;
+    int feedthrough;
+    PyObject *adapter, *m_do_step, *m_refresh;
+    double *values; /* the slave's float64 array of Real values, indexed by value reference */
+    char **strings; /* fmi2GetString results, valid until the next call */
+    size_t n_strings;
+    struct SavedState *states; /* FMU states this instance made and has not freed */
+} Instance;
+
+#define INSTANCE_MAGIC 0x444d50434f53494dULL /* "DMPCOSIM" */
+
+typedef struct SavedState {
+    struct SavedState *next;
+    size_t size;
+    unsigned char *bytes; /* the serialized form: header + adapter state */
+} SavedState;
+
+typedef struct {
+    char magic[8];
+    uint32_t version, state;
+    char guid[GUID_CHARS];
+    double time;
+    uint64_t payload_size, checksum;
+} StateHeader;
+
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static Instance *registry;
+
+static const char *CATEGORIES[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal",
+                                   "logAll"};
+#define N_CATEGORIES 5
+
+/* ---- logging ------------------------------------------------------------------------------- */
+static void emit(Instance *c, fmi2Status status, const char *category, const char *text) {
+    if (!c || !c->callbacks.logger) return;
+    if (status < fmi2Error) { /* errors always reach the logger (FMI 2.0 sec. 2.1.5) */
+        if (!c->logging_on) return;
+        unsigned bit = 0;
+        for (unsigned i = 0; i < N_CATEGORIES; i++)
+            if (strcmp(category, CATEGORIES[i]) == 0) bit = 1u << i;
+        if (c->categories && !(c->categories & (bit | (1u << 4)))) return;
+    }
+    /* the message is a format string for the host: escape '%' */
+    char escaped[2 * MESSAGE_CHARS + 1];
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = 0;
+    c->callbacks.logger(c->callbacks.componentEnvironment, c->name ? c->name : "", status, category, escaped);
+}
+
+static const char *category_of(fmi2Status status) {
+    switch (status) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    case fmi2Error: return "logStatusError";
+    case fmi2Fatal: return "logStatusFatal";
+    default: return "logAll";
+    }
+}
+
+static void logf_(Instance *c, fmi2Status status, const char *fmt, ...) {
+    char text[MESSAGE_CHARS];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    emit(c, status, category_of(status), text);
+}
+
+/* fmi2Error moves the instance to the error state, fmi2Fatal to the fatal state. */
+static fmi2Status fail(Instance *c, fmi2Status status, const char *fmt, ...) {
+    char text[MESSAGE_CHARS];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    emit(c, status, category_of(status), text);
+    if (status == fmi2Error && c->state != S_FATAL) c->state = S_ERROR;
+    if (status == fmi2Fatal) c->state = S_FATAL;
+    return status;
+}
+
+/* ---- the registry: a call on a pointer that is not a live instance touches nothing -------- */
+static Instance *live(fmi2Component component) {
+    Instance *found = NULL;
+    if (!component) return NULL;
+    pthread_mutex_lock(&registry_lock);
+    for (Instance *i = registry; i; i = i->next)
+        if (i == component) { found = i; break; }
+    pthread_mutex_unlock(&registry_lock);
+    return (found && found->magic == INSTANCE_MAGIC) ? found : NULL;
+}
+
+/* Every function begins here: a live instance in an allowed state, or a status to return. */
+static int begin(fmi2Component component, const char *function, unsigned allowed, Instance **out,
+                 fmi2Status *status) {
+    Instance *c = live(component);
+    *out = c;
+    if (!c) { *status = fmi2Error; return 0; }
+    if (!py_unusable && py.IsFinalizing && py.IsFinalizing()) py_unusable = 1; /* the host's Python is exiting */
+    if (c->state == S_FATAL || py_unusable) {
+        c->state = S_FATAL;
+        *status = fmi2Fatal;
+        return 0;
+    }
+    if (!(allowed & IN(c->state))) {
+        *status = fail(c, fmi2Error, "%s: not allowed in state %s", function, STATE_NAMES[c->state]);
+        return 0;
+    }
+    return 1;
+}
+
+#define BEGIN(F, ALLOWED)                                                                      \
+    Instance *c;                                                                               \
+    fmi2Status begin_status;                                                                   \
+    if (!begin(component, F, ALLOWED, &c, &begin_status)) return begin_status;
+
+#define NOT_NULL(F, P)                                                                         \
+    if (!(P)) return fail(c, fmi2Error, "%s: argument %s must not be NULL", F, #P);
+
+/* ---- the configuration written by dmp-cosim build ------------------------------------------ */
+static int read_config(const char *resources, Config *cfg, char *why, size_t why_size) {
+    char path[2048];
+    snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
+    FILE *f = fopen(path, "r");
+    if (!f) { snprintf(why, why_size, "cannot read %s", path); return 0; }
+    char line[2048], key[64], value[1800];
+    unsigned vars_read = 0;
+    memset(cfg, 0, sizeof *cfg);
+    while (fgets(line, sizeof line, f)) {
+        line[strcspn(line, "\r\n")] = 0;
+        if (cfg->vars && vars_read < cfg->n_vars) {
+            unsigned vr;
+            char t, ca, va, in;
+            if (sscanf(line, "%u %c %c %c %c", &vr, &t, &ca, &va, &in) != 5 || vr >= cfg->n_vars) {
+                snprintf(why, why_size, "%s: bad variable line '%s'", path, line);
+                fclose(f);
+                return 0;
+            }
+            cfg->vars[vr] = (VarInfo){t, ca, va, in};
+            vars_read++;
+            continue;
+        }
+        value[0] = 0;
+        if (sscanf(line, "%63s %1799[^\n]", key, value) < 1) continue;
+        if (!strcmp(key, "guid")) snprintf(cfg->guid, sizeof cfg->guid, "%s", value);
+        else if (!strcmp(key, "module")) snprintf(cfg->module, sizeof cfg->module, "%s", value);
+        else if (!strcmp(key, "class")) snprintf(cfg->class_name, sizeof cfg->class_name, "%s", value);
+        else if (!strcmp(key, "libpython")) snprintf(cfg->libpython, sizeof cfg->libpython, "%s", value);
+        else if (!strcmp(key, "python_home")) snprintf(cfg->python_home, sizeof cfg->python_home, "%s", value);
+        else if (!strcmp(key, "python_version"))
+            snprintf(cfg->python_version, sizeof cfg->python_version, "%s", value);
+        else if (!strcmp(key, "variables")) {
+            cfg->n_vars = (unsigned)strtoul(value, NULL, 10);
+            cfg->vars = calloc(cfg->n_vars ? cfg->n_vars : 1, sizeof(VarInfo));
+        }
+    }
+    fclose(f);
+    if (!cfg->guid[0] || !cfg->module[0] || !cfg->class_name[0] || !cfg->vars || vars_read != cfg->n_vars) {
+        snprintf(why, why_size, "%s is incomplete", path);
+        free(cfg->vars);
+        cfg->vars = NULL;
+        return 0;
+    }
+    return 1;
+}
+
+/* file:///a/b, file:/a/b, file://localhost/a/b (percent-decoded), or a plain absolute path */
+static int resource_folder(const char *uri, char *out, size_t size) {
+    const char *p = uri;
+    if (!strncmp(p, "file://localhost/", 17)) p += 16;
+    else if (!strncmp(p, "file:///", 8)) p += 7;
+    else if (!strncmp(p, "file:/", 6)) p += 5;
+    else if (p[0] != '/') return 0;
+    size_t j = 0;
+    for (; *p && j + 1 < size; p++) {
+        if (p[0] == '%' && p[1] && p[2]) {
+            char hex[3] = {p[1], p[2], 0};
+            char *end;
+            long v = strtol(hex, &end, 16);
+            if (*end) return 0;
+            out[j++] = (char)v;
+            p += 2;
+        } else out[j++] = *p;
+    }
+    out[j] = 0;
+    while (j > 1 && out[j - 1] == '/') out[--j] = 0;
+    struct stat st;
+    return stat(out, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+/* ---- the interpreter ----------------------------------------------------------------------- */
+#define LOOKUP(field, symbol, required)                                                        \
+    do {                                                                                       \
+        *(void **)(&py.field) = dlsym(lib, symbol);                                            \
+        if (!py.field && required) { snprintf(why, why_size, "libpython lacks %s", symbol); return 0; } \
+    } while (0)
+
+static int bind_python(void *lib, char *why, size_t why_size) {
+    LOOKUP(IsInitialized, "Py_IsInitialized", 1);
+    LOOKUP(InitializeEx, "Py_InitializeEx", 1);
+    LOOKUP(SetPythonHome, "Py_SetPythonHome", 0);
+    LOOKUP(DecodeLocale, "Py_DecodeLocale", 0);
+    LOOKUP(EvalSaveThread, "PyEval_SaveThread", 1);
+    LOOKUP(GILEnsure, "PyGILState_Ensure", 1);
+    LOOKUP(GILRelease, "PyGILState_Release", 1);
+    LOOKUP(IsFinalizing, "Py_IsFinalizing", 0);
+    if (!py.IsFinalizing) LOOKUP(IsFinalizing, "_Py_IsFinalizing", 0);
+    LOOKUP(ImportModule, "PyImport_ImportModule", 1);
+    LOOKUP(GetAttrString, "PyObject_GetAttrString", 1);
+    LOOKUP(CallFunction, "PyObject_CallFunction", 1);
+    LOOKUP(CallObject, "PyObject_CallObject", 1);
+    LOOKUP(CallMethod, "PyObject_CallMethod", 1);
+    LOOKUP(BuildValue, "Py_BuildValue", 1);
+    LOOKUP(LongAsLong, "PyLong_AsLong", 1);
+    LOOKUP(LongAsLongLong, "PyLong_AsLongLong", 1);
+    LOOKUP(ErrOccurred, "PyErr_Occurred", 1);
+    LOOKUP(ErrFetch, "PyErr_Fetch", 1);
+    LOOKUP(ErrClear, "PyErr_Clear", 1);
+    LOOKUP(IncRef, "Py_IncRef", 1);
+    LOOKUP(DecRef, "Py_DecRef", 1);
+    LOOKUP(ObjectStr, "PyObject_Str", 1);
+    LOOKUP(UnicodeAsUTF8, "PyUnicode_AsUTF8", 1);
+    LOOKUP(BytesFromStringAndSize, "PyBytes_FromStringAndSize", 1);
+    LOOKUP(BytesAsStringAndSize, "PyBytes_AsStringAndSize", 1);
+    LOOKUP(ListSize, "PyList_Size", 1);
+    LOOKUP(ListGetItem, "PyList_GetItem", 1);
+    LOOKUP(TupleGetItem, "PyTuple_GetItem", 1);
+    LOOKUP(ListNew, "PyList_New", 1);
+    LOOKUP(ListSetItem, "PyList_SetItem", 1);
+    LOOKUP(LongFromLong, "PyLong_FromLong", 1);
+    LOOKUP(FloatFromDouble, "PyFloat_FromDouble", 1);
+    LOOKUP(UnicodeFromString, "PyUnicode_FromString", 1);
+    LOOKUP(GetVersion, "Py_GetVersion", 1);
+    LOOKUP(SysGetObject, "PySys_GetObject", 1);
+    LOOKUP(ListInsert, "PyList_Insert", 1);
+    LOOKUP(SequenceContains, "PySequence_Contains", 1);
+    return 1;
+}
+
+/* The process's Python (a Python host), else the recorded libpython, initialised once. */
+static int ensure_python(const Config *cfg, char *why, size_t why_size) {
+    int ok = 1;
+    pthread_mutex_lock(&py_lock);
+    if (py.ready) goto done;
+    void *lib = dlopen(NULL, RTLD_NOW);
+    if (!lib || !dlsym(lib, "Py_IsInitialized") || !dlsym(lib, "PyGILState_Ensure")) {
+        if (!cfg->libpython[0]) {
+            snprintf(why, why_size, "no Python in this process and no libpython recorded in %s", CONFIG_FILE);
+            ok = 0;
+            goto done;
+        }
+        lib = dlopen(cfg->libpython, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
+        if (!lib) {
+            snprintf(why, why_size, "cannot load %s: %s", cfg->libpython, dlerror());
+            ok = 0;
+            goto done;
+        }
+    }
+    if (!bind_python(lib, why, why_size)) { ok = 0; goto done; }
+    if (!py.IsInitialized()) {
+        char os_py[1200];
+        snprintf(os_py, sizeof os_py, "%s/lib/python%s/os.py", cfg->python_home, cfg->python_version);
+        struct stat st;
+        if (!cfg->python_home[0] || stat(os_py, &st) != 0) {
+            snprintf(why, why_size, "the Python standard library is not at %s (python_home in %s)", os_py,
+                     CONFIG_FILE);
+            ok = 0;
+            goto done;
+        }
+        if (py.SetPythonHome && py.DecodeLocale) {
+            static wchar_t *home; /* must outlive the interpreter */
+            home = py.DecodeLocale(cfg->python_home, NULL);
+            if (home) py.SetPythonHome(home);
+        }
+        py.InitializeEx(0);      /* no signal handlers: the host keeps its own */
+        (void)py.EvalSaveThread(); /* release the GIL: every call takes it with PyGILState_Ensure */
+    }
+    if (cfg->python_version[0]) {
+        const char *running = py.GetVersion();
+        size_t n = strlen(cfg->python_version);
+        if (strncmp(running, cfg->python_version, n) != 0 || (running[n] != '.' && running[n] != ' ')) {
+            snprintf(why, why_size, "the FMU was built for Python %s, this process runs Python %s",
+                     cfg->python_version, running);
+            ok = 0;
+            goto done;
+        }
+    }
+    py.ready = 1;
+done:
+    pthread_mutex_unlock(&py_lock);
+    return ok;
+}
+
+static int gil(void) { return py.GILEnsure(); }
+static void ungil(int g) { py.GILRelease(g); }
+
+/* The pending Python exception as text (cleared). */
+static void exception_text(char *out, size_t size) {
+    PyObject *type = NULL, *value = NULL, *tb = NULL;
+    py.ErrFetch(&type, &value, &tb);
+    snprintf(out, size, "unknown Python error");
+    PyObject *text = value ? py.ObjectStr(value) : (type ? py.ObjectStr(type) : NULL);
+    if (text) {
+        const char *s = py.UnicodeAsUTF8(text);
+        if (s) snprintf(out, size, "%s", s);
+        py.DecRef(text);
+    }
+    py.ErrClear();
+    if (type) py.DecRef(type);
+    if (value) py.DecRef(value);
+    if (tb) py.DecRef(tb);
+}
+
+/* Forward the slave's queued log messages: [(status, category, text), ...]. */
+static void forward_messages(Instance *c) {
+    if (!c->adapter) return;
+    PyObject *list = py.CallMethod(c->adapter, "take_messages", NULL);
+    if (!list) { py.ErrClear(); return; }
+    Py_ssize_t_ n = py.ListSize(list);
+    for (Py_ssize_t_ i = 0; i < n; i++) {
+        PyObject *item = py.ListGetItem(list, i);
+        long status = py.LongAsLong(py.TupleGetItem(item, 0));
+        const char *category = py.UnicodeAsUTF8(py.TupleGetItem(item, 1));
+        const char *text = py.UnicodeAsUTF8(py.TupleGetItem(item, 2));
+        if (py.ErrOccurred()) { py.ErrClear(); continue; }
+        emit(c, (fmi2Status)status, category ? category : "logAll", text ? text : "");
+    }
+    py.DecRef(list);
+}
+
+/* The result of an adapter call as an adapter code; a Python exception is logged, A_ERROR. */
+static int code_of(Instance *c, const char *function, PyObject *result) {
+    if (!result) {
+        char text[MESSAGE_CHARS];
+        exception_text(text, sizeof text);
+        logf_(c, fmi2Error, "%s: %s", function, text);
+        return A_ERROR;
+    }
+    long code = py.LongAsLong(result);
+    py.DecRef(result);
+    if (code == -1 && py.ErrOccurred()) {
+        py.ErrClear();
+        logf_(c, fmi2Error, "%s: the slave answered no status", function);
+        return A_ERROR;
+    }
+    if (code & A_MESSAGES) forward_messages(c);
+    return (int)(code & 0xff);
+}
+
+static fmi2Status status_of(int code) {
+    switch (code) {
+    case A_OK: return fmi2OK;
+    case A_WARNING: return fmi2Warning;
+    case A_DISCARD: case A_STEP_FAILED: return fmi2Discard;
+    case A_FATAL: return fmi2Fatal;
+    default: return fmi2Error;
+    }
+}
+
+/* Apply an adapter code to the state machine and answer with its FMI status. */
+static fmi2Status settle(Instance *c, int code) {
+    fmi2Status status = status_of(code);
+    if (status == fmi2Error) c->state = S_ERROR;
+    if (status == fmi2Fatal) c->state = S_FATAL;
+    if (code == A_STEP_FAILED) c->state = S_STEP_FAILED;
+    return status;
+}
+
+/* After the adapter made a new slave (instantiate, reset) or restored one: its value array. */
+static int attach(Instance *c, const char *function) {
+    PyObject *address = py.GetAttrString(c->adapter, "address");
+    PyObject *feed = py.GetAttrString(c->adapter, "feedthrough");
+    if (!address || !feed) {
+        char text[MESSAGE_CHARS];
+        exception_text(text, sizeof text);
+        logf_(c, fmi2Error, "%s: the adapter has no value array: %s", function, text);
+        if (address) py.DecRef(address);
+        if (feed) py.DecRef(feed);
+        return 0;
+    }
+    c->values = (double *)(uintptr_t)py.LongAsLongLong(address);
+    c->feedthrough = (int)py.LongAsLong(feed);
+    py.DecRef(address);
+    py.DecRef(feed);
+    c->outputs_stale = 1;
+    c->inputs_changed = 0;
+    return c->values != NULL;
+}
+
+static void drop_methods(Instance *c) {
+    if (c->m_do_step) py.DecRef(c->m_do_step);
+    if (c->m_refresh) py.DecRef(c->m_refresh);
+    c->m_do_step = c->m_refresh = NULL;
+}
+
+static int bind_methods(Instance *c) {
+    drop_methods(c);
+    c->m_do_step = py.GetAttrString(c->adapter, "do_step");
+    c->m_refresh = py.GetAttrString(c->adapter, "refresh");
+    if (!c->m_do_step || !c->m_refresh) { py.ErrClear(); return 0; }
+    return 1;
+}
+
+/* ---- instantiate / free -------------------------------------------------------------------- */
+static void release(Instance *c) {
+    for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
+    free(c->strings);
+    for (SavedState *s = c->states, *next; s; s = next) {
+        next = s->next;
+        free(s->bytes);
+        free(s);
+    }
+    free(c->config.vars);
+    free(c->name);
+    c->magic = 0;
+    fmi2CallbackFreeMemory release_memory = c->callbacks.freeMemory;
+    if (release_memory) release_memory(c);
+    else free(c);
+}
+
+FMI2_EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+FMI2_EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                                          fmi2Boolean visible, fmi2Boolean loggingOn) {
+    if (!functions || !functions->logger) return NULL; /* nobody to tell what went wrong */
+    Instance probe;
+    memset(&probe, 0, sizeof probe);
+    memcpy((void *)&probe.callbacks, functions, sizeof probe.callbacks);
+    probe.name = (char *)(instanceName ? instanceName : "");
+    const char *F = "fmi2Instantiate";
+    char folder[2048], why[MESSAGE_CHARS];
+    if (!instanceName || !instanceName[0]) { logf_(&probe, fmi2Error, "%s: instanceName must not be empty", F); return NULL; }
+    if (!functions->allocateMemory || !functions->freeMemory) {
+        logf_(&probe, fmi2Error, "%s: the callbacks allocateMemory and freeMemory must not be NULL", F);
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        logf_(&probe, fmi2Error, "%s: this FMU is for Co-Simulation only (fmuType %d)", F, (int)fmuType);
+        return NULL;
+    }
+    if (!fmuResourceLocation || !resource_folder(fmuResourceLocation, folder, sizeof folder)) {
+        logf_(&probe, fmi2Error, "%s: resource location '%s' is not an existing folder (a file: URI)", F,
+              fmuResourceLocation ? fmuResourceLocation : "(NULL)");
+        return NULL;
+    }
+    Config cfg;
+    if (!read_config(folder, &cfg, why, sizeof why)) {
+        logf_(&probe, fmi2Error, "%s: %s (resource location '%s')", F, why, fmuResourceLocation);
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, cfg.guid) != 0) {
+        logf_(&probe, fmi2Error, "%s: GUID '%s' is not this FMU's '%s'", F, fmuGUID ? fmuGUID : "(NULL)", cfg.guid);
+        free(cfg.vars);
+        return NULL;
+    }
+    if (py_unusable || !ensure_python(&cfg, why, sizeof why)) {
+        logf_(&probe, fmi2Error, "%s: %s", F, py_unusable ? "the Python interpreter is no longer usable" : why);
+        free(cfg.vars);
+        return NULL;
+    }
+    Instance *c = functions->allocateMemory(1, sizeof(Instance));
+    if (!c) { free(cfg.vars); return NULL; }
+    memset(c, 0, sizeof *c);
+    memcpy((void *)&c->callbacks, functions, sizeof c->callbacks);
+    c->name = strdup(instanceName);
+    c->config = cfg;
+    c->logging_on = loggingOn != 0;
+    c->state = S_INSTANTIATED;
+
+    int g = gil();
+    int ok = 0;
+    if (py.IsFinalizing && py.IsFinalizing()) {
+        logf_(c, fmi2Error, "%s: the Python interpreter is shutting down", F);
+    } else {
+        /* the FMU's own resources first on sys.path: its bundled packages, adapter included */
+        PyObject *path = py.SysGetObject("path"), *entry = py.UnicodeFromString(folder);
+        if (path && entry && py.SequenceContains(path, entry) == 0) py.ListInsert(path, 0, entry);
+        if (entry) py.DecRef(entry);
+        py.ErrClear();
+        PyObject *adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
+        PyObject *factory = adapter_module ? py.GetAttrString(adapter_module, "instantiate") : NULL;
+        if (factory)
+            c->adapter = py.CallFunction(factory, "sssssii", folder, cfg.module, cfg.class_name, instanceName,
+                                         cfg.guid, visible != 0, loggingOn != 0);
+        if (!c->adapter) {
+            exception_text(why, sizeof why);
+            logf_(c, fmi2Error, "%s: the Python slave %s.%s could not be made: %s", F, cfg.module, cfg.class_name,
+                  why);
+        } else {
+            forward_messages(c);
+            ok = attach(c, F) && bind_methods(c);
+        }
+        if (factory) py.DecRef(factory);
+        if (adapter_module) py.DecRef(adapter_module);
+    }
+    if (!ok && c->adapter) {
+        drop_methods(c);
+        py.DecRef(c->adapter);
+        c->adapter = NULL;
+    }
+    ungil(g);
+    if (!ok) {
+        c->magic = 0;
+        free(c->name);
+        free(c->config.vars);
+        functions->freeMemory(c);
+        return NULL;
+    }
+    c->magic = INSTANCE_MAGIC;
+    pthread_mutex_lock(&registry_lock);
+    c->next = registry;
+    registry = c;
+    pthread_mutex_unlock(&registry_lock);
+    return c;
+}
+
+FMI2_EXPORT void fmi2FreeInstance(fmi2Component component) {
+    Instance *c = live(component);
+    if (!c) return;
+    pthread_mutex_lock(&registry_lock);
+    for (Instance **p = &registry; *p; p = &(*p)->next)
+        if (*p == c) { *p = c->next; break; }
+    pthread_mutex_unlock(&registry_lock);
+    if (c->adapter && !py_unusable && !(py.IsFinalizing && py.IsFinalizing())) {
+        int g = gil();
+        PyObject *r = py.CallMethod(c->adapter, "free", NULL);
+        if (r) py.DecRef(r);
+        else py.ErrClear();
+        drop_methods(c);
+        py.DecRef(c->adapter);
+        ungil(g);
+    }
+    release(c);
+}
+
+FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
+                                           const fmi2String categories[]) {
+    BEGIN("fmi2SetDebugLogging", ANY_BUT_FATAL);
+    if (nCategories > 0 && !categories) return fail(c, fmi2Error, "fmi2SetDebugLogging: categories must not be NULL");
+    unsigned mask = 0;
+    for (size_t i = 0; i < nCategories; i++) {
+        unsigned bit = 0;
+        for (unsigned k = 0; k < N_CATEGORIES; k++)
+            if (categories[i] && !strcmp(categories[i], CATEGORIES[k])) bit = 1u << k;
+        if (!bit)
+            return fail(c, fmi2Error, "fmi2SetDebugLogging: unknown log category '%s'",
+                        categories[i] ? categories[i] : "(NULL)");
+        mask |= bit;
+    }
+    c->logging_on = loggingOn != 0;
+    c->categories = mask;
+    return fmi2OK;
+}
+
+/* ---- the life cycle ------------------------------------------------------------------------ */
+/* A life-cycle call of the adapter with no arguments (or setup_experiment's three doubles). */
+static fmi2Status call_adapter(Instance *c, const char *function, const char *method, int with_times, double a,
+                               double b, double d) {
+    int g = gil();
+    PyObject *result = with_times ? py.CallMethod(c->adapter, method, "ddd", a, b, d)
+                                  : py.CallMethod(c->adapter, method, NULL);
+    int code = code_of(c, function, result);
+    ungil(g);
+    c->outputs_stale = 1;
+    return settle(c, code);
+}
+
+FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                                           fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
+    BEGIN("fmi2SetupExperiment", IN(S_INSTANTIATED));
+    if (!isfinite(startTime)) return fail(c, fmi2Error, "fmi2SetupExperiment: startTime %g is not finite", startTime);
+    if (stopTimeDefined && !(stopTime >= startTime))
+        return fail(c, fmi2Error, "fmi2SetupExperiment: stopTime %g is before startTime %g", stopTime, startTime);
+    double nan_ = NAN;
+    fmi2Status s = call_adapter(c, "fmi2SetupExperiment", "setup_experiment", 1, startTime,
+                                stopTimeDefined ? stopTime : nan_, toleranceDefined ? tolerance : nan_);
+    if (s <= fmi2Warning) c->time = startTime;
+    return s;
+}
+
+FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
+    BEGIN("fmi2EnterInitializationMode", IN(S_INSTANTIATED));
+    fmi2Status s = call_adapter(c, "fmi2EnterInitializationMode", "enter_initialization_mode", 0, 0.0, 0.0, 0.0);
+    if (s <= fmi2Warning) c->state = S_INIT;
+    return s;
+}
+
+FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
+    BEGIN("fmi2ExitInitializationMode", IN(S_INIT));
+    fmi2Status s = call_adapter(c, "fmi2ExitInitializationMode", "exit_initialization_mode", 0, 0.0, 0.0, 0.0);
+    if (s <= fmi2Warning) c->state = S_STEP_COMPLETE;
+    else if (s == fmi2Discard) c->state = S_ERROR, s = fmi2Error;
+    return s;
+}
+
+FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component component) {
+    BEGIN("fmi2Terminate", IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED));
+    fmi2Status s = call_adapter(c, "fmi2Terminate", "terminate", 0, 0.0, 0.0, 0.0);
+    if (s <= fmi2Warning) c->state = S_TERMINATED;
+    return s;
+}
+
+FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component component) {
+    BEGIN("fmi2Reset", ANY_BUT_FATAL);
+    int g = gil();
+    int code = code_of(c, "fmi2Reset", py.CallMethod(c->adapter, "reset", NULL));
+    if (code <= A_WARNING && !(attach(c, "fmi2Reset") && bind_methods(c))) code = A_ERROR;
+    ungil(g);
+    fmi2Status s = settle(c, code);
+    if (s <= fmi2Warning) {
+        c->state = S_INSTANTIATED;
+        c->time = 0.0;
+    }
+    return s;
+}
+
+/* ---- values -------------------------------------------------------------------------------- */
+static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
+static const char TYPE_CODES[] = "RIBS";
+
+static int type_index(char t) { return (int)(strchr(TYPE_CODES, t) - TYPE_CODES); }
+
+/* Check value references of a get or set: known, of the function's type. */
+static int check_vrs(Instance *c, const char *function, const fmi2ValueReference vr[], size_t nvr, char type,
+                     fmi2Status *status) {
+    if (nvr > 0 && !vr) { *status = fail(c, fmi2Error, "%s: argument vr must not be NULL", function); return 0; }
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] >= c->config.n_vars || !c->config.vars[vr[i]].type) {
+            *status = fail(c, fmi2Error, "%s: value reference %u does not exist (this FMU has 0..%u)", function,
+                           vr[i], c->config.n_vars ? c->config.n_vars - 1 : 0);
+            return 0;
+        }
+        char t = c->config.vars[vr[i]].type;
+        if (t != type) {
+            *status = fail(c, fmi2Error, "%s: value reference %u is a %s variable, not a %s", function, vr[i],
+                           TYPE_NAMES[type_index(t)], TYPE_NAMES[type_index(type)]);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* May this variable be set in the instance's state (FMI 2.0 CS state table, fmi2SetXXX)? */
+static const char *not_settable(const Instance *c, VarInfo v) {
+    if (v.variability == 'k') return "a constant";
+    if (v.causality == 'o') return "an output";
+    if (v.causality == 'c') return "a calculated parameter";
+    if (v.causality == 'l') return "a local variable";
+    if (v.causality == 'n') return "the independent variable";
+    switch (c->state) {
+    case S_INSTANTIATED: return (v.initial == 'e' || v.initial == 'a') ? NULL : "not settable before initialization";
+    case S_INIT: return (v.initial == 'e' || v.causality == 'i') ? NULL : "not settable in initialization mode";
+    case S_STEP_COMPLETE:
+        if (v.causality == 'i') return NULL;
+        if (v.causality == 'p' && v.variability == 't') return NULL;
+        return "a fixed parameter, settable only before fmi2ExitInitializationMode";
+    default: return "not settable";
+    }
+}
+
+static int check_settable(Instance *c, const char *function, const fmi2ValueReference vr[], size_t nvr,
+                          int *all_inputs, fmi2Status *status) {
+    *all_inputs = 1;
+    for (size_t i = 0; i < nvr; i++) {
+        VarInfo v = c->config.vars[vr[i]];
+        const char *why = not_settable(c, v);
+        if (why) {
+            *status = fail(c, fmi2Error, "%s: value reference %u is %s (state %s)", function, vr[i], why,
+                           STATE_NAMES[c->state]);
+            return 0;
+        }
+        if (v.causality != 'i') *all_inputs = 0;
+    }
+    return 1;
+}
+
+static int refresh(Instance *c, const char *function) {
+    int g = gil();
+    int code = code_of(c, function, py.CallFunction(c->m_refresh, "i", c->inputs_changed));
+    ungil(g);
+    if (code <= A_WARNING) {
+        c->outputs_stale = 0;
+        c->inputs_changed = 0;
+    }
+    return code;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                   fmi2Real value[]) {
+    BEGIN("fmi2GetReal", GETTABLE);
+    fmi2Status status = fmi2OK;
+    if (!check_vrs(c, "fmi2GetReal", vr, nvr, 'R', &status)) return status;
+    if (nvr > 0 && !value) return fail(c, fmi2Error, "fmi2GetReal: argument value must not be NULL");
+    if (c->outputs_stale && c->state != S_ERROR) {
+        int code = refresh(c, "fmi2GetReal");
+        /* outputs that cannot be computed for these inputs: the last ones, and fmi2Discard */
+        if (code == A_DISCARD) status = fmi2Discard;
+        else if (code != A_OK && code != A_WARNING) return settle(c, code);
+    }
+    const double *values = c->values;
+    for (size_t i = 0; i < nvr; i++) value[i] = values[vr[i]];
+    return status;
+}
+
+FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                   const fmi2Real value[]) {
+    BEGIN("fmi2SetReal", SETTABLE);
+    fmi2Status status = fmi2OK;
+    int all_inputs;
+    if (!check_vrs(c, "fmi2SetReal", vr, nvr, 'R', &status)) return status;
+    if (nvr > 0 && !value) return fail(c, fmi2Error, "fmi2SetReal: argument value must not be NULL");
+    if (!check_settable(c, "fmi2SetReal", vr, nvr, &all_inputs, &status)) return status;
+    if (all_inputs) { /* the hot path: straight into the slave's value array */
+        double *values = c->values;
+        for (size_t i = 0; i < nvr; i++) values[vr[i]] = value[i];
+        c->inputs_changed = 1;
+        if (c->feedthrough || c->state != S_STEP_COMPLETE) c->outputs_stale = 1;
+        return fmi2OK;
+    }
+    int g = gil();
+    PyObject *vrs = py.ListNew((Py_ssize_t_)nvr), *vals = py.ListNew((Py_ssize_t_)nvr);
+    for (size_t i = 0; i < nvr; i++) {
+        py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
+        py.ListSetItem(vals, (Py_ssize_t_)i, py.FloatFromDouble(value[i]));
+    }
+    int code = code_of(c, "fmi2SetReal",
+                       py.CallMethod(c->adapter, "set_values", "COO", 'R', vrs, vals));
+    py.DecRef(vrs);
+    py.DecRef(vals);
+    ungil(g);
+    c->outputs_stale = 1;
+    return settle(c, code);
+}
+
+/* Integer, Boolean and String values go through the slave (parameters: not on the hot path). */
+static fmi2Status get_other(Instance *c, const char *function, char type, const fmi2ValueReference vr[], size_t nvr,
+                            void *out) {
+    fmi2Status status = fmi2OK;
+    if (!check_vrs(c, function, vr, nvr, type, &status)) return status;
+    if (nvr > 0 && !out) return fail(c, fmi2Error, "%s: argument value must not be NULL", function);
+    if (nvr == 0) return fmi2OK;
+    int g = gil();
+    PyObject *vrs = py.ListNew((Py_ssize_t_)nvr);
+    for (size_t i = 0; i < nvr; i++) py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
+    PyObject *list = py.CallMethod(c->adapter, "get_values", "CO", type, vrs);
+    py.DecRef(vrs);
+    char text[MESSAGE_CHARS];
+    if (!list || py.ListSize(list) != (Py_ssize_t_)nvr) {
+        if (!list) exception_text(text, sizeof text);
+        else snprintf(text, sizeof text, "the slave answered the wrong number of values");
+        if (list) py.DecRef(list);
+        ungil(g);
+        return fail(c, fmi2Error, "%s: %s", function, text);
+    }
+    if (type == 'S') {
+        for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
+        free(c->strings);
+        c->strings = calloc(nvr, sizeof(char *));
+        c->n_strings = c->strings ? nvr : 0;
+    }
+    for (size_t i = 0; i < nvr; i++) {
+        PyObject *item = py.ListGetItem(list, (Py_ssize_t_)i);
+        if (type == 'S') {
+            const char *s = py.UnicodeAsUTF8(item);
+            if (c->strings) c->strings[i] = strdup(s ? s : "");
+            ((fmi2String *)out)[i] = (c->strings && c->strings[i]) ? c->strings[i] : "";
+        } else {
+            long v = py.LongAsLong(item);
+            ((int *)out)[i] = (type == 'B') ? (v != 0) : (int)v;
+        }
+    }
+    if (py.ErrOccurred()) {
+        exception_text(text, sizeof text);
+        py.DecRef(list);
+        ungil(g);
+        return fail(c, fmi2Error, "%s: %s", function, text);
+    }
+    py.DecRef(list);
+    ungil(g);
+    return fmi2OK;
+}
+
+static fmi2Status set_other(Instance *c, const char *function, char type, const fmi2ValueReference vr[], size_t nvr,
+                            const void *in) {
+    fmi2Status status = fmi2OK;
+    int all_inputs;
+    if (!check_vrs(c, function, vr, nvr, type, &status)) return status;
+    if (nvr > 0 && !in) return fail(c, fmi2Error, "%s: argument value must not be NULL", function);
+    if (!check_settable(c, function, vr, nvr, &all_inputs, &status)) return status;
+    for (size_t i = 0; i < nvr; i++) {
+        if (type == 'S' && !((const fmi2String *)in)[i])
+            return fail(c, fmi2Error, "%s: the value of value reference %u is NULL", function, vr[i]);
+        if (type == 'B' && ((const int *)in)[i] != 0 && ((const int *)in)[i] != 1)
+            return fail(c, fmi2Error, "%s: value %d for value reference %u is neither fmi2True nor fmi2False",
+                        function, ((const int *)in)[i], vr[i]);
+    }
+    if (nvr == 0) return fmi2OK;
+    int g = gil();
+    PyObject *vrs = py.ListNew((Py_ssize_t_)nvr), *vals = py.ListNew((Py_ssize_t_)nvr);
+    for (size_t i = 0; i < nvr; i++) {
+        py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
+        PyObject *v = type == 'S' ? py.UnicodeFromString(((const fmi2String *)in)[i])
+                                  : py.LongFromLong((long)((const int *)in)[i]);
+        if (!v) { py.ErrClear(); v = py.UnicodeFromString("?"); } /* not UTF-8: refused by the slave */
+        py.ListSetItem(vals, (Py_ssize_t_)i, v);
+    }
+    int code = code_of(c, function, py.CallMethod(c->adapter, "set_values", "COO", type, vrs, vals));
+    py.DecRef(vrs);
+    py.DecRef(vals);
+    ungil(g);
+    c->outputs_stale = 1;
+    return settle(c, code);
+}
+
+FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                      fmi2Integer value[]) {
+    BEGIN("fmi2GetInteger", GETTABLE);
+    return get_other(c, "fmi2GetInteger", 'I', vr, nvr, value);
+}
+FMI2_EXPORT fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                      fmi2Boolean value[]) {
+    BEGIN("fmi2GetBoolean", GETTABLE);
+    return get_other(c, "fmi2GetBoolean", 'B', vr, nvr, value);
+}
+FMI2_EXPORT fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                     fmi2String value[]) {
+    BEGIN("fmi2GetString", GETTABLE);
+    return get_other(c, "fmi2GetString", 'S', vr, nvr, value);
+}
+FMI2_EXPORT fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                      const fmi2Integer value[]) {
+    BEGIN("fmi2SetInteger", SETTABLE);
+    return set_other(c, "fmi2SetInteger", 'I', vr, nvr, value);
+}
+FMI2_EXPORT fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                      const fmi2Boolean value[]) {
+    BEGIN("fmi2SetBoolean", SETTABLE);
+    return set_other(c, "fmi2SetBoolean", 'B', vr, nvr, value);
+}
+FMI2_EXPORT fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
+                                     const fmi2String value[]) {
+    BEGIN("fmi2SetString", SETTABLE);
+    return set_other(c, "fmi2SetString", 'S', vr, nvr, value);
+}
+
+/* ---- stepping ------------------------------------------------------------------------------ */
+FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
+                                  fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN("fmi2DoStep", IN(S_STEP_COMPLETE));
+    double t = currentCommunicationPoint, h = communicationStepSize;
+    if (!(h > 0.0) || !isfinite(h))
+        return fail(c, fmi2Error, "fmi2DoStep: communicationStepSize %g must be positive and finite", h);
+    if (!isfinite(t) || fabs(t - c->time) > 1e-9 * fmax(1.0, fabs(c->time)))
+        return fail(c, fmi2Error, "fmi2DoStep: currentCommunicationPoint %.17g is not the FMU's time %.17g", t,
+                    c->time);
+    int g = gil();
+    int code = code_of(c, "fmi2DoStep", py.CallFunction(c->m_do_step, "ddi", t, h, c->inputs_changed));
+    ungil(g);
+    if (code == A_ERROR) code = A_STEP_FAILED; /* an exception in doStep: fmi2Discard, stepFailed */
+    if (code <= A_WARNING) {
+        c->time = t + h;
+        c->inputs_changed = 0;
+        c->outputs_stale = c->feedthrough;
+    } else if (code == A_DISCARD) {
+        c->inputs_changed = 0; /* refused before any change: the instance steps again once it can */
+    }
+    return settle(c, code);
+}
+
+FMI2_EXPORT fmi2Status fmi2CancelStep(fmi2Component component) {
+    BEGIN("fmi2CancelStep", 0u); /* doStep never runs asynchronously: there is no step to cancel */
+    return fmi2Error;
+}
+
+static fmi2Status status_query(fmi2Component component, const char *function, const void *value) {
+    BEGIN(function, IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED));
+    NOT_NULL(function, value);
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
+    fmi2Status st = status_query(component, "fmi2GetStatus", value);
+    if (st != fmi2OK) return st;
+    if (s == fmi2DoStepStatus) { *value = fmi2OK; return fmi2OK; }
+    return fmi2Discard;
+}
+FMI2_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
+    fmi2Status st = status_query(component, "fmi2GetRealStatus", value);
+    if (st != fmi2OK) return st;
+    if (s == fmi2LastSuccessfulTime) { *value = ((Instance *)component)->time; return fmi2OK; }
+    return fmi2Discard;
+}
+FMI2_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value) {
+    (void)s;
+    fmi2Status st = status_query(component, "fmi2GetIntegerStatus", value);
+    return st != fmi2OK ? st : fmi2Discard;
+}
+FMI2_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
+    fmi2Status st = status_query(component, "fmi2GetBooleanStatus", value);
+    if (st != fmi2OK) return st;
+    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+    return fmi2Discard;
+}
+FMI2_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value) {
+    (void)s;
+    fmi2Status st = status_query(component, "fmi2GetStringStatus", value);
+    return st != fmi2OK ? st : fmi2Discard;
+}
+
+/* Capabilities this FMU does not declare (modelDescription: all false / 0). */
+FMI2_EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueReference vr[],
+                                                   size_t nvr, const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    BEGIN("fmi2SetRealInputDerivatives", ANY_BUT_FATAL);
+    return fail(c, fmi2Error, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)");
+}
+FMI2_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2ValueReference vr[],
+                                                    size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr; (void)nvr; (void)order; (void)value;
+    BEGIN("fmi2GetRealOutputDerivatives", ANY_BUT_FATAL);
+    return fail(c, fmi2Error, "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)");
+}
+FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[],
+                                                    size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                                    size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    BEGIN("fmi2GetDirectionalDerivative", ANY_BUT_FATAL);
+    return fail(c, fmi2Error, "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative = false)");
+}
+
+/* ---- FMU states ---------------------------------------------------------------------------- */
+static uint64_t fnv1a(const unsigned char *p, size_t n) {
+    uint64_t h = 1469598103934665603ULL;
+    for (size_t i = 0; i < n; i++) h = (h ^ p[i]) * 1099511628211ULL;
+    return h;
+}
+
+static SavedState *own_state(Instance *c, fmi2FMUstate s) {
+    for (SavedState *i = c->states; i; i = i->next)
+        if ((void *)i == s) return i;
+    return NULL;
+}
+
+/* Is this serialized state one of this FMU's (magic, version, GUID, size, checksum)? */
+static const char *foreign(const Instance *c, const unsigned char *bytes, size_t size) {
+    StateHeader h;
+    if (size < sizeof h) return "it is shorter than a state header";
+    memcpy(&h, bytes, sizeof h);
+    if (memcmp(h.magic, STATE_MAGIC, 8) != 0) return "it is not a dmp-cosim FMU state";
+    if (h.version != STATE_VERSION) return "it is of another state format version";
+    if (strncmp(h.guid, c->config.guid, GUID_CHARS) != 0) return "it belongs to another FMU (GUID)";
+    if (h.payload_size != size - sizeof h) return "its size does not match its header";
+    if (h.checksum != fnv1a(bytes + sizeof h, size - sizeof h)) return "its checksum does not match";
+    if (h.state > S_ERROR) return "its instance state is invalid";
+    return NULL;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2GetFMUstate", ANY_BUT_FATAL);
+    NOT_NULL("fmi2GetFMUstate", FMUstate);
+    SavedState *target = NULL;
+    if (*FMUstate) {
+        target = own_state(c, *FMUstate);
+        if (!target) return fail(c, fmi2Error, "fmi2GetFMUstate: *FMUstate is not a state of this instance");
+    }
+    int g = gil();
+    PyObject *payload = py.CallMethod(c->adapter, "get_state", NULL);
+    char *data = NULL;
+    Py_ssize_t_ n = 0;
+    char text[MESSAGE_CHARS];
+    if (!payload || py.BytesAsStringAndSize(payload, &data, &n) != 0) {
+        exception_text(text, sizeof text);
+        if (payload) py.DecRef(payload);
+        ungil(g);
+        return fail(c, fmi2Error, "fmi2GetFMUstate: %s", text);
+    }
+    size_t size = sizeof(StateHeader) + (size_t)n;
+    unsigned char *bytes = malloc(size);
+    if (!bytes) { py.DecRef(payload); ungil(g); return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory"); }
+    StateHeader h;
+    memset(&h, 0, sizeof h);
+    memcpy(h.magic, STATE_MAGIC, 8);
+    h.version = STATE_VERSION;
+    h.state = (uint32_t)c->state;
+    snprintf(h.guid, GUID_CHARS, "%s", c->config.guid);
+    h.time = c->time;
+    h.payload_size = (uint64_t)n;
+    memcpy(bytes + sizeof h, data, (size_t)n);
+    h.checksum = fnv1a(bytes + sizeof h, (size_t)n);
+    memcpy(bytes, &h, sizeof h);
+    py.DecRef(payload);
+    ungil(g);
+    if (!target) {
+        target = calloc(1, sizeof *target);
+        if (!target) { free(bytes); return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory"); }
+        target->next = c->states;
+        c->states = target;
+    } else free(target->bytes);
+    target->bytes = bytes;
+    target->size = size;
+    *FMUstate = target;
+    return fmi2OK;
+}
+
+static fmi2Status restore(Instance *c, const char *function, const unsigned char *bytes, size_t size) {
+    const char *why = foreign(c, bytes, size);
+    if (why) return fail(c, fmi2Error, "%s: refused: %s", function, why);
+    StateHeader h;
+    memcpy(&h, bytes, sizeof h);
+    int g = gil();
+    PyObject *payload = py.BytesFromStringAndSize((const char *)bytes + sizeof h, (Py_ssize_t_)h.payload_size);
+    int code = payload ? code_of(c, function, py.CallMethod(c->adapter, "set_state", "O", payload))
+                       : A_ERROR;
+    if (payload) py.DecRef(payload);
+    if (code <= A_WARNING && !attach(c, function)) code = A_ERROR;
+    ungil(g);
+    if (code <= A_WARNING) {
+        c->state = (State)h.state;
+        c->time = h.time;
+        c->outputs_stale = 1;
+        c->inputs_changed = 1;
+    }
+    return settle(c, code);
+}
+
+FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
+    BEGIN("fmi2SetFMUstate", ANY_BUT_FATAL);
+    SavedState *s = own_state(c, FMUstate);
+    if (!s) return fail(c, fmi2Error, "fmi2SetFMUstate: FMUstate is not a state of this instance");
+    return restore(c, "fmi2SetFMUstate", s->bytes, s->size);
+}
+
+FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2FreeFMUstate", ANY_BUT_FATAL);
+    NOT_NULL("fmi2FreeFMUstate", FMUstate);
+    if (!*FMUstate) return fmi2OK;
+    for (SavedState **p = &c->states; *p; p = &(*p)->next) {
+        if ((void *)*p == *FMUstate) {
+            SavedState *s = *p;
+            *p = s->next;
+            free(s->bytes);
+            free(s);
+            *FMUstate = NULL;
+            return fmi2OK;
+        }
+    }
+    return fail(c, fmi2Error, "fmi2FreeFMUstate: *FMUstate is not a state of this instance");
+}
+
+FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUstate, size_t *size) {
+    BEGIN("fmi2SerializedFMUstateSize", ANY_BUT_FATAL);
+    NOT_NULL("fmi2SerializedFMUstateSize", size);
+    SavedState *s = own_state(c, FMUstate);
+    if (!s) return fail(c, fmi2Error, "fmi2SerializedFMUstateSize: FMUstate is not a state of this instance");
+    *size = s->size;
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                             size_t size) {
+    BEGIN("fmi2SerializeFMUstate", ANY_BUT_FATAL);
+    NOT_NULL("fmi2SerializeFMUstate", serializedState);
+    SavedState *s = own_state(c, FMUstate);
+    if (!s) return fail(c, fmi2Error, "fmi2SerializeFMUstate: FMUstate is not a state of this instance");
+    if (size < s->size)
+        return fail(c, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes, the state needs %zu", size, s->size);
+    memcpy(serializedState, s->bytes, s->size);
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serializedState[], size_t size,
+                                               fmi2FMUstate *FMUstate) {
+    BEGIN("fmi2DeSerializeFMUstate", ANY_BUT_FATAL);
+    NOT_NULL("fmi2DeSerializeFMUstate", serializedState);
+    NOT_NULL("fmi2DeSerializeFMUstate", FMUstate);
+    const char *why = foreign(c, (const unsigned char *)serializedState, size);
+    if (why) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: refused: %s", why);
+    SavedState *s = NULL;
+    if (*FMUstate) {
+        s = own_state(c, *FMUstate);
+        if (!s) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: *FMUstate is not a state of this instance");
+    }
+    unsigned char *bytes = malloc(size);
+    if (!bytes) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
+    memcpy(bytes, serializedState, size);
+    if (!s) {
+        s = calloc(1, sizeof *s);
+        if (!s) { free(bytes); return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory"); }
+        s->next = c->states;
+        c->states = s;
+    } else free(s->bytes);
+    s->bytes = bytes;
+    s->size = size;
+    *FMUstate = s;
+    return fmi2OK;
+}

@@ -1,0 +1,220 @@
+"""The Python side of dmp-cosim's FMI export layer (``co_sim/fmi_export/fmi2_export.c``).
+
+The C layer keeps the FMI 2.0 state machine and checks every value reference; it calls into
+Python only through one :class:`Adapter` per instance, made by :func:`instantiate`. The adapter
+wraps a pythonfmu slave (``pythonfmu.Fmi2Slave``: its Python API and modelDescription stay):
+
+* ``address``: the address of a float64 array holding every Real value, indexed by value
+  reference. The C layer writes Real inputs into it and reads Real values from it directly;
+* ``refresh(inputs_changed)`` and ``do_step(t, h, inputs_changed)`` are the per-step calls;
+* every call answers an int code: 0 ok, 1 warning, 2 discard (nothing changed: the call may be
+  repeated), 3 error, 4 fatal, 6 step failed (doStep changed the state and failed), plus
+  ``MESSAGES`` when the slave queued log messages (the C layer then calls ``take_messages``).
+
+A project slave (:class:`fmu_sources.slaves.skin.CoreSlave`) provides these itself (``fmi_*``
+methods, no copy of values); any other pythonfmu slave is served by copying its values through
+its ``get_real``/``set_real`` (slower, same semantics).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+
+OK, WARNING, DISCARD, ERROR, FATAL, STEP_FAILED = 0, 1, 2, 3, 4, 6
+MESSAGES = 0x100
+ERROR_STATUS = 3  # fmi2Error, for log messages
+
+
+def instantiate(
+    resources: str, module: str, class_name: str, instance_name: str, guid: str, visible: int, logging_on: int
+) -> Adapter:
+    """fmi2Instantiate: import the FMU's generated module from ``resources`` and wrap its slave class.
+
+    An exception here (a missing package, a bad URDF) makes fmi2Instantiate log it and return NULL.
+    """
+    if resources not in sys.path:
+        sys.path.insert(0, resources)
+    slave_class = getattr(importlib.import_module(module), class_name)
+    return Adapter(slave_class, dict(instance_name=instance_name, resources=resources, visible=bool(visible)))
+
+
+class Adapter:
+    """One FMU instance seen from the C layer: the slave, its value array, the per-call codes."""
+
+    def __init__(self, slave_class: type, kwargs: dict) -> None:
+        self._slave_class = slave_class
+        self._kwargs = kwargs
+        self._messages: list[tuple[int, str, str]] = []
+        self._new_slave()
+
+    def _new_slave(self) -> None:
+        self.slave = self._slave_class(**self._kwargs)
+        fast = getattr(self.slave, "fmi_values", None)
+        self._copying = fast is None
+        if self._copying:
+            self._values = _ValueCopy(self.slave)
+            self.values = self._values.values
+            self.feedthrough = 1
+            self.refresh = self._copy_refresh
+            self.do_step = self._copy_do_step
+        else:
+            self.values = fast()
+            self.feedthrough = int(self.slave.feedthrough)
+            self.refresh = self.slave.fmi_refresh  # called by C directly: no adapter frame per step
+            self.do_step = self.slave.fmi_do_step
+        self.address = int(self.values.ctypes.data) if hasattr(self.values, "ctypes") else self._values.address
+
+    # -- messages --------------------------------------------------------------------------------
+    def _flag(self, code: int) -> int:
+        return code | MESSAGES if (self.slave.log_queue or self._messages) else code
+
+    def _error(self, call: str, err: BaseException) -> int:
+        self._messages.append((ERROR_STATUS, "logStatusError", f"{call}: {type(err).__name__}: {err}"))
+        return ERROR | MESSAGES
+
+    def take_messages(self) -> list[tuple[int, str, str]]:
+        """The queued log messages as (FMI status, category, text); the queues are emptied."""
+        out = list(self._messages)
+        self._messages.clear()
+        queue = self.slave.log_queue
+        for msg in queue:
+            out.append((int(msg.status), str(msg.category or "logAll"), str(msg.msg)))
+        queue.clear()
+        return out
+
+    # -- life cycle ------------------------------------------------------------------------------
+    def setup_experiment(self, start: float, stop: float, tolerance: float) -> int:
+        try:
+            stop_time = None if math.isnan(stop) else stop
+            self.slave.setup_experiment(start, stop_time, None if math.isnan(tolerance) else tolerance)
+        except Exception as err:
+            return self._error("fmi2SetupExperiment", err)
+        return self._flag(OK)
+
+    def enter_initialization_mode(self) -> int:
+        try:
+            self.slave.enter_initialization_mode()
+        except Exception as err:
+            return self._error("fmi2EnterInitializationMode", err)
+        return self._flag(OK)
+
+    def exit_initialization_mode(self) -> int:
+        try:
+            if self._copying:
+                self._values.push_all()
+            ok = getattr(self.slave, "fmi_exit_initialization_mode", None)
+            code = ok() if ok else (self.slave.exit_initialization_mode() or OK)
+            if self._copying:
+                self._values.pull()
+        except Exception as err:
+            return self._error("fmi2ExitInitializationMode", err)
+        return self._flag(code if isinstance(code, int) else OK)
+
+    def terminate(self) -> int:
+        try:
+            self.slave.terminate()
+        except Exception as err:
+            return self._error("fmi2Terminate", err)
+        return self._flag(OK)
+
+    def reset(self) -> int:
+        """fmi2Reset: a new slave, as just instantiated (the C layer reads the new value array)."""
+        try:
+            self._new_slave()
+        except Exception as err:
+            return self._error("fmi2Reset", err)
+        return self._flag(OK)
+
+    def free(self) -> int:
+        self.slave = None
+        return OK
+
+    # -- values ----------------------------------------------------------------------------------
+    def set_values(self, kind: str, vrs: list[int], values: list) -> int:
+        """A set of parameters (any type) or of non-Real variables; the C layer checked the vrs."""
+        try:
+            fast = getattr(self.slave, "fmi_set_values", None)
+            if fast is not None:
+                return self._flag(fast(kind, vrs, values))
+            setter = {"R": "set_real", "I": "set_integer", "B": "set_boolean", "S": "set_string"}[kind]
+            if kind == "R" and self._copying:
+                self._values.push_all()
+            getattr(self.slave, setter)(vrs, values)
+            if self._copying:
+                self._values.pull()
+        except Exception as err:
+            return self._error("fmi2Set", err)
+        return self._flag(OK)
+
+    def get_values(self, kind: str, vrs: list[int]) -> list:
+        getter = {"I": "get_integer", "B": "get_boolean", "S": "get_string"}[kind]
+        return list(getattr(self.slave, getter)(vrs))
+
+    # -- the generic path: a pythonfmu slave without the fmi_* methods ---------------------------
+    def _copy_refresh(self, inputs_changed: int) -> int:
+        try:
+            if inputs_changed:
+                self._values.push_inputs()
+            self._values.pull()
+        except Exception as err:
+            return self._error("fmi2GetReal", err)
+        return self._flag(OK)
+
+    def _copy_do_step(self, t: float, h: float, inputs_changed: int) -> int:
+        try:
+            if inputs_changed:
+                self._values.push_inputs()
+            ok = self.slave.do_step(t, h)
+            self._values.pull()
+        except Exception as err:
+            self._error("fmi2DoStep", err)
+            return STEP_FAILED | MESSAGES
+        return self._flag(OK if ok else STEP_FAILED)
+
+    # -- FMU state -------------------------------------------------------------------------------
+    def get_state(self) -> bytes:
+        return json.dumps(self.slave._get_fmu_state(), allow_nan=True).encode("utf-8")
+
+    def set_state(self, payload: bytes) -> int:
+        try:
+            self.slave._set_fmu_state(json.loads(payload.decode("utf-8")))
+            if self._copying:
+                self._values.pull()
+        except Exception as err:
+            return self._error("fmi2SetFMUstate", err)
+        return self._flag(OK)
+
+
+class _ValueCopy:
+    """A float64 array of a pythonfmu slave's Real values, copied through its get_real/set_real."""
+
+    def __init__(self, slave) -> None:
+        import ctypes
+
+        real = [var for var in slave.vars.values() if type(var).__name__ == "Real"]
+        size = max([var.value_reference for var in slave.vars.values()], default=-1) + 1
+        self._buffer = (ctypes.c_double * max(size, 1))()
+        self.values = self._buffer
+        self.address = ctypes.addressof(self._buffer)
+        self._real = [var.value_reference for var in real]
+        self._inputs = [var.value_reference for var in real if var.causality.name == "input"]
+        self._settable = [
+            var.value_reference for var in real if var.causality.name in ("input", "parameter") and var.setter
+        ]
+        self._slave = slave
+        self.pull()
+
+    def pull(self) -> None:
+        for vr, value in zip(self._real, self._slave.get_real(self._real)):
+            self._buffer[vr] = value
+
+    def push_inputs(self) -> None:
+        if self._inputs:
+            self._slave.set_real(self._inputs, [self._buffer[vr] for vr in self._inputs])
+
+    def push_all(self) -> None:
+        if self._settable:
+            self._slave.set_real(self._settable, [self._buffer[vr] for vr in self._settable])
