@@ -92,29 +92,76 @@ class {name}(Fmi2Slave):
 """
 
 
-def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
-    """Microseconds per set + get + doStep of a pythonfmu FMU that does nothing, with these sizes.
+_NO_OP_SKIN = """from fmu_sources.declarations import vector
+from fmu_sources.slaves.skin import CoreSlave
 
-    The floor under every FMU of this project: what pythonfmu's C++ layer costs per step (a Python
-    call per FMI call, Python lists of value references and values), before any skin or core runs.
+
+class _NoOpCore:
+    def outputs(self, t, u, y):
+        pass
+
+    def step(self, t, h, u):
+        pass
+
+    def get_state(self):
+        return []
+
+    def set_state(self, state):
+        pass
+
+
+class {name}(CoreSlave):
+    \"\"\"The project's skin over a core that computes nothing (dmp-cosim bench fmu).\"\"\"
+
+    def declarations(self):
+        return [vector("u", "input", {n_in}, "input"), vector("y", "output", {n_out}, "output")]
+
+    def make_core(self, params):
+        return _NoOpCore()
+"""
+
+#: the no-op FMUs of ``bench fmu``: (slave script, FMI layer)
+NO_OP_KINDS = {
+    "pythonfmu": (_NO_OP_SLAVE, "pythonfmu"),  # pythonfmu's own binary under a plain no-op slave
+    "layer": (_NO_OP_SLAVE, "dmp-cosim"),  # the same slave under the project's FMI layer
+    "layer+skin": (_NO_OP_SKIN, "dmp-cosim"),  # the project's skin over a no-op core, the project's layer
+}
+
+
+def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000, kind: str = "pythonfmu") -> dict:
+    """Microseconds per set + get + doStep of an FMU that does nothing, with these sizes.
+
+    ``kind`` (see NO_OP_KINDS): pythonfmu's C++ layer under a plain no-op slave (a Python call per
+    FMI call, Python lists of value references and values); the project's C layer under the same
+    slave (values copied through the slave's get_real / set_real); or the project's C layer under the
+    project's skin over a no-op core, the path every FMU of the project takes (inputs written into
+    the skin's array, one Python call per doStep and one per getReal after new inputs).
+    {"best": us, "median": us} of 10 runs.
     """
     import tempfile
     from pathlib import Path
 
     from pythonfmu import FmuBuilder
 
+    from co_sim.fmu_build import ROOT, compile_export_layer, package_fmu
     from co_sim.fmu_instance import ExtractedFmu, FmuInstance
 
-    name = f"NoOp{n_inputs}x{n_outputs}"
+    template, layer = NO_OP_KINDS[kind]
+    name = f"NoOp{kind.replace('+', '_').title().replace('_', '')}{n_inputs}x{n_outputs}"
     with tempfile.TemporaryDirectory(prefix="dmpcosim_floor_") as tmp:
         script = Path(tmp) / f"{name.lower()}.py"
-        script.write_text(_NO_OP_SLAVE.format(name=name, n_in=n_inputs, n_out=n_outputs))
-        fmu = ExtractedFmu(FmuBuilder.build_FMU(script, dest=tmp))
+        script.write_text(template.format(name=name, n_in=n_inputs, n_out=n_outputs))
+        if layer == "pythonfmu":
+            path = FmuBuilder.build_FMU(script, dest=tmp)
+        else:
+            binary = compile_export_layer(Path(tmp) / "layer.so")
+            path = package_fmu(script, name, [ROOT / "fmu_sources"], Path(tmp) / f"{name}.fmu", binary)
+        fmu = ExtractedFmu(path)
         inst = FmuInstance(fmu, "floor")
         try:
             inst.initialize({})
-            u = inst.port(*[f"u{i}" for i in range(n_inputs)])
-            y = inst.port(*[f"y{i}" for i in range(n_outputs)])
+            u = inst.port(*[f"u{i}" if kind != "layer+skin" else f"u[{i + 1}]" for i in range(n_inputs)])
+            y = inst.port(*[f"y{i}" if kind != "layer+skin" else f"y[{i + 1}]" for i in range(n_outputs)])
 
             def loop(n):
                 for _ in range(n):
@@ -123,7 +170,8 @@ def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
                     inst.step(1e-3)
 
             loop(200)
-            return _best_of(3, loop, steps) / steps * 1e6
+            times = sorted(t / steps * 1e6 for t in _timings(10, loop, steps))
+            return {"best": times[0], "median": times[len(times) // 2]}
         finally:
             inst.free()
             fmu.cleanup()

@@ -26,10 +26,16 @@ def _cmd_bench(args) -> int:
         for name, us in results.items():
             target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
             print(f"{name:34s} {us['best']:8.2f} us per 1 ms step (median {us['median']:6.2f}){target}")
+        print("no-op FMUs of the controller's sizes (14 inputs, 24 outputs): the FMI layer's own cost")
+        for kind, label, what in (
+            ("pythonfmu", "  pythonfmu floor (pythonfmu's binary)", "a plain no-op slave"),
+            ("layer", "  dmp-cosim layer, plain slave", "the same slave, values copied"),
+            ("layer+skin", "  dmp-cosim layer + project skin", "a no-op core: the path every FMU takes"),
+        ):
+            floor = bench.bench_call_floor(14, 24, steps=args.steps, kind=kind)
+            target = "   (target < 3 us)" if kind == "layer+skin" else ""
+            print(f"{label:40s} {floor['best']:8.2f} us per 1 ms step (median {floor['median']:6.2f}; {what}){target}")
         print("where CoupledDmpController_panda's time goes:")
-        floor = bench.bench_call_floor(14, 24, steps=args.steps)
-        label = "  pythonfmu floor (no-op, 14 in/24 out)"
-        print(f"{label:40s} {floor:8.2f} us per 1 ms step (a no-op pythonfmu FMU of its sizes)")
         skin = bench.bench_skin(14, 24, steps=args.steps)
         label = "  project skin (no-op core, no FMI)"
         print(f"{label:40s} {skin:8.2f} us per 1 ms step (fmu_sources.slaves.skin alone, in Python)")

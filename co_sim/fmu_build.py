@@ -8,7 +8,7 @@ pythonfmu writes the modelDescription (completed by the skin: units, structure);
 replaced by the project's FMI 2.0 layer (``co_sim/fmi_export/fmi2_export.c``, compiled here once
 per build with the C compiler found: ``cc``, ``gcc`` or ``clang``), and the build writes what that
 layer reads at fmi2Instantiate, ``resources/dmpcosim_fmi.txt``: the GUID, the slave's module and
-class, the variable table (value reference, type, causality, variability, initial) and the Python
+class, the variable table (value reference, type, causality, variability, initial, name) and the Python
 to embed in a host without one (libpython's path, its home, its version).
 
 Only the platform that is built is listed: ``binaries/linux64``. A stamp (hash of every bundled
@@ -175,22 +175,36 @@ def _build_one(target: FmuTarget, fmu: Path, binary: Path) -> None:
         docs = tmp / "documentation"
         write_documentation(target, script, docs, resources=tmp)
         partial = fmu.with_name(fmu.name + ".partial")
+        package_fmu(script, target.model_name, project, partial, binary, documentation=docs)
+        os.replace(partial, fmu)
+
+
+def package_fmu(
+    script: Path,
+    model_name: str,
+    project_files: list[Path],
+    dest: Path,
+    binary: Path,
+    documentation: Path | None = None,
+) -> Path:
+    """pythonfmu packs the slave script ``script`` (class ``model_name``) with ``project_files`` and
+    writes its modelDescription; the FMI layer ``binary`` then replaces pythonfmu's binaries."""
+    with tempfile.TemporaryDirectory(prefix="dmpcosim_package_") as tmp:
         try:
             FmuBuilder.build_FMU(
                 script,
-                dest=tmp / "out",
-                project_files=project,
-                documentation_folder=docs,
+                dest=Path(tmp),
+                project_files=project_files,
+                documentation_folder=documentation,
                 canGetAndSetFMUstate=True,
                 canSerializeFMUstate=True,
             )
         finally:
             if str(script.parent) in sys.path:
                 sys.path.remove(str(script.parent))
-        produced = tmp / "out" / f"{target.model_name}.fmu"
-        shutil.copy2(produced, partial)
-        install_export_layer(partial, target, binary)
-        os.replace(partial, fmu)
+        shutil.copy2(Path(tmp) / f"{model_name}.fmu", dest)
+    install_export_layer(dest, model_name, script.stem, binary)
+    return dest
 
 
 def c_compiler() -> str:
@@ -222,15 +236,15 @@ def compile_export_layer(out: Path) -> Path:
     return out
 
 
-def fmi_config(model_description: bytes, target: FmuTarget) -> str:
+def fmi_config(model_description: bytes, model_name: str, module: str) -> str:
     """The text of ``resources/dmpcosim_fmi.txt`` for an FMU with this modelDescription."""
     root = ElementTree.fromstring(model_description)
     env = builder_environment()
     lines = [
         "dmpcosim-fmi 1",
         f"guid {root.get('guid')}",
-        f"module {Path(target.script_name).stem}",
-        f"class {target.model_name}",
+        f"module {module}",
+        f"class {model_name}",
         f"libpython {env['libpython']}",
         f"python_home {sys.base_prefix}",
         f"python_version {env['python']}",
@@ -245,7 +259,7 @@ def fmi_config(model_description: bytes, target: FmuTarget) -> str:
         code = {"calculatedParameter": "c", "independent": "n"}.get(causality, causality[0])
         rows.append(
             f"{int(sv.get('valueReference'))} {'I' if kind == 'Enumeration' else kind[0]} {code} "
-            f"{'k' if variability == 'constant' else variability[0]} {initial[0] if initial else 'n'}"
+            f"{'k' if variability == 'constant' else variability[0]} {initial[0] if initial else 'n'} {sv.get('name')}"
         )
     size = max((int(r.split()[0]) for r in rows), default=-1) + 1
     return "\n".join(lines + [f"variables {size}"] + rows) + "\n"
@@ -260,9 +274,9 @@ def _default_initial(causality: str, variability: str) -> str:
     return ""  # input, independent: no initial
 
 
-def install_export_layer(fmu: Path, target: FmuTarget, binary: Path) -> None:
+def install_export_layer(fmu: Path, model_name: str, module: str, binary: Path) -> None:
     """Put the FMI layer in place of pythonfmu's binaries and write its configuration into the FMU."""
-    member = f"binaries/linux64/{target.model_name}.so"
+    member = f"binaries/linux64/{model_name}.so"
     with zipfile.ZipFile(fmu) as z:
         entries = [
             (info, z.read(info.filename))
@@ -277,7 +291,7 @@ def install_export_layer(fmu: Path, target: FmuTarget, binary: Path) -> None:
     with zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as z:
         for info, data in entries:
             z.writestr(info, description if info.filename == "modelDescription.xml" else data)
-        z.writestr(f"resources/{FMI_CONFIG}", fmi_config(description, target))
+        z.writestr(f"resources/{FMI_CONFIG}", fmi_config(description, model_name, module))
         z.write(binary, member)
     os.replace(rewritten, fmu)
 

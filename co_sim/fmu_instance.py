@@ -76,7 +76,8 @@ class _LogRouter:
         inbox = self._inboxes.get(environment or 0)
         if inbox is not None:
             text = message.decode(errors="replace") if message else ""
-            inbox.append(f"[{FMI2_STATUS.get(status, status)}] {text}")
+            name = instance_name.decode(errors="replace") if instance_name else ""
+            inbox.append(f"[{FMI2_STATUS.get(status, status)}] {name}: {text}")
 
 
 #: the one logger every FmuInstance registers (see _LogRouter: fmpy's proxy is process-wide)

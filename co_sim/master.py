@@ -151,10 +151,11 @@ class Master:
             node.instance.messages.clear()
             node.instance.enter_initialization(parameters.get(node.name, {}))
         for node in self.nodes:
-            node.instance.exit_initialization()
-            bad = [m for m in node.instance.messages if m.startswith("[error]")]
-            if bad:
-                raise ValueError(f"{node.name}: {bad[0]}")
+            try:
+                node.instance.exit_initialization()  # fmi2Error on a bad parameter, naming it
+            except FmuError:
+                bad = [m for m in node.instance.messages if m.startswith("[error]")]
+                raise ValueError(f"{node.name}: {bad[0] if bad else 'exitInitializationMode failed'}") from None
         self._initialized = True
 
     def run(self, progress: Progress | None = None, parameters: dict[str, dict] | None = None) -> Results:

@@ -382,10 +382,10 @@ def test_log_messages_reach_the_instance_they_are_about(fmus):
         for inst in (first, second, later):
             inst.initialize({})
         first.set("p[2]", float("nan"))
-        with pytest.raises(FmuError, match=r"first: doStep.*p\[2\]"):
+        with pytest.raises(FmuError, match=r"first: fmi2DoStep.*p\[2\]"):
             first.step(H)
         second.set("v[1]", float("inf"))
-        with pytest.raises(FmuError, match=r"second: doStep.*v\[1\]"):
+        with pytest.raises(FmuError, match=r"second: fmi2DoStep.*v\[1\]"):
             second.step(H)
         assert any("first" in m and "p[2]" in m for m in first.messages)
         assert not any("second" in m for m in first.messages)
@@ -492,6 +492,8 @@ def test_bench_fmu_prints_every_fmu_the_floor_skin_core_and_calibration(fmu_path
     assert set(per_fmu) == set(ALL_FMUS)
     floor = float(re.search(r"pythonfmu floor.*?([0-9.]+) us per 1 ms step", out)[1])
     assert 0.0 < floor < min(per_fmu["CoupledDmpController_panda"], per_fmu["Arm_panda"])
+    for layer in ("dmp-cosim layer, plain slave", "dmp-cosim layer \\+ project skin"):
+        assert float(re.search(layer + r".*?([0-9.]+) us per 1 ms step", out)[1]) > 0.0
     skin = float(re.search(r"project skin.*?([0-9.]+) us per 1 ms step", out)[1])
     core = float(re.search(r"controller core.*?([0-9.]+) us per 1 ms step", out)[1])
     assert skin > 0.0 and core > 0.0

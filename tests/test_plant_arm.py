@@ -422,7 +422,7 @@ def test_non_finite_step_is_undone_and_reported(cartesian3):
         ({"viscous_friction": [0.0, -1.0, 0.0]}, r"viscous_friction\[2\] must be >= 0, got -1.0"),
         ({"coulomb_friction": [-2.0, 0.0, 0.0]}, r"coulomb_friction\[1\] must be >= 0, got -2.0"),
         ({"coulomb_velocity": 0.0}, r"coulomb_velocity must be a finite number > 0, got 0.0"),
-        ({"h_max": 0.0}, r"h_max must be a finite number > 0, got 0.0"),
+        ({"h_max": 0.0}, r"h_max must be a finite number >= 1e-06, got 0.0"),
         ({"h_max": -1e-3}, r"h_max .* got -0.001"),
         ({"h_max": math.nan}, r"h_max .* got nan"),
         ({"damping": 1.0}, r"unknown parameter\(s\) damping"),

@@ -94,6 +94,7 @@ typedef struct {
     char causality;   /* p parameter, c calculatedParameter, i input, o output, l local, n independent */
     char variability; /* k constant, f fixed, t tunable, d discrete, c continuous */
     char initial;     /* e exact, a approx, c calculated, n none */
+    char *name;
 } VarInfo;
 
 typedef struct {
@@ -131,6 +132,9 @@ typedef struct Instance {
     int feedthrough;
     PyObject *adapter, *m_do_step, *m_refresh;
     double *values; /* the slave's float64 array of Real values, indexed by value reference */
+    unsigned *inputs, n_inputs;   /* value references of the Real inputs */
+    unsigned *outputs, n_outputs; /* value references of the Real outputs */
+    double *last_outputs;         /* the last finite outputs, put back when new ones are not */
     char **strings; /* fmi2GetString results, valid until the next call */
     size_t n_strings;
     struct SavedState *states; /* FMU states this instance made and has not freed */
@@ -199,6 +203,19 @@ static void logf_(Instance *c, fmi2Status status, const char *fmt, ...) {
     emit(c, status, category_of(status), text);
 }
 
+/* fmi2Instantiate failed: the host's logger, and stderr too (hosts that drop messages of an
+ * instance that never existed still show why). */
+static void instantiate_failed(Instance *probe, const char *fmt, ...) {
+    char text[MESSAGE_CHARS];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    emit(probe, fmi2Error, "logStatusError", text);
+    fprintf(stderr, "dmp-cosim FMU %s: %s\n", probe->name ? probe->name : "", text);
+    fflush(stderr);
+}
+
 /* fmi2Error moves the instance to the error state, fmi2Fatal to the fatal state. */
 static fmi2Status fail(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[MESSAGE_CHARS];
@@ -251,6 +268,15 @@ static int begin(fmi2Component component, const char *function, unsigned allowed
     if (!(P)) return fail(c, fmi2Error, "%s: argument %s must not be NULL", F, #P);
 
 /* ---- the configuration written by dmp-cosim build ------------------------------------------ */
+static const char TYPE_CODES[] = "RIBS";
+
+static void free_config(Config *cfg) {
+    if (cfg->vars)
+        for (unsigned i = 0; i < cfg->n_vars; i++) free(cfg->vars[i].name);
+    free(cfg->vars);
+    cfg->vars = NULL;
+}
+
 static int read_config(const char *resources, Config *cfg, char *why, size_t why_size) {
     char path[2048];
     snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
@@ -263,13 +289,15 @@ static int read_config(const char *resources, Config *cfg, char *why, size_t why
         line[strcspn(line, "\r\n")] = 0;
         if (cfg->vars && vars_read < cfg->n_vars) {
             unsigned vr;
-            char t, ca, va, in;
-            if (sscanf(line, "%u %c %c %c %c", &vr, &t, &ca, &va, &in) != 5 || vr >= cfg->n_vars) {
+            char t, ca, va, in, name[512];
+            if (sscanf(line, "%u %c %c %c %c %511[^\n]", &vr, &t, &ca, &va, &in, name) != 6 || vr >= cfg->n_vars ||
+                !strchr(TYPE_CODES, t) || cfg->vars[vr].type) {
                 snprintf(why, why_size, "%s: bad variable line '%s'", path, line);
                 fclose(f);
+                free_config(cfg);
                 return 0;
             }
-            cfg->vars[vr] = (VarInfo){t, ca, va, in};
+            cfg->vars[vr] = (VarInfo){t, ca, va, in, strdup(name)};
             vars_read++;
             continue;
         }
@@ -290,8 +318,7 @@ static int read_config(const char *resources, Config *cfg, char *why, size_t why
     fclose(f);
     if (!cfg->guid[0] || !cfg->module[0] || !cfg->class_name[0] || !cfg->vars || vars_read != cfg->n_vars) {
         snprintf(why, why_size, "%s is incomplete", path);
-        free(cfg->vars);
-        cfg->vars = NULL;
+        free_config(cfg);
         return 0;
     }
     return 1;
@@ -517,7 +544,51 @@ static int attach(Instance *c, const char *function) {
     py.DecRef(feed);
     c->outputs_stale = 1;
     c->inputs_changed = 0;
-    return c->values != NULL;
+    if (!c->values) return 0;
+    for (unsigned i = 0; i < c->n_outputs; i++) c->last_outputs[i] = c->values[c->outputs[i]];
+    return 1;
+}
+
+/* The value references of the Real inputs and outputs, from the variable table. */
+static int index_ports(Instance *c) {
+    const Config *cfg = &c->config;
+    c->inputs = calloc(cfg->n_vars + 1, sizeof(unsigned));
+    c->outputs = calloc(cfg->n_vars + 1, sizeof(unsigned));
+    c->last_outputs = calloc(cfg->n_vars + 1, sizeof(double));
+    if (!c->inputs || !c->outputs || !c->last_outputs) return 0;
+    for (unsigned vr = 0; vr < cfg->n_vars; vr++) {
+        if (cfg->vars[vr].type != 'R') continue;
+        if (cfg->vars[vr].causality == 'i') c->inputs[c->n_inputs++] = vr;
+        if (cfg->vars[vr].causality == 'o') c->outputs[c->n_outputs++] = vr;
+    }
+    return 1;
+}
+
+/* The first Real input that is NaN or infinite (its index in c->inputs), or -1. */
+static int first_bad_input(const Instance *c) {
+    const double *values = c->values;
+    for (unsigned i = 0; i < c->n_inputs; i++)
+        if (!isfinite(values[c->inputs[i]])) return (int)i;
+    return -1;
+}
+
+/* Never a NaN for the host: outputs that are not all finite are replaced by the last finite ones
+ * (the index of the first bad one is returned), else they become the last finite ones (-1). */
+static int keep_outputs_finite(Instance *c, double *bad_value) {
+    double *values = c->values;
+    for (unsigned i = 0; i < c->n_outputs; i++) {
+        if (!isfinite(values[c->outputs[i]])) {
+            *bad_value = values[c->outputs[i]];
+            for (unsigned k = 0; k < c->n_outputs; k++) values[c->outputs[k]] = c->last_outputs[k];
+            return (int)i;
+        }
+    }
+    for (unsigned k = 0; k < c->n_outputs; k++) c->last_outputs[k] = values[c->outputs[k]];
+    return -1;
+}
+
+static const char *var_name(const Instance *c, unsigned vr) {
+    return c->config.vars[vr].name ? c->config.vars[vr].name : "?";
 }
 
 static void drop_methods(Instance *c) {
@@ -543,7 +614,10 @@ static void release(Instance *c) {
         free(s->bytes);
         free(s);
     }
-    free(c->config.vars);
+    free_config(&c->config);
+    free(c->inputs);
+    free(c->outputs);
+    free(c->last_outputs);
     free(c->name);
     c->magic = 0;
     fmi2CallbackFreeMemory release_memory = c->callbacks.freeMemory;
@@ -564,43 +638,48 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     probe.name = (char *)(instanceName ? instanceName : "");
     const char *F = "fmi2Instantiate";
     char folder[2048], why[MESSAGE_CHARS];
-    if (!instanceName || !instanceName[0]) { logf_(&probe, fmi2Error, "%s: instanceName must not be empty", F); return NULL; }
+    if (!instanceName || !instanceName[0]) { instantiate_failed(&probe, "%s: instanceName must not be empty", F); return NULL; }
     if (!functions->allocateMemory || !functions->freeMemory) {
-        logf_(&probe, fmi2Error, "%s: the callbacks allocateMemory and freeMemory must not be NULL", F);
+        instantiate_failed(&probe, "%s: the callbacks allocateMemory and freeMemory must not be NULL", F);
         return NULL;
     }
     if (fmuType != fmi2CoSimulation) {
-        logf_(&probe, fmi2Error, "%s: this FMU is for Co-Simulation only (fmuType %d)", F, (int)fmuType);
+        instantiate_failed(&probe, "%s: this FMU is for Co-Simulation only (fmuType %d)", F, (int)fmuType);
         return NULL;
     }
     if (!fmuResourceLocation || !resource_folder(fmuResourceLocation, folder, sizeof folder)) {
-        logf_(&probe, fmi2Error, "%s: resource location '%s' is not an existing folder (a file: URI)", F,
+        instantiate_failed(&probe, "%s: resource location '%s' is not an existing folder (a file: URI)", F,
               fmuResourceLocation ? fmuResourceLocation : "(NULL)");
         return NULL;
     }
     Config cfg;
     if (!read_config(folder, &cfg, why, sizeof why)) {
-        logf_(&probe, fmi2Error, "%s: %s (resource location '%s')", F, why, fmuResourceLocation);
+        instantiate_failed(&probe, "%s: %s (resource location '%s')", F, why, fmuResourceLocation);
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, cfg.guid) != 0) {
-        logf_(&probe, fmi2Error, "%s: GUID '%s' is not this FMU's '%s'", F, fmuGUID ? fmuGUID : "(NULL)", cfg.guid);
-        free(cfg.vars);
+        instantiate_failed(&probe, "%s: GUID '%s' is not this FMU's '%s'", F, fmuGUID ? fmuGUID : "(NULL)", cfg.guid);
+        free_config(&cfg);
         return NULL;
     }
     if (py_unusable || !ensure_python(&cfg, why, sizeof why)) {
-        logf_(&probe, fmi2Error, "%s: %s", F, py_unusable ? "the Python interpreter is no longer usable" : why);
-        free(cfg.vars);
+        instantiate_failed(&probe, "%s: %s", F, py_unusable ? "the Python interpreter is no longer usable" : why);
+        free_config(&cfg);
         return NULL;
     }
     Instance *c = functions->allocateMemory(1, sizeof(Instance));
-    if (!c) { free(cfg.vars); return NULL; }
+    if (!c) { free_config(&cfg); return NULL; }
     memset(c, 0, sizeof *c);
     memcpy((void *)&c->callbacks, functions, sizeof c->callbacks);
     c->name = strdup(instanceName);
     c->config = cfg;
     c->logging_on = loggingOn != 0;
     c->state = S_INSTANTIATED;
+    if (!index_ports(c)) {
+        logf_(c, fmi2Error, "%s: out of memory", F);
+        release(c);
+        return NULL;
+    }
 
     int g = gil();
     int ok = 0;
@@ -619,8 +698,8 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
                                          cfg.guid, visible != 0, loggingOn != 0);
         if (!c->adapter) {
             exception_text(why, sizeof why);
-            logf_(c, fmi2Error, "%s: the Python slave %s.%s could not be made: %s", F, cfg.module, cfg.class_name,
-                  why);
+            instantiate_failed(c, "%s: the Python slave %s.%s could not be made: %s", F, c->config.module,
+                               c->config.class_name, why);
         } else {
             forward_messages(c);
             ok = attach(c, F) && bind_methods(c);
@@ -637,7 +716,7 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     if (!ok) {
         c->magic = 0;
         free(c->name);
-        free(c->config.vars);
+        free_config(&c->config);
         functions->freeMemory(c);
         return NULL;
     }
@@ -751,7 +830,6 @@ FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component component) {
 
 /* ---- values -------------------------------------------------------------------------------- */
 static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
-static const char TYPE_CODES[] = "RIBS";
 
 static int type_index(char t) { return (int)(strchr(TYPE_CODES, t) - TYPE_CODES); }
 
@@ -809,11 +887,26 @@ static int check_settable(Instance *c, const char *function, const fmi2ValueRefe
     return 1;
 }
 
+/* Outputs for the current state and inputs; A_DISCARD (last outputs kept) when they cannot be. */
 static int refresh(Instance *c, const char *function) {
+    int bad = first_bad_input(c);
+    if (bad >= 0) {
+        unsigned vr = c->inputs[bad];
+        logf_(c, fmi2Discard, "%s: outputs kept from before: input %s = %g is not finite", function, var_name(c, vr),
+              c->values[vr]);
+        return A_DISCARD;
+    }
     int g = gil();
     int code = code_of(c, function, py.CallFunction(c->m_refresh, "i", c->inputs_changed));
     ungil(g);
     if (code <= A_WARNING) {
+        double v;
+        int k = keep_outputs_finite(c, &v);
+        if (k >= 0) {
+            logf_(c, fmi2Discard, "%s: outputs kept from before: output %s would be %g at t = %g", function,
+                  var_name(c, c->outputs[k]), v, c->time);
+            return A_DISCARD;
+        }
         c->outputs_stale = 0;
         c->inputs_changed = 0;
     }
@@ -989,10 +1082,34 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommu
     if (!isfinite(t) || fabs(t - c->time) > 1e-9 * fmax(1.0, fabs(c->time)))
         return fail(c, fmi2Error, "fmi2DoStep: currentCommunicationPoint %.17g is not the FMU's time %.17g", t,
                     c->time);
+    /* refused before any change (the instance stays in stepComplete and steps once it can) */
+    int bad = first_bad_input(c);
+    if (bad >= 0) {
+        unsigned vr = c->inputs[bad];
+        logf_(c, fmi2Error, "fmi2DoStep at t = %g refused: input %s = %g is not finite", t, var_name(c, vr),
+              c->values[vr]);
+        return fmi2Discard;
+    }
+    if (c->feedthrough && c->outputs_stale) { /* the outputs the step holds, for these inputs */
+        int code = refresh(c, "fmi2DoStep");
+        if (code == A_DISCARD) {
+            logf_(c, fmi2Error, "fmi2DoStep at t = %g refused: the outputs cannot be computed for these inputs", t);
+            return fmi2Discard;
+        }
+        if (code > A_WARNING) return settle(c, code);
+    }
     int g = gil();
     int code = code_of(c, "fmi2DoStep", py.CallFunction(c->m_do_step, "ddi", t, h, c->inputs_changed));
     ungil(g);
     if (code == A_ERROR) code = A_STEP_FAILED; /* an exception in doStep: fmi2Discard, stepFailed */
+    if (code <= A_WARNING && !c->feedthrough) {   /* the slave computed the new outputs */
+        double v;
+        int k = keep_outputs_finite(c, &v);
+        if (k >= 0) {
+            logf_(c, fmi2Error, "fmi2DoStep at t = %g failed: output %s would be %g", t, var_name(c, c->outputs[k]), v);
+            code = A_STEP_FAILED;
+        }
+    }
     if (code <= A_WARNING) {
         c->time = t + h;
         c->inputs_changed = 0;

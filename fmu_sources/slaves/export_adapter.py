@@ -65,7 +65,7 @@ class Adapter:
             self.feedthrough = int(self.slave.feedthrough)
             self.refresh = self.slave.fmi_refresh  # called by C directly: no adapter frame per step
             self.do_step = self.slave.fmi_do_step
-        self.address = int(self.values.ctypes.data) if hasattr(self.values, "ctypes") else self._values.address
+        self.address = int(self.values.ctypes.data)
 
     # -- messages --------------------------------------------------------------------------------
     def _flag(self, code: int) -> int:
@@ -192,29 +192,29 @@ class _ValueCopy:
     """A float64 array of a pythonfmu slave's Real values, copied through its get_real/set_real."""
 
     def __init__(self, slave) -> None:
-        import ctypes
+        import numpy as np
 
         real = [var for var in slave.vars.values() if type(var).__name__ == "Real"]
         size = max([var.value_reference for var in slave.vars.values()], default=-1) + 1
-        self._buffer = (ctypes.c_double * max(size, 1))()
-        self.values = self._buffer
-        self.address = ctypes.addressof(self._buffer)
+        self.values = np.zeros(max(size, 1))
         self._real = [var.value_reference for var in real]
+        self._outputs = [var.value_reference for var in real if var.causality.name != "input"]
         self._inputs = [var.value_reference for var in real if var.causality.name == "input"]
         self._settable = [
             var.value_reference for var in real if var.causality.name in ("input", "parameter") and var.setter
         ]
         self._slave = slave
-        self.pull()
+        self.values[self._real] = [var.getter() if var.getter else 0.0 for var in real]
 
     def pull(self) -> None:
-        for vr, value in zip(self._real, self._slave.get_real(self._real)):
-            self._buffer[vr] = value
+        """The slave's outputs and parameters into the array (the inputs are the C layer's)."""
+        if self._outputs:
+            self.values[self._outputs] = self._slave.get_real(self._outputs)
 
     def push_inputs(self) -> None:
         if self._inputs:
-            self._slave.set_real(self._inputs, [self._buffer[vr] for vr in self._inputs])
+            self._slave.set_real(self._inputs, self.values[self._inputs].tolist())
 
     def push_all(self) -> None:
         if self._settable:
-            self._slave.set_real(self._settable, [self._buffer[vr] for vr in self._settable])
+            self._slave.set_real(self._settable, self.values[self._settable].tolist())

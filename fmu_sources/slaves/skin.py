@@ -166,11 +166,11 @@ class CoreSlave(Fmi2Slave):
         except ValueError as err:
             self._core = None
             self._failed = f"bad parameter: {err}"
-            self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
+            self.log(f"{self._failed}", Fmi2Status.error)
         except Exception as err:  # never let an exception reach pythonfmu (see module docstring)
             self._core = None
             self._failed = f"could not build the model: {type(err).__name__}: {err}"
-            self.log(f"{self.instance_name}: {self._failed}", Fmi2Status.error)
+            self.log(f"{self._failed}", Fmi2Status.error)
         self._stale = True
 
     def enter_initialization_mode(self):
@@ -225,7 +225,7 @@ class CoreSlave(Fmi2Slave):
 
     def _fail(self, message: str) -> None:
         self._failed = message
-        self.log(f"{self.instance_name}: {message}", Fmi2Status.error)
+        self.log(f"{message}", Fmi2Status.error)
 
     # -- FMI calls --------------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time, tolerance):
@@ -235,28 +235,28 @@ class CoreSlave(Fmi2Slave):
         if self._params_changed:
             self._retune()
         if self._core is None or self._failed:
-            self.log(f"{self.instance_name}: doStep at t = {current_time} refused: {self._failed}", Fmi2Status.error)
+            self.log(f"doStep at t = {current_time} refused: {self._failed}", Fmi2Status.error)
             return False
         if self._stale:
             self._refresh_outputs()
         if self._output_problem:
-            self.log(f"{self.instance_name}: doStep at t = {current_time}: {self._output_problem}", Fmi2Status.error)
+            self.log(f"doStep at t = {current_time}: {self._output_problem}", Fmi2Status.error)
             return False
         if not self._inputs_checked:  # inputs set since the outputs were computed (no feedthrough)
             problem = self._input_problem()
             if problem:
-                self.log(f"{self.instance_name}: doStep at t = {current_time}: {problem}", Fmi2Status.error)
+                self.log(f"doStep at t = {current_time}: {problem}", Fmi2Status.error)
                 return False
             self._inputs_checked = True
         if not (step_size > 0.0 and math.isfinite(step_size)):
-            self.log(f"{self.instance_name}: doStep step size {step_size!r} must be > 0", Fmi2Status.error)
+            self.log(f"doStep step size {step_size!r} must be > 0", Fmi2Status.error)
             return False
         self._step_failed = True  # until the core returns: an exception leaves it half-stepped
         try:
             self._core.step(current_time, step_size, self._inputs)
         except ValueError as err:  # refused by the core before any change (e.g. too many sub-steps)
             self._step_failed = False
-            self.log(f"{self.instance_name}: doStep at t = {current_time} refused: {err}", Fmi2Status.error)
+            self.log(f"doStep at t = {current_time} refused: {err}", Fmi2Status.error)
             return False
         except Exception as err:
             self._fail(f"doStep at t = {current_time} failed: {type(err).__name__}: {err}")
@@ -339,34 +339,55 @@ class CoreSlave(Fmi2Slave):
         return code | MESSAGES if self.log_queue else code
 
     def fmi_refresh(self, inputs_changed: int) -> int:
-        """Outputs for the current state and inputs; discard (last outputs kept) when not computable."""
-        if inputs_changed:
-            self._inputs_checked = False
-        self._refresh_outputs()
-        if self._output_problem:
-            message = f"{self.instance_name}: getReal: outputs kept from before: {self._output_problem}"
-            self.log(message, Fmi2Status.discard)
+        """Outputs for the current state and inputs, written into the value array.
+
+        The C layer calls this only with finite inputs, and checks the outputs it gets (a NaN is
+        replaced by the last finite outputs, and the call answered fmi2Discard).
+        """
+        core = self._core
+        if core is None:
+            if not (self._initializing and not self._failed and self._provisional_core()):
+                return self._code(OK)  # no model yet (bad parameters, reported at exitInitializationMode)
+            core = self._core
+        try:
+            core.outputs(self._time, self._inputs, self._outputs)
+        except Exception as err:
+            self.log(
+                f"outputs at t = {self._time}: {type(err).__name__}: {err}", Fmi2Status.error
+            )
             return self._code(DISCARD)
-        return self._code(OK)
+        self._stale = False
+        return MESSAGES if self.log_queue else OK
 
     def fmi_do_step(self, t: float, h: float, inputs_changed: int) -> int:
-        """doStep: discard when refused before any change, step failed when the core failed midway.
+        """doStep with finite inputs (the C layer checked them): discard when the core refused the
+        step before any change (ValueError), step failed when it failed midway.
 
         Without direct feedthrough the outputs are computed here, right after the step, so the
         C layer serves the next getReal from the value array.
         """
-        if inputs_changed:
-            self._inputs_checked = False
-            self._stale = self._stale or self.feedthrough
-        ok = self.do_step(t, h)
-        if not ok:
+        core = self._core
+        if core is None or self._failed or self._params_changed:
+            if self.do_step(t, h):  # the general path: retune, or refuse naming the problem
+                return self._code(OK)
             return self._code(STEP_FAILED if self._step_failed else DISCARD)
+        try:
+            core.step(t, h, self._inputs)
+        except ValueError as err:  # refused by the core before any change (e.g. too many sub-steps)
+            self.log(f"doStep at t = {t} refused: {err}", Fmi2Status.error)
+            return self._code(DISCARD)
+        except Exception as err:
+            self._fail(f"doStep at t = {t} failed: {type(err).__name__}: {err}")
+            return self._code(STEP_FAILED)
+        self._time = t + h
+        self._stale = True
         if not self.feedthrough:
-            self._refresh_outputs()
-            if self._output_problem:
-                self._fail(f"doStep at t = {t}: {self._output_problem}")
+            try:
+                core.outputs(self._time, self._inputs, self._outputs)
+            except Exception as err:
+                self._fail(f"outputs after the doStep at t = {t}: {type(err).__name__}: {err}")
                 return self._code(STEP_FAILED)
-        return self._code(OK)
+        return MESSAGES if self.log_queue else OK
 
     def fmi_exit_initialization_mode(self) -> int:
         self.exit_initialization_mode()
@@ -398,7 +419,7 @@ class CoreSlave(Fmi2Slave):
         except Exception as err:
             self._real[:] = old_real
             self._other = old_other
-            self.log(f"{self.instance_name}: setReal refused, old value kept: {err}", Fmi2Status.error)
+            self.log(f"setReal refused, old value kept: {err}", Fmi2Status.error)
             return self._code(ERROR)
         self._core = core
         self._stale = True
