@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 
@@ -126,6 +125,27 @@ def _cmd_export_fmu(args) -> int:
     return 0
 
 
+def _cmd_check_fmu(args) -> int:
+    from co_sim import conformance
+
+    options = conformance.CheckOptions(
+        fuzz=args.fuzz,
+        seed=args.seed,
+        timeout=args.timeout,
+        workers=args.workers,
+        hosts=args.hosts,
+        host_runs=args.host_runs,
+    )
+    reports = conformance.check_fmus(args.paths, options)
+    print(conformance.format_table(reports, hosts=args.hosts))
+    failures = conformance.format_failures(reports)
+    if failures:
+        print(failures)
+    if args.json:
+        print(f"written: {conformance.write_json(reports, options, args.json)}")
+    return 0 if all(r.passed for r in reports) else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dmp-cosim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -181,6 +201,17 @@ def build_parser() -> argparse.ArgumentParser:
         export.add_argument("--out", default=None, help=f"output file (default: {default}, SCENARIO-SCHEME for others)")
         export.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
         export.set_defaults(func=_cmd_export_ssp if name == "export-ssp" else _cmd_export_fmu)
+
+    check = sub.add_parser("check-fmu", help="dynamic conformance check of FMI 2.0 Co-Simulation FMUs (any FMU)")
+    check.add_argument("paths", nargs="+", metavar="PATH", help="FMU files")
+    check.add_argument("--fuzz", type=int, default=0, metavar="N", help="random call sequences per FMU (default: 0)")
+    check.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fuzz cases (default: 0)")
+    check.add_argument("--hosts", action="store_true", help="also run each FMU in Ecos and libcosim")
+    check.add_argument("--host-runs", type=int, default=20, metavar="N", help="runs per host (default: 20)")
+    check.add_argument("--timeout", type=float, default=60.0, metavar="S", help="seconds per case (default: 60)")
+    check.add_argument("--workers", type=int, default=2, help="case processes at once (default: 2)")
+    check.add_argument("--json", default=None, metavar="OUT", help="write every case as JSON")
+    check.set_defaults(func=_cmd_check_fmu)
     return parser
 
 
@@ -194,19 +225,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def console() -> None:
-    """The ``dmp-cosim`` executable: :func:`main`, then end the process without interpreter teardown.
-
-    Every result is written (atomically) and flushed before this returns. A pythonfmu 0.7.0 binary
-    writes into freed memory from its exit-time clean-up unless its state was released before
-    (:mod:`co_sim.pythonfmu_runtime`), which sometimes aborts the process ("corrupted
-    double-linked list") after all the work is done. ``FmuInstance.free`` and an exit handler
-    release it for the FMUs this process loaded, but a C++ host inside it (libcosim, Ecos) loads
-    its own; skipping the teardown keeps the exit status the command's own.
-    """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    """The ``dmp-cosim`` executable: :func:`main`, its exit code the process's."""
+    sys.exit(main())
 
 
 if __name__ == "__main__":

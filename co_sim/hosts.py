@@ -14,8 +14,7 @@ controller's outputs reflect the arm's new state), libcosim reads the outputs ri
 (before the new inputs). :class:`JacobiRun` holds both samplings.
 
 Each host runs in a subprocess (a crash cannot take the caller down); results come back as
-:class:`co_sim.results.Results` with columns ``time`` and ``Component.variable``. The libcosim
-subprocess ends with ``os._exit`` once its results are written (see :func:`main`).
+:class:`co_sim.results.Results` with columns ``time`` and ``Component.variable``.
 """
 
 from __future__ import annotations
@@ -266,12 +265,6 @@ def main(argv: list[str] | None = None) -> int:
     step = exp.step_size if args.step_size is None else args.step_size
     if args.host == "libcosim":
         _libcosim_simulate(args.ssp.resolve(), args.out, stop, step)
-        # The results are written. Skip the exit handlers: after libcosim has unloaded the pythonfmu
-        # binaries, OpenBLAS's thread shutdown at exit sometimes aborts ("corrupted double-linked
-        # list", about one full-length run in six), which would turn a complete run into a failure.
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(0)
     else:
         run_ecos(args.ssp, stop, step).to_csv(args.out)
     return 0

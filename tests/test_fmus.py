@@ -260,8 +260,6 @@ import fmpy
 result = fmpy.simulate_fmu(sys.argv[1], stop_time=0.05, output_interval=1e-3)
 origin = sys.modules["fmu_sources"].__file__
 print(json.dumps({"origin": origin, "names": result.dtype.names, "rows": [list(map(float, r)) for r in result]}))
-sys.stdout.flush()
-os._exit(0)  # the exit path is tested elsewhere; here only the run matters
 """
 
 

@@ -1,9 +1,7 @@
 """Parameter sweeps on dask.distributed (``dmp-cosim sweep``): specs, cases, failures, a killed worker.
 
 Every sweep runs in subprocesses (the CLI, ``dask scheduler``, ``dask worker``), as a sweep runs for
-real; this process neither runs FMUs nor hosts dask. (A process that has run pythonfmu FMUs and
-then hosted a dask cluster was seen to abort at exit, now and then, with glibc's "corrupted
-double-linked list" in libgfortran's exit handler, after every test had passed.)
+real; this process neither runs FMUs nor hosts dask.
 """
 
 from __future__ import annotations
