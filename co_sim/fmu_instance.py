@@ -270,6 +270,12 @@ class FmuInstance:
         self.slave.setFMUState(state)
         self.time = time
 
+    def __enter__(self) -> FmuInstance:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.free()
+
     def free(self) -> None:
         try:
             self.slave.terminate()
