@@ -1,32 +1,26 @@
 """The FMU's Python environment, found again in any host and checked at instantiation.
 
-pythonfmu runs an FMU's Python code in whatever interpreter the host process has. In a Python host
-(fmpy in the builder's virtual environment) that is the builder's environment; in a C/C++ host
-(Ecos, libcosim, a container FMU) it is an interpreter embedded by the FMU's binary, which knows
-only the base installation of Python: not the virtual environment where numpy, scipy and
-Pinocchio were installed. So, before the FMU imports anything beyond the standard library,
-:func:`prepare` (called by the generated FMU script):
+An FMU's Python code runs in whatever interpreter the host process has. In a Python host (fmpy in
+the builder's virtual environment) that is the builder's environment; in a C/C++ host (Ecos,
+libcosim, a container FMU) it is the interpreter the FMI layer embeds (co_sim/fmi_export: the
+builder's libpython, loaded with global symbols), which knows only the base installation of
+Python: not the virtual environment where numpy, scipy and Pinocchio were installed. So, before
+the FMU imports anything beyond the standard library, :func:`prepare` (called by the generated
+FMU script):
 
-1. makes libpython's symbols global when libpython is loaded but local to the FMU's binary (a C
-   host dlopens the FMU with RTLD_LOCAL; the build patched libpython in as a dependency of the
-   binary): without this no C extension (math, numpy) can be imported. Done with the import
-   machinery's dlopen (``RTLD_NOLOAD | RTLD_GLOBAL``: it never loads a second libpython);
-2. adds the builder's site-packages (``resources/dmpcosim_environment.json``, written at build
+1. adds the builder's site-packages (``resources/dmpcosim_environment.json``, written at build
    time) to ``sys.path`` right after the FMU's resources, with their ``.pth`` files;
-3. imports the packages the FMU needs; the first that fails is named in the returned message.
+2. imports the packages the FMU needs; the first that fails is named in the returned message.
 
-Only standard-library modules that are pure Python or built in: this module runs before libpython's
-symbols are global, when even ``math`` (a C extension in most builds) cannot be imported yet.
+Only standard-library modules, so that the check itself cannot fail for a missing package.
 
 When something is missing the generated script raises ImportError with the message, and
-fmi2Instantiate logs it and returns NULL.
+fmi2Instantiate logs it (and writes it to stderr) and returns NULL.
 """
 
 from __future__ import annotations
 
 import importlib
-import importlib.machinery
-import importlib.util
 import json
 import os
 import site
@@ -60,28 +54,6 @@ def shared_libpython() -> str | None:
     return path if name and os.path.isfile(path) else None
 
 
-def _make_libpython_global() -> None:
-    """dlopen(libpython, RTLD_NOW | RTLD_GLOBAL | RTLD_NOLOAD) through the extension loader.
-
-    ctypes cannot do it (``_ctypes`` is itself a C extension that needs the global symbols). The
-    loader's ``create_dynamic`` dlopens the path with ``sys.getdlopenflags()``, then fails to find
-    ``PyInit_...`` in libpython (ImportError, expected): the dlopen has promoted it meanwhile.
-    """
-    libpython = shared_libpython()
-    if libpython is None or not hasattr(os, "RTLD_NOLOAD"):
-        return
-    flags = sys.getdlopenflags()
-    sys.setdlopenflags(os.RTLD_NOW | os.RTLD_GLOBAL | os.RTLD_NOLOAD)
-    try:
-        loader = importlib.machinery.ExtensionFileLoader("_dmpcosim_libpython", libpython)
-        spec = importlib.util.spec_from_file_location("_dmpcosim_libpython", libpython, loader=loader)
-        importlib.util.module_from_spec(spec)
-    except ImportError:
-        pass  # no PyInit__dmpcosim_libpython in libpython: expected, the promotion is done
-    finally:
-        sys.setdlopenflags(flags)
-
-
 def _read_environment(resources: str) -> dict:
     try:
         with open(os.path.join(resources, ENVIRONMENT_FILE), encoding="utf-8") as f:
@@ -110,7 +82,6 @@ def prepare(script_file: str, model: str, requires: tuple[str, ...]) -> str:
     """Make the FMU's packages importable; '' when all of ``requires`` import, else what is missing."""
     resources = os.path.dirname(os.path.abspath(script_file))
     try:
-        _make_libpython_global()
         env = _read_environment(resources)
         _add_site_packages(resources, env.get("site_packages", []))
         running = f"{sys.version_info.major}.{sys.version_info.minor}"
