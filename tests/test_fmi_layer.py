@@ -258,3 +258,13 @@ def test_the_variable_table_matches_the_model_description(fmus):
             vr, kind, causality, variability, _, name = table[v.valueReference]
             assert (kind, causality, name) == (v.type[0], v.causality[0], v.name)
             assert variability == v.variability[0]
+
+
+def test_fmpy_simulate_fmu_raises_on_a_bad_start_value_and_takes_an_input_start_value(fmus):
+    import fmpy
+
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
+        fmpy.simulate_fmu(str(fmus["CoupledDmp"].path), start_values={"tau": -1.0}, stop_time=0.01)
+    rows = fmpy.simulate_fmu(str(fmus["CoupledDmp"].path), start_values={"p[1]": 0.1}, stop_time=0.01,
+                             output_interval=1e-3)  # fmt: skip
+    assert len(rows) == 11 and np.isfinite(rows["e[1]"]).all()

@@ -861,7 +861,8 @@ static const char *not_settable(const Instance *c, VarInfo v) {
     if (v.causality == 'l') return "a local variable";
     if (v.causality == 'n') return "the independent variable";
     switch (c->state) {
-    case S_INSTANTIATED: return (v.initial == 'e' || v.initial == 'a') ? NULL : "not settable before initialization";
+    case S_INSTANTIATED: /* inputs too: FMI 2.0 requires their start value, which fmpy sets here */
+        return (v.initial == 'e' || v.initial == 'a' || v.causality == 'i') ? NULL : "not settable before initialization";
     case S_INIT: return (v.initial == 'e' || v.causality == 'i') ? NULL : "not settable in initialization mode";
     case S_STEP_COMPLETE:
         if (v.causality == 'i') return NULL;
