@@ -16,6 +16,9 @@ import pinocchio as pin
 import pytest
 from fmpy.validation import validate_fmu
 
+from co_sim.crosscheck import p_signal as _p_signal
+from co_sim.crosscheck import pv_signal as _pv_signal
+from co_sim.crosscheck import q_signal as _q_signal
 from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
 from fmu_sources.controller import ControllerCore
 from fmu_sources.disturbance import DisturbanceSource
@@ -93,10 +96,6 @@ DISTURBANCE_PARAMS = {
 }
 
 
-def _pv_signal(t: float) -> np.ndarray:
-    return np.array([0.1 * np.sin(3 * t), -0.2 + 0.05 * t, 0.3 * t * t, 0.3 * np.cos(3 * t), 0.05, 0.6 * t])
-
-
 def _as_core_params(params: dict) -> dict:
     return {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in params.items()}
 
@@ -138,11 +137,6 @@ def test_arm_fmu_equals_core(fmus, robot):
     assert np.abs(out[-1, :n] - out[0, :n]).max() > 1e-3  # it moved
 
 
-def _p_signal(t: float) -> np.ndarray:
-    """A robot that lags and is pushed: |p - y| crosses c_sig = 0.13 m around t = 0.3 s."""
-    return np.array([0.05 * np.sin(5 * t), -0.2 + 0.4 * t, -0.2 + 0.1 * t])
-
-
 def test_coupled_dmp_fmu_equals_core(fmus):
     steps = 1000
     params = {"a_sig": 300.0, "c_sig": 0.13, "g": [0.4, 0.2, 0.2], "tau": 4.0}
@@ -152,17 +146,6 @@ def test_coupled_dmp_fmu_equals_core(fmus):
     ref = _step_core(core, _p_signal, steps, 17)
     assert np.abs(out - ref).max() < 1e-9
     assert out[:, 16].max() > 10 * 4.0  # the phase stop acted (tau_a >> tau)
-
-
-def _q_signal(robot_name: str):
-    model = load_robot(robot_name)
-    q0 = model.q_home
-    n = model.nq
-
-    def signal(t):
-        return np.r_[q0 + 0.05 * np.sin(2 * t + np.arange(n)), 0.1 * np.cos(2 * t + np.arange(n))]
-
-    return model, signal
 
 
 @pytest.mark.parametrize("robot", ["cartesian3", "panda"])
