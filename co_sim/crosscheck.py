@@ -34,12 +34,11 @@ The host subprocess never imports the project's models: the FMU runs the sources
 
 Comparison. Every host returns doubles (none is read back from a printed CSV). A sample passes
 when |out - ref| <= RelTol * max(|ref|, 1), the 1 being FMI's default nominal value (no variable
-declares another), with ``RelTol = 1e-6`` (Ecos's six printed decimals, at that floor). Ecos passes
-doStep exactly StepSize and gives the library's outputs bit for bit. fmpy and libcosim pass
-t_i+1 - t_i (t_i = i * StepSize in doubles), 1 ms give or take an ulp; for such a step the arm's
-solver takes two RK4 sub-steps (h_max = 1 ms is a strict bound), and Arm_panda then differs by
-~6e-8. Every other FMU agrees to ~1e-13 in every host. An input held one step too long, or
-outputs read before the step instead of after it, is off by 2e-3 or more: well above RelTol.
+declares another), with ``RelTol = 1e-9``. Ecos passes doStep exactly StepSize; fmpy and libcosim
+pass t_i+1 - t_i (t_i = i * StepSize in doubles), 1 ms give or take an ulp, which the arm's solver
+takes as one sub-step like 1 ms (``plant.integrator.H_MAX_SLACK``): every FMU agrees with the
+library to ~1e-13 in every host. An input held one step too long, or outputs read before the step
+instead of after it, is off by 2e-3 or more: far above RelTol.
 """
 
 from __future__ import annotations
@@ -59,7 +58,7 @@ import numpy as np
 START_TIME = 0.0
 STOP_TIME = 1.0
 STEP_SIZE = 1e-3
-REL_TOL = 1e-6
+REL_TOL = 1e-9
 NOMINAL = 1.0  # FMI's default nominal value: the floor of the scale of a deviation
 HOSTS = ("fmpy", "ecos", "libcosim")
 

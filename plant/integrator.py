@@ -25,14 +25,23 @@ MAX_SUBSTEPS = 10_000
 Derivative = Callable[[np.ndarray, np.ndarray, float, np.ndarray], None]
 
 
+#: relative slack on h_max: a master's step t_k+1 - t_k on a grid t_k = k h is h give or take an ulp
+H_MAX_SLACK = 1e-9
+
+
 def substep_count(h: float, h_max: float) -> int:
-    """The least n >= 1 with h / n <= h_max in floating point (so no sub-step exceeds h_max)."""
-    n = max(1, math.ceil(h / h_max))
+    """The least n >= 1 with h / n <= h_max (1 + H_MAX_SLACK) in floating point.
+
+    The slack keeps one sub-step for a step of 1 ms + 1 ulp at h_max = 1 ms (fmpy and libcosim pass
+    t_k+1 - t_k): the same solution whatever the host's time grid, to rounding.
+    """
+    limit = h_max * (1.0 + H_MAX_SLACK)
+    n = max(1, math.ceil(h / limit))
     if n > 10 * MAX_SUBSTEPS:  # far too many: the exact count does not matter (and could take long)
         return n
-    while h / n > h_max:
+    while h / n > limit:
         n += 1
-    while n > 1 and h / (n - 1) <= h_max:  # h / h_max = 3.0000000000000004 must give 3, not 4
+    while n > 1 and h / (n - 1) <= limit:  # h / h_max = 3.0000000000000004 must give 3, not 4
         n -= 1
     return n
 

@@ -11,7 +11,7 @@ import pytest
 
 from plant import robots
 from plant.arm import ArmModel
-from plant.integrator import FixedStepRK4, substep_count
+from plant.integrator import H_MAX_SLACK, FixedStepRK4, substep_count
 
 H = 1e-3
 G = 9.81
@@ -345,7 +345,16 @@ def test_substep_count_is_the_least_that_fits():
     rng = np.random.default_rng(3)
     for h, h_max in zip(10 ** rng.uniform(-5, -1, 500), 10 ** rng.uniform(-5, -2, 500), strict=True):
         n = substep_count(h, h_max)
-        assert h / n <= h_max and (n == 1 or h / (n - 1) > h_max)
+        limit = h_max * (1 + H_MAX_SLACK)
+        assert h / n <= limit and (n == 1 or h / (n - 1) > limit)
+
+
+def test_a_step_one_ulp_over_h_max_takes_one_substep():
+    """fmpy and libcosim pass t_k+1 - t_k on the grid k h: h give or take an ulp; the solution must not
+    depend on it (two sub-steps instead of one changed Arm_panda by 6e-8)."""
+    steps = {(k + 1) * 1e-3 - k * 1e-3 for k in range(1000)}
+    assert max(steps) > 1e-3
+    assert all(substep_count(h, 1e-3) == 1 for h in steps)
 
 
 def test_rk4_is_fourth_order_on_harmonic_oscillator():
