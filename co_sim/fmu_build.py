@@ -3,7 +3,9 @@
 For every FMU a tiny script is generated (``class Arm_panda(ArmSlave): robot_name = "panda"``: a
 unique module and model name per FMU, so several load in one process) and pythonfmu packs it with
 the packages ``fmu_sources`` and ``plant``, the robot's URDF (``resources/robots/<robot>.urdf``, so
-the FMU does not need example-robot-data at run time) and a generated ``documentation/index.html``.
+the FMU does not need example-robot-data at run time), a generated ``documentation/index.html`` and
+the FMI cross-check files ``documentation/crosscheck/<model>_in.csv``, ``_ref.csv``, ``_ref.opt``
+(:mod:`co_sim.crosscheck`; also unpacked beside the FMUs in ``crosscheck/<model>/``).
 pythonfmu writes the modelDescription (completed by the skin: units, structure); its binary is then
 replaced by the project's FMI 2.0 layer (``co_sim/fmi_export/fmi2_export.c``, compiled here once
 per build with the C compiler found: ``cc``, ``gcc`` or ``clang``), and the build writes what that
@@ -41,6 +43,7 @@ from xml.etree import ElementTree
 import pythonfmu
 from pythonfmu import FmuBuilder
 
+from co_sim.crosscheck import write_crosscheck
 from co_sim.fmu_docs import write_documentation
 from fmu_sources.slaves.environment import ENVIRONMENT_FILE, builder_environment
 from plant.robots import ROBOTS, robot_spec, urdf_path
@@ -53,6 +56,8 @@ STAMP_FILE = "stamps.json"
 EXPORT_SOURCES = ROOT / "co_sim" / "fmi_export"
 #: what fmu_sources.slaves.export_adapter and the C layer read at fmi2Instantiate
 FMI_CONFIG = "dmpcosim_fmi.txt"
+#: folder of the FMI cross-check files, in the FMU's documentation/ and beside the FMUs
+CROSSCHECK = "crosscheck"
 
 
 @dataclass(frozen=True)
@@ -117,7 +122,7 @@ def _stamp(target: FmuTarget) -> str:
     digest.update(target.script().encode())
     digest.update(json.dumps(builder_environment(), sort_keys=True).encode())  # an FMU is tied to its env
     extra = [urdf_path(target.robot)] if target.robot else []
-    for path in _bundled_files() + export_sources() + extra:
+    for path in _bundled_files() + export_sources() + [ROOT / "co_sim" / "crosscheck.py"] + extra:
         digest.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
@@ -150,6 +155,7 @@ def build_fmus(
                 continue
             binary = binary or compile_export_layer(Path(tmp) / "fmi2_export.so")
             _build_one(target, fmu, binary)
+            _unpack_crosscheck(fmu, out_dir / CROSSCHECK / target.model_name)
             stamps[target.model_name] = stamp
             _write_json_atomic(stamps_path, stamps)
             progress(f"built       {fmu}")
@@ -174,6 +180,7 @@ def _build_one(target: FmuTarget, fmu: Path, binary: Path) -> None:
         project.append(environment)
         docs = tmp / "documentation"
         write_documentation(target, script, docs, resources=tmp)
+        write_crosscheck(target.model_name, docs / CROSSCHECK)  # documentation/crosscheck/<model>_*
         partial = fmu.with_name(fmu.name + ".partial")
         package_fmu(script, target.model_name, project, partial, binary, documentation=docs)
         os.replace(partial, fmu)
@@ -205,6 +212,15 @@ def package_fmu(
         shutil.copy2(Path(tmp) / f"{model_name}.fmu", dest)
     install_export_layer(dest, model_name, script.stem, binary)
     return dest
+
+
+def _unpack_crosscheck(fmu: Path, folder: Path) -> None:
+    """The FMU's cross-check files also beside it: ``<out>/crosscheck/<model>/`` (the cross-check layout)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(fmu) as z:
+        for name in z.namelist():
+            if name.startswith(f"documentation/{CROSSCHECK}/"):
+                (folder / Path(name).name).write_bytes(z.read(name))
 
 
 def c_compiler() -> str:

@@ -39,8 +39,21 @@ def crosscheck_dir(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("crosscheck")
     for model in MODELS:
         shutil.copy2(built[model], root / f"{model}.fmu")
-        write_crosscheck(model, root / model)
+        (root / model).mkdir()
+        with zipfile.ZipFile(root / f"{model}.fmu") as z:  # the files the FMU ships
+            for name in crosscheck_files(model, Path("documentation/crosscheck")).values():
+                (root / model / name.name).write_bytes(z.read(str(name)))
     return root
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_each_fmu_ships_its_crosscheck_files_as_the_library_writes_them(crosscheck_dir, model, tmp_path):
+    written = write_crosscheck(model, tmp_path)
+    shipped = crosscheck_files(model, crosscheck_dir / model)
+    for kind in ("in", "ref", "opt"):
+        assert shipped[kind].read_bytes() == written[kind].read_bytes(), kind
+    beside = crosscheck_files(model, build_all()[model].parent / "crosscheck" / model)
+    assert all(beside[kind].read_bytes() == written[kind].read_bytes() for kind in beside)
 
 
 @pytest.mark.parametrize("host", HOSTS)
