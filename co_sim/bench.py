@@ -194,11 +194,11 @@ class _NoOpCore:
 
 
 def bench_skin(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
-    """Microseconds per set + get + doStep of the project's FMU skin over a no-op core, in Python.
+    """Microseconds per step of the project's FMU skin over a no-op core, in Python, called as the
+    FMI layer calls it (``fmi_refresh`` after new inputs, ``fmi_do_step``) but without FMI.
 
-    The skin's share of every FMU's time (input and output checks, the lazy outputs, the flags of
-    fmu_sources.slaves.skin), called as pythonfmu calls it but without FMI: add the pythonfmu floor
-    (:func:`bench_call_floor`) and the core's own time to get an FMU's time, give or take the few
+    The skin's share of every FMU's time: add the layer's own cost (:func:`bench_call_floor`,
+    ``layer+skin`` less this) and the core's own time to get an FMU's time, give or take the few
     microseconds the three cost more when they run interleaved.
     """
     from fmu_sources.declarations import vector
@@ -216,14 +216,12 @@ def bench_skin(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
     slave = NoOpSkin(instance_name="skin")
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
-    inputs, outputs = list(range(n_inputs)), list(range(n_inputs, n_inputs + n_outputs))
-    values = [0.0] * n_inputs
+    refresh, do_step = slave.fmi_refresh, slave.fmi_do_step
 
     def loop(n):
         for _ in range(n):
-            slave.set_real(inputs, values)
-            slave.get_real(outputs)
-            slave.do_step(0.0, 1e-3)
+            refresh(1)
+            do_step(0.0, 1e-3, 0)
 
     loop(200)
     return _best_of(3, loop, steps) / steps * 1e6
