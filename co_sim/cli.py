@@ -37,7 +37,7 @@ def _cmd_bench(args) -> int:
         print("where CoupledDmpController_panda's time goes:")
         skin = bench.bench_skin(14, 24, steps=args.steps)
         label = "  project skin (no-op core, no FMI)"
-        print(f"{label:40s} {skin:8.2f} us per 1 ms step (fmu_sources.slaves.skin's fmi_refresh + fmi_do_step, in Python)")
+        print(f"{label:40s} {skin:8.2f} us per 1 ms step (the skin's fmi_refresh + fmi_do_step, in Python)")
         core = bench.bench_controller_core("panda", steps=args.steps)
         label = "  controller core (outputs + step, no FMI)"
         print(f"{label:40s} {core['best']:8.2f} us per 1 ms step (median {core['median']:6.2f})")
