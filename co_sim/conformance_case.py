@@ -101,10 +101,6 @@ def _text(raw) -> str | None:
     return None if raw is None else raw.decode("utf-8", errors="replace")
 
 
-def _address(array) -> int | None:
-    return ctypes.cast(array, ctypes.c_void_p).value
-
-
 def _array(kind, values) -> ctypes.Array:
     """A ctypes array of ``values`` (at least one element, so an empty call still has a valid pointer)."""
     array = (kind * max(len(values), 1))()
