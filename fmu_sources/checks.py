@@ -48,6 +48,13 @@ def at_least(name: str, value: int, minimum: int) -> int:
     return int(value)
 
 
+def in_range(name: str, value: int, minimum: int, maximum: int) -> int:
+    """Return ``value`` as an int if it is an integer in [minimum, maximum], else raise ValueError."""
+    if int(value) != value or not minimum <= value <= maximum:
+        raise ValueError(f"{name} must be an integer from {minimum} to {maximum}, got {value!r}")
+    return int(value)
+
+
 def one_of(name: str, value: str, choices: tuple[str, ...]) -> str:
     """Return ``value`` if it is one of ``choices``, else raise ValueError."""
     if value not in choices:

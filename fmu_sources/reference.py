@@ -64,6 +64,8 @@ CANONICAL_CLOCKS = ("auto", "exponential", "linear")
 AUTO_CLOCK = {"bio": "exponential", "classic": "linear"}
 #: Samples of the synthetic minimum-jerk demonstration (exact derivatives; ~0.1 mm fit, 30 kernels).
 SYNTHETIC_SAMPLES = 2001
+#: most kernels a reference generator accepts: bounds the learning at initialization (the paper uses 30)
+MAX_KERNELS = 1000
 #: Length of :meth:`ReferenceGenerator.get_state`: the CoupledDmp state, the latch flag, the start.
 REFERENCE_STATE_SIZE = STATE_SIZE + 1 + 3
 
@@ -124,7 +126,11 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "start, g and tau; empty: a synthetic minimum-jerk motion from the start to g lasting tau",
             str(v["demo_file"]),
         ),
-        integer("n_kernels", "number of Gaussian kernels of the forcing term (eq. 4)", int(v["n_kernels"])),
+        integer(
+            "n_kernels",
+            f"number of Gaussian kernels of the forcing term (eq. 4), 2 to {MAX_KERNELS}",
+            int(v["n_kernels"]),
+        ),
         string(
             "formulation",
             "bio: bio-inspired DMP of eq. (5) (Hoffmann 2009); classic: Ijspeert 2013, "
@@ -208,7 +214,7 @@ def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
     """Validate the reference parameters (missing ones take their defaults).
 
     ValueError names the parameter and its value: tau, k, d, alpha_s, c_sig <= 0; a_sig < 0;
-    g not 3 finite numbers; n_kernels < 2; an unknown formulation or canonical_clock; a
+    g not 3 finite numbers; n_kernels < 2 or > MAX_KERNELS; an unknown formulation or canonical_clock; a
     demo_file that is not a string (its content is checked when it is learned).
     """
     v = {**REFERENCE_DEFAULTS, **params}
@@ -217,7 +223,7 @@ def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
     a_sig, c_sig = check_phase_stop(_float("a_sig", v["a_sig"]), _float("c_sig", v["c_sig"]))
     n_kernels = v["n_kernels"]
     if isinstance(n_kernels, bool) or not isinstance(n_kernels, int | np.integer | float):
-        raise ValueError(f"n_kernels must be an integer >= 2, got {n_kernels!r}")
+        raise ValueError(f"n_kernels must be an integer from 2 to {MAX_KERNELS}, got {n_kernels!r}")
     return ReferenceConfig(
         coupling=as_boolean("coupling", v["coupling"]),
         tau=checks.positive("tau", _float("tau", v["tau"])),
@@ -228,7 +234,7 @@ def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
         c_sig=c_sig,
         g=vector_parameter("g", v["g"]),
         demo_file=as_string("demo_file", v["demo_file"]),
-        n_kernels=checks.at_least("n_kernels", n_kernels, 2),
+        n_kernels=checks.in_range("n_kernels", n_kernels, 2, MAX_KERNELS),
         formulation=formulation,
         canonical_clock=AUTO_CLOCK[formulation] if clock == "auto" else clock,
     )

@@ -393,6 +393,7 @@ def test_log_messages_reach_the_instance_they_are_about(fmus):
         ("CoupledDmp", "k", -1600.0),
         ("CoupledDmp", "demo_file", "/nonexistent/demo.csv"),
         ("CoupledDmp", "formulation", "spline"),
+        ("CoupledDmp", "n_kernels", 2147483647),  # found by check-fmu's fuzz: learning it never ended
         ("CoupledDmpController_panda", "K_d[2]", -200.0),
         ("CoupledDmpController_panda", "c_sig", -0.05),
         ("CoupledDmpController_panda", "law", "magic"),

@@ -352,9 +352,7 @@ class CoreSlave(Fmi2Slave):
         try:
             core.outputs(self._time, self._inputs, self._outputs)
         except Exception as err:
-            self.log(
-                f"outputs at t = {self._time}: {type(err).__name__}: {err}", Fmi2Status.error
-            )
+            self.log(f"outputs at t = {self._time}: {type(err).__name__}: {err}", Fmi2Status.error)
             return self._code(DISCARD)
         self._stale = False
         return MESSAGES if self.log_queue else OK
