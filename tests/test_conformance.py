@@ -644,3 +644,33 @@ def test_check_fmu_command_writes_the_table_and_the_json(tmp_path):
     for case in entry["cases"]:
         assert {"family", "description", "classification", "findings", "last_calls", "log"} <= case.keys()
         assert case["classification"] in ("ok", *conformance.CLASSES)
+
+
+def test_the_projects_six_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_runs_in_each_host(tmp_path):
+    """The issue's acceptance run, through the CLI on copies of build/fmus: every FMU, every case family,
+    300 seeded random call sequences each, 20 runs in Ecos and 20 in libcosim: 0 crashes, hangs,
+    abnormal exits, silent NaNs, illegal calls answered fmi2OK, bad values accepted, mismatches."""
+    from co_sim.fmu_build import targets
+    from tests.fmu_fixtures import FMU_DIR, build_all
+
+    build_all()
+    names = [t.model_name for t in targets()]
+    for name in names:
+        shutil.copyfile(FMU_DIR / f"{name}.fmu", tmp_path / f"{name}.fmu")
+    out = tmp_path / "check.json"
+    command = [str(Path(sys.executable).with_name("dmp-cosim")), "check-fmu", "--fuzz", "300", "--hosts"]
+    command += [str(tmp_path / f"{name}.fmu") for name in names] + ["--json", str(out)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=2400)
+    print(done.stdout)  # the table, in pytest's report when it fails
+    assert done.returncode == 0, done.stdout[-4000:]
+    report = json.loads(out.read_text())
+    assert report["passed"] and [entry["model_identifier"] for entry in report["fmus"]] == names
+    for entry in report["fmus"]:
+        summary = entry["summary"]
+        assert all(summary[c] == 0 for c in conformance.CLASSES), summary
+        assert sum(c["family"] == "fuzz" for c in entry["cases"]) == 300
+        assert summary["hosts"] == {
+            "Ecos": {"runs": 20, "abnormal_exits": 0},
+            "libcosim": {"runs": 20, "abnormal_exits": 0},
+        }
+        assert summary["steps_again"] == "yes"
