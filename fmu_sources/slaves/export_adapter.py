@@ -167,8 +167,7 @@ class Adapter:
         try:
             if inputs_changed:
                 self._values.push_inputs()
-            ok = self.slave.do_step(t, h)
-            self._values.pull()
+            ok = self.slave.do_step(t, h)  # the outputs are pulled by the next refresh (feedthrough = 1)
         except Exception as err:
             self._error("fmi2DoStep", err)
             return STEP_FAILED | MESSAGES
@@ -209,7 +208,9 @@ class _ValueCopy:
     def pull(self) -> None:
         """The slave's outputs and parameters into the array (the inputs are the C layer's)."""
         if self._outputs:
-            self.values[self._outputs] = self._slave.get_real(self._outputs)
+            values, got = self.values, self._slave.get_real(self._outputs)
+            for vr, value in zip(self._outputs, got):
+                values[vr] = value
 
     def push_inputs(self) -> None:
         if self._inputs:
