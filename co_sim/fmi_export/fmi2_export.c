@@ -1209,6 +1209,24 @@ static const char *foreign(const Instance *c, const unsigned char *bytes, size_t
     return NULL;
 }
 
+/* Store serialized bytes (owned from here on) in ``target``, or in a new state of the instance. */
+static fmi2Status keep_state(Instance *c, const char *function, SavedState *target, unsigned char *bytes, size_t size,
+                             fmi2FMUstate *FMUstate) {
+    if (!target) {
+        target = calloc(1, sizeof *target);
+        if (!target) {
+            free(bytes);
+            return fail(c, fmi2Error, "%s: out of memory", function);
+        }
+        target->next = c->states;
+        c->states = target;
+    } else free(target->bytes);
+    target->bytes = bytes;
+    target->size = size;
+    *FMUstate = target;
+    return fmi2OK;
+}
+
 FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
     BEGIN("fmi2GetFMUstate", ANY_BUT_FATAL);
     NOT_NULL("fmi2GetFMUstate", FMUstate);
@@ -1244,16 +1262,7 @@ FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FM
     memcpy(bytes, &h, sizeof h);
     py.DecRef(payload);
     ungil(g);
-    if (!target) {
-        target = calloc(1, sizeof *target);
-        if (!target) { free(bytes); return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory"); }
-        target->next = c->states;
-        c->states = target;
-    } else free(target->bytes);
-    target->bytes = bytes;
-    target->size = size;
-    *FMUstate = target;
-    return fmi2OK;
+    return keep_state(c, "fmi2GetFMUstate", target, bytes, size, FMUstate);
 }
 
 static fmi2Status restore(Instance *c, const char *function, const unsigned char *bytes, size_t size) {
@@ -1337,14 +1346,5 @@ FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fm
     unsigned char *bytes = malloc(size);
     if (!bytes) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
     memcpy(bytes, serializedState, size);
-    if (!s) {
-        s = calloc(1, sizeof *s);
-        if (!s) { free(bytes); return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory"); }
-        s->next = c->states;
-        c->states = s;
-    } else free(s->bytes);
-    s->bytes = bytes;
-    s->size = size;
-    *FMUstate = s;
-    return fmi2OK;
+    return keep_state(c, "fmi2DeSerializeFMUstate", s, bytes, size, FMUstate);
 }
