@@ -507,7 +507,7 @@ def failing(report: conformance.FmuReport, kind: str) -> list[str]:
 
 
 def test_case_runner_imports_only_the_standard_library():
-    tree = ast.parse((ROOT / "co_sim" / "conformance_case.py").read_text())
+    tree = ast.parse((ROOT / "co_sim" / "conformance" / "case.py").read_text())
     names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     assert names and names <= set(sys.stdlib_module_names), names - set(sys.stdlib_module_names)

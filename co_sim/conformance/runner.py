@@ -1,0 +1,183 @@
+"""Running the cases: each job in child processes (the case runner, or a host), watched for a timeout."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from co_sim.conformance.facts import Facts
+from co_sim.conformance.judge import CaseResult, _fmi, judge_segment
+from co_sim.conformance.plan import Job
+
+RUNNER = Path(__file__).with_name("case.py")
+
+
+# -- running the cases ----------------------------------------------------------------------------------------
+@dataclass
+class ChildOutcome:
+    """What one child process left: its JSON records, exit code (negative: signal), whether it timed out."""
+
+    records: list[dict]
+    returncode: int | None
+    timed_out: bool
+    stderr: str
+    seconds: float
+
+
+def child_env() -> dict[str, str]:
+    """The environment of a case process: one thread for the numeric libraries."""
+    env = dict(os.environ)
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+        env[name] = "1"
+    return env
+
+
+def run_child(command: list[str], payload: str | None, timeout: float) -> ChildOutcome:
+    """Run ``command``, ``payload`` on its stdin; kill its process group once a case (from one
+    ``begin`` record to the next, or to the process's end) takes longer than ``timeout``."""
+    start = time.monotonic()
+    process = subprocess.Popen(
+        command,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=child_env(),
+        start_new_session=True,
+    )
+    records: list[dict] = []
+    mark = [start]
+    err: list[bytes] = []
+
+    def read_stdout() -> None:
+        for line in process.stdout:
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue
+            if "begin" in record or "done" in record:
+                mark[0] = time.monotonic()
+            records.append(record)
+
+    def read_stderr() -> None:
+        err.append(process.stderr.read())
+
+    readers = [threading.Thread(target=read_stdout, daemon=True), threading.Thread(target=read_stderr, daemon=True)]
+    for reader in readers:
+        reader.start()
+    try:
+        process.stdin.write((payload or "").encode())
+        process.stdin.close()
+    except OSError:
+        pass
+    timed_out = False
+    try:
+        while process.poll() is None:
+            if time.monotonic() - mark[0] > timeout:
+                timed_out = True
+                break
+            time.sleep(0.02)
+    finally:  # a timeout, or the parent interrupted: end the case's process group
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, 9)
+            except OSError:
+                pass
+            process.wait()
+    for reader in readers:
+        reader.join(timeout=5)
+    stderr = b"".join(err).decode(errors="replace")[-3000:]
+    return ChildOutcome(records, process.returncode, timed_out, stderr, time.monotonic() - start)
+
+
+def _died(result: CaseResult, outcome: ChildOutcome, timeout: float) -> None:
+    last = _fmi(result.calls[-1]["op"]) if result.calls else "the case's start (before its first call)"
+    if outcome.timed_out:
+        result.add("hang", f"no end after {timeout:g} s (last call: {last})")
+    else:
+        result.add("crash", f"{_exit_text(outcome.returncode)} in {last}")
+    result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:]
+
+
+def _exit_text(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+def run_job(
+    job: Job, facts: Facts, binaries: dict[str, str], timeout: float, memory_mb: int = 4096
+) -> list[CaseResult]:
+    """Run a job's segments (again from the next one after a crash or hang); one result per segment,
+    and one for the exit of a grouped job's last process."""
+    if job.host is not None:
+        return [_run_host(job, timeout)]
+    results: list[CaseResult] = []
+    start = 0
+    payload = {"binaries": binaries, "segments": [s.ops for s in job.segments], "memory_mb": memory_mb}
+    command = [sys.executable, "-I", str(RUNNER)]
+    while start < len(job.segments):
+        outcome = run_child(command, json.dumps({**payload, "start": start}), timeout)
+        by_segment: dict[int, list[dict]] = {}
+        ended, done = set(), False
+        for rec in outcome.records:
+            if "load_error" in rec:
+                for segment in job.segments[start:]:
+                    result = CaseResult(segment.family, segment.description, seed=segment.seed, index=segment.index)
+                    result.add("setup failed", f"the binary does not load: {rec['load_error']}")
+                    results.append(result)
+                return results
+            if rec.get("done"):
+                done = True
+            elif "seg" in rec:
+                by_segment.setdefault(rec["seg"], []).append(rec)
+                if rec.get("end"):
+                    ended.add(rec["seg"])
+        j = start
+        while j < len(job.segments) and j in ended:
+            results.append(judge_segment(facts, job.segments[j], by_segment.get(j, []), True))
+            j += 1
+        if j < len(job.segments):  # died (or hung) in segment j
+            result = judge_segment(facts, job.segments[j], by_segment.get(j, []), False)
+            _died(result, outcome, timeout)
+            results.append(result)
+            start = j + 1
+            continue
+        exit_ok = done and not outcome.timed_out and outcome.returncode == 0
+        if job.grouped:
+            result = CaseResult(job.segments[0].family, f"clean exit of the process that ran '{job.label}'")
+            results.append(result)
+        else:
+            result = results[-1]
+        if outcome.timed_out:
+            result.add("hang", f"the process did not exit within {timeout:g} s after its cases")
+        elif not exit_ok:
+            result.add("abnormal exit", f"after the case: {_exit_text(outcome.returncode)}")
+        if not exit_ok:
+            result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:]
+        break
+    return results
+
+
+def _run_host(job: Job, timeout: float) -> CaseResult:
+    segment = job.segments[0]
+    result = CaseResult(segment.family, segment.description, probes={"host": job.host[0]})
+    outcome = run_child(job.host[1], None, timeout)
+    if outcome.timed_out:
+        result.add("hang", f"{job.host[0]} did not end within {timeout:g} s")
+    elif outcome.returncode != 0:
+        done = any(r.get("done") for r in outcome.records)
+        result.add(
+            "abnormal exit", f"{job.host[0]}: {_exit_text(outcome.returncode)}{' after the run' if done else ''}"
+        )
+    result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:] if outcome.returncode else ""
+    return result
