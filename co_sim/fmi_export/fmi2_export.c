@@ -766,6 +766,8 @@ FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean 
     return fmi2OK;
 }
 
+static int refresh(Instance *c, const char *function);
+
 /* ---- the life cycle ------------------------------------------------------------------------ */
 /* A life-cycle call of the adapter with no arguments (or setup_experiment's three doubles). */
 static fmi2Status call_adapter(Instance *c, const char *function, const char *method, int with_times, double a,
@@ -802,9 +804,13 @@ FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
 FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     BEGIN("fmi2ExitInitializationMode", IN(S_INIT));
     fmi2Status s = call_adapter(c, "fmi2ExitInitializationMode", "exit_initialization_mode", 0, 0.0, 0.0, 0.0);
-    if (s <= fmi2Warning) c->state = S_STEP_COMPLETE;
-    else if (s == fmi2Discard) c->state = S_ERROR, s = fmi2Error;
-    return s;
+    if (s == fmi2Discard) c->state = S_ERROR, s = fmi2Error;
+    if (s > fmi2Warning) return s;
+    c->state = S_STEP_COMPLETE;
+    /* the outputs of the initial state at once (a discard, e.g. for a non-finite input, leaves them
+     * to the next fmi2GetReal, which says so) */
+    int code = refresh(c, "fmi2ExitInitializationMode");
+    return (code == A_OK || code == A_WARNING || code == A_DISCARD) ? s : settle(c, code);
 }
 
 FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component component) {

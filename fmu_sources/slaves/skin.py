@@ -3,28 +3,27 @@
 A concrete slave says which core it wraps (``declarations()`` and ``make_core(params)``); the skin
 maps the declared variables to FMI scalar variables and forwards the FMI calls:
 
-* value references: inputs first, then outputs, then parameters, so the inputs and the outputs are
-  two contiguous slices of one float array (no lookup by name, no allocation in doStep);
-* outputs are a function of the state and the *current* inputs, recomputed lazily by ``getReal``
-  after any ``setReal`` or ``doStep`` (direct feedthrough where the core has it);
-* ``exitInitializationMode`` builds the core from the parameters; ``doStep(t, h)`` advances it with
-  the inputs held over [t, t + h];
-* in Initialization Mode the outputs are already computed (``initial="calculated"``): ``getReal``
-  builds a provisional core from the parameters and inputs set so far (silently: a bad parameter
-  is reported at ``exitInitializationMode``), so a host that propagates values before leaving
-  Initialization Mode (fmpy's container, SSP hosts) sees consistent outputs, not start values;
+* value references: inputs first, then outputs, then parameters, in one float64 array (``_real``)
+  that the FMI layer (``co_sim/fmi_export``) reads and writes directly: Real inputs are written
+  into it, outputs read from it, with no Python call and no allocation;
+* the layer calls the ``fmi_*`` methods (through :mod:`fmu_sources.slaves.export_adapter`) and
+  gets its codes back: ``fmi_refresh`` computes the outputs for the state and the *current*
+  inputs (direct feedthrough where the core has it), ``fmi_do_step(t, h)`` advances the core with
+  the inputs held over [t, t + h] (discard when the core refused before any change, "step failed"
+  when it failed midway), ``fmi_set_values`` stores parameters and, after initialization, checks a
+  tunable one at once (refused: error, the old value kept);
+* ``exitInitializationMode`` builds the core from the parameters; a bad one (a non-finite Real
+  among them) is logged with status fmi2Error, naming the variable and its value;
+* in Initialization Mode the outputs are already computed (``initial="calculated"``): a provisional
+  core is built from the parameters and inputs set so far (silently: a bad parameter is reported
+  at ``exitInitializationMode``), so a host that propagates values before leaving Initialization
+  Mode (fmpy's container, SSP hosts) sees consistent outputs, not start values;
 * ``canGetAndSetFMUstate``: the state is the core's full internal state plus every variable value,
   as JSON-able lists (serialisable with no pickle).
 
-Errors. No callback raises: a bad parameter is logged with status fmi2Error at
-exitInitializationMode (naming the variable and its value, a non-finite Real among them); a NaN/inf
-input is logged at the doStep that would use it, which is refused (the instance is unchanged and
-steps again once its inputs are finite); outputs keep their last finite values.
-
-The FMI export layer (``co_sim/fmi_export``, through ``export_adapter``) calls the ``fmi_*`` methods:
-it writes Real inputs straight into the value array (``fmi_values``) and answers with the codes
-of :mod:`fmu_sources.slaves.export_adapter` (a doStep refused before any change is "discard", one
-that failed midway "step failed", a refused tunable value "error" with the old value kept).
+The checks of inputs and outputs (finite, else the step refused or the last outputs kept) are the
+FMI layer's, in C, before and after these calls. pythonfmu's slave API (``get_real``, ``do_step``,
+...) stays, on the same methods, for a Python host of the slave object itself.
 """
 
 from __future__ import annotations
@@ -94,18 +93,10 @@ class CoreSlave(Fmi2Slave):
                 self._other[vr] = start
         self._inputs = self._real[: self._n_in]
         self._outputs = self._real[self._n_in : self._n_in + self._n_out]
-        self._scratch = np.zeros(self._n_out)
-        self._input_vrs = list(range(self._n_in))
-        self._output_vrs = list(range(self._n_in, self._n_in + self._n_out))
         self._time = 0.0
         self._core = None
         self._failed = ""  # sticky: bad parameters, a failed step
-        self._output_problem = ""  # transient: the outputs cannot be computed for the current inputs
-        self._stale = True
-        self._params_changed = False
-        self._inputs_checked = False
         self._initializing = False  # between enterInitializationMode and exitInitializationMode
-        self._step_failed = False  # the last doStep failed after changing the state
         for vr, (name, kind, c, desc) in enumerate(zip(names, kinds, causal, descs)):
             self._register(vr, name, kind, c, desc)
 
@@ -166,16 +157,11 @@ class CoreSlave(Fmi2Slave):
         except ValueError as err:
             self._core = None
             self._failed = f"bad parameter: {err}"
-            self.log(f"{self._failed}", Fmi2Status.error)
-        except Exception as err:  # never let an exception reach pythonfmu (see module docstring)
+            self.log(self._failed, Fmi2Status.error)
+        except Exception as err:  # any other failure is reported the same way, naming it
             self._core = None
             self._failed = f"could not build the model: {type(err).__name__}: {err}"
-            self.log(f"{self._failed}", Fmi2Status.error)
-        self._stale = True
-
-    def enter_initialization_mode(self):
-        self._initializing = True
-        self._stale = True
+            self.log(self._failed, Fmi2Status.error)
 
     def _provisional_core(self) -> bool:
         """Initialization Mode: a core from the values set so far, for the outputs only (no log)."""
@@ -185,158 +171,25 @@ class CoreSlave(Fmi2Slave):
             self._core = None
         return self._core is not None
 
-    def exit_initialization_mode(self):
-        self._initializing = False
-        self._build_core()
-        self._params_changed = False
-        self._refresh_outputs()
-
-    def _input_problem(self) -> str:
-        """A message naming the first non-finite input, or '' when all are finite."""
-        u = self._inputs
-        if math.isfinite(u.dot(u)) or np.isfinite(u).all():  # the dot product: fast path, no warning
-            return ""
-        i = int(np.flatnonzero(~np.isfinite(u))[0])
-        return f"input {self._names[i]} = {float(u[i])!r} is not finite"
-
-    def _refresh_outputs(self) -> None:
-        """Recompute the outputs for the current state and inputs; on a problem keep the last ones."""
-        self._stale = False
-        self._output_problem = ""
-        if self._core is None and not (self._initializing and not self._failed and self._provisional_core()):
-            return
-        problem = self._input_problem()
-        if problem:
-            self._output_problem = problem
-            return
-        self._inputs_checked = True
-        try:
-            self._core.outputs(self._time, self._inputs, self._scratch)
-        except Exception as err:
-            self._output_problem = f"outputs cannot be computed at t = {self._time}: {type(err).__name__}: {err}"
-            return
-        out = self._scratch
-        if not (math.isfinite(out.dot(out)) or np.isfinite(out).all()):
-            i = int(np.flatnonzero(~np.isfinite(out))[0])
-            name = self._names[self._n_in + i]
-            self._output_problem = f"output {name} would be {float(out[i])!r} at t = {self._time}"
-            return
-        self._outputs[:] = out
-
     def _fail(self, message: str) -> None:
         self._failed = message
-        self.log(f"{message}", Fmi2Status.error)
-
-    # -- FMI calls --------------------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time, tolerance):
-        self._time = float(start_time)
-
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._params_changed:
-            self._retune()
-        if self._core is None or self._failed:
-            self.log(f"doStep at t = {current_time} refused: {self._failed}", Fmi2Status.error)
-            return False
-        if self._stale:
-            self._refresh_outputs()
-        if self._output_problem:
-            self.log(f"doStep at t = {current_time}: {self._output_problem}", Fmi2Status.error)
-            return False
-        if not self._inputs_checked:  # inputs set since the outputs were computed (no feedthrough)
-            problem = self._input_problem()
-            if problem:
-                self.log(f"doStep at t = {current_time}: {problem}", Fmi2Status.error)
-                return False
-            self._inputs_checked = True
-        if not (step_size > 0.0 and math.isfinite(step_size)):
-            self.log(f"doStep step size {step_size!r} must be > 0", Fmi2Status.error)
-            return False
-        self._step_failed = True  # until the core returns: an exception leaves it half-stepped
-        try:
-            self._core.step(current_time, step_size, self._inputs)
-        except ValueError as err:  # refused by the core before any change (e.g. too many sub-steps)
-            self._step_failed = False
-            self.log(f"doStep at t = {current_time} refused: {err}", Fmi2Status.error)
-            return False
-        except Exception as err:
-            self._fail(f"doStep at t = {current_time} failed: {type(err).__name__}: {err}")
-            return False
-        self._step_failed = False
-        self._time = current_time + step_size
-        self._stale = True
-        return True
-
-    def _retune(self) -> None:
-        self._params_changed = False
-        if self._core is None:
-            return
-        state = self._core.get_state()
-        self._build_core()
-        if self._core is not None:
-            self._core.set_state(state)
-
-    def get_real(self, vrs):
-        if self._stale:
-            self._refresh_outputs()
-        if vrs == self._output_vrs:  # the usual batched call: all outputs in order
-            return self._outputs.tolist()
-        real = self._real
-        return [real[vr] for vr in vrs]
-
-    def set_real(self, vrs, values):
-        if vrs == self._input_vrs:  # the usual batched call: all inputs in order
-            self._inputs[:] = values
-            self._inputs_checked = False
-            self._stale = self._stale or self.feedthrough
-            return
-        real = self._real
-        first_param = self._n_in + self._n_out
-        for vr, value in zip(vrs, values):
-            real[vr] = value
-            if vr >= first_param:
-                self._params_changed = self._core is not None
-                if self._initializing:
-                    self._core = None  # provisional: rebuilt from the new values when read
-        self._inputs_checked = False
-        self._stale = True
-
-    def _get_other(self, vrs, default):
-        other = self._other
-        return [other.get(vr, default) for vr in vrs]
-
-    def _set_other(self, vrs, values) -> None:
-        for vr, value in zip(vrs, values):
-            self._other[vr] = value
-        self._params_changed = self._core is not None
-        if self._initializing:
-            self._core = None  # provisional: rebuilt from the new values when read
-        self._stale = True
-
-    def get_integer(self, vrs):
-        return [int(v) for v in self._get_other(vrs, 0)]
-
-    def get_boolean(self, vrs):
-        return [bool(v) for v in self._get_other(vrs, False)]
-
-    def get_string(self, vrs):
-        return [str(v) for v in self._get_other(vrs, "")]
-
-    def set_integer(self, vrs, values):
-        self._set_other(vrs, [int(v) for v in values])
-
-    def set_boolean(self, vrs, values):
-        self._set_other(vrs, [bool(v) for v in values])
-
-    def set_string(self, vrs, values):
-        self._set_other(vrs, [str(v) for v in values])
-
-    # -- the FMI export layer's calls (fmu_sources.slaves.export_adapter) ------------------------
-    def fmi_values(self) -> np.ndarray:
-        """The float64 array of every Real value, indexed by value reference (written by the C layer)."""
-        return self._real
+        self.log(message, Fmi2Status.error)
 
     def _code(self, code: int) -> int:
         return code | MESSAGES if self.log_queue else code
+
+    def _store(self, kind: str, vrs: list[int], values: list) -> None:
+        if kind == "R":
+            self._real[vrs] = values
+        else:
+            convert = {"I": int, "B": bool, "S": str}[kind]
+            for vr, value in zip(vrs, values):
+                self._other[vr] = convert(value)
+
+    # -- the calls of the FMI export layer (fmu_sources.slaves.export_adapter) -----------------------
+    def fmi_values(self) -> np.ndarray:
+        """The float64 array of every Real value, indexed by value reference (written by the C layer)."""
+        return self._real
 
     def fmi_refresh(self, inputs_changed: int) -> int:
         """Outputs for the current state and inputs, written into the value array.
@@ -354,7 +207,6 @@ class CoreSlave(Fmi2Slave):
         except Exception as err:
             self.log(f"outputs at t = {self._time}: {type(err).__name__}: {err}", Fmi2Status.error)
             return self._code(DISCARD)
-        self._stale = False
         return MESSAGES if self.log_queue else OK
 
     def fmi_do_step(self, t: float, h: float, inputs_changed: int) -> int:
@@ -365,10 +217,9 @@ class CoreSlave(Fmi2Slave):
         C layer serves the next getReal from the value array.
         """
         core = self._core
-        if core is None or self._failed or self._params_changed:
-            if self.do_step(t, h):  # the general path: retune, or refuse naming the problem
-                return self._code(OK)
-            return self._code(STEP_FAILED if self._step_failed else DISCARD)
+        if core is None or self._failed:
+            self.log(f"doStep at t = {t} refused: {self._failed or 'not initialized'}", Fmi2Status.error)
+            return self._code(DISCARD)
         try:
             core.step(t, h, self._inputs)
         except ValueError as err:  # refused by the core before any change (e.g. too many sub-steps)
@@ -378,7 +229,6 @@ class CoreSlave(Fmi2Slave):
             self._fail(f"doStep at t = {t} failed: {type(err).__name__}: {err}")
             return self._code(STEP_FAILED)
         self._time = t + h
-        self._stale = True
         if not self.feedthrough:
             try:
                 core.outputs(self._time, self._inputs, self._outputs)
@@ -392,36 +242,77 @@ class CoreSlave(Fmi2Slave):
         return self._code(ERROR if self._failed else OK)
 
     def fmi_set_values(self, kind: str, vrs: list[int], values: list) -> int:
-        """Parameters (or non-Real values); after initialization a tunable one is checked at once.
-
-        A value the core refuses is answered with error, naming it, and the old values are kept.
-        """
+        """Parameters (or non-Real values). Before the model exists they are stored (and checked at
+        exitInitializationMode); after, a tunable value is checked at once by rebuilding the core
+        with its state: a value the core refuses is answered with error, naming it, and the old
+        values are kept."""
         if self._core is None or self._initializing:
-            setter = {"R": self.set_real, "I": self.set_integer, "B": self.set_boolean, "S": self.set_string}[kind]
-            setter(vrs, values)
+            self._store(kind, vrs, values)
+            if self._initializing:
+                self._core = None  # the provisional core is rebuilt from the new values when read
             return self._code(OK)
         old_real, old_other = self._real.copy(), dict(self._other)
-        if kind == "R":
-            self._real[vrs] = values
-        else:
-            convert = {"I": int, "B": bool, "S": str}[kind]
-            for vr, value in zip(vrs, values):
-                self._other[vr] = convert(value)
-        state = self._core.get_state()
-        problem = self._non_finite_parameter()
+        self._store(kind, vrs, values)
         try:
+            problem = self._non_finite_parameter()
             if problem:
                 raise ValueError(problem)
             core = self.make_core(self.parameters())
-            core.set_state(state)
+            core.set_state(self._core.get_state())
         except Exception as err:
             self._real[:] = old_real
             self._other = old_other
             self.log(f"setReal refused, old value kept: {err}", Fmi2Status.error)
             return self._code(ERROR)
         self._core = core
-        self._stale = True
         return self._code(OK)
+
+    # -- pythonfmu's slave API, on the same mechanism (a Python host of the slave object itself) -----
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._time = float(start_time)
+
+    def enter_initialization_mode(self):
+        self._initializing = True
+
+    def exit_initialization_mode(self):
+        self._initializing = False
+        self._build_core()
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        return self.fmi_do_step(current_time, step_size, 1) & 0xFF == OK
+
+    def get_real(self, vrs):
+        self.fmi_refresh(1)
+        real = self._real
+        return [float(real[vr]) for vr in vrs]
+
+    def set_real(self, vrs, values):
+        if all(vr < self._n_in for vr in vrs):
+            self._store("R", list(vrs), list(values))
+        else:
+            self.fmi_set_values("R", list(vrs), list(values))
+
+    def _get_other(self, vrs, default):
+        other = self._other
+        return [other.get(vr, default) for vr in vrs]
+
+    def get_integer(self, vrs):
+        return [int(v) for v in self._get_other(vrs, 0)]
+
+    def get_boolean(self, vrs):
+        return [bool(v) for v in self._get_other(vrs, False)]
+
+    def get_string(self, vrs):
+        return [str(v) for v in self._get_other(vrs, "")]
+
+    def set_integer(self, vrs, values):
+        self.fmi_set_values("I", list(vrs), list(values))
+
+    def set_boolean(self, vrs, values):
+        self.fmi_set_values("B", list(vrs), list(values))
+
+    def set_string(self, vrs, values):
+        self.fmi_set_values("S", list(vrs), list(values))
 
     # -- FMU state ------------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict:
@@ -431,7 +322,6 @@ class CoreSlave(Fmi2Slave):
             "other": {str(k): v for k, v in self._other.items()},
             "core": None if self._core is None else list(self._core.get_state()),
             "failed": self._failed,
-            "params_changed": self._params_changed,
         }
 
     def _set_fmu_state(self, state: dict) -> None:
@@ -439,7 +329,6 @@ class CoreSlave(Fmi2Slave):
         self._real[:] = state["real"]
         self._other = {int(k): v for k, v in state["other"].items()}
         self._failed = state["failed"]
-        self._params_changed = bool(state["params_changed"])
         if state["core"] is None:
             self._core = None
         else:
@@ -447,7 +336,6 @@ class CoreSlave(Fmi2Slave):
                 self._build_core()
             if self._core is not None:
                 self._core.set_state(state["core"])
-        self._stale = True
 
     # -- modelDescription -----------------------------------------------------------------------
     def to_xml(self, model_options=None) -> Element:
