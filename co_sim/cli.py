@@ -192,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, what, default in (
         ("export-ssp", "an SSP 1.0 package", "build/ssp/SCENARIO.ssp"),
-        ("export-fmu", "one system FMU (fmpy's container FMU)", "build/fmus/SCENARIO.fmu"),
+        ("export-fmu", "one system FMU (fmpy's container FMU)", "build/system/SCENARIO.fmu"),
     ):
         export = sub.add_parser(name, help=f"one scheme of a scenario as {what}: {default}")
         export.add_argument("scenario", help="a shipped scenario (paper-bounded, ...) or a scenario TOML file")

@@ -8,7 +8,7 @@ three component FMUs unpacked under ``resources/``. It exposes
 * every parameter of every component, named the same way, with the scenario's value (scheme
   overrides applied) as start value: ``fmpy simulate --start-values Controller.K_d[1] 300`` works.
 
-So ``fmpy simulate build/fmus/<scenario>.fmu --output-interval 0.001`` reproduces the scenario.
+So ``fmpy simulate build/system/<scenario>.fmu --output-interval 0.001`` reproduces the scenario.
 
 Ordering. After each doStep the container copies the connections one after the other (get the
 source, set the target). The export lists the connections from the components without direct
@@ -44,7 +44,7 @@ from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescrip
 from co_sim.ssp import FmuInterface, _literal, prepare_export
 from co_sim.system import System
 
-DEFAULT_OUT = Path("build") / "fmus"
+DEFAULT_OUT = Path("build") / "system"  # beside build/fmus, not in it: those are the component FMUs
 CONTAINER_CONFIG = "resources/container.json"
 #: FMI 2 type names -> the container's (FMI 3) names; the mapping fmpy applies to its own variables
 FMI3_TYPE = {"Real": "Float64", "Integer": "Int32"}
@@ -220,8 +220,8 @@ def export_fmu(
     fmu_dir: str | Path = "build/fmus",
     overrides: dict[str, object] | None = None,
 ) -> Path:
-    """Build what is missing, then write ``build/fmus/<scenario>.fmu`` (``<scenario>-<scheme>.fmu``
+    """Build what is missing, then write ``build/system/<scenario>.fmu`` (``<scenario>-<scheme>.fmu``
     for a scheme other than the default one); returns its path."""
     _, _, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides)
-    out = Path(fmu_dir) / f"{stem}.fmu" if out is None else out
+    out = DEFAULT_OUT / f"{stem}.fmu" if out is None else out
     return write_system_fmu(system, out, stem, fmu_dir)

@@ -41,7 +41,7 @@ from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 SCENARIO = "paper-bounded"
 SSP = ROOT / "build" / "ssp" / f"{SCENARIO}.ssp"
-SYSTEM_FMU = FMU_DIR / f"{SCENARIO}.fmu"
+SYSTEM_FMU = ROOT / "build" / "system" / f"{SCENARIO}.fmu"
 FMPY = str(Path(sys.executable).parent / "fmpy")
 #: a sitecustomize that hides the packages named in DMPCOSIM_HIDE, as if they were not installed
 HIDE_SHIM = """
