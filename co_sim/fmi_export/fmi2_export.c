@@ -194,13 +194,18 @@ static const char *category_of(fmi2Status status) {
     }
 }
 
+/* Format a message into ``text`` (MESSAGE_CHARS) and send it to the host's logger. */
+static void vlog(Instance *c, fmi2Status status, char *text, const char *fmt, va_list ap) {
+    vsnprintf(text, MESSAGE_CHARS, fmt, ap);
+    emit(c, status, category_of(status), text);
+}
+
 static void logf_(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[MESSAGE_CHARS];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
+    vlog(c, status, text, fmt, ap);
     va_end(ap);
-    emit(c, status, category_of(status), text);
 }
 
 /* fmi2Instantiate failed: the host's logger, and stderr too (hosts that drop messages of an
@@ -209,9 +214,8 @@ static void instantiate_failed(Instance *probe, const char *fmt, ...) {
     char text[MESSAGE_CHARS];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
+    vlog(probe, fmi2Error, text, fmt, ap);
     va_end(ap);
-    emit(probe, fmi2Error, "logStatusError", text);
     fprintf(stderr, "dmp-cosim FMU %s: %s\n", probe->name ? probe->name : "", text);
     fflush(stderr);
 }
@@ -221,9 +225,8 @@ static fmi2Status fail(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[MESSAGE_CHARS];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
+    vlog(c, status, text, fmt, ap);
     va_end(ap);
-    emit(c, status, category_of(status), text);
     if (status == fmi2Error && c->state != S_FATAL) c->state = S_ERROR;
     if (status == fmi2Fatal) c->state = S_FATAL;
     return status;
