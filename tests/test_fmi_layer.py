@@ -268,3 +268,79 @@ def test_fmpy_simulate_fmu_raises_on_a_bad_start_value_and_takes_an_input_start_
     rows = fmpy.simulate_fmu(str(fmus["CoupledDmp"].path), start_values={"p[1]": 0.1}, stop_time=0.01,
                              output_interval=1e-3)  # fmt: skip
     assert len(rows) == 11 and np.isfinite(rows["e[1]"]).all()
+
+
+_FAULTY_SLAVE = '''from fmu_sources.declarations import real
+from fmu_sources.slaves.skin import CoreSlave
+
+
+class _Core:
+    def __init__(self):
+        self.steps = 0
+
+    def outputs(self, t, u, y):
+        y[0] = 2.0 * u[0]
+
+    def step(self, t, h, u):
+        self.steps += 1
+        if u[0] > 1.0:
+            raise RuntimeError("the core broke down at u = %g" % u[0])
+
+    def get_state(self):
+        return [self.steps]
+
+    def set_state(self, state):
+        self.steps = int(state[0])
+
+
+class Faulty(CoreSlave):
+    """A core that raises from its step when its input exceeds 1 (dmp-cosim's FMI layer tests)."""
+
+    def declarations(self):
+        return [real("u", "input", "input"), real("y", "output", "2 u")]
+
+    def make_core(self, params):
+        return _Core()
+'''
+
+
+def test_a_python_exception_in_doStep_is_a_discard_with_its_message_and_the_instance_stays_usable(tmp_path):
+    from co_sim.fmu_build import ROOT, compile_export_layer, package_fmu
+
+    script = tmp_path / "faulty.py"
+    script.write_text(_FAULTY_SLAVE)
+    binary = compile_export_layer(tmp_path / "layer.so")
+    fmu = ExtractedFmu(package_fmu(script, "Faulty", [ROOT / "fmu_sources"], tmp_path / "Faulty.fmu", binary))
+    inst = Raw(fmu)
+    try:
+        inst.init()
+        assert inst.set_real(["u"], [0.5]) == OK and inst.step(0.0) == OK
+        state = ctypes.c_void_p()
+        assert inst.call("fmi2GetFMUstate", ctypes.byref(state)) == OK
+        assert inst.set_real(["u"], [2.0]) == OK
+        assert inst.step(H) == DISCARD
+        assert "RuntimeError: the core broke down at u = 2" in inst.errors()[-1]
+        assert inst.step(H) == ERROR  # stepFailed: no further step ...
+        assert inst.errors()[-1] == "fmi2DoStep: not allowed in state stepFailed"
+        assert inst.get_real(["y"]) == (OK, [4.0])  # ... but the values can be read
+        assert inst.call("fmi2SetFMUstate", state) == OK  # and the state before the failure restored
+        assert inst.set_real(["u"], [0.25]) == OK and inst.step(H) == OK
+        assert inst.get_real(["y"]) == (OK, [0.5])
+        assert inst.call("fmi2Reset") == OK
+        inst.init()
+        assert inst.step(0.0) == OK
+    finally:
+        inst.free()
+        fmu.cleanup()
+
+
+def test_the_build_without_a_c_compiler_says_what_to_install(monkeypatch):
+    import shutil
+
+    from co_sim import fmu_build
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    with pytest.raises(
+        ValueError, match=r"needs a C compiler .* install gcc or clang \(Debian/Ubuntu: apt-get install gcc\)"
+    ):
+        fmu_build.c_compiler()
