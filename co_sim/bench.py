@@ -111,7 +111,7 @@ class _NoOpCore:
 
 
 class {name}(CoreSlave):
-    \"\"\"The project's skin over a core that computes nothing (dmp-cosim bench fmu).\"\"\"
+    \"\"\"The project's skin over a core that computes nothing: the skin's own cost (dmp-cosim bench fmu).\"\"\"
 
     def declarations(self):
         return [vector("u", "input", {n_in}, "input"), vector("y", "output", {n_out}, "output")]
@@ -177,22 +177,6 @@ def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000, kind: str
             fmu.cleanup()
 
 
-class _NoOpCore:
-    """A core that computes nothing: under the project's skin it leaves the skin's own cost."""
-
-    def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        pass
-
-    def step(self, t: float, h: float, u: np.ndarray) -> None:
-        pass
-
-    def get_state(self) -> list[float]:
-        return []
-
-    def set_state(self, state) -> None:
-        pass
-
-
 def bench_skin(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
     """Microseconds per step of the project's FMU skin over a no-op core, in Python, called as the
     FMI layer calls it (``fmi_refresh`` after new inputs, ``fmi_do_step``) but without FMI.
@@ -201,19 +185,9 @@ def bench_skin(n_inputs: int, n_outputs: int, steps: int = 5000) -> float:
     ``layer+skin`` less this) and the core's own time to get an FMU's time, give or take the few
     microseconds the three cost more when they run interleaved.
     """
-    from fmu_sources.declarations import vector
-    from fmu_sources.slaves.skin import CoreSlave
-
-    class NoOpSkin(CoreSlave):
-        """The project's skin over a core that computes nothing (dmp-cosim bench fmu)."""
-
-        def declarations(self):
-            return [vector("u", "input", n_inputs, "input"), vector("y", "output", n_outputs, "output")]
-
-        def make_core(self, params: dict):
-            return _NoOpCore()
-
-    slave = NoOpSkin(instance_name="skin")
+    namespace: dict = {}
+    exec(_NO_OP_SKIN.format(name="NoOpSkin", n_in=n_inputs, n_out=n_outputs), namespace)  # the FMU's slave
+    slave = namespace["NoOpSkin"](instance_name="skin")
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     refresh, do_step = slave.fmi_refresh, slave.fmi_do_step

@@ -57,15 +57,12 @@ static struct {
     PyObject *(*ImportModule)(const char *);
     PyObject *(*GetAttrString)(PyObject *, const char *);
     PyObject *(*CallFunction)(PyObject *, const char *, ...);
-    PyObject *(*CallObject)(PyObject *, PyObject *);
     PyObject *(*CallMethod)(PyObject *, const char *, const char *, ...);
-    PyObject *(*BuildValue)(const char *, ...);
     long (*LongAsLong)(PyObject *);
     long long (*LongAsLongLong)(PyObject *);
     PyObject *(*ErrOccurred)(void);
     void (*ErrFetch)(PyObject **, PyObject **, PyObject **);
     void (*ErrClear)(void);
-    void (*IncRef)(PyObject *);
     void (*DecRef)(PyObject *);
     PyObject *(*ObjectStr)(PyObject *);
     const char *(*UnicodeAsUTF8)(PyObject *);
@@ -371,15 +368,12 @@ static int bind_python(void *lib, char *why, size_t why_size) {
     LOOKUP(ImportModule, "PyImport_ImportModule", 1);
     LOOKUP(GetAttrString, "PyObject_GetAttrString", 1);
     LOOKUP(CallFunction, "PyObject_CallFunction", 1);
-    LOOKUP(CallObject, "PyObject_CallObject", 1);
     LOOKUP(CallMethod, "PyObject_CallMethod", 1);
-    LOOKUP(BuildValue, "Py_BuildValue", 1);
     LOOKUP(LongAsLong, "PyLong_AsLong", 1);
     LOOKUP(LongAsLongLong, "PyLong_AsLongLong", 1);
     LOOKUP(ErrOccurred, "PyErr_Occurred", 1);
     LOOKUP(ErrFetch, "PyErr_Fetch", 1);
     LOOKUP(ErrClear, "PyErr_Clear", 1);
-    LOOKUP(IncRef, "Py_IncRef", 1);
     LOOKUP(DecRef, "Py_DecRef", 1);
     LOOKUP(ObjectStr, "PyObject_Str", 1);
     LOOKUP(UnicodeAsUTF8, "PyUnicode_AsUTF8", 1);
@@ -697,8 +691,8 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         PyObject *adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
         PyObject *factory = adapter_module ? py.GetAttrString(adapter_module, "instantiate") : NULL;
         if (factory)
-            c->adapter = py.CallFunction(factory, "sssssii", folder, cfg.module, cfg.class_name, instanceName,
-                                         cfg.guid, visible != 0, loggingOn != 0);
+            c->adapter = py.CallFunction(factory, "ssssi", folder, c->config.module, c->config.class_name,
+                                         instanceName, visible != 0);
         if (!c->adapter) {
             exception_text(why, sizeof why);
             instantiate_failed(c, "%s: the Python slave %s.%s could not be made: %s", F, c->config.module,

@@ -28,9 +28,7 @@ MESSAGES = 0x100
 ERROR_STATUS = 3  # fmi2Error, for log messages
 
 
-def instantiate(
-    resources: str, module: str, class_name: str, instance_name: str, guid: str, visible: int, logging_on: int
-) -> Adapter:
+def instantiate(resources: str, module: str, class_name: str, instance_name: str, visible: int) -> Adapter:
     """fmi2Instantiate: import the FMU's generated module from ``resources`` and wrap its slave class.
 
     An exception here (a missing package, a bad URDF) makes fmi2Instantiate log it and return NULL.
@@ -197,7 +195,7 @@ class _ValueCopy:
         size = max([var.value_reference for var in slave.vars.values()], default=-1) + 1
         self.values = np.zeros(max(size, 1))
         self._real = [var.value_reference for var in real]
-        self._outputs = [var.value_reference for var in real if var.causality.name != "input"]
+        self._from_slave = [var.value_reference for var in real if var.causality.name != "input"]
         self._inputs = [var.value_reference for var in real if var.causality.name == "input"]
         self._settable = [
             var.value_reference for var in real if var.causality.name in ("input", "parameter") and var.setter
@@ -207,9 +205,9 @@ class _ValueCopy:
 
     def pull(self) -> None:
         """The slave's outputs and parameters into the array (the inputs are the C layer's)."""
-        if self._outputs:
-            values, got = self.values, self._slave.get_real(self._outputs)
-            for vr, value in zip(self._outputs, got):
+        if self._from_slave:
+            values, got = self.values, self._slave.get_real(self._from_slave)
+            for vr, value in zip(self._from_slave, got):
                 values[vr] = value
 
     def push_inputs(self) -> None:
