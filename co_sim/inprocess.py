@@ -66,18 +66,57 @@ def _block(array: np.ndarray, index: list[int]) -> np.ndarray:
     return array[lo : lo + len(index)]
 
 
+class InProcessSystem:
+    """``system``'s cores wired together, advanced one communication step at a time.
+
+    :meth:`outputs` at t (state-only components first, then the feedthrough ones), then
+    :meth:`step` over [t, t + h]: the ordering of ``co_sim.master``. :meth:`get_state` and
+    :meth:`set_state` hold every core's state, so a step can be repeated from the same point
+    (what a linearisation of the one-step map needs, ``co_sim.loop_modes``).
+    """
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+        self.nodes = {c.name: _Node(c.name, c.fmu, c.parameters) for c in system.components}
+        nodes = self.nodes
+        for connection in system.connections:
+            (sc, sv), (dc, dv) = connection.endpoints()
+            src, dst = nodes[sc], nodes[dc]
+            s_idx = [src.output_names.index(n) for n in expand_names(sv, src.output_names, sc)]
+            d_idx = [dst.input_names.index(n) for n in expand_names(dv, dst.input_names, dc)]
+            dst.wires.append((_block(src.y, s_idx), _block(dst.u, d_idx)))
+        self.order = list(nodes.values())
+        self._free = [n for n in self.order if not n.feedthrough]
+        self._feed = [n for n in self.order if n.feedthrough]  # the shipped systems have no chains among these
+
+    def outputs(self, t: float) -> None:
+        """Every component's outputs at t, inputs pulled from the connections."""
+        for n in self._free:
+            n.core.outputs(t, n.u, n.y)
+        for n in self._feed:
+            n.pull()
+            n.core.outputs(t, n.u, n.y)
+
+    def step(self, t: float, h: float) -> None:
+        """Advance every component over [t, t + h] (after :meth:`outputs` at t)."""
+        for n in self._free:
+            n.pull()
+        for n in self.order:
+            n.core.step(t, h, n.u)
+
+    def get_state(self) -> dict[str, list[float]]:
+        """{component: its core's state} (the components with a state)."""
+        return {n.name: n.core.get_state() for n in self.order if hasattr(n.core, "get_state")}
+
+    def set_state(self, state: dict[str, list[float]]) -> None:
+        for name, values in state.items():
+            self.nodes[name].core.set_state(values)
+
+
 def simulate_in_process(system: System) -> Results:
     """Co-simulate ``system`` with the cores directly (no FMI)."""
-    nodes = {c.name: _Node(c.name, c.fmu, c.parameters) for c in system.components}
-    for connection in system.connections:
-        (sc, sv), (dc, dv) = connection.endpoints()
-        src, dst = nodes[sc], nodes[dc]
-        s_idx = [src.output_names.index(n) for n in expand_names(sv, src.output_names, sc)]
-        d_idx = [dst.input_names.index(n) for n in expand_names(dv, dst.input_names, dc)]
-        dst.wires.append((_block(src.y, s_idx), _block(dst.u, d_idx)))
-    order = list(nodes.values())
-    free = [n for n in order if not n.feedthrough]
-    feed = [n for n in order if n.feedthrough]  # the shipped systems have no chains among these
+    run = InProcessSystem(system)
+    order = run.order
     h = system.step_size
     steps = int(round(system.stop_time / h))
     names = ["time"] + [f"{n.name}.{v}" for n in order for v in n.output_names]
@@ -88,18 +127,11 @@ def simulate_in_process(system: System) -> Results:
         col += n.y.size
     for k in range(steps + 1):
         t = k * h
-        for n in free:
-            n.core.outputs(t, n.u, n.y)
-        for n in feed:
-            n.pull()
-            n.core.outputs(t, n.u, n.y)
+        run.outputs(t)
         data[k, 0] = t
         for values, target in columns:
             target[k] = values
         if k == steps:
             break
-        for n in free:
-            n.pull()
-        for n in order:
-            n.core.step(t, h, n.u)
+        run.step(t, h)
     return Results(names, data)

@@ -60,8 +60,6 @@ class ArmModel:
         robot = _robot(robot)
         n = robot.nq
         pos, vel, eff = robot.position_units, robot.velocity_units, robot.effort_units
-        vs_units = set(vel)
-        vs_unit = vs_units.pop() if len(vs_units) == 1 else "1"
         return [
             real("payload_mass", "parameter", "Point mass carried at the end-effector frame origin", "kg", 0.0),
             vector("q0", "parameter", n, "Initial joint positions", start=tuple(robot.q_home), units=pos),
@@ -82,12 +80,14 @@ class ArmModel:
                 start=0.0,
                 units=eff,
             ),
-            real(
+            vector(
                 "coulomb_velocity",
                 "parameter",
-                "Velocity scale v_s of the tanh-smoothed Coulomb friction (|qd| >> v_s: full f_c)",
-                vs_unit,
-                0.01,
+                n,
+                "Velocity scale v_s of each joint's tanh-smoothed Coulomb friction (|qd| >> v_s: full f_c; "
+                "f_c / v_s is its slope at rest)",
+                start=0.01,
+                units=vel,
             ),
             real("h_max", "parameter", "Largest internal RK4 sub-step of the plant solver (>= 1e-6 s)", "s", 1e-3),
             vector(
@@ -127,7 +127,7 @@ class ArmModel:
         qd0 = _vec("qd0", get("qd0"), n)
         self.viscous_friction = _vec("viscous_friction", get("viscous_friction"), n, minimum=0.0)
         self.coulomb_friction = _vec("coulomb_friction", get("coulomb_friction"), n, minimum=0.0)
-        self.coulomb_velocity = _scalar("coulomb_velocity", get("coulomb_velocity"), minimum=0.0, strict=True)
+        self.coulomb_velocity = _vec("coulomb_velocity", get("coulomb_velocity"), n, minimum=0.0, strict=True)
         self.h_max = _scalar("h_max", get("h_max"), minimum=MIN_H_MAX)
         self.q0, self.qd0 = q0, qd0
 
@@ -317,16 +317,19 @@ def _scalar(name: str, value, minimum: float, strict: bool = False) -> float:
     return v
 
 
-def _vec(name: str, value, size: int, minimum: float | None = None) -> np.ndarray:
+def _vec(name: str, value, size: int, minimum: float | None = None, strict: bool = False) -> np.ndarray:
+    """``size`` finite numbers (one number: the same for every element), each >= (or >) ``minimum``."""
     try:
         arr = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
+    if arr.size == 1 and np.ndim(value) == 0:
+        arr = np.full(size, arr[0])
     if arr.size != size:
         raise ValueError(f"{name} must have {size} entries, got {arr.size}: {arr.tolist()!r}")
     for i, v in enumerate(arr, start=1):
         if not math.isfinite(v):
             raise ValueError(f"{name}[{i}] must be finite, got {float(v)!r}")
-        if minimum is not None and v < minimum:
-            raise ValueError(f"{name}[{i}] must be >= {minimum:g}, got {float(v)!r}")
+        if minimum is not None and (v <= minimum if strict else v < minimum):
+            raise ValueError(f"{name}[{i}] must be {'>' if strict else '>='} {minimum:g}, got {float(v)!r}")
     return arr

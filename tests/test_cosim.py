@@ -64,8 +64,13 @@ def test_experiment_human_stop_holds_the_phase_then_reaches_the_goal():
 
 
 def test_experiment_contact_apparent_stiffness_near_kp():
-    r = _run("experiment-contact", "proposed")
-    assert abs(apparent_stiffness(r) - 200.0) <= 0.3 * 200.0
+    """Compliant at K_p = 200 N/m without joint friction; the Panda's identified friction (the
+    shipped scenario) resists the push too, so the arm appears stiffer, but still compliant."""
+    scenario = load_scenario("experiment-contact")
+    frictionless = run_scheme(scenario, "proposed", FMU_DIR, overrides={"Arm.coulomb_friction": [0.0] * 7})
+    shipped = _run("experiment-contact", "proposed")
+    assert abs(apparent_stiffness(frictionless) - 200.0) <= 0.15 * 200.0
+    assert apparent_stiffness(frictionless) < apparent_stiffness(shipped) < 1.5 * 200.0
 
 
 def test_every_paper_scenario_loads_with_two_schemes_or_more():

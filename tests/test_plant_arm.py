@@ -84,14 +84,15 @@ def test_declarations_names_units_and_starts(panda, cartesian3):
     assert decl["q0"].element_starts() == pytest.approx(list(panda.q_home))
     assert decl["tau"].element_units() == ["N.m"] * 7
     assert decl["viscous_friction"].element_units() == ["N.m.s/rad"] * 7
-    assert decl["coulomb_velocity"].unit == "rad/s" and decl["coulomb_velocity"].start == 0.01
+    assert decl["coulomb_velocity"].element_units() == ["rad/s"] * 7
+    assert decl["coulomb_velocity"].element_starts() == [0.01] * 7
     assert decl["h_max"].start == 1e-3 and decl["h_max"].unit == "s"
     assert (decl["F_ext"].size, decl["p"].unit, decl["v"].unit) == (3, "m", "m/s")
     c3 = {v.name: v for v in ArmModel.declarations(cartesian3)}
     assert c3["tau"].element_units() == ["N"] * 3
     assert c3["q"].element_units() == ["m"] * 3
     assert c3["viscous_friction"].element_units() == ["N.s/m"] * 3
-    assert c3["coulomb_velocity"].unit == "m/s"
+    assert c3["coulomb_velocity"].element_units() == ["m/s"] * 3
     assert ArmModel.declarations("cartesian3") == ArmModel.declarations(cartesian3)
 
 
@@ -430,7 +431,8 @@ def test_non_finite_step_is_undone_and_reported(cartesian3):
         ({"qd0": [0.0, 0.0, math.inf]}, r"qd0\[3\] must be finite, got inf"),
         ({"viscous_friction": [0.0, -1.0, 0.0]}, r"viscous_friction\[2\] must be >= 0, got -1.0"),
         ({"coulomb_friction": [-2.0, 0.0, 0.0]}, r"coulomb_friction\[1\] must be >= 0, got -2.0"),
-        ({"coulomb_velocity": 0.0}, r"coulomb_velocity must be a finite number > 0, got 0.0"),
+        ({"coulomb_velocity": 0.0}, r"coulomb_velocity\[1\] must be > 0, got 0.0"),
+        ({"coulomb_velocity": [0.1, 0.0, 0.1]}, r"coulomb_velocity\[2\] must be > 0, got 0.0"),
         ({"h_max": 0.0}, r"h_max must be a finite number >= 1e-06, got 0.0"),
         ({"h_max": -1e-3}, r"h_max .* got -0.001"),
         ({"h_max": math.nan}, r"h_max .* got nan"),
