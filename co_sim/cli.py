@@ -94,6 +94,28 @@ def _cmd_reproduce(args) -> int:
     return 0 if result["passed"] == len(result["claims"]) else 1
 
 
+def _cmd_modes(args) -> int:
+    from co_sim.loop_modes import predicted_modes
+    from co_sim.scenarios import load_scenario
+    from co_sim.system import parse_assignment
+
+    scenario = load_scenario(args.scenario)
+    overrides = dict(parse_assignment(text) for text in args.set or [])
+    schemes = [args.scheme] if args.scheme else list(scenario.schemes)
+    for scheme in schemes:
+        system = scenario.scheme_system(scheme, overrides)
+        at = system.stop_time if args.at is None else args.at
+        modes = predicted_modes(system, at=at)
+        where = f"at t = {at:g} s (h = {system.step_size:g} s)"
+        print(f"{scenario.name} {scheme}: oscillatory modes of the linearised loop {where}")
+        for mode in modes[: args.count]:
+            envelope = f"envelope time constant {mode.time_constant_s:7.3f} s"
+            print(f"  zeta {mode.zeta:6.3f}   {mode.frequency_hz:8.3f} Hz   {envelope}")
+        if not modes:
+            print("  none that rings for longer than 0.1 s")
+    return 0
+
+
 def _cmd_sweep(args) -> int:
     from co_sim.sweep import run_sweep
 
@@ -189,6 +211,14 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built; workers must see it")
     sweep.add_argument("--no-plots", action="store_true", help="skip the plot")
     sweep.set_defaults(func=_cmd_sweep)
+
+    modes = sub.add_parser("modes", help="damping ratios and frequencies of a scenario's linearised closed loop")
+    modes.add_argument("scenario", help="a shipped scenario (paper-bounded, ...) or a scenario TOML file")
+    modes.add_argument("--scheme", default=None, help="one scheme (default: every scheme)")
+    modes.add_argument("--at", type=float, default=None, metavar="T", help="linearise at time T (default: stop time)")
+    modes.add_argument("--count", type=int, default=3, help="least-damped modes to print (default: 3)")
+    modes.add_argument("--set", action="append", metavar="Component.param=value", help="override a parameter")
+    modes.set_defaults(func=_cmd_modes)
 
     for name, what, default in (
         ("export-ssp", "an SSP 1.0 package", "build/ssp/SCENARIO.ssp"),

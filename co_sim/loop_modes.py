@@ -62,6 +62,8 @@ def _dynamic_size(core, state: list[float]) -> int:
 def one_step_jacobian(system: System, at: float | None = None) -> tuple[np.ndarray, float]:
     """(A, h): the Jacobian of the one-step map of ``system`` about its state at time ``at``
     (default: the stop time), by central differences."""
+    if at is not None and not (math.isfinite(at) and at >= 0.0):
+        raise ValueError(f"the time to linearise at must be a finite number >= 0 s, got {at!r}")
     run = InProcessSystem(system)
     h = system.step_size
     steps = int(round((system.stop_time if at is None else at) / h))

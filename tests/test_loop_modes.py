@@ -121,3 +121,23 @@ def test_friction_mapping_is_gaz_et_al_model_without_its_offset():
     mass = np.triu(mass) + np.triu(mass, 1).T
     tau_f = mass @ (with_friction[7:] - without[7:])
     np.testing.assert_allclose(tau_f, -f["coulomb_friction"] * np.tanh(qd / f["coulomb_velocity"]), atol=1e-9)
+
+
+def test_cli_modes_prints_the_least_damped_mode(study, capsys):
+    from co_sim.cli import main
+
+    args = [
+        "modes",
+        "experiment-contact",
+        "--scheme",
+        "proposed",
+        "--set",
+        "Arm.coulomb_friction=[0, 0, 0, 0, 0, 0, 0]",
+    ]
+    assert main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "at t = 20 s (h = 0.002 s)" in lines[0]
+    bare = study["proposed, no friction"]
+    assert lines[1].split()[:4] == ["zeta", f"{bare['zeta']:.3f}", f"{bare['frequency_hz']:.3f}", "Hz"]
+    assert main(["modes", "experiment-contact", "--at", "-1"]) == 2
+    assert "the time to linearise at must be a finite number >= 0 s, got -1.0" in capsys.readouterr().err
