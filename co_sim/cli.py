@@ -146,6 +146,15 @@ def _cmd_check_fmu(args) -> int:
     return 0 if all(r.passed for r in reports) else 1
 
 
+def _cmd_replay(args) -> int:
+    from co_sim.replay import parse_override, replay
+
+    overrides = dict(parse_override(text) for text in args.set or [])
+    result = replay(args.recording, args.demo, overrides, out_dir=args.out, fmu_dir=args.fmu_dir)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dmp-cosim", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -212,6 +221,14 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--workers", type=int, default=2, help="case processes at once (default: 2)")
     check.add_argument("--json", default=None, metavar="OUT", help="write every case as JSON")
     check.set_defaults(func=_cmd_check_fmu)
+
+    replay = sub.add_parser("replay", help="feed a recorded robot position p(t) through the CoupledDmp FMU")
+    replay.add_argument("recording", help="CSV t,p1,p2,p3 (optionally y1,y2,y3,s: compared), uniform time step")
+    replay.add_argument("--demo", required=True, help="demonstration CSV t,x,y,z (the FMU's demo_file)")
+    replay.add_argument("--set", action="append", metavar="NAME=VALUE", help="a CoupledDmp parameter (repeatable)")
+    replay.add_argument("--out", default="results/replay", help="output folder (default: results/replay)")
+    replay.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+    replay.set_defaults(func=_cmd_replay)
     return parser
 
 
