@@ -181,7 +181,7 @@ def fmu_parameters(fmu: ExtractedFmu, demo: Path, overrides: Mapping[str, object
     ``demo``), a wrong count of values or a value of the wrong type.
     """
     variables = {name: v for name, v in fmu.variables.items() if v.causality == "parameter"}
-    bases = sorted({name.split("[")[0] for name in variables})
+    bases = sorted({name.split("[")[0] for name in variables} - {"demo_file"})
     parameters: dict[str, object] = {"demo_file": str(demo)}
     for name, value in overrides.items():
         if name == "demo_file":
