@@ -70,6 +70,12 @@ def _header(path: Path, line: int, row: list[str]) -> dict[str, int]:
     """Column name -> index; ValueError naming a duplicate, unknown or missing column."""
     names = [name.strip() for name in row]
     known = REQUIRED_COLUMNS + REFERENCE_COLUMNS
+    try:
+        float(names[0])
+    except ValueError:
+        pass
+    else:
+        raise ValueError(f"{path}: line {line}: no header; the first line must name the columns, {','.join(known)}")
     for i, name in enumerate(names):
         if name not in known:
             raise ValueError(
@@ -148,15 +154,17 @@ def _number(path: Path, line: int, column: str, text: str) -> float:
 def _check_uniform(path: Path, t: np.ndarray, lines: list[int]) -> None:
     """Every step t_{i+1} - t_i equal to the first one h within STEP_RTOL h, h > 0."""
     steps = np.diff(t)
-    h = steps[0]
+    h = float(steps[0])
     if not h > 0.0:
-        raise ValueError(f"{path}: line {lines[1]}, column t: time {t[1]!r} does not increase (previous {t[0]!r})")
+        raise ValueError(
+            f"{path}: line {lines[1]}, column t: time {float(t[1])!r} does not increase (previous {float(t[0])!r})"
+        )
     bad = np.flatnonzero(np.abs(steps - h) > STEP_RTOL * h)
     if bad.size:
         i = int(bad[0])
         raise ValueError(
-            f"{path}: line {lines[i + 1]}, column t: non-uniform time step: t = {t[i + 1]!r} - {t[i]!r} = "
-            f"{steps[i]!r}, the first step is {h!r} (relative tolerance {STEP_RTOL:g}); "
+            f"{path}: line {lines[i + 1]}, column t: non-uniform time step: t = {float(t[i + 1])!r} - "
+            f"{float(t[i])!r} = {float(steps[i])!r}, the first step is {h!r} (relative tolerance {STEP_RTOL:g}); "
             "a replay runs at one uniform step"
         )
 
@@ -229,7 +237,9 @@ def run_replay(fmu: ExtractedFmu, recording: Recording, parameters: dict, progre
                 try:
                     inst.step(h)
                 except FmuError as err:
-                    raise ValueError(f"{recording.path}: replay stopped at t = {recording.t[k]!r}: {err}") from None
+                    raise ValueError(
+                        f"{recording.path}: replay stopped at t = {float(recording.t[k])!r}: {err}"
+                    ) from None
             bar.update(k + 1)
     bar.close()
     return out

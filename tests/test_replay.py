@@ -163,6 +163,8 @@ BAD_INPUT = {
     "not a number": (lambda r: _set(r, 1, 3, "0.1x"), None, [], ["line 3", "column p3", "'0.1x'"]),
     "missing column": (None, "t,p1,p2", [], ["missing column 'p3'"]),
     "partial reference": (None, "t,p1,p2,p3,y1,y2,y3", [], ["missing column 's'"]),
+    "no header": (None, "0,0,0,0", [], ["line 1", "no header", "t,p1,p2,p3"]),
+    "time not increasing": (lambda r: _set(r, 1, 0, "0"), None, [], ["line 3", "column t", "does not increase"]),
     "one row": (lambda r: r.__delitem__(slice(1, None)), None, [], ["1 data row", "at least 2"]),
     "unknown --set name": (None, None, ["--set", "tau_x=2"], ["no parameter 'tau_x'", "tau", "g"]),
     "--set of a wrong type": (
