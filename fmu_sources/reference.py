@@ -11,7 +11,8 @@ Learning: the DMP is learned once, at construction —
   in the span g - y0 (``fmu_sources.dmp.learning``), so the weights for the actual start are the
   unit weights times the span (bio) or the unit weights (classic): what ``learn`` gives for
   ``minimum_jerk(start, g, tau)``, up to rounding, without learning again;
-* ``demo_file`` a CSV ``t,x,y,z`` (a relative path is relative to the working directory):
+* ``demo_file`` a CSV ``t,x,y,z`` with optional velocity and acceleration columns
+  (``fmu_sources.dmp.demonstration.from_csv``; a relative path is relative to the working directory):
   learned at its own duration, then spatially scaled to the start and g (``with_start``,
   ``with_goal``: the weights stay) and temporally to tau (``with_tau``).
 
@@ -22,8 +23,12 @@ current p (at rest there, e = 0, phase at its start), so a host's initialization
 a consistent reference whatever p it propagates first. ``get_state`` carries the latch flag and
 the start, so a restored state needs no new latch.
 
+Weights by ``regression`` (least_squares or lwr, ``fmu_sources.dmp.learning``); the synthetic
+unit-span scaling holds for both, each being linear in the span.
+
 Sampled-data convention (``fmu_sources.dmp.coupled``): ``step(t, h, u)`` holds p over
-[t, t + h] (zero-order hold) and tau_a at its value for the error at t.
+[t, t + h] (zero-order hold) and tau_a at its value for the error at t; the DMPs advance by
+``integrator`` (rk4, or one explicit Euler step over h).
 """
 
 from __future__ import annotations
@@ -36,10 +41,10 @@ import numpy as np
 
 from fmu_sources import checks
 from fmu_sources.declarations import Variable, boolean, integer, real, string, vector
-from fmu_sources.dmp.coupled import STATE_SIZE, CoupledDmp
+from fmu_sources.dmp.coupled import INTEGRATORS, STATE_SIZE, CoupledDmp
 from fmu_sources.dmp.demonstration import from_csv, minimum_jerk
 from fmu_sources.dmp.formulation import FORMULATIONS
-from fmu_sources.dmp.learning import learn
+from fmu_sources.dmp.learning import REGRESSIONS, learn
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import check_phase_stop
 
@@ -57,6 +62,8 @@ REFERENCE_DEFAULTS: dict[str, object] = {
     "n_kernels": 30,
     "formulation": "bio",
     "canonical_clock": "auto",
+    "regression": "least_squares",
+    "integrator": "rk4",
 }
 
 CANONICAL_CLOCKS = ("auto", "exponential", "linear")
@@ -122,8 +129,10 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
         vector("g", "parameter", 3, "goal position of the motion (eqs. 8, 9)", "m", start=v["g"]),
         string(
             "demo_file",
-            "demonstration CSV with columns t,x,y,z (s, m; header optional), learned once and scaled to the "
-            "start, g and tau; empty: a synthetic minimum-jerk motion from the start to g lasting tau",
+            "demonstration CSV with columns t,x,y,z (s, m), optionally dx,dy,dz (m/s) and ddx,ddy,ddz (m/s2), "
+            "used as given (else finite differences); with a header line columns are matched by name, "
+            "without one there are 4, 7 or 10 in that order; learned once and scaled to the start, g and tau; "
+            "empty: a synthetic minimum-jerk motion from the start to g lasting tau",
             str(v["demo_file"]),
         ),
         integer(
@@ -142,6 +151,18 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "exponential: phase s of eq. (3); linear: clock x = t/tau with gating exp(-a_u x); "
             "auto: exponential for bio, linear for classic",
             str(v["canonical_clock"]),
+        ),
+        string(
+            "regression",
+            "weight learning: least_squares (all kernels at once) or lwr (per-kernel locally weighted regression "
+            "of the forcing target of eq. (15), w_i = sum psi_i s f / sum psi_i s^2, the paper's Sec. II-A, IV)",
+            str(v["regression"]),
+        ),
+        string(
+            "integrator",
+            "DMP integration over a communication step, p and tau_a held: rk4 (classic Runge-Kutta of eqs. 3, 8, 9) "
+            "or euler (one explicit Euler step of eqs. 3, 8, 9, as a sampled-data controller runs it, Sec. V)",
+            str(v["integrator"]),
         ),
     ]
 
@@ -175,6 +196,8 @@ class ReferenceConfig:
     n_kernels: int
     formulation: str
     canonical_clock: str
+    regression: str
+    integrator: str
 
 
 def _float(name: str, value) -> float:
@@ -214,8 +237,8 @@ def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
     """Validate the reference parameters (missing ones take their defaults).
 
     ValueError names the parameter and its value: tau, k, d, alpha_s, c_sig <= 0; a_sig < 0;
-    g not 3 finite numbers; n_kernels < 2 or > MAX_KERNELS; an unknown formulation or canonical_clock; a
-    demo_file that is not a string (its content is checked when it is learned).
+    g not 3 finite numbers; n_kernels < 2 or > MAX_KERNELS; an unknown formulation, canonical_clock,
+    regression or integrator; a demo_file that is not a string (its content is checked when it is learned).
     """
     v = {**REFERENCE_DEFAULTS, **params}
     formulation = checks.one_of("formulation", as_string("formulation", v["formulation"]), FORMULATIONS)
@@ -237,6 +260,8 @@ def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
         n_kernels=checks.in_range("n_kernels", n_kernels, 2, MAX_KERNELS),
         formulation=formulation,
         canonical_clock=AUTO_CLOCK[formulation] if clock == "auto" else clock,
+        regression=checks.one_of("regression", as_string("regression", v["regression"]), REGRESSIONS),
+        integrator=checks.one_of("integrator", as_string("integrator", v["integrator"]), INTEGRATORS),
     )
 
 
@@ -252,6 +277,7 @@ class DmpSource:
             k=cfg.k,
             d=cfg.d,
             alpha_s=cfg.alpha_s,
+            regression=cfg.regression,
         )
         self.synthetic = cfg.demo_file == ""
         if self.synthetic:
@@ -290,7 +316,13 @@ class ReferenceGenerator:
         self.config = cfg = parse_reference_parameters(params)
         self.source = DmpSource(cfg)
         self.start = cfg.g.copy()  # provisional: replaced by the first p
-        self.dmp = CoupledDmp(self.source.model(self.start), a_sig=cfg.a_sig, c_sig=cfg.c_sig, coupling=cfg.coupling)
+        self.dmp = CoupledDmp(
+            self.source.model(self.start),
+            a_sig=cfg.a_sig,
+            c_sig=cfg.c_sig,
+            coupling=cfg.coupling,
+            integrator=cfg.integrator,
+        )
         self.latched = False
 
     @staticmethod

@@ -386,7 +386,8 @@ def test_declarations_order_units_and_defaults():
     names = [v.name for v in ControllerCore.declarations("panda")]
     assert names == [
         *["coupling", "tau", "k", "d", "alpha_s", "a_sig", "c_sig", "g", "demo_file", "n_kernels"],
-        *["formulation", "canonical_clock", "law", "K_d", "D_d", "Lambda_d", "K_o", "D_o", "D_null"],
+        *["formulation", "canonical_clock", "regression", "integrator"],
+        *["law", "K_d", "D_d", "Lambda_d", "K_o", "D_o", "D_null"],
         *["nominal_payload_mass", "q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a"],
     ]
     decl = {v.name: v for v in ControllerCore.declarations("panda")}

@@ -42,6 +42,14 @@ class ExponentialPhase:
         x_end = x * math.exp(-self.alpha_s * delta)
         return x_mid, x_end, x_mid, x_end
 
+    def euler_step(self, x: float, delta: float) -> tuple[float, float]:
+        """One explicit Euler step of eq. (3) over ``delta = dt / tau_a``, and the gating there.
+
+        x_end = x + delta (-alpha_s x), u_end = x_end (what a sampled-data controller computes).
+        """
+        x_end = x + delta * (-self.alpha_s * x)
+        return x_end, x_end
+
     def at(self, t_over_tau: np.ndarray) -> np.ndarray:
         """Phase at scaled times ``t / tau`` from the start: exp(-alpha_s t / tau)."""
         return np.exp(-self.alpha_s * np.asarray(t_over_tau, dtype=float))
@@ -77,6 +85,11 @@ class LinearClock:
         x_end = x + delta
         a_u = self.gating_decay
         return x_mid, x_end, math.exp(-a_u * x_mid), math.exp(-a_u * x_end)
+
+    def euler_step(self, x: float, delta: float) -> tuple[float, float]:
+        """One explicit Euler step of tau_a dx/dt = 1 over ``delta``: x + delta (exact), and u(x + delta)."""
+        x_end = x + delta
+        return x_end, math.exp(-self.gating_decay * x_end)
 
     def at(self, t_over_tau: np.ndarray) -> np.ndarray:
         """Clock at scaled times: x = t / tau."""

@@ -17,6 +17,11 @@ at the stage phases. Because the system is linear, the four RK4 stages collapse 
 matrix G(delta) = sum_n delta^n H_n, delta = dt / tau_a, applied to the stacked state and
 stage inputs: exactly RK4's numbers at a fraction of its cost (``_rk4_stage_polynomials``).
 
+``integrator="euler"`` instead takes one explicit Euler step of (3), (8), (9) over dt, every
+right-hand side at the step's start (p and tau_a held as above, the phase by Euler too:
+x += dt/tau_a (-alpha_s x), or x += dt/tau_a for the linear clock): what a sampled-data
+controller such as the authors' (500 Hz, Sec. V) computes once per cycle. First order in dt.
+
 The drive is kept as its constant part k g plus the forcing part f(x) = u(x)(a + b phi(x)); the
 stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step.
 G has a fifth row that copies f1 (exactly: 1 f1 + 0 elsewhere), so the product also hands the
@@ -29,6 +34,7 @@ import math
 
 import numpy as np
 
+from fmu_sources import checks
 from fmu_sources.dmp.formulation import drive_coefficients
 from fmu_sources.dmp.kernels import KernelEvaluator
 from fmu_sources.dmp.model import DmpModel
@@ -37,6 +43,9 @@ from fmu_sources.dmp.phase_stop import adaptive_tau, check_phase_stop
 #: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
 #: of the drive c(x) = k g + f(x).
 STATE_SIZE = 16
+
+#: Integrators of :meth:`CoupledDmp.step`: classic RK4 (default) or one explicit Euler step.
+INTEGRATORS = ("rk4", "euler")
 
 #: Rows of the step stack S: the state X (4 rows), f(x0), f(x_mid), f(x1), p, k g.
 _X, _F0, _FMID, _F1, _P, _KG = slice(0, 4), 4, 5, 6, 7, 8
@@ -86,6 +95,7 @@ class CoupledDmp:
     Attributes updated by :meth:`evaluate` (the outputs at the current state and input p):
     ``e`` (p - y), ``error_norm``, ``tau_a``, ``y_dot``, ``y_ddot`` (the reference for the
     robot). States: ``y_d``, ``y``, ``z_d``, ``z`` (views into the step stack), ``phase``.
+    ``integrator``: "rk4" (default) or "euler" (see the module docstring).
     """
 
     def __init__(
@@ -95,13 +105,16 @@ class CoupledDmp:
         c_sig: float = 0.13,
         coupling: bool = True,
         phase_stop: bool = True,
+        integrator: str = "rk4",
     ) -> None:
         self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
+        self.integrator = checks.one_of("integrator", integrator, INTEGRATORS)
         self.coupling = bool(coupling)
         self.phase_stop = bool(phase_stop)
         self._stack = np.zeros((9, 3))
         s = self._stack
         self._x_rows = s[_X]
+        self._x_flat = self._x_rows.reshape(-1)  # y_d, y, z_d, z as 12 numbers: a view
         self.y_d, self.y, self.z_d, self.z = s[0], s[1], s[2], s[3]
         self._f_now = s[_F0]
         self._f_next = s[_FMID : _F1 + 1].reshape(-1)  # f(x_mid), f(x1): one flat view
@@ -250,6 +263,9 @@ class CoupledDmp:
             )
         self._p_evaluated = None
         delta = dt / tau_a
+        if self.integrator == "euler":
+            self._euler_step(p_list, delta)
+            return
         x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
         self._evaluator.evaluate_into((x_mid, x_end), (u_mid, u_end), self._f_next)
         self._p_row[:] = p_list
@@ -263,4 +279,37 @@ class CoupledDmp:
             self._cached_delta = delta
         self._g.dot(self._stack, out=self._next)
         self._carried[:] = self._next
+        self._x = x_end
+
+    def _euler_step(self, p_list: list[float], delta: float) -> None:
+        """One explicit Euler step of eqs. (8), (9) and the phase over ``delta = dt / tau_a``.
+
+            y_d += delta z_d,   z_d += delta (c(x) - k y_d - d z_d)                        (8)
+            y   += delta z,     z   += delta (c(x) - k y - d z - k_c (p - y))               (9)
+            x   += delta (-alpha_s x)  (eq. 3),  or  x += delta  (linear clock)
+
+        every right-hand side at the step's start; then f(x) at the new phase for the next step.
+        """
+        yd0, yd1, yd2, y0, y1, y2, zd0, zd1, zd2, z0, z1, z2 = self._x_flat.tolist()
+        f0, f1, f2 = self._f_now.tolist()
+        g0, g1, g2 = self._kg
+        p0, p1, p2 = p_list
+        k, d, k_y, k_c = self.model.k, self.model.d, self._k_minus_kc, self.k_c
+        c0, c1, c2 = g0 + f0, g1 + f1, g2 + f2
+        self._x_flat[:] = (
+            yd0 + delta * zd0,
+            yd1 + delta * zd1,
+            yd2 + delta * zd2,
+            y0 + delta * z0,
+            y1 + delta * z1,
+            y2 + delta * z2,
+            zd0 + delta * (c0 - (k * yd0 + d * zd0)),
+            zd1 + delta * (c1 - (k * yd1 + d * zd1)),
+            zd2 + delta * (c2 - (k * yd2 + d * zd2)),
+            z0 + delta * (c0 - (k_y * y0 + d * z0 + k_c * p0)),
+            z1 + delta * (c1 - (k_y * y1 + d * z1 + k_c * p1)),
+            z2 + delta * (c2 - (k_y * y2 + d * z2 + k_c * p2)),
+        )
+        x_end, u_end = self.canonical.euler_step(self._x, delta)
+        self._single.evaluate_into((x_end,), (u_end,), self._f_now)
         self._x = x_end

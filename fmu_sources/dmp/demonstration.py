@@ -1,7 +1,8 @@
 """Demonstrations: sampled Cartesian motions to learn a DMP from.
 
 A demonstration is time t (n,) and position y (n, 3), with velocity and acceleration
-given or obtained by second-order finite differences (``numpy.gradient``).
+given or obtained by second-order finite differences (``numpy.gradient``). A CSV file holds
+t,x,y,z and, optionally, the velocity dx,dy,dz and acceleration ddx,ddy,ddz (:func:`from_csv`).
 """
 
 from __future__ import annotations
@@ -72,35 +73,101 @@ def from_arrays(t, y, yd=None, ydd=None, dims: int = 3) -> Demonstration:
     return Demonstration(t - t[0], y, yd, ydd)
 
 
-def from_csv(path: str | Path) -> Demonstration:
-    """Read a CSV with columns ``t,x,y,z`` (a header line is optional).
+#: Column names of a demonstration CSV: time (s), position (m), velocity (m/s), acceleration (m/s2).
+CSV_COLUMNS = ("t", "x", "y", "z", "dx", "dy", "dz", "ddx", "ddy", "ddz")
+_POSITION, _VELOCITY, _ACCELERATION = CSV_COLUMNS[:4], CSV_COLUMNS[4:7], CSV_COLUMNS[7:]
 
-    Raises ValueError naming the file when it is missing or malformed.
+
+def from_csv(path: str | Path) -> Demonstration:
+    """Read a demonstration CSV: ``t,x,y,z``, optionally ``dx,dy,dz`` and ``ddx,ddy,ddz``.
+
+    With a header line (its first line that is not blank nor a ``#`` comment, not all numbers),
+    columns are matched by name, in any order: t, x, y, z are required, the velocity group
+    dx, dy, dz and the acceleration group ddx, ddy, ddz are each whole or absent. Without a
+    header the columns are positional: 4 (t,x,y,z), 7 (+ dx,dy,dz) or 10 (+ ddx,ddy,ddz).
+    Given velocities and accelerations are used as they are; missing ones come from finite
+    differences (:func:`from_arrays`). Units: s, m, m/s, m/s2.
+
+    Raises ValueError naming the file and the line or column at fault.
     """
     path = Path(path)
+    where = f"demonstration file {str(path)!r}"
     if not path.is_file():
-        raise ValueError(f"demonstration file {str(path)!r} does not exist")
-    lines = path.read_text().splitlines()
-    rows = [line for line in lines if line.strip() and not line.lstrip().startswith("#")]
-    if rows and not _is_numeric_row(rows[0]):
+        raise ValueError(f"{where} does not exist")
+    rows = [(n, line) for n, line in enumerate(path.read_text().splitlines(), 1)]
+    rows = [(n, line) for n, line in rows if line.strip() and not line.lstrip().startswith("#")]
+    if rows and not _is_numeric_row(rows[0][1]):
+        names = _header_columns(where, rows[0][1])
         rows = rows[1:]
+    elif rows:
+        names = _positional_columns(where, rows[0][1])
+    else:
+        names = _POSITION
+    data = np.empty((len(rows), len(names)))
+    for i, (n, line) in enumerate(rows):
+        values = line.split(",")
+        if len(values) != len(names):
+            raise ValueError(
+                f"{where}, line {n}: must have {len(names)} columns {','.join(names)} on every row, got {len(values)}"
+            )
+        for j, value in enumerate(values):
+            try:
+                data[i, j] = float(value)
+            except ValueError:
+                raise ValueError(
+                    f"{where} is not a numeric CSV: line {n}, column {names[j]!r} holds {value.strip()!r}"
+                ) from None
+    bad = np.argwhere(~np.isfinite(data))
+    if bad.size:
+        i, j = bad[0]
+        raise ValueError(f"{where}, line {rows[i][0]}, column {names[j]!r}: non-finite value {data[i, j]!r}")
+    column = {name: data[:, j] for j, name in enumerate(names)}
+
+    def group(members: tuple[str, ...]) -> np.ndarray | None:
+        return np.column_stack([column[m] for m in members]) if members[0] in column else None
+
     try:
-        data = np.array([[float(v) for v in row.split(",")] for row in rows], dtype=float)
+        return from_arrays(column["t"], group(_POSITION[1:]), group(_VELOCITY), group(_ACCELERATION))
     except ValueError as err:
-        raise ValueError(f"demonstration file {str(path)!r} is not a numeric CSV: {err}") from None
-    if data.ndim != 2 or data.shape[0] == 0 or data.shape[1] != 4:
-        cols = data.shape[1] if data.ndim == 2 and data.size else 0
-        raise ValueError(f"demonstration file {str(path)!r} must have 4 columns t,x,y,z on every row, got {cols}")
-    try:
-        return from_arrays(data[:, 0], data[:, 1:])
-    except ValueError as err:
-        raise ValueError(f"demonstration file {str(path)!r}: {err}") from None
+        raise ValueError(f"{where}: {err}") from None
 
 
-def to_csv(demo: Demonstration, path: str | Path) -> None:
-    """Write ``t,x,y,z`` with a header line."""
-    data = np.column_stack([demo.t, demo.y])
-    np.savetxt(path, data, delimiter=",", header="t,x,y,z", comments="", fmt="%.12g")
+def _header_columns(where: str, line: str) -> tuple[str, ...]:
+    """The column names of a header line; ValueError for an unknown, repeated or missing name."""
+    names = tuple(name.strip() for name in line.split(","))
+    for name in names:
+        if name not in CSV_COLUMNS:
+            raise ValueError(f"{where}: unknown column {name!r} in the header; known: {', '.join(CSV_COLUMNS)}")
+        if names.count(name) > 1:
+            raise ValueError(f"{where}: column {name!r} appears {names.count(name)} times in the header")
+    for members in (_POSITION, _VELOCITY, _ACCELERATION):
+        present = [m for m in members if m in names]
+        if (present or members is _POSITION) and len(present) < len(members):
+            missing = next(m for m in members if m not in names)
+            raise ValueError(f"{where}: the header lacks column {missing!r} (columns {','.join(members)} go together)")
+    return names
+
+
+def _positional_columns(where: str, line: str) -> tuple[str, ...]:
+    """The columns of a file without header, from the number of values on its first row."""
+    count = len(line.split(","))
+    if count not in (4, 7, 10):
+        raise ValueError(
+            f"{where}: without a header a row has 4 columns t,x,y,z, 7 (+ dx,dy,dz) or 10 (+ ddx,ddy,ddz), got {count}"
+        )
+    return CSV_COLUMNS[:count]
+
+
+def to_csv(demo: Demonstration, path: str | Path, derivatives: bool = False) -> None:
+    """Write ``t,x,y,z`` (with ``derivatives``: also dx,dy,dz,ddx,ddy,ddz) with a header line.
+
+    Values are written with 17 significant digits, so :func:`from_csv` reads back the same floats.
+    """
+    if demo.y.shape[1] != 3:
+        raise ValueError(f"a demonstration CSV holds 3-D motions, got {demo.y.shape[1]} dimensions")
+    columns = [demo.t, demo.y, demo.yd, demo.ydd] if derivatives else [demo.t, demo.y]
+    names = CSV_COLUMNS if derivatives else _POSITION
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
 
 def minimum_jerk(start, goal, duration: float, samples: int = 1001) -> Demonstration:

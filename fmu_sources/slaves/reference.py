@@ -15,9 +15,11 @@ class CoupledDmpSlave(CoreSlave):
 
     e = p - y; the proposed scheme (coupling = true) has k_c = k, the conventional one (coupling =
     false) k_c = 0 so the reference is y = y_d. The drive c(s) comes from a demonstration learned at
-    initialisation (demo_file, a CSV t,x,y,z; empty: a minimum-jerk motion from the start to g lasting
-    tau). The DMP starts at the first measured p. Input p is sampled at each communication point and
-    held over the step; tau_a is computed from the sampled error.
+    initialisation (demo_file, a CSV t,x,y,z with optional dx,dy,dz and ddx,ddy,ddz used as given;
+    empty: a minimum-jerk motion from the start to g lasting tau) by least squares or by the
+    per-kernel locally weighted regression of eq. (15) (regression). The DMP starts at the first
+    measured p. Input p is sampled at each communication point and held over the step; tau_a is
+    computed from the sampled error; the DMPs advance by RK4 or by one explicit Euler step (integrator).
     """
 
     default_stop_time = 10.0
