@@ -120,7 +120,7 @@ def from_csv(path: str | Path) -> Demonstration:
     bad = np.argwhere(~np.isfinite(data))
     if bad.size:
         i, j = bad[0]
-        raise ValueError(f"{where}, line {rows[i][0]}, column {names[j]!r}: non-finite value {data[i, j]!r}")
+        raise ValueError(f"{where}, line {rows[i][0]}, column {names[j]!r}: non-finite value {float(data[i, j])!r}")
     column = {name: data[:, j] for j, name in enumerate(names)}
 
     def group(members: tuple[str, ...]) -> np.ndarray | None:
