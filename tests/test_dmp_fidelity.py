@@ -17,6 +17,7 @@ from co_sim.crosscheck import q_signal
 from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
 from fmu_sources import dmp
 from fmu_sources.dmp.canonical import LINEAR_CLOCK_GATING_DECAY
+from fmu_sources.reference import SYNTHETIC_SAMPLES, ReferenceGenerator
 from tests.conftest import GOAL, P0, TAU
 from tests.fmu_fixtures import H, build_all, run_fmu
 from tests.test_dmp_coupled import paper_rk4_step
@@ -171,6 +172,25 @@ def test_lwr_weights_are_eq_15_per_kernel():
             assert model.weights[axis, i] == pytest.approx(w, rel=1e-9, abs=1e-9 * np.abs(model.weights).max())
     ls = dmp.learn(demo, n_kernels=30)
     assert np.abs(ls.weights - model.weights).max() > 1e-3 * np.abs(model.weights).max()  # not least squares
+
+
+@pytest.mark.parametrize("formulation", ["bio", "classic"])
+def test_synthetic_demo_scales_the_lwr_weights_too(formulation):
+    """The reference generator's unit-span learning + span scaling is learn(minimum_jerk, lwr) to rounding."""
+    ref = ReferenceGenerator({"formulation": formulation, "regression": "lwr"})
+    ref.step(0.0, H, P0)
+    clock = "exponential" if formulation == "bio" else "linear"
+    direct = dmp.learn(
+        dmp.minimum_jerk(P0, GOAL, TAU, samples=SYNTHETIC_SAMPLES),
+        formulation=formulation,
+        canonical_clock=clock,
+        regression="lwr",
+    )
+    ours = ref.dmp.model.weights
+    np.testing.assert_allclose(ours, direct.weights, rtol=1e-12, atol=1e-12 * np.abs(direct.weights).max())
+    least_squares = ReferenceGenerator({"formulation": formulation})
+    least_squares.step(0.0, H, P0)
+    assert np.abs(least_squares.dmp.model.weights - ours).max() > 1e-3 * np.abs(ours).max()
 
 
 # ---- demonstration CSV with velocity and acceleration columns -------------------------------------------

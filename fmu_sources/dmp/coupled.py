@@ -20,7 +20,9 @@ stage inputs: exactly RK4's numbers at a fraction of its cost (``_rk4_stage_poly
 ``integrator="euler"`` instead takes one explicit Euler step of (3), (8), (9) over dt, every
 right-hand side at the step's start (p and tau_a held as above, the phase by Euler too:
 x += dt/tau_a (-alpha_s x), or x += dt/tau_a for the linear clock): what a sampled-data
-controller such as the authors' (500 Hz, Sec. V) computes once per cycle. First order in dt.
+controller such as the authors' (500 Hz, Sec. V) computes once per cycle. First order in dt;
+stable for dt / tau_a < 2 / d (the virtual DMP's eigenvalues in the scaled time are 0 and -d
+with k_c = k): dt < 0.1 s at tau = 4, d = 80.
 
 The drive is kept as its constant part k g plus the forcing part f(x) = u(x)(a + b phi(x)); the
 stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step.
