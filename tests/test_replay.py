@@ -194,3 +194,33 @@ def test_bad_input_exits_2_naming_the_problem_and_writes_nothing(case, recorded,
         assert str(recording) in message
     assert not (tmp_path / "out").exists()
     assert result.stdout == ""
+
+
+def test_a_recording_of_the_papers_controller_replays_with_lwr_and_euler(tmp_path):
+    """A controller that learns by LWR and steps the DMP by explicit Euler (the paper's, Sec. II-A, V)
+    replays to 1e-9 once the FMU is set up the same way; with the defaults (least squares, RK4) it
+    would not: the difference is what the options are for."""
+    demo = write_demo(tmp_path / "demo.csv")
+    options = {"regression": "lwr", "integrator": "euler"}
+    v = {**REFERENCE_DEFAULTS, **OVERRIDES}
+    model = dmp.learn(
+        dmp.from_csv(demo),
+        n_kernels=int(v["n_kernels"]),
+        formulation=str(v["formulation"]),
+        canonical_clock=AUTO_CLOCK[str(v["formulation"])],
+        k=float(v["k"]),
+        d=float(v["d"]),
+        alpha_s=float(v["alpha_s"]),
+        regression="lwr",
+    )
+    model = model.with_tau(float(v["tau"])).with_goal(v["g"]).with_start(START)
+    paper = dmp.CoupledDmp(model, a_sig=float(v["a_sig"]), c_sig=float(v["c_sig"]), integrator="euler")
+    run = dmp.rollout(paper, DURATION, STEP, robot=PushedLag())
+    recording = tmp_path / "recording.csv"
+    data = np.column_stack([run.t, run.p, run.y, run.phase])
+    np.savetxt(recording, data, delimiter=",", header="t,p1,p2,p3,y1,y2,y3,s", comments="", fmt="%.17g")
+    same = replay(recording, demo, {**OVERRIDES, **options}, out_dir=tmp_path / "same", fmu_dir=FMU_DIR, progress=False)
+    assert same["comparison"]["y_max_m"] < TOL and same["comparison"]["s_max"] < TOL
+    default = replay(recording, demo, OVERRIDES, out_dir=tmp_path / "default", fmu_dir=FMU_DIR, progress=False)
+    print(f"paper's controller replayed with the defaults: {json.dumps(default['comparison'])}")
+    assert default["comparison"]["y_max_m"] > 10e-3  # the issue saw more than 10 mm
