@@ -1,16 +1,37 @@
-"""Figures like the paper's (matplotlib, PNG), from the results of a scenario's schemes."""
+"""Figures like the paper's (matplotlib, PNG), from the results of a scenario's schemes.
+
+Each ``*_figure`` function returns a matplotlib Figure (to inspect or save);
+:func:`scenario_figures` writes them all as PNGs. Where curves coincide they stay visible: the
+schemes are drawn widest first, each later one narrower and dashed on top, the desired y_d black
+dashed above all; a quantity shared by several schemes is drawn once, labelled with all of them.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
+from co_sim.force_estimate import estimated_force
 from co_sim.metrics import tracking_error
 from co_sim.results import Results
 
 AXES = ("x", "y", "z")
 COLORS = {"proposed": "C0", "conventional": "C3", "undisturbed": "C2", "bounded": "C4", "collision": "C1"}
+WIDTHS = (3.0, 1.7, 1.0)
+DASHES = ("-", (0, (6, 2)), (0, (2, 1.5)))
+DESIRED = {"color": "k", "lw": 1.0, "ls": (0, (4, 3)), "zorder": 10}
+#: the tracking-error inset zooms on the time after which |e_t| stays below this share of its maximum
+ZOOM_BELOW = 0.25
+#: candidate inset places, axes fractions (x0, y0, width, height); the one over the fewest data points wins
+INSET_PLACES = (
+    (0.53, 0.47, 0.44, 0.45),
+    (0.30, 0.47, 0.44, 0.45),
+    (0.53, 0.27, 0.44, 0.45),
+    (0.30, 0.27, 0.44, 0.45),
+    (0.06, 0.47, 0.44, 0.45),
+)
 
 
 def _plt():
@@ -23,125 +44,274 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     _plt().close(fig)
     return path
 
 
-def disturbance(runs: dict[str, Results], title: str, path: Path) -> Path:
-    """The disturbance input per axis (Figs. 2, 6, 9, 11, 13)."""
+def _style(i: int, name: str) -> dict:
+    """Line style of the i-th curve of a panel: its scheme's colour, width and dashes by drawing order."""
+    return {"color": COLORS.get(name, f"C{i}"), "lw": WIDTHS[i % 3], "ls": DASHES[i % 3], "zorder": 2 + i}
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal to within 1e-9 of their size: the same curve on any plot."""
+    return a.shape == b.shape and np.allclose(a, b, rtol=0.0, atol=1e-9 * max(1.0, float(np.abs(a).max())))
+
+
+def _distinct(runs: Mapping[str, Results], column: str) -> list[tuple[list[str], Results]]:
+    """The schemes grouped by the same ``column``: [(names, the first one's results)], in run order."""
+    groups: list[tuple[list[str], Results]] = []
+    for name, r in runs.items():
+        for names, first in groups:
+            if _same(first[column], r[column]):
+                names.append(name)
+                break
+        else:
+            groups.append(([name], r))
+    return groups
+
+
+def _legend_above(ax, ncol: int) -> None:
+    """The legend in a row just above the axes, where it covers no curve."""
+    ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=ncol, frameon=False, borderaxespad=0)
+
+
+def disturbance_figure(
+    runs: Mapping[str, Results], title: str, estimates: Mapping[str, np.ndarray] | None = None
+) -> object:
+    """The force per axis (Figs. 2, 6, 9, 11, 13): the applied Disturbance.F of every scheme where the
+    schemes differ and, given ``estimates`` {scheme: F_hat (steps, 3)}, the external-force estimate
+    the controller would show (:mod:`co_sim.force_estimate`); the applied force is left out where it
+    is zero throughout (the payload of Fig. 9 is in the arm's model, not in Disturbance.F)."""
     plt = _plt()
-    r = next(iter(runs.values()))
-    fig, ax = plt.subplots(figsize=(7, 3.2))
-    for i, a in enumerate(AXES):
-        ax.plot(r.time, r["Disturbance.F"][:, i], label=f"F_{a}")
-    ax.set(xlabel="t [s]", ylabel="F [N]", title=f"Disturbance input: {title}")
-    ax.grid(True)
-    ax.legend()
-    return _save(fig, path)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")
+    groups = _distinct(runs, "Disturbance.F")
+    applied_zero = all(not np.any(r["Disturbance.F"]) for r in runs.values())
+    show_applied = not (estimates and applied_zero)
+    curves = 0
+    for i, ax in enumerate(axes):
+        n = 0
+        for name, f in (estimates or {}).items():
+            ax.plot(runs[name].time, f[:, i], **_style(n, name), label=f"F_hat: {name}")
+            n += 1
+        if show_applied:
+            for names, r in groups:
+                style = _style(n, names[0])
+                if estimates:
+                    style.update(lw=1.0, ls=(0, (3, 2)), zorder=10)
+                ax.plot(r.time, r["Disturbance.F"][:, i], **style, label=f"applied: {', '.join(names)}")
+                n += 1
+        curves = n
+        ax.set(ylabel=f"F_{AXES[i]} [N]")
+        ax.grid(True)
+    axes[-1].set(xlabel="t [s]")
+    _legend_above(axes[0], min(curves, 2 if estimates else 3))
+    if not estimates:
+        what = "Applied disturbance force Disturbance.F (what the controller sees: Lambda_p = I, exact model)"
+    elif applied_zero:
+        what = "Estimated external force F_hat (momentum observer, controller's nominal model); Disturbance.F = 0"
+    else:
+        what = "External force: estimate F_hat (solid; momentum observer, nominal model), applied (dotted)"
+    fig.suptitle(f"{what}\n{title}", fontsize=10)
+    return fig
 
 
-def position(runs: dict[str, Results], title: str, path: Path) -> Path:
+def position_figure(runs: Mapping[str, Results], title: str) -> object:
     """Position p against the desired y_d per axis, each scheme (Figs. 3, 12, 14)."""
     plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
-    for name, r in runs.items():
-        for i, ax in enumerate(axes):
-            ax.plot(r.time, r["Arm.p"][:, i], color=COLORS.get(name), label=f"p ({name})")
-    r = next(iter(runs.values()))
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")
+    desired = _distinct(runs, "Controller.y_d")
     for i, ax in enumerate(axes):
-        ax.plot(r.time, r["Controller.y_d"][:, i], "k--", lw=1, label="y_d desired")
+        for j, (name, r) in enumerate(runs.items()):
+            ax.plot(r.time, r["Arm.p"][:, i], **_style(j, name), label=f"p ({name})")
+        for j, (names, r) in enumerate(desired):
+            style = {**DESIRED, "color": "k" if j == 0 else "0.45"}
+            ax.plot(r.time, r["Controller.y_d"][:, i], **style, label=f"y_d desired ({', '.join(names)})")
         ax.set(ylabel=f"{AXES[i]} [m]")
         ax.grid(True)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title(f"Position against desired: {title}")
+    _legend_above(axes[0], len(runs) + len(desired))
     axes[-1].set(xlabel="t [s]")
-    return _save(fig, path)
+    fig.suptitle(f"Position against desired\n{title}", fontsize=10)
+    return fig
 
 
-def tracking(runs: dict[str, Results], title: str, path: Path, inset_from: float | None = None) -> Path:
-    """The tracking-error norm |p - y_d|, each scheme, with a zoomed inset (Figs. 4, 7, 10, 15)."""
+def zoom_start(r: Results) -> float:
+    """Start of the tracking-error zoom: the first sample after which |e_t| stays below ZOOM_BELOW of
+    its maximum, rounded up to 0.5 s (the transient and any pushed interval then lie before it)."""
+    e = tracking_error(r)
+    above = np.flatnonzero(e > ZOOM_BELOW * e.max())
+    t = r.time[above[-1]] if len(above) else r.time[0]
+    return float(min(np.ceil(2.0 * t) / 2.0, r.time[-2]))
+
+
+def _inset_place(ax, lines) -> tuple[float, float, float, float]:
+    """Of INSET_PLACES, the one over the fewest data points of ``lines`` (axes fractions)."""
+    to_axes = ax.transData + ax.transAxes.inverted()
+    points = np.vstack([to_axes.transform(np.column_stack(line.get_data())) for line in lines])
+
+    def covered(place):
+        x0, y0, w, h = place
+        x, y = points[:, 0], points[:, 1]
+        return int(np.count_nonzero((x >= x0) & (x <= x0 + w) & (y >= y0) & (y <= y0 + h)))
+
+    return min(INSET_PLACES, key=covered)
+
+
+def tracking_figure(runs: Mapping[str, Results], title: str, inset_from: float | None = None) -> object:
+    """The tracking-error norm |p - y_d|, each scheme (Figs. 4, 7, 10, 15), with an inset zooming on
+    the proposed scheme's error from ``inset_from`` (default :func:`zoom_start`) to the end: x- and
+    y-limits from that window's data, the window marked on the main axes."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    for name, r in runs.items():
-        ax.plot(r.time, 1e3 * tracking_error(r), color=COLORS.get(name), label=name)
-    ax.set(xlabel="t [s]", ylabel="|e_t| = |p - y_d| [mm]", title=f"Tracking error: {title}")
+    fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
+    lines = []
+    for j, (name, r) in enumerate(runs.items()):
+        lines += ax.plot(r.time, 1e3 * tracking_error(r), **_style(j, name), label=name)
+    ax.set(xlabel="t [s]", ylabel="|e_t| = |p - y_d| [mm]")
     ax.grid(True)
-    ax.legend(loc="upper left")
-    if "proposed" in runs and inset_from is not None:
+    _legend_above(ax, len(runs))
+    fig.suptitle(f"Tracking error\n{title}", fontsize=10)
+    if "proposed" in runs:
         r = runs["proposed"]
-        keep = r.time >= inset_from
-        inset = ax.inset_axes([0.55, 0.45, 0.42, 0.45])
-        inset.plot(r.time[keep], 1e3 * tracking_error(r)[keep], color=COLORS["proposed"])
-        inset.set_title(f"proposed, t > {inset_from:g} s", fontsize=8)
+        start = zoom_start(r) if inset_from is None else inset_from
+        keep = r.time >= start
+        t, e = r.time[keep], 1e3 * tracking_error(r)[keep]
+        margin = 0.08 * (e.max() - e.min()) or 0.08 * max(abs(e.max()), 1e-9)
+        fig.canvas.draw()  # final main-axes limits before the inset is placed
+        inset = ax.inset_axes(_inset_place(ax, lines))
+        inset.plot(t, e, **{**_style(0, "proposed"), "lw": 1.4})
+        inset.set_xlim(t[0], t[-1])
+        inset.set_ylim(e.min() - margin, e.max() + margin)
+        inset.set_title(f"zoom: proposed, t ≥ {start:g} s [mm]", fontsize=8)
         inset.tick_params(labelsize=7)
         inset.grid(True)
-    return _save(fig, path)
+        ax.indicate_inset_zoom(inset, edgecolor="0.3")
+    return fig
 
 
-def decomposition(r: Results, title: str, path: Path) -> Path:
+def decomposition_figure(r: Results, title: str) -> object:
     """e = p - y, e_r = y - y_d and e_t = p - y_d per axis: e_r compensates e (Fig. 5)."""
     plt = _plt()
     p, y, yd = r["Arm.p"], r["Controller.y"], r["Controller.y_d"]
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")
     for i, ax in enumerate(axes):
-        ax.plot(r.time, 1e3 * (p - y)[:, i], label="e = p - y")
-        ax.plot(r.time, 1e3 * (y - yd)[:, i], label="e_r = y - y_d")
-        ax.plot(r.time, 1e3 * (p - yd)[:, i], "k", lw=1, label="e_t = p - y_d")
+        ax.plot(r.time, 1e3 * (p - y)[:, i], color="C0", lw=2.2, label="e = p - y")
+        ax.plot(r.time, 1e3 * (y - yd)[:, i], color="C1", lw=1.4, ls=DASHES[1], label="e_r = y - y_d")
+        ax.plot(r.time, 1e3 * (p - yd)[:, i], color="k", lw=1.0, zorder=10, label="e_t = p - y_d")
         ax.set(ylabel=f"{AXES[i]} [mm]")
         ax.grid(True)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title(f"Error decomposition (proposed): {title}")
+    _legend_above(axes[0], 3)
     axes[-1].set(xlabel="t [s]")
-    return _save(fig, path)
+    fig.suptitle(f"Error decomposition (proposed)\n{title}", fontsize=10)
+    return fig
 
 
-def contact_response(runs: dict[str, Results], axis: int, title: str, path: Path) -> Path:
+def contact_response_figure(runs: Mapping[str, Results], axis: int, title: str) -> object:
     """p and the virtual reference y along one axis, with and without the contact (Fig. 8)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    for name, style in (("proposed", "-"), ("undisturbed", "--")):
+    fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
+    for name, label, lw, ls in (("undisturbed", "without contact", 2.6, "-"), ("proposed", "with contact", 1.3, "-")):
         if name in runs:
             r = runs[name]
-            label = "with contact" if name == "proposed" else "without contact"
-            ax.plot(r.time, r["Arm.p"][:, axis], style, color="C0", label=f"p ({label})")
-            ax.plot(r.time, r["Controller.y"][:, axis], style, color="C1", label=f"y ({label})")
+            ax.plot(
+                r.time,
+                r["Arm.p"][:, axis],
+                color="C0",
+                lw=lw,
+                ls=ls,
+                alpha=0.45 if lw > 2 else 1.0,
+                label=f"p ({label})",
+            )
+            ax.plot(
+                r.time,
+                r["Controller.y"][:, axis],
+                color="C1",
+                lw=lw,
+                ls=ls,
+                alpha=0.45 if lw > 2 else 1.0,
+                label=f"y ({label})",
+            )
     r = next(iter(runs.values()))
-    ax.plot(r.time, r["Controller.y_d"][:, axis], "k:", lw=1, label="y_d")
-    ax.set(xlabel="t [s]", ylabel=f"{AXES[axis]} [m]", title=f"Response with and without contact: {title}")
+    ax.plot(r.time, r["Controller.y_d"][:, axis], **DESIRED, label="y_d")
+    ax.set(xlabel="t [s]", ylabel=f"{AXES[axis]} [m]")
     ax.grid(True)
-    ax.legend(fontsize=8)
-    return _save(fig, path)
+    _legend_above(ax, 3)
+    fig.suptitle(f"Response with and without contact\n{title}", fontsize=10)
+    return fig
 
 
-def phase(runs: dict[str, Results], title: str, path: Path) -> Path:
-    """The phase s and the adaptive time scaling tau_a (eq. 8), each scheme."""
+def stop_term(r: Results, controller: Mapping[str, object]) -> np.ndarray:
+    """tau_a / tau - 1 = exp(a_sig (|e| - c_sig)) (eq. 8), from the run's e: exact where tau_a itself
+    rounds to tau (a difference below one ulp of tau_a). Overflow-safe (capped at 1e300)."""
+    a_sig, c_sig = float(controller["a_sig"]), float(controller["c_sig"])
+    exponent = a_sig * (np.linalg.norm(r["Controller.e"], axis=1) - c_sig)
+    return np.exp(np.minimum(exponent, np.log(1e300)))
+
+
+def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[str, Mapping[str, object]]) -> object:
+    """The phase s and the phase stop tau_a / tau - 1 = exp(a_sig (|e| - c_sig)) (eq. 8) on a log axis,
+    each scheme; ``controllers`` gives each scheme's a_sig and c_sig. Above 1 (|e| > c_sig) tau_a
+    exceeds 2 tau: the phase practically stops."""
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for name, r in runs.items():
-        a1.plot(r.time, r["Controller.s"], color=COLORS.get(name), label=name)
-        a2.semilogy(r.time, np.maximum(r["Controller.tau_a"], 1e-3), color=COLORS.get(name), label=name)
-    a1.set(ylabel="phase s", title=f"Phase and phase stopping: {title}")
-    a2.set(xlabel="t [s]", ylabel="tau_a [s]")
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 5.6), sharex=True, layout="constrained")
+    lo, hi = 1.0, 1.0
+    for j, (name, r) in enumerate(runs.items()):
+        a1.plot(r.time, r["Controller.s"], **_style(j, name), label=name)
+        term = stop_term(r, controllers[name])
+        a2.semilogy(r.time, term, **_style(j, name), label=name)
+        lo, hi = min(lo, float(term.min())), max(hi, float(term.max()))
+    stop = a2.axhline(1.0, color="0.3", lw=1.0, ls=":", label="|e| = c_sig: tau_a = 2 tau")
+    a2.set_ylim(max(lo / 10.0, 1e-300), min(hi * 10.0, 1e300))
+    a1.set(ylabel="phase s")
+    a2.set(xlabel="t [s]", ylabel="tau_a / tau - 1\n= exp(a_sig (|e| - c_sig))")
     for ax in (a1, a2):
         ax.grid(True)
-        ax.legend(fontsize=8)
-    return _save(fig, path)
+    _legend_above(a1, len(runs))
+    a2.legend(handles=[stop], fontsize=8, loc="best")
+    fig.suptitle(f"Phase and phase stopping (eq. 8)\n{title}", fontsize=10)
+    return fig
 
 
-def scenario_figures(name: str, title: str, runs: dict[str, Results], out_dir: Path, contact_axis=None) -> list[Path]:
-    """Every figure of one scenario into ``out_dir``."""
+def force_estimates(
+    runs: Mapping[str, Results], robot: str, controllers: Mapping[str, Mapping[str, object]]
+) -> dict[str, np.ndarray]:
+    """F_hat of every scheme whose controller leaves dynamics uncompensated (the Jacobian-transpose
+    law of Sec. V): there the controller sees more than Disturbance.F. Under the inverse-dynamics
+    law on the exact model (cartesian3, Sec. IV) the applied force is what it sees: none."""
+    return {
+        name: estimated_force(r, robot, nominal_payload_mass=float(controllers[name].get("nominal_payload_mass", 0.0)))
+        for name, r in runs.items()
+        if controllers[name].get("law") == "jacobian_transpose"
+    }
+
+
+def scenario_figures(
+    name: str,
+    title: str,
+    runs: dict[str, Results],
+    out_dir: Path,
+    contact_axis: int | None = None,
+    *,
+    robot: str,
+    controllers: Mapping[str, Mapping[str, object]],
+) -> list[Path]:
+    """Every figure of one scenario into ``out_dir``; ``controllers`` holds each scheme's complete
+    Controller parameters (defaults included), ``robot`` the catalogue name of its arm."""
     out_dir.mkdir(parents=True, exist_ok=True)
     main = {k: v for k, v in runs.items() if k != "undisturbed"}
-    paths = [
-        disturbance(main, title, out_dir / f"{name}-disturbance.png"),
-        position(main, title, out_dir / f"{name}-position.png"),
-        tracking(main, title, out_dir / f"{name}-tracking-error.png", inset_from=2.0),
-        phase(main, title, out_dir / f"{name}-phase.png"),
-    ]
+    missing = sorted(set(runs) - set(controllers))
+    if missing:
+        raise ValueError(f"no Controller parameters for scheme(s) {', '.join(missing)}")
+    figs = {
+        "disturbance": disturbance_figure(main, title, force_estimates(main, robot, controllers)),
+        "position": position_figure(main, title),
+        "tracking-error": tracking_figure(main, title),
+        "phase": phase_figure(main, title, controllers),
+    }
     if "proposed" in runs:
-        paths.append(decomposition(runs["proposed"], title, out_dir / f"{name}-error-decomposition.png"))
+        figs["error-decomposition"] = decomposition_figure(runs["proposed"], title)
     if contact_axis is not None and "undisturbed" in runs:
-        paths.append(contact_response(runs, contact_axis, title, out_dir / f"{name}-contact-response.png"))
-    return paths
+        figs["contact-response"] = contact_response_figure(runs, contact_axis, title)
+    return [_save(fig, out_dir / f"{name}-{kind}.png") for kind, fig in figs.items()]

@@ -9,6 +9,7 @@ from co_sim.fmu_build import build_fmus
 from co_sim.metrics import run_metrics
 from co_sim.results import Results
 from co_sim.scenarios import Scenario, load_scenario, run_scheme, write_json
+from fmu_sources.controller import controller_defaults
 
 #: axis of the contact force, for the "with and without contact" figure (Fig. 8: z; Fig. 14: x)
 CONTACT_AXIS = {"paper-collision": 2, "experiment-contact": 0}
@@ -37,15 +38,28 @@ def run_scenario(
     build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
     runs: dict[str, Results] = {}
     metrics: dict[str, dict] = {}
+    controllers: dict[str, dict] = {}  # complete Controller parameters of each scheme, for the figures
+    robots = robots_of(scenario)
+    if plots and len(robots) != 1:
+        raise ValueError(f"scenario {scenario.name!r}: the figures need one robot, it has {len(robots)}: {robots}")
     for scheme in scenario.schemes:
         system = scenario.scheme_system(scheme, overrides)
         controller = system.component("Controller").parameters
         r = run_scheme(scenario, scheme, fmu_dir, overrides, progress=progress)
         runs[scheme] = r
+        controllers[scheme] = {**controller_defaults(robots[0]), **controller} if plots else controller
         metrics[scheme] = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]))
     for scheme, r in runs.items():
         r.to_csv(out / f"{scheme}.csv")
     write_json(out / "metrics.json", {"scenario": scenario.name, "title": scenario.title, "schemes": metrics})
     if plots:
-        figures.scenario_figures(scenario.name, scenario.name, runs, out, CONTACT_AXIS.get(scenario.name))
-    return {"scenario": scenario.name, "out": str(out), "schemes": metrics, "runs": runs}
+        figures.scenario_figures(
+            scenario.name,
+            scenario.name,
+            runs,
+            out,
+            CONTACT_AXIS.get(scenario.name),
+            robot=robots[0],
+            controllers=controllers,
+        )
+    return {"scenario": scenario.name, "out": str(out), "schemes": metrics, "runs": runs, "controllers": controllers}

@@ -1003,8 +1003,16 @@ def _axis_label(plan: Plan, key: str) -> str:
 
 
 def plot_sweep(plan: Plan, rows: list[dict], path: Path) -> Path:
-    """Each y metric against the x axis, one series per scheme (and per value of the other axes)."""
-    from co_sim.figures import COLORS, _plt, _save
+    """The plot of :func:`sweep_figure` saved as a PNG at ``path``."""
+    from co_sim.figures import _save
+
+    return _save(sweep_figure(plan, rows), path)
+
+
+def sweep_figure(plan: Plan, rows: list[dict]) -> object:
+    """Each y metric against the x axis, one series per scheme (and per value of the other axes);
+    the analysis marks and the band beyond its threshold within the swept range (a matplotlib Figure)."""
+    from co_sim.figures import COLORS, _plt
 
     plt = _plt()
     spec, ps = plan.spec, plan.spec.plot
@@ -1072,14 +1080,22 @@ def plot_sweep(plan: Plan, rows: list[dict], path: Path) -> Path:
             ax.plot(*zip(*pairs), "o", ms=3.5, color="C0", label="co-simulation")
         ax.axhline(1.0, color="0.5", lw=0.8)
         ax.set(ylabel=f"proposed / conventional\n{METRIC_LABELS[metric][0]}")
-    if ps.x == "Disturbance.omega":
-        for mx, _, color in reference_marks(plan):
-            if color == "C1":
-                for ax in axes:
-                    ax.axvspan(mx, max(r[ps.x] for r in rows), color="C1", alpha=0.08, lw=0)
-    for mx, label, color in [*reference_marks(plan), *((x, lb, "C2") for x, lb in ps.marks)]:
+    # The analysis marks hold for the base parameters: drawn only when no other axis sweeps the
+    # Controller, and only inside the swept range; the band runs from the threshold (colour C1) to the
+    # largest swept value, its label counting the swept values inside it.
+    swept = sorted({r[ps.x] for r in rows})
+    lo, hi = swept[0], swept[-1]
+    theory_marks = [] if any(a.component == "Controller" for a in spec.axes) else reference_marks(plan)
+    for mx, label, color in [*theory_marks, *((x, lb, "C2") for x, lb in ps.marks)]:
+        if not lo <= mx <= hi:
+            continue
         for i, ax in enumerate(axes):
             ax.axvline(mx, color=color, ls=":", lw=1.2, label=label if i == 0 else None)
+        if color == "C1":
+            inside = sum(1 for x in swept if x >= mx)
+            band = f"beyond it: {ps.x} {mx:.3g} to {hi:.3g}, {inside} of {len(swept)} swept values"
+            for i, ax in enumerate(axes):
+                ax.axvspan(mx, hi, color="C1", alpha=0.08, lw=0, label=band if i == 0 else None)
     for ax, metric in zip(axes, ps.y):
         name, unit, _ = METRIC_LABELS[metric]
         if metric == "rms_tracking_error_m":
@@ -1097,7 +1113,7 @@ def plot_sweep(plan: Plan, rows: list[dict], path: Path) -> Path:
         axes[-1].legend(fontsize=7, loc="best")
     axes[0].set_title(f"{spec.title}\n({plan.scenario_name}, {len(rows)} cases)", fontsize=10)
     axes[-1].set(xlabel=_axis_label(plan, ps.x))
-    return _save(fig, path)
+    return fig
 
 
 # --------------------------------------------------------------------------------------- benchmark
