@@ -10,12 +10,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from co_sim.force_estimate import estimated_force
 from co_sim.metrics import tracking_error
 from co_sim.results import Results
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 AXES = ("x", "y", "z")
 COLORS = {"proposed": "C0", "conventional": "C3", "undisturbed": "C2", "bounded": "C4", "collision": "C1"}
@@ -81,7 +85,7 @@ def _legend_above(ax, ncol: int) -> None:
 
 def disturbance_figure(
     runs: Mapping[str, Results], title: str, estimates: Mapping[str, np.ndarray] | None = None
-) -> object:
+) -> Figure:
     """The force per axis (Figs. 2, 6, 9, 11, 13): the applied Disturbance.F of every scheme where the
     schemes differ and, given ``estimates`` {scheme: F_hat (steps, 3)}, the external-force estimate
     the controller would show (:mod:`co_sim.force_estimate`); the applied force is left out where it
@@ -91,7 +95,6 @@ def disturbance_figure(
     groups = _distinct(runs, "Disturbance.F")
     applied_zero = all(not np.any(r["Disturbance.F"]) for r in runs.values())
     show_applied = not (estimates and applied_zero)
-    curves = 0
     for i, ax in enumerate(axes):
         n = 0
         for name, f in (estimates or {}).items():
@@ -104,11 +107,10 @@ def disturbance_figure(
                     style.update(lw=1.0, ls=(0, (3, 2)), zorder=10)
                 ax.plot(r.time, r["Disturbance.F"][:, i], **style, label=f"applied: {', '.join(names)}")
                 n += 1
-        curves = n
         ax.set(ylabel=f"F_{AXES[i]} [N]")
         ax.grid(True)
     axes[-1].set(xlabel="t [s]")
-    _legend_above(axes[0], min(curves, 2 if estimates else 3))
+    _legend_above(axes[0], 2 if estimates else 3)
     if not estimates:
         what = "Applied disturbance force Disturbance.F (what the controller sees: Lambda_p = I, exact model)"
     elif applied_zero:
@@ -119,7 +121,7 @@ def disturbance_figure(
     return fig
 
 
-def position_figure(runs: Mapping[str, Results], title: str) -> object:
+def position_figure(runs: Mapping[str, Results], title: str) -> Figure:
     """Position p against the desired y_d per axis, each scheme (Figs. 3, 12, 14)."""
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")
@@ -160,7 +162,7 @@ def _inset_place(ax, lines) -> tuple[float, float, float, float]:
     return min(INSET_PLACES, key=covered)
 
 
-def tracking_figure(runs: Mapping[str, Results], title: str, inset_from: float | None = None) -> object:
+def tracking_figure(runs: Mapping[str, Results], title: str, inset_from: float | None = None) -> Figure:
     """The tracking-error norm |p - y_d|, each scheme (Figs. 4, 7, 10, 15), with an inset zooming on
     the proposed scheme's error from ``inset_from`` (default :func:`zoom_start`) to the end: x- and
     y-limits from that window's data, the window marked on the main axes."""
@@ -191,7 +193,7 @@ def tracking_figure(runs: Mapping[str, Results], title: str, inset_from: float |
     return fig
 
 
-def decomposition_figure(r: Results, title: str) -> object:
+def decomposition_figure(r: Results, title: str) -> Figure:
     """e = p - y, e_r = y - y_d and e_t = p - y_d per axis: e_r compensates e (Fig. 5)."""
     plt = _plt()
     p, y, yd = r["Arm.p"], r["Controller.y"], r["Controller.y_d"]
@@ -208,31 +210,19 @@ def decomposition_figure(r: Results, title: str) -> object:
     return fig
 
 
-def contact_response_figure(runs: Mapping[str, Results], axis: int, title: str) -> object:
-    """p and the virtual reference y along one axis, with and without the contact (Fig. 8)."""
+def contact_response_figure(runs: Mapping[str, Results], axis: int, title: str) -> Figure:
+    """p and the virtual reference y along one axis, with and without the contact (Fig. 8); the run
+    without contact wide and pale underneath, so both show where they coincide."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
-    for name, label, lw, ls in (("undisturbed", "without contact", 2.6, "-"), ("proposed", "with contact", 1.3, "-")):
+    for name, label, look in (
+        ("undisturbed", "without contact", {"lw": 2.8, "alpha": 0.45}),
+        ("proposed", "with contact", {"lw": 1.3}),
+    ):
         if name in runs:
             r = runs[name]
-            ax.plot(
-                r.time,
-                r["Arm.p"][:, axis],
-                color="C0",
-                lw=lw,
-                ls=ls,
-                alpha=0.45 if lw > 2 else 1.0,
-                label=f"p ({label})",
-            )
-            ax.plot(
-                r.time,
-                r["Controller.y"][:, axis],
-                color="C1",
-                lw=lw,
-                ls=ls,
-                alpha=0.45 if lw > 2 else 1.0,
-                label=f"y ({label})",
-            )
+            ax.plot(r.time, r["Arm.p"][:, axis], color="C0", **look, label=f"p ({label})")
+            ax.plot(r.time, r["Controller.y"][:, axis], color="C1", **look, label=f"y ({label})")
     r = next(iter(runs.values()))
     ax.plot(r.time, r["Controller.y_d"][:, axis], **DESIRED, label="y_d")
     ax.set(xlabel="t [s]", ylabel=f"{AXES[axis]} [m]")
@@ -250,7 +240,7 @@ def stop_term(r: Results, controller: Mapping[str, object]) -> np.ndarray:
     return np.exp(np.minimum(exponent, np.log(1e300)))
 
 
-def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[str, Mapping[str, object]]) -> object:
+def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[str, Mapping[str, object]]) -> Figure:
     """The phase s and the phase stop tau_a / tau - 1 = exp(a_sig (|e| - c_sig)) (eq. 8) on a log axis,
     each scheme; ``controllers`` gives each scheme's a_sig and c_sig. Above 1 (|e| > c_sig) tau_a
     exceeds 2 tau: the phase practically stops."""

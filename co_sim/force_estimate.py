@@ -51,14 +51,13 @@ def momentum_observer(
     model, data = robot.model, robot.model.createData()
     momentum = np.empty((steps, n))
     beta = np.empty((steps, n))
-    upper = np.triu_indices(n, 1)
+    zero = np.zeros(n)
     for k in range(steps):
-        M = pin.crba(model, data, q[k])  # upper triangle only
-        M.T[upper] = M[upper]
-        np.dot(M, qd[k], out=momentum[k])
+        g = pin.computeGeneralizedGravity(model, data, q[k])
+        np.subtract(pin.rnea(model, data, q[k], zero, qd[k]), g, out=momentum[k])  # M qd = RNEA(q, 0, qd) - g
         C = pin.computeCoriolisMatrix(model, data, q[k], qd[k])
         np.dot(C.T, qd[k], out=beta[k])
-        beta[k] -= pin.computeGeneralizedGravity(model, data, q[k])
+        beta[k] -= g
     w = np.diff(momentum, axis=0) / h[:, None] - tau[:-1] - 0.5 * (beta[:-1] + beta[1:])
     a = np.exp(-gain * h)
     r = np.zeros((steps, n))

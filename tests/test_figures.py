@@ -73,7 +73,7 @@ def test_estimate_without_payload_or_force_is_near_zero(done):
     dynamics are explained by the observer; what is left is the sampled-data error."""
     r = done["experiment-contact"]["runs"]["undisturbed"]
     assert not np.any(r["Disturbance.F"])
-    assert np.abs(estimated_force(r, "panda")).max() < 0.01
+    assert np.abs(estimated_force(r, "panda")).max() < 1e-3
 
 
 def test_estimate_follows_the_push(done):
@@ -186,7 +186,7 @@ def test_tracking_inset_zooms(done, name):
     r = main["proposed"]
     assert t[-1] == r.time[-1] and np.all(1e3 * tracking_error(r)[r.time >= t[0]] == e)
     (marked,) = [a for a in ax.get_children() if type(a).__name__ == "InsetIndicator"]  # the window on ax
-    x, y, w, h = marked.rectangle.get_bounds()
+    x, y, w, h = marked.rectangle.get_bbox().bounds
     assert (x, x + w, y, y + h) == pytest.approx((*inset.get_xlim(), lo, hi))
 
 
@@ -199,7 +199,7 @@ def test_overlapping_curves_stay_distinguishable(done):
         ):
             for ax in fig.axes:
                 lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
-                looks = {(ln.get_color(), ln.get_linewidth(), str(ln.get_dashes())) for ln in lines}
+                looks = {(ln.get_color(), ln.get_linewidth(), ln.get_linestyle()) for ln in lines}
                 assert len(looks) == len(lines), name
                 desired = [ln for ln in lines if ln.get_label().startswith("y_d")]
                 if desired:
