@@ -14,11 +14,11 @@ import pytest
 from scipy.signal import lfilter
 
 from co_sim import figures
-from co_sim.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer
+from co_sim.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
 from co_sim.metrics import tracking_error
 from co_sim.results import Results
 from co_sim.run import run_scenario
-from co_sim.scenarios import load_scenario
+from co_sim.scenarios import load_scenario, run_scheme
 from co_sim.sweep import GRAVITY, load_spec, plan_sweep, read_table, reference_marks, sweep_figure
 from plant.robots import load_robot
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
@@ -68,27 +68,48 @@ def test_estimate_at_rest_with_payload_is_its_weight(done):
         assert np.abs(f[:, :2]).max() < 0.02 * mg, scheme
 
 
-def test_estimate_without_payload_or_force_is_near_zero(done):
-    """No payload, no force: the nominal model is the arm, so the JT-PD law's uncompensated
-    dynamics are explained by the observer; what is left is the sampled-data error."""
+def _lagged(r: Results, force: np.ndarray) -> np.ndarray:
+    """``force`` through the observer's first-order lag (K_O); the torque of row k acts over step k."""
+    a = np.exp(-DEFAULT_GAIN * np.diff(r.time)[0])
+    lagged = np.zeros_like(force)
+    lagged[1:] = lfilter([1.0 - a], [1.0, -a], force[:-1], axis=0)
+    return lagged
+
+
+def _friction_at_the_tip(r: Results, scenario: str) -> np.ndarray:
+    """The Arm's joint friction -f_c tanh(qd / v_s) (plant.arm) as a tip force, J^{+T} tau_f."""
+    arm = load_scenario(scenario).system.component("Arm").parameters
+    f_c, v_s = np.asarray(arm["coulomb_friction"]), np.asarray(arm["coulomb_velocity"])
+    tau_f = -f_c * np.tanh(r["Arm.qd"] / v_s)
+    return tip_force(load_robot("panda"), r["Arm.q"], tau_f)
+
+
+def test_estimate_without_payload_or_force_is_the_joint_friction(done):
+    """No payload, no force: the nominal model is the arm but for its joint friction, so the
+    estimate is that friction seen at the tip (the arm's uncompensated dynamics, as a real arm's
+    estimate shows them); without the friction what is left is the sampled-data error."""
     r = done["experiment-contact"]["runs"]["undisturbed"]
     assert not np.any(r["Disturbance.F"])
-    assert np.abs(estimated_force(r, "panda")).max() < 1e-3
+    friction = _lagged(r, _friction_at_the_tip(r, "experiment-contact"))
+    estimate = estimated_force(r, "panda")
+    assert np.abs(friction).max() > 0.5
+    assert np.abs(estimate - friction).max() < 0.03 * np.abs(friction).max()
+    scenario = load_scenario("experiment-contact")
+    frictionless = run_scheme(scenario, "undisturbed", FMU_DIR, overrides={"Arm.coulomb_friction": [0.0] * 7})
+    assert np.abs(estimated_force(frictionless, "panda")).max() < 1e-3
 
 
 def test_estimate_follows_the_push(done):
-    """The 30 N push of experiment-contact: the estimate is the applied force through the
-    observer's first-order lag (K_O), to a few percent of its peak."""
+    """The 30 N push of experiment-contact: the estimate is the applied force plus the joint
+    friction at the tip through the observer's first-order lag (K_O), to a few percent of the peak."""
     r = done["experiment-contact"]["runs"]["proposed"]
     applied = r["Disturbance.F"]
     f = estimated_force(r, "panda")
     peak = np.abs(applied).max()
     assert peak > 10.0
-    a = np.exp(-DEFAULT_GAIN * np.diff(r.time)[0])
-    lagged = np.zeros_like(applied)
-    lagged[1:] = lfilter([1.0 - a], [1.0, -a], applied[:-1], axis=0)  # the torque of row k acts over step k
-    assert np.abs(f - lagged).max() < 0.03 * peak
-    assert f[:, 0].min() == pytest.approx(applied[:, 0].min(), rel=0.03)
+    expected = _lagged(r, applied + _friction_at_the_tip(r, "experiment-contact"))
+    assert np.abs(f - expected).max() < 0.03 * peak
+    assert f[:, 0].min() == pytest.approx(expected[:, 0].min(), rel=0.03)
     assert abs(r.time[np.argmin(f[:, 0])] - r.time[np.argmin(applied[:, 0])]) < 0.05
 
 
