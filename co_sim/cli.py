@@ -88,10 +88,10 @@ def _cmd_run(args) -> int:
 def _cmd_reproduce(args) -> int:
     from co_sim.reproduce import reproduce
 
-    result = reproduce(args.out, fmu_dir=args.fmu_dir)
+    result = reproduce(args.out, fmu_dir=args.fmu_dir, ablation=args.ablate)
     print(open(result["summary"]).read())
     print(f"written: {result['summary']}")
-    return 0 if result["passed"] == len(result["claims"]) else 1
+    return 0 if result["accepted"] else 1
 
 
 def _cmd_sweep(args) -> int:
@@ -171,7 +171,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_cmd_run)
 
     rep = sub.add_parser("reproduce", help="run every paper scenario and write results/paper/summary.md")
-    rep.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
+    rep.add_argument(
+        "--out", default=None, help="output folder (default: results/paper, results/paper-ablate-ABLATION)"
+    )
+    rep.add_argument(
+        "--ablate",
+        choices=["coupling", "phase_stop", "compliance"],
+        default=None,
+        help="remove a mechanism from every scheme (the rows about it must then fail)",
+    )
     rep.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
     rep.set_defaults(func=_cmd_reproduce)
 

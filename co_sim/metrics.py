@@ -7,7 +7,9 @@ All on the true end-effector position p of the arm and the controller's outputs:
   the maximum error"; Sec. V);
 * target reaching |p(T) - g|;
 * phase stop: time with tau_a > 2 tau, and the relative change of s from the first instant
-  |e| > c_sig until a given time (the hand's release).
+  |e| > c_sig until a given time (the hand's release);
+* phase delay: how far the phase s of a disturbed run lags an undisturbed one (paper Fig. 8: "the
+  evolution of y slows down during the external force exertion").
 """
 
 from __future__ import annotations
@@ -43,6 +45,23 @@ def phase_change_while_stopped(r: Results, c_sig: float, until: float, controlle
     i = int(above[0])
     j = min(int(np.searchsorted(t, until)), t.size - 1)
     return {"stopped_from_s": float(t[i]), "relative_change": float(abs(s[i] - s[j]) / abs(s[i]))}
+
+
+def tracking_error_after(r: Results, t0: float) -> np.ndarray:
+    """|e_t| at the communication points t > t0 (after the transient)."""
+    return tracking_error(r)[r.time > t0]
+
+
+def phase_delay(r: Results, reference: Results, at: float, controller: str = "Controller") -> float:
+    """Delay (s) of the phase s of ``r`` behind the ``reference`` run at time ``at``.
+
+    The time t_ref at which the reference phase had the value s(at) (s decreases, eq. 3), so the
+    delay is at - t_ref: zero when the phase never slowed, the stop's length when it stopped.
+    """
+    t = r.time
+    i = min(int(np.searchsorted(t, at)), t.size - 1)
+    s_ref = reference[f"{controller}.s"]
+    return float(t[i] - np.interp(-r[f"{controller}.s"][i], -s_ref, reference.time))
 
 
 def run_metrics(r: Results, goal, tau: float, transient: float = 6.0) -> dict:

@@ -1,238 +1,203 @@
 """`dmp-cosim reproduce`: every scenario of the paper, and results/paper/summary.md (paper vs ours).
 
-Each claim is one row: what the paper says, the value we measure, the tolerance we hold it to
-(DESIGN §5) and pass/fail.
+The claims and their tolerances are in :mod:`co_sim.claims`. Besides the scenarios' runs, the
+conventional scheme of paper-bounded is re-run with K_d varied (D_d = D_d0 sqrt(K_d / K_d0), the
+rule of paper-stiff-conventional) to find the gain that matches the proposed scheme (Sec. IV).
+
+An ablation removes one mechanism from every scheme of every scenario, so the rows about it must
+fail: ``coupling`` ("Controller.coupling" = false), ``phase_stop`` (c_sig = :data:`C_SIG_OFF`:
+tau_a = tau for any reachable error, eq. 8) or ``compliance`` (K_d raised :data:`STIFF_SCALE` times
+over the system's nominal gain, D_d by its square root: the damping ratio kept).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from co_sim.metrics import apparent_stiffness, phase_change_while_stopped, rms, tracking_error
+from co_sim.claims import (
+    GAIN_METRICS,
+    PAPER_STIFF_KD,
+    Evidence,
+    accepted,
+    evaluate_claims,
+    gain_metric,
+    scenario_facts,
+    summary_markdown,
+)
+from co_sim.results import Results
 from co_sim.run import run_scenario
-from co_sim.scenarios import PAPER_SCENARIOS, write_json
+from co_sim.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
+from co_sim.system import read_toml
 
-MM = 1e3
+#: ablation name -> the mechanism (claims.MECHANISMS) it removes
+ABLATIONS = {"coupling": "coupling", "phase_stop": "phase stopping", "compliance": "compliance"}
+#: c_sig (m) that switches the phase stop off: exp(a_sig (|e| - c_sig)) underflows to 0 for any |e| in reach
+C_SIG_OFF = 1e3
+#: stiffness factor of the compliance ablation: the paper's 250 (paper-stiff-conventional) makes the
+#: Panda's 500 Hz loop unstable (the human-stop run fails), 100 keeps it stable and still non-compliant
+STIFF_SCALE = 100.0
+#: relative tolerance on the matched metric of the K_d search
+GAIN_RTOL = 0.01
+
+
+def _root_controller(name: str) -> dict:
+    """The Controller parameters of the system file at the root of the scenario's ``extends`` chain."""
+    path = scenario_path(name)
+    while (parent := read_toml(path).get("extends")) is not None:
+        path = path.parent / parent
+    return load_scenario(str(path)).system.component("Controller").parameters
+
+
+def ablation_overrides(name: str, ablation: str | None) -> dict[str, object]:
+    """The overrides that remove ``ablation``'s mechanism from every scheme of scenario ``name``."""
+    if ablation is None:
+        return {}
+    if ablation not in ABLATIONS:
+        raise ValueError(f"unknown ablation {ablation!r}; ablations: {', '.join(ABLATIONS)}")
+    if ablation == "coupling":
+        return {"Controller.coupling": False}
+    if ablation == "phase_stop":
+        return {"Controller.c_sig": C_SIG_OFF}
+    nominal = _root_controller(name)
+    own = load_scenario(name).system.component("Controller").parameters
+    stiff = [STIFF_SCALE * float(k) for k in nominal["K_d"]]
+    if all(float(k) >= s for k, s in zip(own["K_d"], stiff, strict=True)):
+        return {}  # already stiff (paper-stiff-conventional)
+    return {"Controller.K_d": stiff, "Controller.D_d": [math.sqrt(STIFF_SCALE) * float(d) for d in nominal["D_d"]]}
 
 
 @dataclass(frozen=True)
-class Claim:
-    scenario: str
-    claim: str
-    paper: str
-    tolerance: str
-    measure: Callable[[dict], float]  # runs {scheme: Results} -> value
-    unit: str
-    passes: Callable[[float], bool]
+class GainMatch:
+    """The conventional K_d whose ``metric`` equals the proposed's ``target`` (m).
+
+    ``bracket`` = (K_d with the metric above the target, K_d with it below), both run; ``value``
+    is the conventional's metric at ``gain``. ``gain`` is NaN when no K_d up to the search's upper
+    bound matches.
+    """
+
+    metric: str
+    target: float
+    gain: float
+    value: float
+    bracket: tuple[float, float]
 
 
-def _final_et(scheme):
-    return lambda runs: MM * float(tracking_error(runs[scheme])[-1])
+class ConventionalRuns:
+    """The conventional scheme of paper-bounded at K_d = c K_d0, D_d = sqrt(c) D_d0, cached by K_d."""
 
+    def __init__(self, fmu_dir: str | Path, overrides: dict[str, object], seed: Results | None = None) -> None:
+        self.scenario = load_scenario("paper-bounded")
+        nominal = self.scenario.scheme_system("conventional").component("Controller").parameters
+        self.K0 = [float(k) for k in nominal["K_d"]]
+        self.D0 = [float(d) for d in nominal["D_d"]]
+        self.fmu_dir = fmu_dir
+        self.overrides = {k: v for k, v in overrides.items() if k not in ("Controller.K_d", "Controller.D_d")}
+        self.cache: dict[float, Results] = {}
+        if seed is not None:
+            gains = self.scenario.scheme_system("conventional", overrides).component("Controller").parameters["K_d"]
+            self.cache[float(gains[0])] = seed
 
-def _rms_et_after(scheme, t0):
-    return lambda runs: MM * rms(tracking_error(runs[scheme])[runs[scheme].time > t0])
-
-
-def _final_to_goal(scheme, goal):
-    return lambda runs: MM * float(((runs[scheme]["Arm.p"][-1] - goal) ** 2).sum() ** 0.5)
-
-
-def _ka(scheme):
-    return lambda runs: apparent_stiffness(runs[scheme])
-
-
-def _needed_kd(runs):
-    """K_d the conventional scheme needs for the proposed RMS error, scaling e_t ~ F / K_d (omega << omega_n)."""
-    conv = rms(tracking_error(runs["conventional"])[runs["conventional"].time > 6.0])
-    prop = rms(tracking_error(runs["proposed"])[runs["proposed"].time > 6.0])
-    return 100.0 * conv / prop
-
-
-def _stiff_vs_proposed(runs):
-    return MM * rms(tracking_error(runs["bounded"])[runs["bounded"].time > 6.0])
-
-
-def _human_stop(runs):
-    change = phase_change_while_stopped(runs["proposed"], c_sig=0.05, until=8.0)["relative_change"]
-    return float("nan") if change is None else 100.0 * change
-
-
-PANDA_GOAL = (0.55, -0.065, 0.56)
-CART_GOAL = (0.4, 0.2, 0.2)
-
-CLAIMS = (
-    Claim(
-        "paper-bounded",
-        "proposed: final tracking error |p - y_d|",
-        "≈ 0.4 mm",
-        "< 1 mm",
-        _final_et("proposed"),
-        "mm",
-        lambda v: v < 1.0,
-    ),
-    Claim(
-        "paper-bounded",
-        "proposed: RMS tracking error for t > 6 s",
-        "≲ 1 mm after a fast transient",
-        "< 2 mm",
-        _rms_et_after("proposed", 6.0),
-        "mm",
-        lambda v: v < 2.0,
-    ),
-    Claim(
-        "paper-bounded",
-        "conventional: final tracking error",
-        "≈ 20 mm (Fig. 4)",
-        "> 15 mm",
-        _final_et("conventional"),
-        "mm",
-        lambda v: v > 15.0,
-    ),
-    Claim(
-        "paper-bounded",
-        "K_d the conventional scheme needs for the proposed RMS error (linear estimate)",
-        "25000 (raised from 200)",
-        "≤ 25000: the paper's gain suffices",
-        _needed_kd,
-        "N/m",
-        lambda v: v <= 25000.0,
-    ),
-    Claim(
-        "paper-stiff-conventional",
-        "conventional with K_d = 25000: RMS tracking error for t > 6 s",
-        "same magnitude as the proposed",
-        "< 2 mm (the proposed's bound)",
-        _stiff_vs_proposed,
-        "mm",
-        lambda v: v < 2.0,
-    ),
-    Claim(
-        "paper-stiff-conventional",
-        "conventional with K_d = 25000 under the 50 N collision: K_a",
-        "non-compliant robot",
-        "> 10 × the proposed's K_d = 100 N/m",
-        _ka("collision"),
-        "N/m",
-        lambda v: v > 1000.0,
-    ),
-    Claim(
-        "paper-collision",
-        "proposed: apparent stiffness K_a = max|F| / max|e_t|",
-        "≈ 119 N/m (≈ K_d = 100)",
-        "100–140 N/m",
-        _ka("proposed"),
-        "N/m",
-        lambda v: 100.0 <= v <= 140.0,
-    ),
-    Claim(
-        "paper-collision",
-        "proposed: final distance to the goal",
-        "target reached",
-        "< 1 mm",
-        _final_to_goal("proposed", CART_GOAL),
-        "mm",
-        lambda v: v < 1.0,
-    ),
-    Claim(
-        "experiment-payload",
-        "proposed: steady-state error with an unknown 0.5 kg",
-        "< 5 mm",
-        "< 5 mm",
-        _final_to_goal("proposed", PANDA_GOAL),
-        "mm",
-        lambda v: v < 5.0,
-    ),
-    Claim(
-        "experiment-payload",
-        "conventional: steady-state error with an unknown 0.5 kg",
-        "≈ 45 mm (KUKA); m g / K_p ≈ 25 mm here",
-        "> 20 mm",
-        _final_to_goal("conventional", PANDA_GOAL),
-        "mm",
-        lambda v: v > 20.0,
-    ),
-    Claim(
-        "experiment-human-stop",
-        "proposed: change of s from |e| > c_sig until the hand lets go (8 s)",
-        "phase stops (Fig. 12)",
-        "< 5 % of s",
-        _human_stop,
-        "%",
-        lambda v: v < 5.0,
-    ),
-    Claim(
-        "experiment-human-stop",
-        "proposed: final distance to the goal with the 0.5 kg weight on",
-        "target reached accurately",
-        "< 2 mm",
-        _final_to_goal("proposed", PANDA_GOAL),
-        "mm",
-        lambda v: v < 2.0,
-    ),
-    Claim(
-        "experiment-contact",
-        "proposed: apparent stiffness under the 30 N push",
-        "≈ 236 N/m (K_p = 200)",
-        "within 30 % of K_p: 140–260 N/m",
-        _ka("proposed"),
-        "N/m",
-        lambda v: 140.0 <= v <= 260.0,
-    ),
-)
-
-
-def evaluate_claims(all_runs: dict[str, dict]) -> list[dict]:
-    rows = []
-    for c in CLAIMS:
-        value = float(c.measure(all_runs[c.scenario]))
-        rows.append(
-            {
-                "scenario": c.scenario,
-                "claim": c.claim,
-                "paper": c.paper,
-                "ours": value,
-                "unit": c.unit,
-                "tolerance": c.tolerance,
-                "pass": bool(c.passes(value)),
+    def __call__(self, gain: float) -> Results:
+        if gain not in self.cache:
+            scale = gain / self.K0[0]
+            overrides = {
+                **self.overrides,
+                "Controller.K_d": [scale * k for k in self.K0],
+                "Controller.D_d": [math.sqrt(scale) * d for d in self.D0],
             }
-        )
-    return rows
+            self.cache[gain] = run_scheme(self.scenario, "conventional", self.fmu_dir, overrides)
+        return self.cache[gain]
 
 
-def summary_markdown(rows: list[dict]) -> str:
-    lines = [
-        "# The paper reproduced: Vlachos & Doulgeri, coupled DMP",
-        "",
-        "Made by `dmp-cosim reproduce` (co-simulation of the built FMUs on fmpy, 1 ms steps).",
-        "",
-        "| scenario | claim | paper | ours | tolerance | result |",
-        "|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        value = f"{r['ours']:.4g} {r['unit']}"
-        claim, paper, tolerance = (str(r[k]).replace("|", "\\|") for k in ("claim", "paper", "tolerance"))
-        lines.append(
-            f"| {r['scenario']} | {claim} | {paper} | {value} | {tolerance} | {'pass' if r['pass'] else '**FAIL**'} |"
-        )
-    passed = sum(r["pass"] for r in rows)
-    lines += ["", f"{passed} of {len(rows)} claims pass.", ""]
-    return "\n".join(lines)
+def match_gain(
+    metric: str, target: float, run_at: Callable[[float], Results], k_start: float, k_max: float
+) -> GainMatch:
+    """Search log K_d for the conventional metric = ``target`` within :data:`GAIN_RTOL`.
+
+    The metric falls as K_d rises (~ F / K_d), so the first step takes slope -1 in log-log; then
+    regula falsi on the bracket. The result is closed by a run on each side of the target.
+    """
+    tol = math.log1p(GAIN_RTOL)
+
+    def gap(x: float) -> float:
+        return math.log(gain_metric(metric, run_at(math.exp(x))) / target)
+
+    x_max = math.log(k_max)
+    above: tuple[float, float] | None = None  # (x, gap > 0): metric too large, K_d too low
+    below: tuple[float, float] | None = None
+    x = math.log(k_start)
+    for _ in range(20):
+        f = gap(x)
+        if f > 0.0:
+            above = (x, f) if above is None or x > above[0] else above
+        else:
+            below = (x, f) if below is None or x < below[0] else below
+        best = min((p for p in (above, below) if p is not None), key=lambda p: abs(p[1]))
+        if above is not None and below is not None and abs(best[1]) <= tol:
+            gain = math.exp(best[0])
+            value = gain_metric(metric, run_at(gain))
+            return GainMatch(metric, target, gain, value, (math.exp(above[0]), math.exp(below[0])))
+        if above is not None and below is not None:
+            (xa, fa), (xb, fb) = above, below
+            x = xa + fa * (xb - xa) / (fa - fb)
+            if min(abs(x - xa), abs(x - xb)) < tol / 4:  # step past the target from the best point
+                x = best[0] + best[1] + math.copysign(tol / 2, best[1])
+        else:
+            x = x + f + (tol / 2 if below is None else -tol / 2)  # slope -1, aimed just past the target
+            if x > x_max:
+                if above is not None and above[0] >= x_max:
+                    return GainMatch(metric, target, math.nan, math.nan, (math.exp(above[0]), math.nan))
+                x = x_max
+    raise RuntimeError(f"K_d search on {metric} did not converge: above {above}, below {below}")
 
 
-def reproduce(out_dir: str | Path = "results/paper", fmu_dir: str | Path = "build/fmus", progress: bool = True) -> dict:
-    """Run every paper scenario into ``out_dir/<scenario>/`` and write ``summary.md`` / ``summary.json``."""
-    out = Path(out_dir)
-    all_runs = {}
+def match_gains(runs: dict[str, Results], fmu_dir: str | Path, overrides: dict[str, object]) -> dict[str, GainMatch]:
+    """For each of GAIN_METRICS, the conventional K_d that matches the proposed run of paper-bounded."""
+    run_at = ConventionalRuns(fmu_dir, overrides, seed=runs["conventional"])
+    k_start = run_at.K0[0]
+    return {
+        name: match_gain(name, gain_metric(name, runs["proposed"]), run_at, k_start, 4 * PAPER_STIFF_KD)
+        for name in GAIN_METRICS
+    }
+
+
+def default_out(ablation: str | None) -> Path:
+    return Path("results/paper") if ablation is None else Path(f"results/paper-ablate-{ablation}")
+
+
+def reproduce(
+    out_dir: str | Path | None = None,
+    fmu_dir: str | Path = "build/fmus",
+    progress: bool = True,
+    ablation: str | None = None,
+) -> dict:
+    """Run every paper scenario into ``out_dir/<scenario>/`` and write ``summary.md`` / ``summary.json``.
+
+    ``ablation`` (one of :data:`ABLATIONS`) removes a mechanism from every scheme; the default
+    folder is then results/paper-ablate-<ablation>. Returns the rows, the K_d searches and
+    ``accepted``: every row pass or an explained differs.
+    """
+    if ablation is not None and ablation not in ABLATIONS:
+        raise ValueError(f"unknown ablation {ablation!r}; ablations: {', '.join(ABLATIONS)}")
+    out = Path(out_dir) if out_dir is not None else default_out(ablation)
+    all_runs, steps = {}, {}
     for name in PAPER_SCENARIOS:
-        result = run_scenario(name, out / name, fmu_dir=fmu_dir, progress=progress)
+        overrides = ablation_overrides(name, ablation)
+        result = run_scenario(name, out / name, overrides, fmu_dir=fmu_dir, progress=progress)
         all_runs[name] = result["runs"]
-    rows = evaluate_claims(all_runs)
+        steps[name] = load_scenario(name).system.step_size
+    matches = match_gains(all_runs["paper-bounded"], fmu_dir, ablation_overrides("paper-bounded", ablation))
+    evidence = Evidence(all_runs, {k: m.gain for k, m in matches.items()}, scenario_facts(all_runs))
+    rows = evaluate_claims(evidence)
+    mechanism = ABLATIONS[ablation] if ablation else None
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "summary.md.partial"
-    tmp.write_text(summary_markdown(rows))
+    tmp.write_text(summary_markdown(rows, steps, mechanism))
     tmp.replace(out / "summary.md")
-    write_json(out / "summary.json", {"claims": rows})
-    return {"summary": str(out / "summary.md"), "passed": sum(r["pass"] for r in rows), "claims": rows}
+    searches = {k: {**m.__dict__, "bracket": list(m.bracket)} for k, m in matches.items()}
+    ok = accepted(rows)
+    write_json(out / "summary.json", {"ablation": ablation, "accepted": ok, "claims": rows, "gain_searches": searches})
+    return {"summary": str(out / "summary.md"), "accepted": ok, "claims": rows, "gain_searches": matches}
