@@ -359,7 +359,7 @@ def evaluate_claims(evidence: Evidence) -> list[dict]:
         elif c.why is not None and c.explained is not None and c.explained(value, facts):
             result, why = "differs", c.why.format(**facts)
         else:
-            result, why = "FAIL", c.why.format(**facts) if c.why else ""
+            result, why = "FAIL", ""
         rows.append(
             {
                 "scenario": c.scenario,
