@@ -14,7 +14,7 @@ Every number a row quotes beside the paper's is computed from the scenario files
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -385,7 +385,7 @@ def summary_markdown(
     rows: list[dict],
     steps: dict[str, float],
     ablation: str | None = None,
-    findings: tuple[str, ...] | list[str] = (),
+    findings: Sequence[str] = (),
 ) -> str:
     """summary.md: the table, then one paragraph per finding under "Findings"."""
     step_text = ", ".join(f"{name} {1e3 * h:g} ms" for name, h in steps.items())

@@ -31,7 +31,13 @@ def tracking_error(
     tau: float,
     coupling: bool,
 ) -> np.ndarray:
-    """|e_t| of (10) and (17) driven by the samples ``F`` (steps, 3) at the uniform times ``t``."""
+    """|e_t| of (10) and (17) driven by the samples ``F`` (steps, 3) at the uniform times ``t``.
+
+    Per axis the state is (e, e', e_r, e_r'), discretised exactly for F held over each step (ZOH).
+    """
+    F = np.asarray(F, dtype=float)
+    if F.ndim != 2 or t.size < 2 or F.shape[0] != t.size:
+        raise ValueError(f"F must be one row per time sample: F shape {F.shape}, {t.size} times")
     h = float(t[1] - t[0])
     et = np.zeros_like(F, dtype=float)
     w2 = k / tau**2

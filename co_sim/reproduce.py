@@ -13,7 +13,7 @@ over the system's nominal gain, D_d by its square root: the damping ratio kept).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -173,11 +173,13 @@ def reproduce(
     fmu_dir: str | Path = "build/fmus",
     progress: bool = True,
     ablation: str | None = None,
+    findings: Sequence[str] = (),
 ) -> dict:
     """Run every paper scenario into ``out_dir/<scenario>/`` and write ``summary.md`` / ``summary.json``.
 
     ``ablation`` (one of :data:`ABLATIONS`) removes a mechanism from every scheme; the default
-    folder is then results/paper-ablate-<ablation>. Returns the rows, the K_d searches and
+    folder is then results/paper-ablate-<ablation>. ``findings``: paragraphs for a "Findings"
+    section after the table. Returns the rows, the K_d searches and
     ``accepted``: every row pass or an explained differs.
     """
     if ablation is not None and ablation not in ABLATIONS:
@@ -195,7 +197,7 @@ def reproduce(
     mechanism = ABLATIONS[ablation] if ablation else None
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "summary.md.partial"
-    tmp.write_text(summary_markdown(rows, steps, mechanism))
+    tmp.write_text(summary_markdown(rows, steps, mechanism, findings))
     tmp.replace(out / "summary.md")
     searches = {k: {**m.__dict__, "bracket": list(m.bracket)} for k, m in matches.items()}
     ok = accepted(rows)

@@ -227,3 +227,10 @@ def test_cli_rejects_an_unknown_ablation(capsys):
         main(["reproduce", "--ablate", "gravity"])
     assert err.value.code == 2
     assert "invalid choice: 'gravity'" in capsys.readouterr().err
+
+
+def test_the_linear_error_dynamics_name_a_bad_force_array():
+    t = np.arange(5) * 1e-3
+    with pytest.raises(ValueError, match=r"F must be one row per time sample: F shape \(4, 3\), 5 times"):
+        ones = [1.0] * 3
+        error_dynamics.tracking_error(t, np.zeros((4, 3)), ones, ones, ones, k=1.0, d=1.0, tau=1.0, coupling=True)
