@@ -28,6 +28,7 @@ from co_sim.claims import (
     summary_markdown,
 )
 from co_sim.results import Results
+from co_sim.ringing import ringing_finding, ringing_study
 from co_sim.run import run_scenario
 from co_sim.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
 from co_sim.system import read_toml
@@ -173,13 +174,14 @@ def reproduce(
     fmu_dir: str | Path = "build/fmus",
     progress: bool = True,
     ablation: str | None = None,
-    findings: Sequence[str] = (),
+    findings: Sequence[str] | None = None,
 ) -> dict:
     """Run every paper scenario into ``out_dir/<scenario>/`` and write ``summary.md`` / ``summary.json``.
 
     ``ablation`` (one of :data:`ABLATIONS`) removes a mechanism from every scheme; the default
     folder is then results/paper-ablate-<ablation>. ``findings``: paragraphs for a "Findings"
-    section after the table. Returns the rows, the K_d searches and
+    section after the table (None: why the Panda rang, ``co_sim.ringing``, for the table without
+    ablation). Returns the rows, the K_d searches and
     ``accepted``: every row pass or an explained differs.
     """
     if ablation is not None and ablation not in ABLATIONS:
@@ -195,6 +197,8 @@ def reproduce(
     evidence = Evidence(all_runs, {k: m.gain for k, m in matches.items()}, scenario_facts(all_runs))
     rows = evaluate_claims(evidence)
     mechanism = ABLATIONS[ablation] if ablation else None
+    if findings is None:
+        findings = [] if ablation else [ringing_finding(ringing_study())]
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / "summary.md.partial"
     tmp.write_text(summary_markdown(rows, steps, mechanism, findings))
