@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from co_sim import error_dynamics
 from co_sim.metrics import apparent_stiffness, phase_change_while_stopped, phase_delay, rms, tracking_error
@@ -132,6 +133,8 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
         "mg_over_Kp_mm": MM * payload * gravity / Kp,
         "payload": payload,
         "c_sig_human_mm": MM * float(_controller("experiment-human-stop")["c_sig"]),
+        "planned_speed": _planned_peak_speed("experiment-human-stop"),
+        "planned_speed_3": 3.0 * _planned_peak_speed("experiment-human-stop"),
     }
     facts["stiff_Ka_min"] = 10.0 * facts["Kd"]
     for name in GAIN_METRICS:
@@ -172,6 +175,27 @@ def _human_stop(ev: Evidence) -> float:
     off = float(load_scenario("experiment-human-stop").system.component("Disturbance").parameters["hand_off"])
     change = phase_change_while_stopped(ev.runs["experiment-human-stop"]["proposed"], c_sig=c_sig, until=off)
     return math.nan if change["relative_change"] is None else 100.0 * change["relative_change"]
+
+
+def _speed_after_release(ev: Evidence) -> float:
+    """max |v| of the proposed run after the hand's release (hand_off)."""
+    off = float(load_scenario("experiment-human-stop").system.component("Disturbance").parameters["hand_off"])
+    r = ev.runs["experiment-human-stop"]["proposed"]
+    return float(np.linalg.norm(r["Arm.v"][r.time > off], axis=1).max())
+
+
+def _planned_peak_speed(name: str) -> float:
+    """Peak speed of the planned minimum-jerk motion, 1.875 |g - p0| / tau (Flash & Hogan 1985), with p0
+    the arm's start (its forward kinematics at q0)."""
+    system = load_scenario(name).system
+    c = system.component("Controller").parameters
+    arm = system.component("Arm")
+    robot = load_robot(arm.fmu.split("_", 1)[1])
+    q0 = np.asarray(arm.parameters.get("q0", robot.q_home), dtype=float)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q0)
+    p0 = data.oMf[robot.end_effector_id].translation
+    return 1.875 * float(np.linalg.norm(np.asarray(c["g"], dtype=float) - p0)) / float(c["tau"])
 
 
 def _gain(metric):
@@ -301,7 +325,8 @@ CLAIMS = (
         _final_to_goal("experiment-payload", "conventional"),
         _within(0.75 * 45.0, 1.25 * 45.0),
         why=(
-            "Our plant's only unknown is the payload, so the conventional error is its weight over the gain, "
+            "At rest our plant's only unknown is the payload (its joint friction vanishes at rest), so the "
+            "conventional error is its weight over the gain, "
             "m g / K_p = {mg_over_Kp_mm:.1f} mm (checked within 5 %); the KUKA's 4.5 cm also carried its "
             "uncompensated arm dynamics (Fig. 9: the x and y disturbances)."
         ),
@@ -319,13 +344,23 @@ CLAIMS = (
     ),
     Claim(
         "experiment-human-stop",
-        "proposed: final distance to the goal with the {payload:g} kg weight on (the motion resumes after the stop)",
-        ("coupling", "phase stopping"),
+        "proposed: final distance to the goal with the {payload:g} kg weight on",
+        ("coupling",),
         "target reached accurately",
         "< 2 mm",
         "mm",
         _final_to_goal("experiment-human-stop", "proposed"),
         lambda v, f: v < 2.0,
+    ),
+    Claim(
+        "experiment-human-stop",
+        "proposed: peak end-effector speed after the hand lets go (the motion resumes where it stopped)",
+        ("phase stopping",),
+        "the robot resumes its motion (Fig. 12); planned peak speed {planned_speed:.3f} m/s",
+        "< 3 × the planned peak speed: < {planned_speed_3:.2f} m/s",
+        "m/s",
+        _speed_after_release,
+        lambda v, f: v < 3.0 * f["planned_speed"],
     ),
     Claim(
         "experiment-contact",

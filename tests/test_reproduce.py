@@ -46,7 +46,7 @@ MUST_FAIL = {
         ("paper-collision", "proposed: apparent stiffness"),
         ("paper-collision", "proposed: delay of the phase"),
         ("experiment-human-stop", "proposed: change of s"),
-        ("experiment-human-stop", "proposed: final distance to the goal"),
+        ("experiment-human-stop", "proposed: peak end-effector speed after the hand lets go"),
         ("experiment-contact", "proposed: delay of the phase"),
     },
     "compliance": {
