@@ -234,10 +234,11 @@ def contact_response_figure(runs: Mapping[str, Results], axis: int, title: str) 
 
 def stop_term(r: Results, controller: Mapping[str, object]) -> np.ndarray:
     """tau_a / tau - 1 = exp(a_sig (|e| - c_sig)) (eq. 8), from the run's e: exact where tau_a itself
-    rounds to tau (a difference below one ulp of tau_a). Overflow-safe (capped at 1e300)."""
+    rounds to tau (a difference below one ulp of tau_a). Kept within [1e-300, 1e300] for the log axis
+    (a phase stop switched off, c_sig huge, underflows to 0)."""
     a_sig, c_sig = float(controller["a_sig"]), float(controller["c_sig"])
     exponent = a_sig * (np.linalg.norm(r["Controller.e"], axis=1) - c_sig)
-    return np.exp(np.minimum(exponent, np.log(1e300)))
+    return np.exp(np.clip(exponent, np.log(1e-300), np.log(1e300)))
 
 
 def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[str, Mapping[str, object]]) -> Figure:
