@@ -34,6 +34,15 @@ def done(tmp_path_factory) -> dict[str, dict]:
     return {s: run_scenario(s, out_dir=out / s, fmu_dir=FMU_DIR, progress=False) for s in SCENARIOS}
 
 
+@pytest.fixture(autouse=True)
+def close_figures():
+    """The tests inspect the returned Figures; close them so later tests do not inherit them."""
+    yield
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
 def _main(d: dict) -> dict[str, Results]:
     return {k: v for k, v in d["runs"].items() if k != "undisturbed"}
 
