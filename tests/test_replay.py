@@ -40,7 +40,7 @@ def write_demo(path: Path) -> Path:
     return path
 
 
-def library_dmp(demo_file: Path) -> dmp.CoupledDmp:
+def library_dmp(demo_file: Path, regression: str = "least_squares", integrator: str = "rk4") -> dmp.CoupledDmp:
     """The CoupledDmp as the FMU builds it: learned from the CSV, scaled to g and tau, started at START."""
     v = {**REFERENCE_DEFAULTS, **OVERRIDES}
     formulation = str(v["formulation"])
@@ -52,9 +52,11 @@ def library_dmp(demo_file: Path) -> dmp.CoupledDmp:
         k=float(v["k"]),
         d=float(v["d"]),
         alpha_s=float(v["alpha_s"]),
+        regression=regression,
     )
     model = model.with_tau(float(v["tau"])).with_goal(v["g"]).with_start(START)
-    return dmp.CoupledDmp(model, a_sig=float(v["a_sig"]), c_sig=float(v["c_sig"]), coupling=bool(v["coupling"]))
+    a_sig, c_sig, coupling = float(v["a_sig"]), float(v["c_sig"]), bool(v["coupling"])
+    return dmp.CoupledDmp(model, a_sig=a_sig, c_sig=c_sig, coupling=coupling, integrator=integrator)
 
 
 class PushedLag:
@@ -202,19 +204,7 @@ def test_a_recording_of_the_papers_controller_replays_with_lwr_and_euler(tmp_pat
     would not: the difference is what the options are for."""
     demo = write_demo(tmp_path / "demo.csv")
     options = {"regression": "lwr", "integrator": "euler"}
-    v = {**REFERENCE_DEFAULTS, **OVERRIDES}
-    model = dmp.learn(
-        dmp.from_csv(demo),
-        n_kernels=int(v["n_kernels"]),
-        formulation=str(v["formulation"]),
-        canonical_clock=AUTO_CLOCK[str(v["formulation"])],
-        k=float(v["k"]),
-        d=float(v["d"]),
-        alpha_s=float(v["alpha_s"]),
-        regression="lwr",
-    )
-    model = model.with_tau(float(v["tau"])).with_goal(v["g"]).with_start(START)
-    paper = dmp.CoupledDmp(model, a_sig=float(v["a_sig"]), c_sig=float(v["c_sig"]), integrator="euler")
+    paper = library_dmp(demo, **options)
     run = dmp.rollout(paper, DURATION, STEP, robot=PushedLag())
     recording = tmp_path / "recording.csv"
     data = np.column_stack([run.t, run.p, run.y, run.phase])

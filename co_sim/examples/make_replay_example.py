@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_sources import dmp
-from fmu_sources.reference import AUTO_CLOCK, REFERENCE_DEFAULTS
+from fmu_sources.reference import DmpSource, parse_reference_parameters
 
 HERE = Path(__file__).resolve().parent
 DEMO, RECORDING = HERE / "replay-demo.csv", HERE / "replay-recording.csv"
@@ -58,20 +58,10 @@ class LagRobot:
 
 
 def coupled_dmp(demo_file: Path, start: np.ndarray) -> dmp.CoupledDmp:
-    """The CoupledDmp the FMU builds from ``demo_file`` with its defaults, started at ``start``."""
-    v = REFERENCE_DEFAULTS
-    formulation = str(v["formulation"])
-    model = dmp.learn(
-        dmp.from_csv(demo_file),
-        n_kernels=int(v["n_kernels"]),
-        formulation=formulation,
-        canonical_clock=AUTO_CLOCK[formulation],
-        k=float(v["k"]),
-        d=float(v["d"]),
-        alpha_s=float(v["alpha_s"]),
-    )
-    model = model.with_tau(float(v["tau"])).with_goal(v["g"]).with_start(start)
-    return dmp.CoupledDmp(model, a_sig=float(v["a_sig"]), c_sig=float(v["c_sig"]), coupling=bool(v["coupling"]))
+    """The CoupledDmp the FMU builds from ``demo_file`` with its defaults (its own DmpSource), started at ``start``."""
+    cfg = parse_reference_parameters({"demo_file": str(demo_file)})
+    model = DmpSource(cfg).model(start)
+    return dmp.CoupledDmp(model, a_sig=cfg.a_sig, c_sig=cfg.c_sig, coupling=cfg.coupling, integrator=cfg.integrator)
 
 
 def main() -> None:
