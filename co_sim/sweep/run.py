@@ -1,0 +1,91 @@
+"""`dmp-cosim sweep`: run a sweep spec on dask.distributed and write its results.
+
+Results, in the output folder: ``cases.csv`` and ``cases.json`` (one row per case, sorted by case
+id: the axis values, the status, the metrics, the error; no wall-clock value, so the same spec run
+twice gives identical files), ``run.json`` (workers, wall time, cases per second, per-case wall time
+and worker: what does vary between runs) and ``sweep.png``. Files are written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from co_sim.sweep.cluster import dask_client, execute
+from co_sim.sweep.plan import Case, plan_sweep
+from co_sim.sweep.plot import plot_sweep
+from co_sim.sweep.spec import METRICS, SweepSpec, load_spec
+from co_sim.sweep.table import _atomic_write, _json_safe, table_rows, write_table
+from co_sim.sweep.worker import STATUSES
+
+
+def run_sweep(
+    spec: SweepSpec | str | Path,
+    out_dir: str | Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    fmu_dir: str | Path = "build/fmus",
+    progress: bool = True,
+    plots: bool = True,
+    on_case: Callable[[Case, dict], None] | None = None,
+) -> dict:
+    """Run a sweep: every case on dask (``scheduler``'s cluster, or a LocalCluster of ``workers``).
+
+    Writes ``cases.csv``, ``cases.json``, ``run.json`` and ``sweep.png`` into ``out_dir`` (default
+    ``results/sweeps/<spec name>``); returns the rows and the paths. ``on_case(case, result)`` is
+    called on the client as each case completes. The LocalCluster spawns its worker processes: a
+    script that calls this needs the ``if __name__ == "__main__":`` guard.
+    """
+    from co_sim.fmu_build import build_fmus
+    from co_sim.run import robots_of
+    from co_sim.scenarios import load_scenario
+
+    spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
+    out = Path(out_dir) if out_dir is not None else Path("results") / "sweeps" / spec.name
+    build_fmus(fmu_dir, robots=robots_of(load_scenario(spec.scenario)), progress=lambda message: None)
+    plan = plan_sweep(spec, fmu_dir)
+    t0 = time.perf_counter()
+    with dask_client(scheduler, workers) as client:
+        n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        results = execute(client, plan, progress=progress, on_case=on_case)
+    wall = time.perf_counter() - t0
+    rows = table_rows(plan, results)
+    columns = ["case", "point", "scheme", *spec.axis_keys, "status", *METRICS, "error"]
+    table = write_table(rows, columns, out / "cases.csv")
+    record = {
+        "spec": spec.name,
+        "title": spec.title,
+        "scenario": plan.scenario_name,
+        "schemes": list(plan.schemes),
+        "axes": list(spec.axis_keys),
+        "rms_after_s": plan.rms_after,
+        "stop_time_s": next(iter(plan.base.values())).stop_time,
+        "spec_toml": spec.doc,
+        "columns": columns,
+        "cases": rows,
+    }
+    _atomic_write(out / "cases.json", json.dumps(_json_safe(record), indent=1, allow_nan=False) + "\n")
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    run = {
+        "scheduler": scheduler or "LocalCluster",
+        "workers": n_workers,
+        "wall_s": wall,
+        "cases_per_s": len(rows) / wall if wall > 0 else None,
+        "status": counts,
+        "cases": [{"case": c, "wall_s": results[c]["wall_s"], "worker": results[c]["worker"]} for c in sorted(results)],
+    }
+    _atomic_write(out / "run.json", json.dumps(_json_safe(run), indent=1) + "\n")
+    plot = plot_sweep(plan, rows, out / "sweep.png") if plots else None
+    return {
+        "spec": spec.name,
+        "out": str(out),
+        "table": str(table),
+        "plot": str(plot) if plot else None,
+        "cases": len(rows),
+        "status": counts,
+        "workers": n_workers,
+        "wall_s": wall,
+        "rows": rows,
+    }
