@@ -196,7 +196,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="co-simulate a scenario (every scheme): CSV results, metrics JSON, figures")
     run.add_argument("scenario", help="a shipped scenario (paper-bounded, ...) or a scenario TOML file")
     run.add_argument("--set", action="append", metavar="Component.param=value", help="override a parameter")
-    run.add_argument("--out", default=None, help="output folder (default: results/SCENARIO)")
+    run.add_argument(
+        "--out", default=None, help="output folder (default: results/SCENARIO; with --set: results/SCENARIO-set-HASH)"
+    )
     run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.set_defaults(func=_cmd_run)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 
 from co_sim import figures
@@ -20,6 +22,15 @@ def robots_of(scenario: Scenario) -> tuple[str, ...]:
     return tuple(sorted(names))
 
 
+def default_out_dir(scenario: str, overrides: dict[str, object] | None) -> Path:
+    """results/<scenario>, or, with overrides, results/<scenario>-set-<8 hex digits of their hash>: a run
+    with --set never writes over the scenario's own results, and the same overrides find their folder again."""
+    if not overrides:
+        return Path("results") / scenario
+    digest = hashlib.sha256(json.dumps(overrides, sort_keys=True, default=str).encode()).hexdigest()[:8]
+    return Path("results") / f"{scenario}-set-{digest}"
+
+
 def run_scenario(
     name: str,
     out_dir: str | Path | None = None,
@@ -31,10 +42,12 @@ def run_scenario(
     """Run every scheme of scenario ``name``; write ``<scheme>.csv``, ``metrics.json`` and the figures.
 
     The FMUs the scenario needs are built first when missing or out of date. Returns the metrics
-    {scheme: {...}}. Files are written only for complete runs (a failed run raises).
+    {scheme: {...}}. Files are written only for complete runs (a failed run raises). metrics.json
+    records the ``overrides`` and each scheme's resolved ones (its own, then ``overrides``); the
+    default folder is :func:`default_out_dir`.
     """
     scenario = load_scenario(name)
-    out = Path(out_dir) if out_dir is not None else Path("results") / scenario.name
+    out = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name, overrides)
     build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
     runs: dict[str, Results] = {}
     metrics: dict[str, dict] = {}
@@ -51,7 +64,15 @@ def run_scenario(
         metrics[scheme] = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]))
     for scheme, r in runs.items():
         r.to_csv(out / f"{scheme}.csv")
-    write_json(out / "metrics.json", {"scenario": scenario.name, "title": scenario.title, "schemes": metrics})
+    resolved = {scheme: {**scenario.schemes[scheme], **(overrides or {})} for scheme in scenario.schemes}
+    record = {
+        "scenario": scenario.name,
+        "title": scenario.title,
+        "overrides": dict(overrides or {}),
+        "scheme_overrides": resolved,
+        "schemes": metrics,
+    }
+    write_json(out / "metrics.json", record)
     if plots:
         figures.scenario_figures(
             scenario.name,

@@ -249,3 +249,23 @@ def test_fmpy_simulate_of_one_fmu_with_an_input_csv(tmp_path):
     rows = np.genfromtxt(out, delimiter=",", names=True)
     assert rows.shape[0] == 10001
     assert abs(rows["y_d3"][-1] - 0.2) < 1e-3  # the desired DMP reached g_z
+
+
+def test_cli_run_records_its_overrides_and_keeps_the_default_results(tmp_path, monkeypatch):
+    """A run with --set and no --out writes to its own folder and records the overrides it ran."""
+    from co_sim.cli import main
+    from co_sim.run import default_out_dir
+
+    monkeypatch.chdir(tmp_path)
+    args = ["run", "experiment-payload", "--no-plots", "--fmu-dir", str(FMU_DIR), "--set", "Arm.payload_mass=1.0"]
+    assert main(args) == 0
+    out = tmp_path / default_out_dir("experiment-payload", {"Arm.payload_mass": 1.0})
+    assert out.name.startswith("experiment-payload-set-") and not (tmp_path / "results" / "experiment-payload").exists()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["overrides"] == {"Arm.payload_mass": 1.0}
+    assert metrics["scheme_overrides"]["conventional"] == {"Controller.coupling": False, "Arm.payload_mass": 1.0}
+    # the heavier payload is what ran: the conventional offset is well beyond the shipped 0.5 kg's m g / K_p
+    final = metrics["schemes"]["conventional"]["final_distance_to_goal_m"]
+    assert final > 1.5 * 0.5 * 9.81 / 200.0
+    assert default_out_dir("experiment-payload", None) == Path("results") / "experiment-payload"
+    assert default_out_dir("experiment-payload", {"Arm.payload_mass": 2.0}) != out.relative_to(tmp_path)
