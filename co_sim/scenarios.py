@@ -15,7 +15,7 @@ from pathlib import Path
 from co_sim.master import Master
 from co_sim.progress import Progress
 from co_sim.results import Results
-from co_sim.system import System, read_toml, system_from_dict
+from co_sim.system import SYSTEM_KEYS, System, check_keys, read_toml, system_from_dict
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 PAPER_SCENARIOS = (
@@ -48,14 +48,34 @@ def _merge(base: dict, extra: dict) -> dict:
     return out
 
 
+#: keys a scenario file adds to those of a system file
+SCENARIO_KEYS = {"title", "extends", "schemes"}
+
+
+def _base_path(path: Path, parent: str) -> Path:
+    """The file ``extends = parent`` names: beside ``path``, else a shipped base by name
+    (``system-panda`` or ``system-panda.toml`` in co_sim/scenarios/), so a scenario anywhere can extend it."""
+    beside = path.parent / parent
+    if beside.is_file():
+        return beside
+    shipped = SCENARIO_DIR / (parent if parent.endswith(".toml") else f"{parent}.toml")
+    if shipped.is_file():
+        return shipped
+    bases = ", ".join(sorted(p.stem for p in SCENARIO_DIR.glob("*.toml")))
+    raise ValueError(f"{path}: extends = {parent!r} is neither a file beside it nor a shipped scenario ({bases})")
+
+
 def _read_with_extends(path: Path, depth: int = 0) -> dict:
     doc = read_toml(path)
+    check_keys(str(path), doc, SYSTEM_KEYS | SCENARIO_KEYS)
     parent = doc.pop("extends", None)
     if parent is None:
         return doc
+    if not isinstance(parent, str):
+        raise ValueError(f"{path}: extends must be a file name (a string), got {parent!r}")
     if depth > 5:
         raise ValueError(f"{path}: 'extends' nests too deep")
-    return _merge(_read_with_extends(path.parent / parent, depth + 1), doc)
+    return _merge(_read_with_extends(_base_path(path, parent), depth + 1), doc)
 
 
 def scenario_path(name: str) -> Path:
@@ -75,7 +95,7 @@ def load_scenario(name: str) -> Scenario:
     doc = _read_with_extends(path)
     schemes = doc.pop("schemes", None) or {"default": {}}
     title = str(doc.pop("title", path.stem))
-    system = system_from_dict(doc, base=path.parent)
+    system = system_from_dict(doc, base=path.parent, where=str(path))
     for overrides in schemes.values():
         system.with_parameters(overrides)  # ValueError on a bad override now, not mid-run
     return Scenario(path.stem, title, system, schemes)

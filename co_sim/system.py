@@ -88,14 +88,32 @@ def split_endpoint(text: str) -> tuple[str, str]:
     return match["component"], match["variable"]
 
 
-def system_from_dict(doc: dict, base: Path | None = None) -> System:
-    """A :class:`System` from a parsed TOML document (keys: components, connections, stop_time, step_size)."""
+#: keys of a system document, and of each of its [components.<name>] tables
+SYSTEM_KEYS = {"components", "connections", "stop_time", "step_size"}
+COMPONENT_KEYS = {"fmu", "parameters"}
+
+
+def check_keys(where: str, table: dict, allowed: set[str]) -> None:
+    """ValueError naming ``where`` and the first key of ``table`` not in ``allowed`` (a typo is never ignored)."""
+    extra = sorted(set(table) - allowed)
+    if extra:
+        raise ValueError(f"{where}: unknown key {extra[0]!r}; allowed: {', '.join(sorted(allowed))}")
+
+
+def system_from_dict(doc: dict, base: Path | None = None, where: str = "system") -> System:
+    """A :class:`System` from a parsed TOML document (keys: components, connections, stop_time, step_size).
+
+    ``where`` (the file) starts the error messages; an unknown key is an error."""
+    check_keys(where, doc, SYSTEM_KEYS)
     if "components" not in doc or not isinstance(doc["components"], dict):
-        raise ValueError("a system needs a [components.<name>] table per component")
+        raise ValueError(f"{where}: a system needs a [components.<name>] table per component")
     components = []
     for name, table in doc["components"].items():
+        if not isinstance(table, dict):
+            raise ValueError(f"{where}: components.{name} must be a table, got {table!r}")
+        check_keys(f"{where}: components.{name}", table, COMPONENT_KEYS)
         if "fmu" not in table:
-            raise ValueError(f"component {name!r} has no 'fmu'")
+            raise ValueError(f"{where}: component {name!r} has no 'fmu'")
         fmu = str(table["fmu"])
         if fmu.endswith(".fmu") and base is not None and not Path(fmu).is_absolute():
             fmu = str(base / fmu)
@@ -115,7 +133,7 @@ def system_from_dict(doc: dict, base: Path | None = None) -> System:
 
 def load_system(path: str | Path) -> System:
     path = Path(path)
-    return system_from_dict(read_toml(path), base=path.parent)
+    return system_from_dict(read_toml(path), base=path.parent, where=str(path))
 
 
 def read_toml(path: Path) -> dict:

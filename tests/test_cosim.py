@@ -269,3 +269,43 @@ def test_cli_run_records_its_overrides_and_keeps_the_default_results(tmp_path, m
     assert final > 1.5 * 0.5 * 9.81 / 200.0
     assert default_out_dir("experiment-payload", None) == Path("results") / "experiment-payload"
     assert default_out_dir("experiment-payload", {"Arm.payload_mass": 2.0}) != out.relative_to(tmp_path)
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ('extends = "paper-bounded.toml"\nstop_tme = 2.0\n', "unknown key 'stop_tme'; allowed: "),
+        (
+            'extends = "paper-bounded.toml"\n[components.Arm]\nfmu = "Arm_cartesian3"\nparameter = { q0 = [0, 0] }\n',
+            "components.Arm: unknown key 'parameter'; allowed: fmu, parameters",
+        ),
+        ('extends = "no-such-base"\n', "extends = 'no-such-base' is neither a file beside it nor a shipped scenario"),
+        ("extends = 3\n", "extends must be a file name (a string), got 3"),
+    ],
+)
+def test_cli_run_refuses_a_scenario_file_with_a_bad_key(tmp_path, capsys, text, message):
+    """A typo in a scenario file is an error naming the file and the key, never a silent default."""
+    from co_sim.cli import main
+
+    path = tmp_path / "mine.toml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "x"), "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and message in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_scenario_anywhere_extends_a_shipped_base_by_name(tmp_path):
+    """extends = "system-cartesian3" (or "paper-bounded.toml") from a folder of one's own."""
+    path = tmp_path / "mine.toml"
+    path.write_text(
+        'extends = "paper-bounded"\nstop_time = 2.0\n[schemes.stiff]\n"Controller.K_d" = [400.0, 400.0, 400.0]\n'
+    )
+    scenario = load_scenario(str(path))
+    assert scenario.system.stop_time == 2.0 and scenario.system.step_size == 1e-3
+    assert set(scenario.schemes) == {"proposed", "conventional", "stiff"}
+    assert scenario.system.component("Disturbance").parameters["omega"] == 0.785
+    (tmp_path / "system-cartesian3.toml").write_text('stop_time = 3.0\n[components.Arm]\nfmu = "Arm_cartesian3"\n')
+    local = tmp_path / "local.toml"
+    local.write_text('extends = "system-cartesian3.toml"\n')
+    assert load_scenario(str(local)).system.stop_time == 3.0  # a file beside it comes first

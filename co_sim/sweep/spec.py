@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.system import read_toml, split_endpoint
+from co_sim.system import check_keys, read_toml, split_endpoint
 
 #: the shipped specs (package data: co_sim/sweeps/*.toml)
 SWEEP_DIR = Path(__file__).parent.parent / "sweeps"
@@ -161,9 +161,7 @@ def _number(where: str, value, integer: bool = False) -> float | int:
 
 
 def _unknown_keys(where: str, table: dict, allowed: set[str]) -> None:
-    extra = sorted(set(table) - allowed)
-    if extra:
-        raise _bad(where, f"unknown key {extra[0]!r}; allowed: {', '.join(sorted(allowed))}")
+    check_keys(where, table, allowed)
 
 
 def _parse_axis(where: str, key: str, raw, method: str) -> Axis:
