@@ -118,6 +118,7 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
     gravity = float(np.linalg.norm(load_robot(panda.component("Arm").fmu.split("_", 1)[1]).model.gravity.linear))
     Kp = float(panda.component("Controller").parameters["K_d"][2])
     r = runs["paper-bounded"]["proposed"]
+    planned_speed = _planned_peak_speed("experiment-human-stop")
     facts = {
         "F_T_over_Kd_mm": MM * float(np.linalg.norm((F0 + A * math.sin(omega * T + phi)) / K)),
         "Kd": float(K[0]),
@@ -133,8 +134,8 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
         "mg_over_Kp_mm": MM * payload * gravity / Kp,
         "payload": payload,
         "c_sig_human_mm": MM * float(_controller("experiment-human-stop")["c_sig"]),
-        "planned_speed": _planned_peak_speed("experiment-human-stop"),
-        "planned_speed_3": 3.0 * _planned_peak_speed("experiment-human-stop"),
+        "planned_speed": planned_speed,
+        "planned_speed_3": 3.0 * planned_speed,
     }
     facts["stiff_Ka_min"] = 10.0 * facts["Kd"]
     for name in GAIN_METRICS:
