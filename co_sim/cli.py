@@ -8,7 +8,7 @@ import sys
 
 
 def _cmd_demo(args) -> int:
-    from co_sim.demo import run_demo
+    from co_sim.paper.demo import run_demo
 
     result = run_demo(args.out)
     print(json.dumps(result, indent=2))
@@ -16,7 +16,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from co_sim import bench
+    from co_sim.bench import benchmarks as bench
 
     if args.what == "fmu":
         targets = {"Arm_panda": 60.0, "CoupledDmpController_panda": 40.0}
@@ -69,15 +69,15 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_build(args) -> int:
-    from co_sim.fmu_build import build_fmus
+    from co_sim.export.fmu_build import build_fmus
 
     build_fmus(args.out, robots=tuple(args.robot or ("cartesian3", "panda")), force=args.force)
     return 0
 
 
 def _cmd_run(args) -> int:
-    from co_sim.run import run_scenario
-    from co_sim.system import parse_assignment
+    from co_sim.simulation.run import run_scenario
+    from co_sim.simulation.system import parse_assignment
 
     overrides = dict(parse_assignment(text) for text in args.set or [])
     result = run_scenario(args.scenario, args.out, overrides, fmu_dir=args.fmu_dir, plots=not args.no_plots)
@@ -86,7 +86,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from co_sim.reproduce import reproduce
+    from co_sim.paper.reproduce import reproduce
 
     result = reproduce(args.out, fmu_dir=args.fmu_dir, ablation=args.ablate)
     print(open(result["summary"]).read())
@@ -95,9 +95,9 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_modes(args) -> int:
-    from co_sim.loop_modes import predicted_modes
-    from co_sim.scenarios import load_scenario
-    from co_sim.system import parse_assignment
+    from co_sim.paper.loop_modes import predicted_modes
+    from co_sim.simulation.scenarios import load_scenario
+    from co_sim.simulation.system import parse_assignment
 
     scenario = load_scenario(args.scenario)
     overrides = dict(parse_assignment(text) for text in args.set or [])
@@ -126,13 +126,13 @@ def _cmd_sweep(args) -> int:
 
 
 def _overrides(args) -> dict:
-    from co_sim.system import parse_assignment
+    from co_sim.simulation.system import parse_assignment
 
     return dict(parse_assignment(text) for text in args.set or [])
 
 
 def _cmd_export_ssp(args) -> int:
-    from co_sim.ssp import export_ssp
+    from co_sim.export.ssp import export_ssp
 
     path = export_ssp(args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args))
     print(f"written: {path} (SSP 1.0, valid against the schemas fmpy ships)")
@@ -140,7 +140,7 @@ def _cmd_export_ssp(args) -> int:
 
 
 def _cmd_export_fmu(args) -> int:
-    from co_sim.system_fmu import export_fmu
+    from co_sim.export.system_fmu import export_fmu
 
     path = export_fmu(args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args))
     print(f"written: {path} (run it: fmpy simulate {path} --output-interval 0.001)")
@@ -169,7 +169,7 @@ def _cmd_check_fmu(args) -> int:
 
 
 def _cmd_replay(args) -> int:
-    from co_sim.replay import parse_override, replay
+    from co_sim.simulation.replay import parse_override, replay
 
     overrides = dict(parse_override(text) for text in args.set or [])
     result = replay(args.recording, args.demo, overrides, out_dir=args.out, fmu_dir=args.fmu_dir)

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.fmu_build import build_fmus
-from co_sim.fmu_instance import ExtractedFmu, FmuInstance
+from co_sim.export.fmu_build import build_fmus
+from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
 
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"

@@ -650,7 +650,7 @@ def test_the_projects_six_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_runs_in
     """The issue's acceptance run, through the CLI on copies of build/fmus: every FMU, every case family,
     300 seeded random call sequences each, 20 runs in Ecos and 20 in libcosim: 0 crashes, hangs,
     abnormal exits, silent NaNs, illegal calls answered fmi2OK, bad values accepted, mismatches."""
-    from co_sim.fmu_build import targets
+    from co_sim.export.fmu_build import targets
     from tests.fmu_fixtures import FMU_DIR, build_all
 
     build_all()

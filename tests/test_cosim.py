@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from co_sim.master import Master
-from co_sim.metrics import apparent_stiffness, phase_change_while_stopped, rms, tracking_error
-from co_sim.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme
-from co_sim.system import Component, Connection, System, load_system, parse_assignment
+from co_sim.simulation.master import Master
+from co_sim.simulation.metrics import apparent_stiffness, phase_change_while_stopped, rms, tracking_error
+from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme
+from co_sim.simulation.system import Component, Connection, System, load_system, parse_assignment
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 PANDA_GOAL = np.array([0.55, -0.065, 0.56])
@@ -80,8 +80,8 @@ def test_every_paper_scenario_loads_with_two_schemes_or_more():
 
 
 def test_master_equals_a_hand_written_loop_over_the_fmus():
-    """The master's ordering (documented in co_sim.master) against the same steps written out."""
-    from co_sim.fmu_instance import FmuInstance
+    """The master's ordering (documented in co_sim.simulation.master) against the same steps written out."""
+    from co_sim.simulation.fmu_instance import FmuInstance
 
     scenario = load_scenario("paper-bounded")
     system = scenario.scheme_system("proposed").__class__(
@@ -119,7 +119,7 @@ def test_in_process_run_equals_the_co_simulation(scenario):
     """The cores stepped without FMI (the reference of `bench cosim`) give the co-simulation's numbers."""
     import dataclasses
 
-    from co_sim.inprocess import simulate_in_process
+    from co_sim.simulation.inprocess import simulate_in_process
 
     system = dataclasses.replace(load_scenario(scenario).scheme_system("proposed"), stop_time=0.3)
     with Master(system, FMU_DIR) as master:
@@ -211,7 +211,7 @@ def test_system_description_in_python_and_toml(tmp_path):
 )
 def test_a_miswired_system_is_refused_and_leaves_nothing_behind(monkeypatch, connection, message):
     """A wiring error names the connection; every FMU instantiated so far is freed and unpacked copy removed."""
-    import co_sim.master as master_module
+    import co_sim.simulation.master as master_module
 
     created = []
 
@@ -254,7 +254,7 @@ def test_fmpy_simulate_of_one_fmu_with_an_input_csv(tmp_path):
 def test_cli_run_records_its_overrides_and_keeps_the_default_results(tmp_path, monkeypatch):
     """A run with --set and no --out writes to its own folder and records the overrides it ran."""
     from co_sim.cli import main
-    from co_sim.run import default_out_dir
+    from co_sim.simulation.run import default_out_dir
 
     monkeypatch.chdir(tmp_path)
     args = ["run", "experiment-payload", "--no-plots", "--fmu-dir", str(FMU_DIR), "--set", "Arm.payload_mass=1.0"]

@@ -1,4 +1,4 @@
-"""The FMI cross-check files of every FMU (co_sim.crosscheck), run in fmpy, Ecos and libcosim.
+"""The FMI cross-check files of every FMU (co_sim.export.crosscheck), run in fmpy, Ecos and libcosim.
 
 The FMUs are built into build/fmus (a rebuild skips what is up to date) and copied to a temporary
 folder first: another build may replace them meanwhile.
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from co_sim.crosscheck import (
+from co_sim.export.crosscheck import (
     HOSTS,
     REL_TOL,
     STEP_SIZE,
@@ -26,7 +26,7 @@ from co_sim.crosscheck import (
     run_crosscheck,
     write_crosscheck,
 )
-from co_sim.fmu_build import targets
+from co_sim.export.fmu_build import targets
 from tests.fmu_fixtures import build_all
 
 MODELS = [target.model_name for target in targets()]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from co_sim.ideal_robot import TargetImpedanceRobot
+from co_sim.paper.ideal_robot import TargetImpedanceRobot
 from fmu_sources import dmp
 from tests.conftest import GOAL, P0, TAU
 

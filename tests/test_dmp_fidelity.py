@@ -13,8 +13,8 @@ from xml.etree import ElementTree
 import numpy as np
 import pytest
 
-from co_sim.crosscheck import q_signal
-from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from co_sim.export.crosscheck import q_signal
+from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
 from fmu_sources import dmp
 from fmu_sources.dmp.canonical import LINEAR_CLOCK_GATING_DECAY
 from fmu_sources.reference import SYNTHETIC_SAMPLES, ReferenceGenerator

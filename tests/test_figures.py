@@ -1,6 +1,6 @@
 """The figures users get from ``dmp-cosim run`` and ``sweep``, and the external-force estimate they show.
 
-The scenarios are co-simulated once per module through :func:`co_sim.run.run_scenario` on the built
+The scenarios are co-simulated once per module through :func:`co_sim.simulation.run.run_scenario` on the built
 FMUs (which also writes the PNGs); the figure functions are then inspected as matplotlib objects.
 """
 
@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from co_sim import figures
-from co_sim.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
-from co_sim.metrics import tracking_error
-from co_sim.results import Results
-from co_sim.run import run_scenario
-from co_sim.scenarios import load_scenario, run_scheme
+from co_sim.paper import figures
+from co_sim.paper.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
+from co_sim.simulation.metrics import tracking_error
+from co_sim.simulation.results import Results
+from co_sim.simulation.run import run_scenario
+from co_sim.simulation.scenarios import load_scenario, run_scheme
 from co_sim.sweep import GRAVITY, load_spec, plan_sweep, read_table, reference_marks, sweep_figure
 from plant.robots import load_robot
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all

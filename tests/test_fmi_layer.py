@@ -1,4 +1,4 @@
-"""The project's FMI 2.0 layer (co_sim/fmi_export/fmi2_export.c) on the built FMUs: what a host can rely on.
+"""The project's FMI 2.0 layer (co_sim/export/fmi_layer/fmi2_export.c) on the built FMUs: what a host can rely on.
 
 Raw FMI calls through ctypes (no fmpy wrapper that raises), so each answer is seen as the host sees it.
 The dynamic conformance checker (``dmp-cosim check-fmu``, tests/test_conformance.py) runs the same kind
@@ -19,7 +19,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference
 
-from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
 from tests.fmu_fixtures import H, build_all
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
@@ -305,7 +305,7 @@ class Faulty(CoreSlave):
 
 
 def test_a_python_exception_in_doStep_is_a_discard_with_its_message_and_the_instance_stays_usable(tmp_path):
-    from co_sim.fmu_build import ROOT, compile_export_layer, package_fmu
+    from co_sim.export.fmu_build import ROOT, compile_export_layer, package_fmu
 
     script = tmp_path / "faulty.py"
     script.write_text(_FAULTY_SLAVE)
@@ -337,7 +337,7 @@ def test_a_python_exception_in_doStep_is_a_discard_with_its_message_and_the_inst
 def test_the_build_without_a_c_compiler_says_what_to_install(monkeypatch):
     import shutil
 
-    from co_sim import fmu_build
+    from co_sim.export import fmu_build
 
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(

@@ -16,10 +16,10 @@ import pinocchio as pin
 import pytest
 from fmpy.validation import validate_fmu
 
-from co_sim.crosscheck import p_signal as _p_signal
-from co_sim.crosscheck import pv_signal as _pv_signal
-from co_sim.crosscheck import q_signal as _q_signal
-from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from co_sim.export.crosscheck import p_signal as _p_signal
+from co_sim.export.crosscheck import pv_signal as _pv_signal
+from co_sim.export.crosscheck import q_signal as _q_signal
+from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
 from fmu_sources.controller import ControllerCore
 from fmu_sources.disturbance import DisturbanceSource
 from fmu_sources.reference import ReferenceGenerator

@@ -1,7 +1,7 @@
 """Drop-in interop, on the built artifacts: the SSP package (schema, two independent hosts), the
 system FMU under ``fmpy simulate``, the FMUs in a C++ host, and the environment check.
 
-Measured on paper-bounded (proposed), 10 s at 1 ms, against the fmpy master (``co_sim.master``):
+Measured on paper-bounded (proposed), 10 s at 1 ms, against the fmpy master (``co_sim.simulation.master``):
 
 * Ecos and libcosim (fixed-step Jacobi masters) agree with the master within 1e-4 m on the arm's
   p (measured 6.0e-5 m) and within 5e-4 m on e (measured 3.7e-4 m Ecos, 1.9e-4 m libcosim); a
@@ -29,14 +29,14 @@ from fmpy.util import read_csv
 from lxml import etree
 
 from co_sim.cli import main
-from co_sim.fmu_build import targets
-from co_sim.fmu_instance import FmuInstance
-from co_sim.hosts import ecos_executable, read_ecos_csv, run_ecos, run_jacobi, run_libcosim
-from co_sim.master import Master
-from co_sim.results import Results
-from co_sim.scenarios import load_scenario, run_scheme
-from co_sim.ssp import NS, validate_ssp
-from co_sim.system_fmu import fix_connection_types
+from co_sim.conformance.hosts import ecos_executable, read_ecos_csv, run_ecos, run_jacobi, run_libcosim
+from co_sim.export.fmu_build import targets
+from co_sim.export.ssp import NS, validate_ssp
+from co_sim.export.system_fmu import fix_connection_types
+from co_sim.simulation.fmu_instance import FmuInstance
+from co_sim.simulation.master import Master
+from co_sim.simulation.results import Results
+from co_sim.simulation.scenarios import load_scenario, run_scheme
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 SCENARIO = "paper-bounded"

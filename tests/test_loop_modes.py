@@ -1,4 +1,4 @@
-"""The closed loop's modes (co_sim.loop_modes), why the Panda rang (co_sim.ringing), its friction."""
+"""The closed loop's modes (co_sim.paper.loop_modes), why the Panda rang (co_sim.paper.ringing), its friction."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from co_sim.loop_modes import coupled_axis_modes, impedance_axis_modes, measured_ringing, predicted_modes
-from co_sim.ringing import ringing_finding, ringing_study
-from co_sim.scenarios import load_scenario
+from co_sim.paper.loop_modes import coupled_axis_modes, impedance_axis_modes, measured_ringing, predicted_modes
+from co_sim.paper.ringing import ringing_finding, ringing_study
+from co_sim.simulation.scenarios import load_scenario
 from plant.arm import ArmModel
 from plant.friction import PANDA_PHI1, PANDA_PHI2, panda_friction
 

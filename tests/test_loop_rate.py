@@ -12,8 +12,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from co_sim.metrics import tracking_error
-from co_sim.scenarios import load_scenario, run_scheme
+from co_sim.simulation.metrics import tracking_error
+from co_sim.simulation.scenarios import load_scenario, run_scheme
 from tests.fmu_fixtures import FMU_DIR, build_all
 
 SEC_V = ("experiment-payload", "experiment-human-stop", "experiment-contact")

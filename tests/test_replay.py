@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from co_sim.replay import COMPARISON, FIGURE, OUTPUT_COLUMNS, REPLAYED, replay
+from co_sim.simulation.replay import COMPARISON, FIGURE, OUTPUT_COLUMNS, REPLAYED, replay
 from fmu_sources import dmp
 from fmu_sources.reference import AUTO_CLOCK, REFERENCE_DEFAULTS
 from tests.fmu_fixtures import FMU_DIR, ROOT

@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from co_sim import claims, error_dynamics
 from co_sim.cli import main
-from co_sim.metrics import tracking_error
-from co_sim.reproduce import (
+from co_sim.paper import claims, error_dynamics
+from co_sim.paper.reproduce import (
     ABLATIONS,
     C_SIG_OFF,
     GAIN_RTOL,
@@ -26,8 +25,9 @@ from co_sim.reproduce import (
     default_out,
     reproduce,
 )
-from co_sim.results import Results
-from co_sim.scenarios import PAPER_SCENARIOS, load_scenario
+from co_sim.simulation.metrics import tracking_error
+from co_sim.simulation.results import Results
+from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario
 from tests.fmu_fixtures import FMU_DIR, build_all
 
 #: the rows each ablation must fail, by (scenario, start of the claim): written out here so that a

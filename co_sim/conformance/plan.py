@@ -602,7 +602,7 @@ print('{"done": true}', flush=True)
 def host_jobs(facts: Facts, options: CheckOptions) -> list[Job]:
     """Family 10: the FMU alone in Ecos and in libcosim, each run in its own process."""
     try:
-        from co_sim.hosts import ecos_executable
+        from co_sim.conformance.hosts import ecos_executable
 
         ecos_executable()  # makes the wheel's binaries executable
     except ValueError:

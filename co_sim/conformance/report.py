@@ -69,7 +69,7 @@ def check_fmu(
     progress: bool = True,
 ) -> FmuReport:
     """Run every check on ``fmu`` (``other``: an FMU whose serialized state it must refuse)."""
-    from co_sim.progress import Progress
+    from co_sim.simulation.progress import Progress
 
     began = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="dmpcosim_check_") as tmp:

@@ -4,7 +4,7 @@ A sweep spec (TOML, :mod:`co_sim.sweep.spec` has every key) names a scenario, th
 compare and parameter axes. Every case (a point of the axes times a scheme) runs as one task on
 dask.distributed: a ``LocalCluster`` of worker processes (one thread each) by default, or an
 existing cluster given by its scheduler address (:mod:`~co_sim.sweep.cluster`). Each worker process
-keeps one :class:`~co_sim.master.Master` per system structure (the FMUs are loaded once) and resets
+keeps one :class:`~co_sim.simulation.master.Master` per system structure (the FMUs are loaded once) and resets
 it between cases (fmi2Reset; :mod:`~co_sim.sweep.worker`). A case that fails is a row with status
 ``error`` or ``diverged``, with its message; the sweep goes on; a worker that dies mid-case loses
 nothing. The results (:mod:`~co_sim.sweep.table`, :mod:`~co_sim.sweep.run`): ``cases.csv``,

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from co_sim.simulation.system import System
 from co_sim.sweep.plan import Plan
-from co_sim.system import System
 
 GRAVITY = 9.81
 

@@ -29,9 +29,9 @@ def bench_sweep(
     ``projected_workers`` uses the mean cost per case measured on the workers and the parallel
     efficiency measured with 2 workers.
     """
-    from co_sim.fmu_build import build_fmus
-    from co_sim.run import robots_of
-    from co_sim.scenarios import load_scenario
+    from co_sim.export.fmu_build import build_fmus
+    from co_sim.simulation.run import robots_of
+    from co_sim.simulation.scenarios import load_scenario
 
     build_fmus(fmu_dir, robots=robots_of(load_scenario(scenario)), progress=lambda message: None)
     spec = spec_from_dict(

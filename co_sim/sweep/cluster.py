@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from co_sim.progress import Progress
+from co_sim.simulation.progress import Progress
 from co_sim.sweep.plan import Case, Plan
 from co_sim.sweep.spec import METRICS
 from co_sim.sweep.worker import run_case
@@ -110,6 +110,6 @@ def execute(
 
 
 def _resolve(fmu_dir: Path, fmu: str) -> Path:
-    from co_sim.master import resolve_fmu
+    from co_sim.simulation.master import resolve_fmu
 
     return resolve_fmu(fmu, fmu_dir).resolve()

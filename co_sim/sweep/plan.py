@@ -14,8 +14,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from co_sim.simulation.system import System, split_endpoint
 from co_sim.sweep.spec import SweepSpec, _bad
-from co_sim.system import System, split_endpoint
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ class Plan:
 
 def _variables(fmu_dir: Path, fmu: str) -> MappingProxyType:
     """Name -> fmpy ModelVariable of a component's FMU (read once per process)."""
-    from co_sim.master import resolve_fmu
+    from co_sim.simulation.master import resolve_fmu
 
     return _model_variables(str(resolve_fmu(fmu, fmu_dir)))
 
@@ -140,7 +140,7 @@ def _check_parameter(where: str, fmu_dir: Path, system: System, key: str, index:
 
 def plan_sweep(spec: SweepSpec, fmu_dir: str | Path = "build/fmus") -> Plan:
     """Check the spec against its scenario and the built FMUs; the system of every case."""
-    from co_sim.scenarios import load_scenario
+    from co_sim.simulation.scenarios import load_scenario
 
     fmu_dir = Path(fmu_dir).resolve()
     scenario = load_scenario(spec.scenario)

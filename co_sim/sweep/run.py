@@ -38,9 +38,9 @@ def run_sweep(
     called on the client as each case completes. The LocalCluster spawns its worker processes: a
     script that calls this needs the ``if __name__ == "__main__":`` guard.
     """
-    from co_sim.fmu_build import build_fmus
-    from co_sim.run import robots_of
-    from co_sim.scenarios import load_scenario
+    from co_sim.export.fmu_build import build_fmus
+    from co_sim.simulation.run import robots_of
+    from co_sim.simulation.scenarios import load_scenario
 
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)
     out = Path(out_dir) if out_dir is not None else Path("results") / "sweeps" / spec.name

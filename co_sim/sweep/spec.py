@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.system import check_keys, read_toml, split_endpoint
+from co_sim.simulation.system import check_keys, read_toml, split_endpoint
 
 #: the shipped specs (package data: co_sim/sweeps/*.toml)
 SWEEP_DIR = Path(__file__).parent.parent / "sweeps"

@@ -1,4 +1,4 @@
-"""On a worker process: one case of a sweep on a cached :class:`~co_sim.master.Master`.
+"""On a worker process: one case of a sweep on a cached :class:`~co_sim.simulation.master.Master`.
 
 Each worker process keeps one Master per system structure (the FMUs are loaded once) and resets it
 between cases (fmi2Reset). The Masters, the lock that lets one case at a time use them (the FMUs
@@ -20,8 +20,8 @@ import warnings
 from dataclasses import replace
 from functools import lru_cache
 
+from co_sim.simulation.system import Component, System
 from co_sim.sweep.spec import METRICS
-from co_sim.system import Component, System
 
 STATUSES = ("ok", "error", "diverged")
 #: Masters a worker process keeps (one per system structure; the oldest is closed beyond this)
@@ -63,7 +63,7 @@ class WorkerCache:
 
     def master(self, system: System, fmu_dir: str):
         """The Master for the structure of ``system`` (FMUs instantiated on first use); hold ``lock``."""
-        from co_sim.master import Master
+        from co_sim.simulation.master import Master
 
         key = _structure_key(system, fmu_dir)
         master = self.masters.get(key)
@@ -124,7 +124,7 @@ def _worker_name() -> str:
 
 def case_metrics(r, system: System, rms_after: float) -> dict[str, float]:
     """The table's metrics of one run (m, N/m, N, s)."""
-    from co_sim.metrics import run_metrics
+    from co_sim.simulation.metrics import run_metrics
 
     controller = system.component("Controller").parameters
     m = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]), transient=rms_after)

@@ -2,7 +2,7 @@
 
 An FMU's Python code runs in whatever interpreter the host process has. In a Python host (fmpy in
 the builder's virtual environment) that is the builder's environment; in a C/C++ host (Ecos,
-libcosim, a container FMU) it is the interpreter the FMI layer embeds (co_sim/fmi_export: the
+libcosim, a container FMU) it is the interpreter the FMI layer embeds (co_sim/export/fmi_layer: the
 builder's libpython, loaded with global symbols), which knows only the base installation of
 Python: not the virtual environment where numpy, scipy and Pinocchio were installed. So, before
 the FMU imports anything beyond the standard library, :func:`prepare` (called by the generated

@@ -4,7 +4,7 @@ A concrete slave says which core it wraps (``declarations()`` and ``make_core(pa
 maps the declared variables to FMI scalar variables and forwards the FMI calls:
 
 * value references: inputs first, then outputs, then parameters, in one float64 array (``_real``)
-  that the FMI layer (``co_sim/fmi_export``) reads and writes directly: Real inputs are written
+  that the FMI layer (``co_sim/export/fmi_layer``) reads and writes directly: Real inputs are written
   into it, outputs read from it, with no Python call and no allocation;
 * the layer calls the ``fmi_*`` methods (through :mod:`fmu_sources.slaves.export_adapter`) and
   gets its codes back: ``fmi_refresh`` computes the outputs for the state and the *current*

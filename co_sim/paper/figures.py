@@ -14,9 +14,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from co_sim.force_estimate import estimated_force
-from co_sim.metrics import tracking_error
-from co_sim.results import Results
+from co_sim.paper.force_estimate import estimated_force
+from co_sim.simulation.metrics import tracking_error
+from co_sim.simulation.results import Results
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -88,7 +88,7 @@ def disturbance_figure(
 ) -> Figure:
     """The force per axis (Figs. 2, 6, 9, 11, 13): the applied Disturbance.F of every scheme where the
     schemes differ and, given ``estimates`` {scheme: F_hat (steps, 3)}, the external-force estimate
-    the controller would show (:mod:`co_sim.force_estimate`); the applied force is left out where it
+    the controller would show (:mod:`co_sim.paper.force_estimate`); the applied force is left out where it
     is zero throughout (the payload of Fig. 9 is in the arm's model, not in Disturbance.F)."""
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")

@@ -6,7 +6,7 @@ Next to an FMU, the FMI cross-check convention (modelica/fmi-cross-check, the Re
 * ``<model>_ref.csv``: ``time`` and one column per output, the reference results;
 * ``<model>_ref.opt``: ``StartTime``, ``StopTime``, ``StepSize`` and ``RelTol``, one ``Key, value`` a line.
 
-:func:`write_crosscheck` writes them for one of the FMUs of :func:`co_sim.fmu_build.targets`, with
+:func:`write_crosscheck` writes them for one of the FMUs of :func:`co_sim.export.fmu_build.targets`, with
 the FMU's default parameters (the declarations' start values) and smooth inputs that exercise it
 (:func:`pv_signal`, :func:`p_signal`, :func:`q_signal`, :func:`arm_signal`); 1 s, 1 ms steps. The
 reference comes from the core library stepped in this process, not from the FMU: that is what
@@ -126,7 +126,7 @@ def _names(declarations, causality: str) -> list[str]:
 
 def _case(model_name: str):
     """The core of FMU ``model_name`` with default parameters, its input and output names, its signal."""
-    from co_sim.fmu_build import targets
+    from co_sim.export.fmu_build import targets
     from fmu_sources.controller import ControllerCore
     from fmu_sources.disturbance import DisturbanceSource
     from fmu_sources.reference import ReferenceGenerator
@@ -258,7 +258,15 @@ def run_crosscheck(fmu: Path, folder: Path, host: str, timeout: float = 600.0) -
     report = {"model": model, "host": host, "passed": False, "rel_tol": rel_tol, "error": "", "outputs": {}}
     with tempfile.TemporaryDirectory(prefix=f"dmpcosim_crosscheck_{host}_") as tmp:
         out_csv = Path(tmp) / "out.csv"
-        command = [sys.executable, "-m", "co_sim.crosscheck", host, str(fmu), str(Path(folder).resolve()), str(out_csv)]
+        command = [
+            sys.executable,
+            "-m",
+            "co_sim.export.crosscheck",
+            host,
+            str(fmu),
+            str(Path(folder).resolve()),
+            str(out_csv),
+        ]
         env = os.environ | {"TMPDIR": tmp}  # the host unpacks the FMU here: removed even after a crash
         try:
             done = subprocess.run(command, cwd=tmp, env=env, capture_output=True, text=True, timeout=timeout)
@@ -370,7 +378,7 @@ def _simulate_libcosim(fmu: Path, model: str, inputs: list[str], u: np.ndarray, 
     columns = []
     for ref in out_refs:
         # libcosimpy drops samples whose step number is 0 from the end of the list it returns:
-        # ask for step 0 with two slots, then for steps 1..N (see co_sim.hosts)
+        # ask for step 0 with two slots, then for steps 1..N (see co_sim.conformance.hosts)
         _, _, first = observer.time_series_real_samples(index, ref, from_step=0, sample_count=2)
         _, _, rest = observer.time_series_real_samples(index, ref, from_step=1, sample_count=steps)
         if len(first) != 1 or len(rest) != steps:
@@ -384,8 +392,8 @@ _SIMULATE = {"fmpy": _simulate_fmpy, "ecos": _simulate_ecos, "libcosim": _simula
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m co_sim.crosscheck HOST FMU FOLDER OUT``: the host run of :func:`run_crosscheck`."""
-    parser = argparse.ArgumentParser(prog="python -m co_sim.crosscheck", description=main.__doc__)
+    """``python -m co_sim.export.crosscheck HOST FMU FOLDER OUT``: the host run of :func:`run_crosscheck`."""
+    parser = argparse.ArgumentParser(prog="python -m co_sim.export.crosscheck", description=main.__doc__)
     parser.add_argument("host", choices=HOSTS)
     parser.add_argument("fmu", type=Path)
     parser.add_argument("folder", type=Path)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from co_sim.results import Results
+from co_sim.simulation.results import Results
 
 
 def tracking_error(r: Results, arm: str = "Arm", controller: str = "Controller") -> np.ndarray:

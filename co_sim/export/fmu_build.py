@@ -5,9 +5,9 @@ unique module and model name per FMU, so several load in one process) and python
 the packages ``fmu_sources`` and ``plant``, the robot's URDF (``resources/robots/<robot>.urdf``, so
 the FMU does not need example-robot-data at run time), a generated ``documentation/index.html`` and
 the FMI cross-check files ``documentation/crosscheck/<model>_in.csv``, ``_ref.csv``, ``_ref.opt``
-(:mod:`co_sim.crosscheck`; also unpacked beside the FMUs in ``crosscheck/<model>/``).
+(:mod:`co_sim.export.crosscheck`; also unpacked beside the FMUs in ``crosscheck/<model>/``).
 pythonfmu writes the modelDescription (completed by the skin: units, structure); its binary is then
-replaced by the project's FMI 2.0 layer (``co_sim/fmi_export/fmi2_export.c``, compiled here once
+replaced by the project's FMI 2.0 layer (``co_sim/export/fmi_layer/fmi2_export.c``, compiled here once
 per build with the C compiler found: ``cc``, ``gcc`` or ``clang``), and the build writes what that
 layer reads at fmi2Instantiate, ``resources/dmpcosim_fmi.txt``: the GUID, the slave's module and
 class, the variable table (value reference, type, causality, variability, initial, name) and the Python
@@ -43,17 +43,17 @@ from xml.etree import ElementTree
 import pythonfmu
 from pythonfmu import FmuBuilder
 
-from co_sim.crosscheck import write_crosscheck
-from co_sim.fmu_docs import write_documentation
+from co_sim.export.crosscheck import write_crosscheck
+from co_sim.export.fmu_docs import write_documentation
 from fmu_sources.slaves.environment import ENVIRONMENT_FILE, builder_environment
 from plant.robots import ROBOTS, robot_spec, urdf_path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = Path("build") / "fmus"
 PACKAGES = ("fmu_sources", "plant")
 DEFAULT_ROBOTS = ("cartesian3", "panda")
 STAMP_FILE = "stamps.json"
-EXPORT_SOURCES = ROOT / "co_sim" / "fmi_export"
+EXPORT_SOURCES = Path(__file__).resolve().parent / "fmi_layer"
 #: what fmu_sources.slaves.export_adapter and the C layer read at fmi2Instantiate
 FMI_CONFIG = "dmpcosim_fmi.txt"
 #: folder of the FMI cross-check files, in the FMU's documentation/ and beside the FMUs
@@ -122,7 +122,7 @@ def _stamp(target: FmuTarget) -> str:
     digest.update(target.script().encode())
     digest.update(json.dumps(builder_environment(), sort_keys=True).encode())  # an FMU is tied to its env
     extra = [urdf_path(target.robot)] if target.robot else []
-    for path in _bundled_files() + export_sources() + [ROOT / "co_sim" / "crosscheck.py"] + extra:
+    for path in _bundled_files() + export_sources() + [Path(__file__).resolve().with_name("crosscheck.py")] + extra:
         digest.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
@@ -230,7 +230,7 @@ def c_compiler() -> str:
         if path:
             return path
     raise ValueError(
-        "dmp-cosim build needs a C compiler for the FMUs' FMI layer (co_sim/fmi_export): install gcc or clang"
+        "dmp-cosim build needs a C compiler for the FMUs' FMI layer (co_sim/export/fmi_layer): install gcc or clang"
         " (Debian/Ubuntu: apt-get install gcc), or name one in $CC"
     )
 
@@ -240,7 +240,7 @@ def export_sources() -> list[Path]:
 
 
 def compile_export_layer(out: Path) -> Path:
-    """Compile ``co_sim/fmi_export/fmi2_export.c`` into the shared library ``out`` (Linux x86-64)."""
+    """Compile ``co_sim/export/fmi_layer/fmi2_export.c`` into the shared library ``out`` (Linux x86-64)."""
     source = EXPORT_SOURCES / "fmi2_export.c"
     command = [
         c_compiler(), "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c11", "-Wall", "-Wextra",

@@ -12,12 +12,12 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from co_sim.master import Master
-from co_sim.progress import Progress
-from co_sim.results import Results
-from co_sim.system import SYSTEM_KEYS, System, check_keys, read_toml, system_from_dict
+from co_sim.simulation.master import Master
+from co_sim.simulation.progress import Progress
+from co_sim.simulation.results import Results
+from co_sim.simulation.system import SYSTEM_KEYS, System, check_keys, read_toml, system_from_dict
 
-SCENARIO_DIR = Path(__file__).parent / "scenarios"
+SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"
 PAPER_SCENARIOS = (
     "paper-bounded",
     "paper-collision",

@@ -1,7 +1,7 @@
 """The quick, FMI-free demonstration: the coupled DMP against the paper's bounded disturbance.
 
 Learns the paper's synthetic minimum-jerk demonstration (Sec. IV), then drives the ideal
-target-impedance robot (eq. 10, ``co_sim.ideal_robot``) with the proposed virtual reference
+target-impedance robot (eq. 10, ``co_sim.paper.ideal_robot``) with the proposed virtual reference
 (eq. 9) and with the conventional one (y_d of eq. 8) under F_e = F0 + A sin(w t) (Fig. 2).
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.ideal_robot import TargetImpedanceRobot
+from co_sim.paper.ideal_robot import TargetImpedanceRobot
 from fmu_sources import dmp
 
 P0 = np.array([0.0, -0.2, -0.2])

@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from co_sim import error_dynamics
-from co_sim.metrics import apparent_stiffness, phase_change_while_stopped, phase_delay, rms, tracking_error
-from co_sim.results import Results
-from co_sim.scenarios import load_scenario
+from co_sim.paper import error_dynamics
+from co_sim.simulation.metrics import apparent_stiffness, phase_change_while_stopped, phase_delay, rms, tracking_error
+from co_sim.simulation.results import Results
+from co_sim.simulation.scenarios import load_scenario
 from plant.robots import load_robot
 
 MM = 1e3

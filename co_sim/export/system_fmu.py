@@ -14,7 +14,7 @@ Ordering. After each doStep the container copies the connections one after the o
 source, set the target). The export lists the connections from the components without direct
 feedthrough (the arm) first, then those of the feedthrough components in topological order, so a
 feedthrough output is read after its inputs were set: the same Gauss-Seidel sampling as
-``co_sim.master`` (the container's result equals the master's bit for bit). Before the first step
+``co_sim.simulation.master`` (the container's result equals the master's bit for bit). Before the first step
 the container propagates the connections in Initialization Mode, where the FMUs compute their
 outputs from the parameters (``fmu_sources.slaves.skin``).
 
@@ -41,8 +41,8 @@ from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component, Configuration, Connection
 from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
 
-from co_sim.ssp import FmuInterface, _literal, prepare_export
-from co_sim.system import System
+from co_sim.export.ssp import FmuInterface, _literal, prepare_export
+from co_sim.simulation.system import System
 
 DEFAULT_OUT = Path("build") / "system"  # beside build/fmus, not in it: those are the component FMUs
 CONTAINER_CONFIG = "resources/container.json"
@@ -195,7 +195,7 @@ def container_configuration(system: System, fmus: dict[str, Path], model_name: s
 
 def write_system_fmu(system: System, out: str | Path, model_name: str, fmu_dir: str | Path = "build/fmus") -> Path:
     """Write ``system`` as a container FMU at ``out`` (atomically), connection types fixed."""
-    from co_sim.master import resolve_fmu
+    from co_sim.simulation.master import resolve_fmu
 
     out = Path(out)
     fmus = {c.name: resolve_fmu(c.fmu, Path(fmu_dir)) for c in system.components}

@@ -12,7 +12,7 @@ Calling it while the static is alive empties it, so both exit-time steps find no
 Python host the state owns no interpreter (the host's was already running), so this only frees
 the object, and the next fmi2Instantiate creates a new one. So:
 
-* :func:`release_runtime` runs when an :class:`~co_sim.fmu_instance.FmuInstance` is freed;
+* :func:`release_runtime` runs when an :class:`~co_sim.simulation.fmu_instance.FmuInstance` is freed;
 * :func:`release_loaded_runtimes` runs at interpreter exit (``atexit``, before the C++ exit
   handlers) for every FMU binary still loaded, however it was loaded: an instance never freed,
   fmpy's container (the system FMU) or fmpy's own ``simulate_fmu``.

@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from co_sim.results import Results
+from co_sim.simulation.results import Results
 from fmu_sources.controller import nominal_model
 from plant.robots import RobotModel, load_robot
 

@@ -1,6 +1,6 @@
 """`dmp-cosim reproduce`: every scenario of the paper, and results/paper/summary.md (paper vs ours).
 
-The claims and their tolerances are in :mod:`co_sim.claims`. Besides the scenarios' runs, the
+The claims and their tolerances are in :mod:`co_sim.paper.claims`. Besides the scenarios' runs, the
 conventional scheme of paper-bounded is re-run with K_d varied (D_d = D_d0 sqrt(K_d / K_d0), the
 rule of paper-stiff-conventional) to find the gain that matches the proposed scheme (Sec. IV).
 
@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from co_sim.claims import (
+from co_sim.paper.claims import (
     GAIN_METRICS,
     PAPER_STIFF_KD,
     Evidence,
@@ -27,11 +27,11 @@ from co_sim.claims import (
     scenario_facts,
     summary_markdown,
 )
-from co_sim.results import Results
-from co_sim.ringing import ringing_finding, ringing_study
-from co_sim.run import run_scenario
-from co_sim.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
-from co_sim.system import read_toml
+from co_sim.paper.ringing import ringing_finding, ringing_study
+from co_sim.simulation.results import Results
+from co_sim.simulation.run import run_scenario
+from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
+from co_sim.simulation.system import read_toml
 
 #: ablation name -> the mechanism (claims.MECHANISMS) it removes
 ABLATIONS = {"coupling": "coupling", "phase_stop": "phase stopping", "compliance": "compliance"}
@@ -180,7 +180,7 @@ def reproduce(
 
     ``ablation`` (one of :data:`ABLATIONS`) removes a mechanism from every scheme; the default
     folder is then results/paper-ablate-<ablation>. ``findings``: paragraphs for a "Findings"
-    section after the table (None: why the Panda rang, ``co_sim.ringing``, for the table without
+    section after the table (None: why the Panda rang, ``co_sim.paper.ringing``, for the table without
     ablation). Returns the rows, the K_d searches and
     ``accepted``: every row pass or an explained differs.
     """

@@ -2,7 +2,7 @@
 
 Predicted: the sampled-data system advances by a one-step map x_{k+1} = Phi(x_k) over the
 communication step h (every core's state; inputs held over the step, as in the co-simulation,
-``co_sim.inprocess``). Its Jacobian A = dPhi/dx, by central differences about the state a run
+``co_sim.simulation.inprocess``). Its Jacobian A = dPhi/dx, by central differences about the state a run
 reaches at time t, has eigenvalues lambda; each maps to a continuous-time pole s = ln(lambda) / h
 with damping ratio zeta = -Re(s) / |s| and natural frequency |s| / 2 pi (the pole mapping
 z = exp(s h) of sampled systems; Franklin, Powell & Workman, *Digital Control of Dynamic
@@ -24,9 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import curve_fit
 
-from co_sim.inprocess import InProcessSystem
-from co_sim.results import Results
-from co_sim.system import System
+from co_sim.simulation.inprocess import InProcessSystem
+from co_sim.simulation.results import Results
+from co_sim.simulation.system import System
 from fmu_sources.controller import ControllerCore
 from fmu_sources.dmp.coupled import STATE_SIZE
 from fmu_sources.reference import ReferenceGenerator

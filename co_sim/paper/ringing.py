@@ -1,7 +1,7 @@
 """Why the Panda rings after the push and the release: the study behind the summary's finding.
 
 Each candidate cause the issue names is switched on its own in experiment-contact and the
-least-damped mode of the linearised sampled loop (``co_sim.loop_modes``) is computed at rest at
+least-damped mode of the linearised sampled loop (``co_sim.paper.loop_modes``) is computed at rest at
 the goal: the DMP coupling loop (proposed vs conventional), the Jacobian-transpose PD without
 inertia shaping (against the inverse-dynamics law with Lambda_d = 1 kg), the loop rate (2 ms vs
 1 ms) and the plant's joint friction (none vs the Panda's identified friction, plant.friction).
@@ -15,15 +15,15 @@ import dataclasses
 
 import numpy as np
 
-from co_sim.inprocess import simulate_in_process
-from co_sim.loop_modes import (
+from co_sim.paper.loop_modes import (
     coupled_axis_modes,
     impedance_axis_modes,
     measured_ringing,
     predicted_modes,
     translational_inertia,
 )
-from co_sim.scenarios import load_scenario
+from co_sim.simulation.inprocess import simulate_in_process
+from co_sim.simulation.scenarios import load_scenario
 
 SCENARIO = "experiment-contact"
 #: the plant without joint friction (the scenario's arm before the identified friction was added)
@@ -81,7 +81,7 @@ def ringing_finding(study: dict[str, dict[str, float]]) -> str:
     inertia = study["one axis, coupled"]["inertia_kg"]
     return (
         "**Why the Panda rang after the push and the release** (experiment-contact, least-damped mode of the "
-        "linearised sampled loop at rest at the goal, `co_sim/ringing.py`). Without joint friction the proposed "
+        "linearised sampled loop at rest at the goal, `co_sim/paper/ringing.py`). Without joint friction the proposed "
         f"scheme has {z('proposed, no friction')} (fitted to the simulated push: "
         f"{z('proposed, no friction, fitted to the push')}), the conventional {z('conventional, no friction')}. "
         "The cause is the DMP coupling loop closed around a Jacobian-transpose PD without inertia shaping: with the "

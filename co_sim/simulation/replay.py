@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.fmu_build import build_fmus
-from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance, expand_names
-from co_sim.progress import Progress
+from co_sim.export.fmu_build import build_fmus
+from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance, expand_names
+from co_sim.simulation.progress import Progress
 
 #: columns a recording must have, and the optional reference columns (all four or none)
 REQUIRED_COLUMNS = ("t", "p1", "p2", "p3")
@@ -263,7 +263,7 @@ def compare(recording: Recording, replayed: np.ndarray) -> dict[str, object]:
 
 def plot(recording: Recording, replayed: np.ndarray, path: Path) -> Path:
     """Per axis y recorded against replayed, and s (left); replayed - recorded (right)."""
-    from co_sim.figures import AXES, _plt, _save
+    from co_sim.paper.figures import AXES, _plt, _save
 
     plt = _plt()
     fig, axes = plt.subplots(4, 2, figsize=(10, 8), sharex=True)

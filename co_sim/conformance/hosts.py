@@ -1,11 +1,11 @@
 """Independent hosts for the SSP packages: Ecos (its C++ ``ecos simulate``) and libcosim (OSP), and a
-reference fixed-step Jacobi master that explains where their results differ from ``co_sim.master``.
+reference fixed-step Jacobi master that explains where their results differ from ``co_sim.simulation.master``.
 
 Both hosts are fixed-step Jacobi masters: every FMU steps with the inputs it was given at the start
 of the step, and only after all have stepped are the outputs copied to the inputs. In a loop
 through a component with direct feedthrough (arm -> controller -> arm) the torque applied over
 [t_k, t_k+1] is then computed from the arm's state at t_k-1, one step older than with the project's
-Gauss-Seidel master (``co_sim.master``: the controller reads the arm first). :func:`run_jacobi`
+Gauss-Seidel master (``co_sim.simulation.master``: the controller reads the arm first). :func:`run_jacobi`
 runs that algorithm on the same FMUs through fmpy; it reproduces both hosts (to Ecos's six printed
 decimals, and to libcosim's doubles), so the host-vs-master difference is the algorithm's.
 
@@ -14,7 +14,7 @@ controller's outputs reflect the arm's new state), libcosim reads the outputs ri
 (before the new inputs). :class:`JacobiRun` holds both samplings.
 
 Each host runs in a subprocess (a crash cannot take the caller down); results come back as
-:class:`co_sim.results.Results` with columns ``time`` and ``Component.variable``.
+:class:`co_sim.simulation.results.Results` with columns ``time`` and ``Component.variable``.
 """
 
 from __future__ import annotations
@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from co_sim.results import Results
-from co_sim.ssp import NS, SSD_FILE
-from co_sim.system import System
+from co_sim.export.ssp import NS, SSD_FILE
+from co_sim.simulation.results import Results
+from co_sim.simulation.system import System
 
 
 @dataclass(frozen=True)
@@ -190,7 +190,7 @@ def run_libcosim(
         raise ValueError("libcosim is not installed: pip install libcosimpy")
     with tempfile.TemporaryDirectory(prefix="dmpcosim_libcosim_") as tmp:
         out = Path(tmp) / "results.csv"
-        command = [sys.executable, "-m", "co_sim.hosts", "libcosim", str(ssp), "--out", str(out)]
+        command = [sys.executable, "-m", "co_sim.conformance.hosts", "libcosim", str(ssp), "--out", str(out)]
         command += ["--stop-time", repr(stop), "--step-size", repr(step)]
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
         if done.returncode != 0 or not out.is_file():
@@ -215,7 +215,7 @@ def run_jacobi(system: System, fmu_dir: str | Path = "build/fmus") -> JacobiRun:
     every FMU does ``doStep(t_k, h)`` with the inputs it holds, then every output is read and
     copied to the inputs it feeds.
     """
-    from co_sim.master import Master
+    from co_sim.simulation.master import Master
 
     with Master(system, fmu_dir) as master:
         nodes = master.nodes
@@ -252,8 +252,8 @@ def run_jacobi(system: System, fmu_dir: str | Path = "build/fmus") -> JacobiRun:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m co_sim.hosts {ecos,libcosim} SSP --out CSV``: run a package in a host."""
-    parser = argparse.ArgumentParser(prog="python -m co_sim.hosts", description=main.__doc__)
+    """``python -m co_sim.conformance.hosts {ecos,libcosim} SSP --out CSV``: run a package in a host."""
+    parser = argparse.ArgumentParser(prog="python -m co_sim.conformance.hosts", description=main.__doc__)
     parser.add_argument("host", choices=["ecos", "libcosim"])
     parser.add_argument("ssp", type=Path)
     parser.add_argument("--out", type=Path, required=True, help="CSV of the results")

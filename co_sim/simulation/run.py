@@ -6,11 +6,11 @@ import hashlib
 import json
 from pathlib import Path
 
-from co_sim import figures
-from co_sim.fmu_build import build_fmus
-from co_sim.metrics import run_metrics
-from co_sim.results import Results
-from co_sim.scenarios import Scenario, load_scenario, run_scheme, write_json
+from co_sim.export.fmu_build import build_fmus
+from co_sim.paper import figures
+from co_sim.simulation.metrics import run_metrics
+from co_sim.simulation.results import Results
+from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, write_json
 from fmu_sources.controller import controller_defaults
 
 #: axis of the contact force, for the "with and without contact" figure (Fig. 8: z; Fig. 14: x)

@@ -143,8 +143,8 @@ def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000, kind: str
 
     from pythonfmu import FmuBuilder
 
-    from co_sim.fmu_build import ROOT, compile_export_layer, package_fmu
-    from co_sim.fmu_instance import ExtractedFmu, FmuInstance
+    from co_sim.export.fmu_build import ROOT, compile_export_layer, package_fmu
+    from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
 
     template, layer = NO_OP_KINDS[kind]
     name = f"NoOp{kind.replace('+', '_').title().replace('_', '')}{n_inputs}x{n_outputs}"
@@ -242,13 +242,13 @@ def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, repeats: int = 10, progr
     """Microseconds per 1 ms communication step of each FMU driven by fmpy's FMU2Slave.
 
     One step = batched setReal of all inputs + batched getReal of all outputs + doStep, on fmpy's
-    ctypes functions with value references resolved once (co_sim.fmu_instance). Per FMU
+    ctypes functions with value references resolved once (co_sim.simulation.fmu_instance). Per FMU
     {"best": us, "median": us} over ``repeats`` runs of ``steps`` steps.
     """
     from pathlib import Path
 
-    from co_sim.fmu_build import targets
-    from co_sim.fmu_instance import ExtractedFmu, FmuInstance
+    from co_sim.export.fmu_build import targets
+    from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
 
     components = {t.model_name for t in targets()}
     results = {}
@@ -286,9 +286,9 @@ def bench_cosim(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, flo
 
     Wall time of the stepping loop only (instantiation and initialization excluded).
     """
-    from co_sim.inprocess import simulate_in_process
-    from co_sim.master import Master
-    from co_sim.scenarios import load_scenario
+    from co_sim.simulation.inprocess import simulate_in_process
+    from co_sim.simulation.master import Master
+    from co_sim.simulation.scenarios import load_scenario
 
     out = {}
     for name in ("paper-bounded", "experiment-payload"):

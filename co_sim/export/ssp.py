@@ -30,8 +30,8 @@ from pathlib import Path
 from fmpy import read_model_description
 from lxml import etree
 
-from co_sim.fmu_instance import expand_names
-from co_sim.system import System
+from co_sim.simulation.fmu_instance import expand_names
+from co_sim.simulation.system import System
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -202,7 +202,7 @@ def system_structure(system: System, fmus: dict[str, FmuInterface], sources: dic
 
 def write_ssp(system: System, out: str | Path, name: str, scheme: str, fmu_dir: str | Path = "build/fmus") -> Path:
     """Write ``system`` as an SSP package at ``out`` (atomically); the FMUs come from ``fmu_dir``."""
-    from co_sim.master import resolve_fmu
+    from co_sim.simulation.master import resolve_fmu
 
     out = Path(out)
     fmus: dict[str, FmuInterface] = {}
@@ -242,9 +242,9 @@ def prepare_export(
     Returns (scenario name, scheme, stem, system); the stem names the export: ``<scenario>``, or
     ``<scenario>-<scheme>`` for a scheme other than the default one.
     """
-    from co_sim.fmu_build import build_fmus
-    from co_sim.run import robots_of
-    from co_sim.scenarios import load_scenario
+    from co_sim.export.fmu_build import build_fmus
+    from co_sim.simulation.run import robots_of
+    from co_sim.simulation.scenarios import load_scenario
 
     scenario = load_scenario(scenario_name)
     default = default_scheme(scenario.schemes)

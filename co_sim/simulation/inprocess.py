@@ -1,6 +1,6 @@
 """The same system stepped in one process through the core objects, without FMI.
 
-Same ordering as ``co_sim.master`` (state-only outputs, then feedthrough components, then the
+Same ordering as ``co_sim.simulation.master`` (state-only outputs, then feedthrough components, then the
 inputs of the rest, then every step), same cores as inside the FMUs: the reference the
 co-simulation is measured against (equal trajectories, and the cost of FMI in ``bench cosim``).
 """
@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from co_sim.fmu_instance import expand_names
-from co_sim.results import Results
-from co_sim.system import System
+from co_sim.simulation.fmu_instance import expand_names
+from co_sim.simulation.results import Results
+from co_sim.simulation.system import System
 from fmu_sources.controller import ControllerCore
 from fmu_sources.declarations import Variable
 from fmu_sources.disturbance import DisturbanceSource
@@ -70,9 +70,9 @@ class InProcessSystem:
     """``system``'s cores wired together, advanced one communication step at a time.
 
     :meth:`outputs` at t (state-only components first, then the feedthrough ones), then
-    :meth:`step` over [t, t + h]: the ordering of ``co_sim.master``. :meth:`get_state` and
+    :meth:`step` over [t, t + h]: the ordering of ``co_sim.simulation.master``. :meth:`get_state` and
     :meth:`set_state` hold every core's state, so a step can be repeated from the same point
-    (what a linearisation of the one-step map needs, ``co_sim.loop_modes``).
+    (what a linearisation of the one-step map needs, ``co_sim.paper.loop_modes``).
     """
 
     def __init__(self, system: System) -> None:

@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.fmu_instance import ExtractedFmu, FmuError, FmuInstance
-from co_sim.progress import Progress
-from co_sim.results import Results
-from co_sim.system import System
+from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from co_sim.simulation.progress import Progress
+from co_sim.simulation.results import Results
+from co_sim.simulation.system import System
 
 
 @dataclass

@@ -1,0 +1,1 @@
+"""Benchmarks that print numbers (``dmp-cosim bench``); never timed tests."""
