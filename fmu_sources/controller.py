@@ -13,7 +13,8 @@ current q; see ``fmu_sources.reference``).
 
 Laws (``law``): ``inverse_dynamics`` — :class:`fmu_sources.impedance.InverseDynamicsImpedance`
 with K_d, D_d, Lambda_d; ``jacobian_transpose`` — :class:`fmu_sources.impedance.JacobianTransposePd`
-with K_p = K_d, D = D_d (Lambda_d unused). Both on the nominal model with ``nominal_payload_mass``.
+with K_p, D_p. Each law reads only its own gains (``TASK_GAINS``). Both on the nominal model with
+``nominal_payload_mass``.
 """
 
 from __future__ import annotations
@@ -55,11 +56,13 @@ ROBOT_DEFAULTS: dict[str, dict[str, object]] = {
         "K_d": 100.0,
         "D_d": 20.0,
         "Lambda_d": 1.0,
+        "K_p": 100.0,
+        "D_p": 20.0,
         "K_o": 50.0,
         "D_o": 5.0,
         "D_null": 1.0,
         "nominal_payload_mass": 0.0,
-        "tau": 4.0,
+        "tau_dmp": 4.0,
         "a_sig": 300.0,
         "c_sig": 0.13,
         "g": (0.4, 0.2, 0.2),
@@ -69,18 +72,29 @@ ROBOT_DEFAULTS: dict[str, dict[str, object]] = {
         "K_d": 200.0,
         "D_d": 40.0,
         "Lambda_d": 1.0,
+        "K_p": 200.0,
+        "D_p": 40.0,
         "K_o": 50.0,
         "D_o": 5.0,
         "D_null": 1.0,
         "nominal_payload_mass": 0.0,
-        "tau": 10.0,
+        "tau_dmp": 10.0,
         "a_sig": 500.0,
         "c_sig": 0.05,
         "g": PANDA_GOAL,
     },
 }
 
-CONTROLLER_PARAMETERS = ("law", "K_d", "D_d", "Lambda_d", "K_o", "D_o", "D_null", "nominal_payload_mass")
+CONTROLLER_PARAMETERS = ("law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null", "nominal_payload_mass")
+
+#: the task-space stiffness and damping parameters of each law: K_d, D_d of eq. (10); K_p, D_p of Sec. V
+TASK_GAINS: dict[str, tuple[str, str]] = {"inverse_dynamics": ("K_d", "D_d"), "jacobian_transpose": ("K_p", "D_p")}
+
+
+def task_gains(params: Mapping[str, object]) -> tuple[np.ndarray, np.ndarray]:
+    """(stiffness, damping), 3 each, of the law ``params["law"]`` selects (module docstring)."""
+    stiffness, damping = TASK_GAINS[str(params["law"])]
+    return tuple(np.broadcast_to(np.asarray(params[k], dtype=float), (3,)).copy() for k in (stiffness, damping))
 
 
 def controller_defaults(robot: RobotModel | str) -> dict[str, object]:
@@ -141,6 +155,8 @@ class ControllerCore:
         K_d = _gain_vector("K_d", v["K_d"])
         D_d = _gain_vector("D_d", v["D_d"])
         Lambda_d = _gain_vector("Lambda_d", v["Lambda_d"], positive=True)
+        K_p = _gain_vector("K_p", v["K_p"])
+        D_p = _gain_vector("D_p", v["D_p"])
         K_o = _scalar("K_o", v["K_o"])
         D_o = _scalar("D_o", v["D_o"])
         D_null = _scalar("D_null", v["D_null"])
@@ -150,7 +166,7 @@ class ControllerCore:
         if law == "inverse_dynamics":
             self.law = InverseDynamicsImpedance(nominal, K_d, D_d, Lambda_d, K_o, D_o, D_null)
         else:
-            self.law = JacobianTransposePd(nominal, K_d, D_d, K_o, D_o, D_null)
+            self.law = JacobianTransposePd(nominal, K_p, D_p, K_o, D_o, D_null)
         self.robot: RobotModel = nominal
         self.reference = reference
         self.dmp = reference.dmp
@@ -175,11 +191,13 @@ class ControllerCore:
                 "(Jacobian-transpose PD on p - y + nominal gravity compensation, Sec. V)",
                 str(d["law"]),
             ),
-            vector("K_d", "parameter", 3, "target stiffness K_d of eq. (10) (= K_p of Sec. V)", "N/m", d["K_d"]),
-            vector("D_d", "parameter", 3, "target damping D_d of eq. (10) (= D of Sec. V)", "N.s/m", d["D_d"]),
+            vector("K_d", "parameter", 3, "target stiffness K_d of eq. (10) (inverse_dynamics only)", "N/m", d["K_d"]),
+            vector("D_d", "parameter", 3, "target damping D_d of eq. (10) (inverse_dynamics only)", "N.s/m", d["D_d"]),
             vector(
                 "Lambda_d", "parameter", 3, "target inertia of eq. (10) (inverse_dynamics only)", "kg", d["Lambda_d"]
             ),
+            vector("K_p", "parameter", 3, "P gain K_p of the Sec. V law (jacobian_transpose only)", "N/m", d["K_p"]),
+            vector("D_p", "parameter", 3, "D gain of the Sec. V law (jacobian_transpose only)", "N.s/m", d["D_p"]),
             real("K_o", "parameter", "orientation stiffness holding the initial hand orientation", "N.m/rad", d["K_o"]),
             real("D_o", "parameter", "orientation damping", "N.m.s/rad", d["D_o"]),
             real(

@@ -51,7 +51,7 @@ from fmu_sources.dmp.phase_stop import check_phase_stop
 #: Defaults of the paper's Sec. IV simulation (DESIGN §5).
 REFERENCE_DEFAULTS: dict[str, object] = {
     "coupling": True,
-    "tau": 4.0,
+    "tau_dmp": 4.0,
     "k": 1600.0,
     "d": 80.0,
     "alpha_s": 4.0,
@@ -87,7 +87,9 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "false: conventional scheme, reference = desired DMP y_d (eq. 8)",
             bool(v["coupling"]),
         ),
-        real("tau", "parameter", "motion duration: temporal scaling tau of eqs. (8)-(9)", "s", v["tau"]),
+        real(
+            "tau_dmp", "parameter", "motion duration: the DMP's temporal scaling tau of eqs. (8)-(9)", "s", v["tau_dmp"]
+        ),
         real(
             "k",
             "parameter",
@@ -236,7 +238,7 @@ def vector_parameter(name: str, value) -> np.ndarray:
 def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
     """Validate the reference parameters (missing ones take their defaults).
 
-    ValueError names the parameter and its value: tau, k, d, alpha_s, c_sig <= 0; a_sig < 0;
+    ValueError names the parameter and its value: tau_dmp, k, d, alpha_s, c_sig <= 0; a_sig < 0;
     g not 3 finite numbers; n_kernels < 2 or > MAX_KERNELS; an unknown formulation, canonical_clock,
     regression or integrator; a demo_file that is not a string (its content is checked when it is learned).
     """
@@ -249,7 +251,7 @@ def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
         raise ValueError(f"n_kernels must be an integer from 2 to {MAX_KERNELS}, got {n_kernels!r}")
     return ReferenceConfig(
         coupling=as_boolean("coupling", v["coupling"]),
-        tau=checks.positive("tau", _float("tau", v["tau"])),
+        tau=checks.positive("tau_dmp", _float("tau_dmp", v["tau_dmp"])),
         k=checks.positive("k", _float("k", v["k"])),
         d=checks.positive("d", _float("d", v["d"])),
         alpha_s=checks.positive("alpha_s", _float("alpha_s", v["alpha_s"])),

@@ -128,7 +128,7 @@ def test_csv_demo_is_learned_once_then_scaled(tmp_path):
     demo = dmp.minimum_jerk([0.1, 0.0, 0.0], [0.3, -0.1, 0.2], duration=2.0, samples=801)
     path = tmp_path / "demo.csv"
     dmp.to_csv(demo, path)
-    ref = ReferenceGenerator({"demo_file": str(path), "tau": 4.0})
+    ref = ReferenceGenerator({"demo_file": str(path), "tau_dmp": 4.0})
     ref.step(0.0, H, P0)
     expected = dmp.learn(dmp.from_csv(path), n_kernels=30).with_tau(4.0).with_goal(GOAL).with_start(P0)
     ours = ref.dmp.model
@@ -204,7 +204,7 @@ def test_inverse_dynamics_on_cartesian3_is_eq_10_with_unit_mass(cartesian3):
 
 def _panda_states(panda, law, duration=1.5):
     """Closed-loop states of the panda under ``law`` tracking the coupled DMP towards the default goal."""
-    core = ControllerCore("panda", {"law": law, "tau": 2.0})
+    core = ControllerCore("panda", {"law": law, "tau_dmp": 2.0})
     outs, states = run_core(core, panda, duration)
     return core, outs, states
 
@@ -385,22 +385,22 @@ def test_default_gains_are_stable_at_1ms_sampling(panda, law_name):
 def test_declarations_order_units_and_defaults():
     names = [v.name for v in ControllerCore.declarations("panda")]
     assert names == [
-        *["coupling", "tau", "k", "d", "alpha_s", "a_sig", "c_sig", "g", "demo_file", "n_kernels"],
+        *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "g", "demo_file", "n_kernels"],
         *["formulation", "canonical_clock", "regression", "integrator"],
-        *["law", "K_d", "D_d", "Lambda_d", "K_o", "D_o", "D_null"],
+        *["law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null"],
         *["nominal_payload_mass", "q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a"],
     ]
     decl = {v.name: v for v in ControllerCore.declarations("panda")}
     assert decl["q"].size == 7 and decl["q"].element_units() == ["rad"] * 7
     assert decl["tau"].element_units() == ["N.m"] * 7 and decl["tau"].causality == "output"
-    assert decl["law"].start == "jacobian_transpose" and decl["K_d"].start == 200.0 and decl["c_sig"].start == 0.05
+    assert decl["law"].start == "jacobian_transpose" and decl["K_p"].start == 200.0 and decl["c_sig"].start == 0.05
     c3 = {v.name: v for v in ControllerCore.declarations("cartesian3")}
     assert c3["tau"].element_units() == ["N"] * 3 and c3["qd"].element_units() == ["m/s"] * 3
     assert c3["law"].start == "inverse_dynamics" and c3["K_d"].start == 100.0 and c3["tau"].size == 3
     ref_names = [v.name for v in ReferenceGenerator.declarations()]
     assert ref_names[-8:] == ["p", "y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a"]
     units = {v.name: v.unit for v in ReferenceGenerator.declarations()}
-    assert units["k"] == "1" and units["a_sig"] == "1/m" and units["c_sig"] == "m" and units["tau"] == "s"
+    assert units["k"] == "1" and units["a_sig"] == "1/m" and units["c_sig"] == "m" and units["tau_dmp"] == "s"
 
 
 @pytest.mark.parametrize("robot", ["cartesian3", "panda"])
@@ -420,13 +420,13 @@ def test_declared_start_values_build_a_core(robot):
 
 
 def test_controller_state_round_trip(panda):
-    core = ControllerCore("panda", {"tau": 2.0})
+    core = ControllerCore("panda", {"tau_dmp": 2.0})
     run_core(core, panda, 0.3)
     saved = core.get_state()
     assert len(saved) == 29
     q0 = panda.q_home + 0.01
     first, _ = run_core(core, panda, 0.2, q0=q0)
-    again = ControllerCore("panda", {"tau": 2.0})
+    again = ControllerCore("panda", {"tau_dmp": 2.0})
     again.set_state(saved)
     second, _ = run_core(again, panda, 0.2, q0=q0)
     np.testing.assert_array_equal(first, second)
@@ -444,8 +444,8 @@ def test_panda_controller_reaches_the_goal(panda):
 
 
 BAD = [
-    ("tau", 0.0),
-    ("tau", -1.0),
+    ("tau_dmp", 0.0),
+    ("tau_dmp", -1.0),
     ("c_sig", 0.0),
     ("a_sig", -1.0),
     ("k", -5.0),

@@ -27,10 +27,10 @@ def test_declarations_names_units_and_defaults_all_off():
     assert [v.causality for v in decls[:3]] == ["input", "input", "output"]
     assert all(v.unit and v.description for v in decls)
     units = {v.name: v.unit for v in decls}
-    assert units["F"] == "N" and units["hand_damping"] == "N.s/m" and units["g"] == "m/s2"
+    assert units["F"] == "N" and units["hand_damping"] == "N.s/m" and units["gravity"] == "m/s2"
     defaults = DisturbanceSource.default_params()
     assert set(defaults) == set(names[3:])
-    assert defaults["g"] == 9.81 and defaults["force_table"] == ""
+    assert defaults["gravity"] == 9.81 and defaults["force_table"] == ""
     np.testing.assert_array_equal(defaults["wall_normal"], [0.0, 0.0, 1.0])
     src = DisturbanceSource()
     assert src.enabled_terms == []
@@ -66,7 +66,7 @@ def test_half_sine_pulse_peak_shape_and_window():
 
 
 def test_weight_switched_on():
-    src = DisturbanceSource({"weight_mass": 0.5, "weight_on": 8.0, "g": 9.81})
+    src = DisturbanceSource({"weight_mass": 0.5, "weight_on": 8.0, "gravity": 9.81})
     np.testing.assert_array_equal(evaluate(src, 7.999), 0.0)
     np.testing.assert_allclose(evaluate(src, 8.0), [0.0, 0.0, -0.5 * 9.81])
     np.testing.assert_allclose(evaluate(src, 20.0), [0.0, 0.0, -0.5 * 9.81])

@@ -337,7 +337,7 @@ def test_coupled_dmp_fmu_equals_library(fmus, demo_files, regression, integrator
         "a_sig": A_SIG,
         "c_sig": C_SIG,
         "g": GOAL.tolist(),
-        "tau": TAU,
+        "tau_dmp": TAU,
     }
     outputs = ("y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a")
     out = run_fmu(fmus["CoupledDmp"], params, ("p",), outputs, follow_signal, steps, name="fidelity")

@@ -195,7 +195,7 @@ def test_phase_stop_axis_reads(done, name):
         if len(y) > 2:
             assert lo <= y.min() and y.max() <= hi
     for scheme, r in main.items():
-        tau = float(d["controllers"][scheme]["tau"])
+        tau = float(d["controllers"][scheme]["tau_dmp"])
         term = figures.stop_term(r, d["controllers"][scheme])
         big = (term > 1e-8) & (term < 1e12)
         assert np.allclose(r["Controller.tau_a"][big], tau * (1.0 + term[big]), rtol=1e-9, atol=0.0)

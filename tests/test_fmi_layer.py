@@ -134,7 +134,10 @@ def test_value_references_and_types_are_checked_and_outputs_and_fixed_parameters
     for case, status_text in (
         (lambda i: i.set_real([string_vr], [1.0]), "is a String variable, not a Real"),
         (lambda i: i.set_real(["y[1]"], [1.0]), "is an output"),
-        (lambda i: i.set_real(["tau"], [2.0]), "is a fixed parameter, settable only before fmi2ExitInitializationMode"),
+        (
+            lambda i: i.set_real(["tau_dmp"], [2.0]),
+            "is a fixed parameter, settable only before fmi2ExitInitializationMode",
+        ),
     ):
         inst = Raw(fmu)
         inst.init()
@@ -264,7 +267,7 @@ def test_fmpy_simulate_fmu_raises_on_a_bad_start_value_and_takes_an_input_start_
     import fmpy
 
     with pytest.raises(FMICallException, match="fmi2ExitInitializationMode"):
-        fmpy.simulate_fmu(str(fmus["CoupledDmp"].path), start_values={"tau": -1.0}, stop_time=0.01)
+        fmpy.simulate_fmu(str(fmus["CoupledDmp"].path), start_values={"tau_dmp": -1.0}, stop_time=0.01)
     rows = fmpy.simulate_fmu(str(fmus["CoupledDmp"].path), start_values={"p[1]": 0.1}, stop_time=0.01,
                              output_interval=1e-3)  # fmt: skip
     assert len(rows) == 11 and np.isfinite(rows["e[1]"]).all()

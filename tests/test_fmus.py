@@ -139,7 +139,7 @@ def test_arm_fmu_equals_core(fmus, robot):
 
 def test_coupled_dmp_fmu_equals_core(fmus):
     steps = 1000
-    params = {"a_sig": 300.0, "c_sig": 0.13, "g": [0.4, 0.2, 0.2], "tau": 4.0}
+    params = {"a_sig": 300.0, "c_sig": 0.13, "g": [0.4, 0.2, 0.2], "tau_dmp": 4.0}
     outputs = ("y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a")
     out = run_fmu(fmus["CoupledDmp"], params, ("p",), outputs, _p_signal, steps)
     core = ReferenceGenerator(_as_core_params(params))
@@ -387,14 +387,14 @@ def test_log_messages_reach_the_instance_they_are_about(fmus):
         ("Arm_panda", "payload_mass", -0.5),
         ("Arm_panda", "h_max", 0.0),
         ("Arm_panda", "viscous_friction[2]", -1.0),
-        ("CoupledDmp", "tau", 0.0),
-        ("CoupledDmp", "tau", -4.0),
+        ("CoupledDmp", "tau_dmp", 0.0),
+        ("CoupledDmp", "tau_dmp", -4.0),
         ("CoupledDmp", "c_sig", 0.0),
         ("CoupledDmp", "k", -1600.0),
         ("CoupledDmp", "demo_file", "/nonexistent/demo.csv"),
         ("CoupledDmp", "formulation", "spline"),
         ("CoupledDmp", "n_kernels", 2147483647),  # found by check-fmu's fuzz: learning it never ended
-        ("CoupledDmpController_panda", "K_d[2]", -200.0),
+        ("CoupledDmpController_panda", "K_p[2]", -200.0),
         ("CoupledDmpController_panda", "c_sig", -0.05),
         ("CoupledDmpController_panda", "law", "magic"),
         ("CoupledDmpController_cartesian3", "D_d[1]", -20.0),

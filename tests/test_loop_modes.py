@@ -38,7 +38,7 @@ def test_linearised_loop_has_the_one_axis_model_poles_on_the_point_mass():
 def test_conventional_scheme_keeps_the_robots_own_poles():
     """With k_c = 0 the reference does not see p: the loop's poles are Lambda s^2 + D s + K_p = 0
     (here D = 10 so that they are oscillatory: zeta = 10 / (2 sqrt(100)) = 0.5)."""
-    overrides = {**POINT_MASS_JT, "Controller.coupling": False, "Controller.D_d": [10.0, 10.0, 10.0]}
+    overrides = {**POINT_MASS_JT, "Controller.coupling": False, "Controller.D_p": [10.0, 10.0, 10.0]}
     system = load_scenario("paper-bounded").scheme_system("conventional", overrides)
     predicted = predicted_modes(system)[0]
     (robot,) = impedance_axis_modes(1.0, 100.0, 10.0)

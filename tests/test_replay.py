@@ -24,7 +24,7 @@ DEMO_S = 3.0
 STEP = 2e-3
 DURATION = 6.0
 #: parameters given to the FMU with --set and to the library rollout alike
-OVERRIDES = {"tau": 3.5, "c_sig": 0.1, "g": [0.3, 0.1, 0.25]}
+OVERRIDES = {"tau_dmp": 3.5, "c_sig": 0.1, "g": [0.3, 0.1, 0.25]}
 #: the robot: a first-order lag on y, pushed by PUSH along y over [1, 2.5] s
 LAG_S = 0.05
 PUSH = np.array([0.0, 0.15, 0.0])
@@ -54,7 +54,7 @@ def library_dmp(demo_file: Path, regression: str = "least_squares", integrator: 
         alpha_s=float(v["alpha_s"]),
         regression=regression,
     )
-    model = model.with_tau(float(v["tau"])).with_goal(v["g"]).with_start(START)
+    model = model.with_tau(float(v["tau_dmp"])).with_goal(v["g"]).with_start(START)
     a_sig, c_sig, coupling = float(v["a_sig"]), float(v["c_sig"]), bool(v["coupling"])
     return dmp.CoupledDmp(model, a_sig=a_sig, c_sig=c_sig, coupling=coupling, integrator=integrator)
 
@@ -100,7 +100,7 @@ def test_rollout_recording_replays_to_1e9(recorded, tmp_path):
     demo, recording, run = recorded
     # the recording is a real test of the coupling and the phase stop: e reaches c_sig, the phase stalls
     e = np.linalg.norm(run.p - run.y, axis=1)
-    assert e.max() > OVERRIDES["c_sig"] and run.tau_a.max() > 100 * OVERRIDES["tau"]
+    assert e.max() > OVERRIDES["c_sig"] and run.tau_a.max() > 100 * OVERRIDES["tau_dmp"]
     out = tmp_path / "out"
     result = cli(recording, "--demo", demo, *set_args(OVERRIDES), "--out", out, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
@@ -168,14 +168,14 @@ BAD_INPUT = {
     "no header": (None, "0,0,0,0", [], ["line 1", "no header", "t,p1,p2,p3"]),
     "time not increasing": (lambda r: _set(r, 1, 0, "0"), None, [], ["line 3", "column t", "does not increase"]),
     "one row": (lambda r: r.__delitem__(slice(1, None)), None, [], ["1 data row", "at least 2"]),
-    "unknown --set name": (None, None, ["--set", "tau_x=2"], ["no parameter 'tau_x'", "tau", "g"]),
+    "unknown --set name": (None, None, ["--set", "tau_x=2"], ["no parameter 'tau_x'", "tau_dmp", "g"]),
     "--set of a wrong type": (
         None,
         None,
         ["--set", "n_kernels=2.5"],
         ["n_kernels", "type Integer", "2.5"],
     ),
-    "--set refused by the FMU": (None, None, ["--set", "tau=-1"], ["refused the parameters", "tau", "-1"]),
+    "--set refused by the FMU": (None, None, ["--set", "tau_dmp=-1"], ["refused the parameters", "tau_dmp", "-1"]),
     "missing demo file": (None, None, ["--demo", "no-such-demo.csv"], ["no-such-demo.csv", "does not exist"]),
 }
 

@@ -166,7 +166,7 @@ def test_the_linear_error_dynamics_match_the_simulation(tables):
             bounded["Lambda_d"],
             k=bounded["k"],
             d=bounded["d"],
-            tau=bounded["tau"],
+            tau=bounded["tau_dmp"],
             coupling=coupling,
         )
         late = t > claims.TRANSIENT_END
@@ -184,8 +184,8 @@ def test_ablation_overrides_remove_one_mechanism():
     assert ablation_overrides("paper-collision", "phase_stop") == {"Controller.c_sig": C_SIG_OFF}
     panda = load_scenario("experiment-contact").system.component("Controller").parameters
     stiff = ablation_overrides("experiment-contact", "compliance")
-    assert stiff["Controller.K_d"] == [STIFF_SCALE * k for k in panda["K_d"]]
-    assert np.allclose(stiff["Controller.D_d"], [math.sqrt(STIFF_SCALE) * d for d in panda["D_d"]])
+    assert stiff["Controller.K_p"] == [STIFF_SCALE * k for k in panda["K_p"]]
+    assert np.allclose(stiff["Controller.D_p"], [math.sqrt(STIFF_SCALE) * d for d in panda["D_p"]])
     assert ablation_overrides("paper-stiff-conventional", "compliance") == {}  # already stiff
     with pytest.raises(ValueError, match="unknown ablation 'gravity'"):
         ablation_overrides("paper-bounded", "gravity")

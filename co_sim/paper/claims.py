@@ -24,6 +24,7 @@ from co_sim.paper import error_dynamics
 from co_sim.simulation.metrics import apparent_stiffness, phase_change_while_stopped, phase_delay, rms, tracking_error
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import load_scenario
+from fmu_sources.controller import task_gains
 from plant.robots import load_robot
 
 MM = 1e3
@@ -91,7 +92,7 @@ def _linear_gain(name: str, F: np.ndarray, t: np.ndarray) -> float:
     """The conventional K_d that matches the proposed on metric ``name`` in the linear dynamics (10), (17)."""
     c = _controller("paper-bounded")
     K0, D0 = (np.asarray(c[key], dtype=float) for key in ("K_d", "D_d"))
-    dmp = {key: float(c[key]) for key in ("k", "d", "tau")}
+    dmp = {"k": float(c["k"]), "d": float(c["d"]), "tau": float(c["tau_dmp"])}
     metric = GAIN_METRICS[name][1]
     target = metric(t, error_dynamics.tracking_error(t, F, K0, D0, c["Lambda_d"], coupling=True, **dmp))
 
@@ -111,12 +112,12 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
     dist = bounded.component("Disturbance").parameters
     F0, A, K = (np.asarray(v, dtype=float) for v in (dist["F0"], dist["A"], c["K_d"]))
     omega, phi, T = float(dist["omega"]), float(dist.get("phi", 0.0)), bounded.stop_time
-    wn2_sq = float(c["k"]) / float(c["tau"]) ** 2
-    lag = abs(1.0 - wn2_sq / (wn2_sq - omega**2 + 1j * omega * float(c["d"]) / float(c["tau"])))
+    wn2_sq = float(c["k"]) / float(c["tau_dmp"]) ** 2
+    lag = abs(1.0 - wn2_sq / (wn2_sq - omega**2 + 1j * omega * float(c["d"]) / float(c["tau_dmp"])))
     panda = load_scenario("experiment-payload").system
     payload = float(panda.component("Arm").parameters["payload_mass"])
     gravity = float(np.linalg.norm(load_robot(panda.component("Arm").fmu.split("_", 1)[1]).model.gravity.linear))
-    Kp = float(panda.component("Controller").parameters["K_d"][2])
+    Kp = float(task_gains(panda.component("Controller").parameters)[0][2])
     r = runs["paper-bounded"]["proposed"]
     planned_speed = _planned_peak_speed("experiment-human-stop")
     facts = {
@@ -196,7 +197,7 @@ def _planned_peak_speed(name: str) -> float:
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, q0)
     p0 = data.oMf[robot.end_effector_id].translation
-    return 1.875 * float(np.linalg.norm(np.asarray(c["g"], dtype=float) - p0)) / float(c["tau"])
+    return 1.875 * float(np.linalg.norm(np.asarray(c["g"], dtype=float) - p0)) / float(c["tau_dmp"])
 
 
 def _gain(metric):

@@ -32,6 +32,7 @@ from co_sim.simulation.results import Results
 from co_sim.simulation.run import run_scenario
 from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
 from co_sim.simulation.system import read_toml
+from fmu_sources.controller import TASK_GAINS
 
 #: ablation name -> the mechanism (claims.MECHANISMS) it removes
 ABLATIONS = {"coupling": "coupling", "phase_stop": "phase stopping", "compliance": "compliance"}
@@ -64,10 +65,11 @@ def ablation_overrides(name: str, ablation: str | None) -> dict[str, object]:
         return {"Controller.c_sig": C_SIG_OFF}
     nominal = _root_controller(name)
     own = load_scenario(name).system.component("Controller").parameters
-    stiff = [STIFF_SCALE * float(k) for k in nominal["K_d"]]
-    if all(float(k) >= s for k, s in zip(own["K_d"], stiff, strict=True)):
+    K, D = TASK_GAINS[str(nominal["law"])]  # the gains of the scenario's law
+    stiff = [STIFF_SCALE * float(k) for k in nominal[K]]
+    if all(float(k) >= s for k, s in zip(own[K], stiff, strict=True)):
         return {}  # already stiff (paper-stiff-conventional)
-    return {"Controller.K_d": stiff, "Controller.D_d": [math.sqrt(STIFF_SCALE) * float(d) for d in nominal["D_d"]]}
+    return {f"Controller.{K}": stiff, f"Controller.{D}": [math.sqrt(STIFF_SCALE) * float(d) for d in nominal[D]]}
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from co_sim.paper.loop_modes import (
 )
 from co_sim.simulation.inprocess import simulate_in_process
 from co_sim.simulation.scenarios import load_scenario
+from fmu_sources.controller import task_gains
 
 SCENARIO = "experiment-contact"
 #: the plant without joint friction (the scenario's arm before the identified friction was added)
@@ -60,14 +61,16 @@ def ringing_study(scenario_name: str = SCENARIO) -> dict[str, dict[str, float]]:
     study["proposed, no friction, fitted to the push"] = {"zeta": fitted.zeta, "frequency_hz": fitted.frequency_hz}
     controller = system.component("Controller").parameters
     inertia = float(np.linalg.eigvalsh(translational_inertia("panda", run["Arm.q"][-1]))[-1])
-    K_p, D = float(controller["K_d"][0]), float(controller["D_d"][0])
-    axis = coupled_axis_modes(inertia, K_p, D, float(controller["tau"]), float(controller["k"]), float(controller["d"]))
+    K_p, D = (float(gain[0]) for gain in task_gains(controller))
+    axis = coupled_axis_modes(
+        inertia, K_p, D, float(controller["tau_dmp"]), float(controller["k"]), float(controller["d"])
+    )
     robot = impedance_axis_modes(inertia, K_p, D)
     study["one axis, coupled"] = {"zeta": axis[0].zeta, "frequency_hz": axis[0].frequency_hz, "inertia_kg": inertia}
     study["one axis, robot alone"] = {"zeta": robot[0].zeta, "frequency_hz": robot[0].frequency_hz}
     study["DMP alone"] = {
         "zeta": float(controller["d"]) / (2.0 * float(controller["k"]) ** 0.5),
-        "frequency_hz": float(controller["k"]) ** 0.5 / float(controller["tau"]) / (2.0 * np.pi),
+        "frequency_hz": float(controller["k"]) ** 0.5 / float(controller["tau_dmp"]) / (2.0 * np.pi),
     }
     return study
 

@@ -170,7 +170,7 @@ def _check_uniform(path: Path, t: np.ndarray, lines: list[int]) -> None:
 
 
 def parse_override(text: str) -> tuple[str, object]:
-    """ "tau=5" -> ("tau", 5.0); "g=[0.4, 0.2, 0.1]" -> a list; bare words are strings."""
+    """ "tau_dmp=5" -> ("tau_dmp", 5.0); "g=[0.4, 0.2, 0.1]" -> a list; bare words are strings."""
     name, sep, raw = text.partition("=")
     if not sep or not name.strip():
         raise ValueError(f"--set expects NAME=VALUE (a CoupledDmp parameter), got {text!r}")

@@ -61,7 +61,7 @@ def run_scenario(
         r = run_scheme(scenario, scheme, fmu_dir, overrides, progress=progress)
         runs[scheme] = r
         controllers[scheme] = {**controller_defaults(robots[0]), **controller} if plots else controller
-        metrics[scheme] = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]))
+        metrics[scheme] = run_metrics(r, goal=controller["g"], tau=float(controller["tau_dmp"]))
     for scheme, r in runs.items():
         r.to_csv(out / f"{scheme}.csv")
     resolved = {scheme: {**scenario.schemes[scheme], **(overrides or {})} for scheme in scenario.schemes}

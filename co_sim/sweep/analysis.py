@@ -8,6 +8,7 @@ import numpy as np
 
 from co_sim.simulation.system import System
 from co_sim.sweep.plan import Plan
+from fmu_sources.controller import task_gains
 
 GRAVITY = 9.81
 
@@ -20,7 +21,7 @@ def natural_frequencies(system: System) -> dict[str, float]:
     lam = c.get("Lambda_d", [1.0])
     kd = kd[0] if isinstance(kd, list) else kd
     lam = lam[0] if isinstance(lam, list) else lam
-    return {"omega_n1": math.sqrt(float(kd) / float(lam)), "omega_n2": math.sqrt(float(c["k"])) / float(c["tau"])}
+    return {"omega_n1": math.sqrt(float(kd) / float(lam)), "omega_n2": math.sqrt(float(c["k"])) / float(c["tau_dmp"])}
 
 
 def linear_rms_prediction(system: System, coupling: bool, omega: float, rms_after: float) -> float:
@@ -42,7 +43,7 @@ def linear_rms_prediction(system: System, coupling: bool, omega: float, rms_afte
     s = 1j * omega
     g1 = 1.0 / (lam * s * s + dd * s + kd)
     if coupling:
-        b, wn2 = float(c["d"]) / float(c["tau"]), float(c["k"]) / float(c["tau"]) ** 2
+        b, wn2 = float(c["d"]) / float(c["tau_dmp"]), float(c["k"]) / float(c["tau_dmp"]) ** 2
         g1 = g1 * (s * (s + b) / (s * s + b * s + wn2))
         const = np.zeros(3)
     else:
@@ -69,8 +70,7 @@ def reference_marks(plan: Plan) -> list[tuple[float, str, str]]:
         cross = wn["omega_n2"] / math.sqrt(2)
         marks.append((cross, f"ω_n2/√2 = {cross:.3g} rad/s: the coupling stops attenuating", "C1"))
     if x == "Arm.payload_mass":
-        kd = c.get("K_d", [100.0])
-        kd = float(kd[2] if isinstance(kd, list) else kd)
-        m_star = float(c["c_sig"]) * kd / GRAVITY
-        marks.append((m_star, f"m g / K_d = c_sig at m = {m_star:.3g} kg: the phase stops", "C1"))
+        stiffness = float(task_gains(c)[0][2])
+        m_star = float(c["c_sig"]) * stiffness / GRAVITY
+        marks.append((m_star, f"m g / K = c_sig at m = {m_star:.3g} kg: the phase stops", "C1"))
     return marks

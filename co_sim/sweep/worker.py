@@ -127,7 +127,7 @@ def case_metrics(r, system: System, rms_after: float) -> dict[str, float]:
     from co_sim.simulation.metrics import run_metrics
 
     controller = system.component("Controller").parameters
-    m = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]), transient=rms_after)
+    m = run_metrics(r, goal=controller["g"], tau=float(controller["tau_dmp"]), transient=rms_after)
     m["rms_tracking_error_m"] = m.pop(f"rms_tracking_error_after_{rms_after:g}s_m")
     return {name: float(m[name]) for name in METRICS}
 

@@ -63,7 +63,7 @@ class DisturbanceSource:
             # 3. payload weight switched on (Fig. 11)
             real("weight_mass", "parameter", "Mass whose weight -m g along z acts from weight_on (0: off)", "kg"),
             real("weight_on", "parameter", "Time the weight is put on", "s", 0.0),
-            real("g", "parameter", "Gravitational acceleration for the weight", "m/s2", 9.81),
+            real("gravity", "parameter", "Gravitational acceleration g for the weight m g", "m/s2", 9.81),
             # 4. holding hand (Figs. 11-12)
             real("hand_stiffness", "parameter", "Hand spring to the grab point (0 with zero damping: off)", "N/m"),
             real("hand_damping", "parameter", "Hand damping", "N.s/m"),
@@ -92,7 +92,7 @@ class DisturbanceSource:
         self.params = p
         self.sinusoid = Sinusoid(p["F0"], p["A"], p["omega"], p["phi"])
         self.pulse = HalfSinePulse(p["pulse_F"], p["pulse_start"], p["pulse_duration"])
-        self.weight = SwitchedWeight(p["weight_mass"], p["weight_on"], p["g"])
+        self.weight = SwitchedWeight(p["weight_mass"], p["weight_on"], p["gravity"])
         self.hand = HoldingHand(p["hand_stiffness"], p["hand_damping"], p["hand_on"], p["hand_off"])
         self.wall = Wall(p["wall_stiffness"], p["wall_damping"], p["wall_point"], p["wall_normal"])
         table = p["force_table"]

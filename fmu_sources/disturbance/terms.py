@@ -78,7 +78,7 @@ class SwitchedWeight:
     def __init__(self, mass: float, on: float, g: float = 9.81) -> None:
         self.mass = checks.non_negative("weight_mass", mass)
         self.on = checks.finite("weight_on", on)
-        self.g = checks.non_negative("g", g)
+        self.g = checks.non_negative("gravity", g)
         self._fz = -self.mass * self.g
         self.enabled = self._fz != 0.0
 

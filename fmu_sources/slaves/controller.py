@@ -19,7 +19,7 @@ class ControllerSlave(RobotCoreSlave):
         tau = J^T Lambda_p (a - Jdot qd) + C(q, qd) qd + g(q)
 
     jacobian_transpose (Sec. V, the authors' KUKA experiments):
-        tau = J_p^T (-K_d (p - y) - D_d (v - y_dot)) + g_nominal(q)
+        tau = J_p^T (-K_p (p - y) - D_p (v - y_dot)) + g_nominal(q)
               + J_w^T (K_o log(R0 R^T) - D_o w) + (I - J^T J^T+) (-D_null qd)
 
     The nominal model carries nominal_payload_mass only: an unknown payload stays unknown.
