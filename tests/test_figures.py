@@ -280,7 +280,7 @@ def test_sweep_band_is_the_swept_range_beyond_the_threshold(payload_sweep):
     plan, rows = payload_sweep
     (m_star, _, _) = reference_marks(plan)[0]
     c = plan.base["proposed"].component("Controller").parameters
-    assert m_star == pytest.approx(float(c["c_sig"]) * float(c["K_d"][2]) / GRAVITY)
+    assert m_star == pytest.approx(float(c["c_sig"]) * float(c["K_p"][2]) / GRAVITY)
     fig = sweep_figure(plan, rows)
     (band,) = _bands(fig)
     x0, x1 = band.get_x(), band.get_x() + band.get_width()

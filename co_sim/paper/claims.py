@@ -78,12 +78,13 @@ def _controller(name: str, scheme: str | None = None) -> dict:
 
 
 def _stop_time(name: str) -> float:
-    """Quasi-static time the half-sine push holds |e| = |F| / K_d above c_sig: T (1 - (2/pi) asin(c_sig K_d / F))."""
+    """Quasi-static time the half-sine push holds |e| = |F| / K above c_sig: T (1 - (2/pi) asin(c_sig K / F)),
+    K the stiffness of the scenario's law (K_d of eq. 10, K_p of Sec. V)."""
     system = load_scenario(name).system
     c = system.component("Controller").parameters
     pulse = np.asarray(system.component("Disturbance").parameters["pulse_F"], dtype=float)
     axis = int(np.argmax(np.abs(pulse)))
-    ratio = float(c["c_sig"]) * float(c["K_d"][axis]) / float(np.abs(pulse).max())
+    ratio = float(c["c_sig"]) * float(task_gains(c)[0][axis]) / float(np.abs(pulse).max())
     duration = float(system.component("Disturbance").parameters["pulse_duration"])
     return duration * (1.0 - 2.0 / math.pi * math.asin(min(ratio, 1.0)))
 
