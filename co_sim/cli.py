@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from fmu_sources import catalogue
+
 
 def _cmd_demo(args) -> int:
     from co_sim.paper.demo import run_demo
@@ -71,7 +73,7 @@ def _cmd_bench(args) -> int:
 def _cmd_build(args) -> int:
     from co_sim.export.fmu_build import build_fmus
 
-    build_fmus(args.out, robots=tuple(args.robot or ("cartesian3", "panda")), force=args.force)
+    build_fmus(args.out, robots=tuple(args.robot) if args.robot else None, force=args.force)
     return 0
 
 
@@ -187,8 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     build = sub.add_parser("build", help="build the FMUs with pythonfmu into build/fmus (skips what is up to date)")
     build.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
+    robots = ", ".join(catalogue.robot_names())
     build.add_argument(
-        "--robot", action="append", help="robot to build a controller and an arm for (repeatable; default: all)"
+        "--robot",
+        action="append",
+        metavar="ROBOT",
+        help=f"robot to build a controller and an arm for, one of: {robots} (repeatable; default: all)",
     )
     build.add_argument("--force", action="store_true", help="rebuild even when up to date")
     build.set_defaults(func=_cmd_build)

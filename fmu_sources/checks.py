@@ -1,4 +1,8 @@
-"""Argument checks shared by the cores: each raises a ValueError naming the argument and value."""
+"""Argument checks shared by the cores: each raises a ValueError naming the argument and value.
+
+Part of the bottom layer (with ``declarations`` and ``units``) that ``plant`` and the cores share;
+the cores, the skins (``fmu_sources.slaves``) and ``co_sim`` build on it (see ``fmu_sources``).
+"""
 
 from __future__ import annotations
 

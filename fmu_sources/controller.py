@@ -22,7 +22,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fmu_sources import checks
+from fmu_sources import catalogue, checks
 from fmu_sources.declarations import Variable, real, string, vector
 from fmu_sources.impedance import InverseDynamicsImpedance, JacobianTransposePd
 from fmu_sources.reference import (
@@ -37,57 +37,14 @@ from plant.robots import RobotModel, add_payload, load_robot
 
 LAWS = ("inverse_dynamics", "jacobian_transpose")
 
-#: Sec. V (DESIGN §5): Panda goal = p0 + (0.35, -0.13, 0.23) m, the paper's displacement, from
-#: p0 = (0.2, 0.065, 0.33) m with the hand pointing down; also a well-conditioned straight move
-#: from the Panda's q_home (p = (0.307, 0, 0.487) m). Smallest singular value of J along both
-#: lines >= 0.11.
-PANDA_GOAL = (0.55, -0.065, 0.56)
-
-#: Per-robot defaults (DESIGN §5). K_o, D_o, D_null: stiff wrist orientation, light self-motion
-#: damping. The Panda's sampled closed loop with them is stable at h = 1 ms and 2 ms (spectral
-#: radius of the linearised one-step map 0.9986 / 0.9972, the neutral self-motion position
-#: aside); the limit is the hand's small rotational inertia (joint 7: 6.7e-3 kg m2): D_o >= 15
-#: N.m.s/rad is unstable at 1 ms (>= 10 at 2 ms), D_null = 10 too with inverse_dynamics.
-#: jacobian_transpose needs a slow enough DMP (tau >~ 8 s on the Panda, see JacobianTransposePd).
-ROBOT_DEFAULTS: dict[str, dict[str, object]] = {
-    "cartesian3": {
-        "law": "inverse_dynamics",
-        "K_d": 100.0,
-        "D_d": 20.0,
-        "Lambda_d": 1.0,
-        "K_o": 50.0,
-        "D_o": 5.0,
-        "D_null": 1.0,
-        "nominal_payload_mass": 0.0,
-        "tau": 4.0,
-        "a_sig": 300.0,
-        "c_sig": 0.13,
-        "g": (0.4, 0.2, 0.2),
-    },
-    "panda": {
-        "law": "jacobian_transpose",
-        "K_d": 200.0,
-        "D_d": 40.0,
-        "Lambda_d": 1.0,
-        "K_o": 50.0,
-        "D_o": 5.0,
-        "D_null": 1.0,
-        "nominal_payload_mass": 0.0,
-        "tau": 10.0,
-        "a_sig": 500.0,
-        "c_sig": 0.05,
-        "g": PANDA_GOAL,
-    },
-}
-
 CONTROLLER_PARAMETERS = ("law", "K_d", "D_d", "Lambda_d", "K_o", "D_o", "D_null", "nominal_payload_mass")
 
 
 def controller_defaults(robot: RobotModel | str) -> dict[str, object]:
-    """All parameter defaults (reference + controller) for ``robot`` (a model or a catalogue name)."""
+    """All parameter defaults for ``robot`` (a model or a catalogue name): the reference's, then the
+    robot's own from its catalogue entry (:attr:`fmu_sources.catalogue.Robot.controller`)."""
     name = robot if isinstance(robot, str) else robot.name
-    own = ROBOT_DEFAULTS.get(name, ROBOT_DEFAULTS["panda"])
-    return {**REFERENCE_DEFAULTS, **own}
+    return {**REFERENCE_DEFAULTS, **catalogue.robot(name).controller}
 
 
 def _robot(robot: RobotModel | str) -> RobotModel:

@@ -1,5 +1,8 @@
 """Modelica-style variable declarations shared by the cores and the FMU skins.
 
+Part of the bottom layer (with ``units`` and ``checks``) that ``plant`` and the cores share; the
+cores, the skins (``fmu_sources.slaves``) and ``co_sim`` build on it (see ``fmu_sources``).
+
 A core (arm, controller, disturbance, reference generator) declares its parameters, inputs and
 outputs as a list of :class:`Variable`. The FMU skin turns each into FMI scalar variables
 (vectors become ``name[1]``, ``name[2]``, ... as in Modelica) with its unit and description;

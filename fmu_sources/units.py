@@ -1,4 +1,8 @@
-"""SI units used by the FMUs, as FMI 2 BaseUnit exponents (modelDescription UnitDefinitions)."""
+"""SI units used by the FMUs, as FMI 2 BaseUnit exponents (modelDescription UnitDefinitions).
+
+Part of the bottom layer (with ``declarations`` and ``checks``) that ``plant`` and the cores share;
+the cores, the skins (``fmu_sources.slaves``) and ``co_sim`` build on it (see ``fmu_sources``).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""Robot catalogue: the project's cartesian3 URDF and the Panda of example-robot-data.
+"""Robot loading: a robot's Pinocchio model (:class:`RobotModel`) from its data (:class:`RobotSpec`).
+
+The robots themselves (the project's cartesian3 URDF, the Panda of example-robot-data) are entries
+of :mod:`fmu_sources.catalogue`, where :class:`RobotSpec` is defined (a pure-data module, so the
+catalogue imports nothing of ``plant``); this module reads only the entries' ``spec`` and knows
+nothing of the controller defaults beside it.
 
 example-robot-data (>= 6) ships its URDFs under ``cmeel.prefix/share/example-robot-data/robots``
 of the installed distribution but no Python loader, so the file is located from the package
@@ -14,47 +19,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from fmu_sources import catalogue
+from fmu_sources.catalogue import RobotSpec
+
 HERE = Path(__file__).parent
 
 
-@dataclass(frozen=True)
-class RobotSpec:
-    """How to build one robot of the catalogue."""
-
-    name: str
-    description: str
-    urdf: str  # file name: in plant/urdf/ for the project's robots, or a path under example-robot-data
-    end_effector: str  # frame whose origin is the controlled point p
-    locked_joints: tuple[str, ...] = ()
-    q_home: tuple[float, ...] = ()
-    from_example_robot_data: bool = False
-
-
-ROBOTS: dict[str, RobotSpec] = {
-    "cartesian3": RobotSpec(
-        name="cartesian3",
-        description="1 kg point mass on three prismatic joints x, y, z (massless carriages): Lambda_p = I",
-        urdf="cartesian3.urdf",
-        end_effector="tcp",
-        q_home=(0.0, -0.2, -0.2),
-    ),
-    "panda": RobotSpec(
-        name="panda",
-        description="Franka Emika Panda, 7 revolute joints, fingers locked (example-robot-data)",
-        urdf="panda_description/urdf/panda.urdf",
-        end_effector="panda_hand_tcp",
-        locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
-        q_home=(0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398),
-        from_example_robot_data=True,
-    ),
-}
-
-
 def robot_spec(name: str) -> RobotSpec:
-    """The catalogue entry ``name``; ValueError naming the known robots otherwise."""
-    if name not in ROBOTS:
-        raise ValueError(f"unknown robot {name!r}; known robots: {', '.join(ROBOTS)}")
-    return ROBOTS[name]
+    """The data of robot ``name``: the ``spec`` of its catalogue entry; ValueError naming the known robots."""
+    return catalogue.robot(name).spec
 
 
 def urdf_path(name: str) -> Path:

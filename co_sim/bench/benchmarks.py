@@ -6,7 +6,8 @@ import time
 
 import numpy as np
 
-from fmu_sources import dmp
+from fmu_sources import catalogue, dmp
+from plant.arm import ArmModel
 from plant.robots import load_robot
 
 
@@ -231,8 +232,9 @@ def _fmu_inputs(name: str) -> dict[str, np.ndarray]:
         return {"p": np.array([0.3, 0.0, 0.5]), "v": np.array([0.01, 0.0, 0.0])}
     if name == "CoupledDmp":
         return {"p": np.array([0.0, -0.2, -0.2])}
-    robot = load_robot(name.rsplit("_", 1)[1])
-    if name.startswith("Arm_"):
+    entry = catalogue.fmu(name)
+    robot = load_robot(entry.robot)
+    if entry.core_class() is ArmModel:
         tau = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), robot.q_home)
         return {"tau": tau, "F_ext": np.zeros(3)}
     return {"q": robot.q_home, "qd": np.zeros(robot.nq)}

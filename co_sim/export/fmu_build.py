@@ -45,13 +45,13 @@ from pythonfmu import FmuBuilder
 
 from co_sim.export.crosscheck import write_crosscheck
 from co_sim.export.fmu_docs import write_documentation
+from fmu_sources import catalogue
 from fmu_sources.slaves.environment import ENVIRONMENT_FILE, builder_environment
-from plant.robots import ROBOTS, robot_spec, urdf_path
+from plant.robots import urdf_path
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = Path("build") / "fmus"
 PACKAGES = ("fmu_sources", "plant")
-DEFAULT_ROBOTS = ("cartesian3", "panda")
 STAMP_FILE = "stamps.json"
 EXPORT_SOURCES = Path(__file__).resolve().parent / "fmi_layer"
 #: what fmu_sources.slaves.export_adapter and the C layer read at fmi2Instantiate
@@ -62,7 +62,7 @@ CROSSCHECK = "crosscheck"
 
 @dataclass(frozen=True)
 class FmuTarget:
-    """One FMU to build: its model name, the slave class it specialises and its robot."""
+    """One FMU to build: its model name, the slave class it specialises and its robot (a catalogue entry)."""
 
     model_name: str
     module: str  # where the slave base class lives
@@ -70,6 +70,10 @@ class FmuTarget:
     robot: str = ""
     #: Python packages the FMU imports beyond the standard library, checked at instantiation
     requires: tuple[str, ...] = ("numpy",)
+
+    @classmethod
+    def of(cls, entry: catalogue.Fmu) -> FmuTarget:
+        return cls(entry.model_name, entry.slave_module, entry.slave_name, entry.robot, entry.requires)
 
     @property
     def script_name(self) -> str:
@@ -91,20 +95,10 @@ class FmuTarget:
         )
 
 
-def targets(robots: tuple[str, ...] = DEFAULT_ROBOTS) -> list[FmuTarget]:
-    """The FMUs for ``robots``: CoupledDmp and Disturbance, and a controller and an arm per robot."""
-    for robot in robots:
-        robot_spec(robot)  # ValueError naming the known robots
-    out = [
-        FmuTarget("CoupledDmp", "fmu_sources.slaves.reference", "CoupledDmpSlave"),
-        FmuTarget("Disturbance", "fmu_sources.slaves.disturbance", "DisturbanceSlave"),
-    ]
-    for robot in robots:
-        controller = f"CoupledDmpController_{robot}"
-        requires = ("numpy", "scipy", "pinocchio")
-        out.append(FmuTarget(controller, "fmu_sources.slaves.controller", "ControllerSlave", robot, requires))
-        out.append(FmuTarget(f"Arm_{robot}", "fmu_sources.slaves.arm", "ArmSlave", robot, ("numpy", "pinocchio")))
-    return out
+def targets(robots: tuple[str, ...] | None = None) -> list[FmuTarget]:
+    """The catalogue's FMUs for ``robots`` (default: every robot of :mod:`fmu_sources.catalogue`):
+    CoupledDmp and Disturbance, and a controller and an arm per robot; ValueError on an unknown robot."""
+    return [FmuTarget.of(entry) for entry in catalogue.fmus(robots)]
 
 
 def _bundled_files() -> list[Path]:
@@ -130,11 +124,11 @@ def _stamp(target: FmuTarget) -> str:
 
 def build_fmus(
     out_dir: str | Path = DEFAULT_OUT,
-    robots: tuple[str, ...] = DEFAULT_ROBOTS,
+    robots: tuple[str, ...] | None = None,
     force: bool = False,
     progress=print,
 ) -> dict[str, Path]:
-    """Build the FMUs for ``robots`` into ``out_dir``, skipping those whose stamp is current.
+    """Build the FMUs for ``robots`` (default: all) into ``out_dir``, skipping those whose stamp is current.
 
     Returns {model name: FMU path}. A failed build leaves the previous FMU in place (the new one
     is written to a temporary name and moved over it only when complete).
@@ -146,7 +140,7 @@ def build_fmus(
     built: dict[str, Path] = {}
     with tempfile.TemporaryDirectory(prefix="dmpcosim_layer_") as tmp:
         binary = None
-        for target in targets(tuple(robots)):
+        for target in targets(robots):
             fmu = out_dir / f"{target.model_name}.fmu"
             stamp = _stamp(target)
             if not force and fmu.is_file() and stamps.get(target.model_name) == stamp:
@@ -316,7 +310,3 @@ def _write_json_atomic(path: Path, doc: dict) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=2, sort_keys=True))
     os.replace(tmp, path)
-
-
-def known_robots() -> list[str]:
-    return list(ROBOTS)

@@ -24,6 +24,7 @@ from co_sim.paper import error_dynamics
 from co_sim.simulation.metrics import apparent_stiffness, phase_change_while_stopped, phase_delay, rms, tracking_error
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import load_scenario
+from fmu_sources import catalogue
 from plant.robots import load_robot
 
 MM = 1e3
@@ -115,7 +116,7 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
     lag = abs(1.0 - wn2_sq / (wn2_sq - omega**2 + 1j * omega * float(c["d"]) / float(c["tau"])))
     panda = load_scenario("experiment-payload").system
     payload = float(panda.component("Arm").parameters["payload_mass"])
-    gravity = float(np.linalg.norm(load_robot(panda.component("Arm").fmu.split("_", 1)[1]).model.gravity.linear))
+    gravity = float(np.linalg.norm(load_robot(catalogue.fmu(panda.component("Arm").fmu).robot).model.gravity.linear))
     Kp = float(panda.component("Controller").parameters["K_d"][2])
     r = runs["paper-bounded"]["proposed"]
     planned_speed = _planned_peak_speed("experiment-human-stop")
@@ -191,7 +192,7 @@ def _planned_peak_speed(name: str) -> float:
     system = load_scenario(name).system
     c = system.component("Controller").parameters
     arm = system.component("Arm")
-    robot = load_robot(arm.fmu.split("_", 1)[1])
+    robot = load_robot(catalogue.fmu(arm.fmu).robot)
     q0 = np.asarray(arm.parameters.get("q0", robot.q_home), dtype=float)
     data = robot.model.createData()
     pin.framesForwardKinematics(robot.model, data, q0)

@@ -12,28 +12,21 @@ import numpy as np
 from co_sim.simulation.fmu_instance import expand_names
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import System
-from fmu_sources.controller import ControllerCore
+from fmu_sources import catalogue
 from fmu_sources.declarations import Variable
-from fmu_sources.disturbance import DisturbanceSource
-from fmu_sources.reference import ReferenceGenerator
-from plant.arm import ArmModel
 from plant.robots import load_robot
 
 
-def _core(fmu: str, params: dict):
-    """(core, declarations, feedthrough) for a component's FMU model name."""
+def core_of(fmu: str, params: dict):
+    """(core, declarations, feedthrough) for a component's FMU model name, from its catalogue entry:
+    the entry's core class (with its robot loaded, for a robot FMU); feedthrough as the slave declares."""
+    entry = catalogue.fmu(fmu)
     params = {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in params.items()}
-    if fmu.startswith("Arm_"):
-        robot = load_robot(fmu.split("_", 1)[1])
-        return ArmModel(robot, params), ArmModel.declarations(robot), False
-    if fmu.startswith("CoupledDmpController_"):
-        robot = load_robot(fmu.split("_", 1)[1])
-        return ControllerCore(robot, params), ControllerCore.declarations(robot), True
-    if fmu == "Disturbance":
-        return DisturbanceSource(params), DisturbanceSource.declarations(), True
-    if fmu == "CoupledDmp":
-        return ReferenceGenerator(params), ReferenceGenerator.declarations(), True
-    raise ValueError(f"no core for FMU {fmu!r}")
+    core, feedthrough = entry.core_class(), entry.slave_class().feedthrough
+    if entry.robot:
+        robot = load_robot(entry.robot)
+        return core(robot, params), core.declarations(robot), feedthrough
+    return core(params), core.declarations(), feedthrough
 
 
 def _names(decls: list[Variable], causality: str) -> list[str]:
@@ -43,7 +36,7 @@ def _names(decls: list[Variable], causality: str) -> list[str]:
 class _Node:
     def __init__(self, name: str, fmu: str, params: dict) -> None:
         self.name = name
-        self.core, decls, self.feedthrough = _core(fmu, params)
+        self.core, decls, self.feedthrough = core_of(fmu, params)
         self.input_names = _names(decls, "input")
         self.output_names = _names(decls, "output")
         self.u = np.zeros(len(self.input_names))

@@ -11,6 +11,7 @@ from co_sim.paper import figures
 from co_sim.simulation.metrics import run_metrics
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, write_json
+from fmu_sources import catalogue
 from fmu_sources.controller import controller_defaults
 
 #: axis of the contact force, for the "with and without contact" figure (Fig. 8: z; Fig. 14: x)
@@ -18,8 +19,10 @@ CONTACT_AXIS = {"paper-collision": 2, "experiment-contact": 0}
 
 
 def robots_of(scenario: Scenario) -> tuple[str, ...]:
-    names = {c.fmu.rsplit("_", 1)[1] for c in scenario.system.components if c.fmu.startswith(("Arm_", "CoupledDmpC"))}
-    return tuple(sorted(names))
+    """The robots of the scenario's FMUs, from their catalogue entries (a component given as a path to
+    a .fmu file aside); ValueError naming an FMU model that is not in the catalogue."""
+    entries = [catalogue.fmu(c.fmu) for c in scenario.system.components if not c.fmu.endswith(".fmu")]
+    return tuple(sorted({entry.robot for entry in entries if entry.robot}))
 
 
 def default_out_dir(scenario: str, overrides: dict[str, object] | None) -> Path:

@@ -21,6 +21,8 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from fmu_sources import catalogue
+
 _ENDPOINT = re.compile(r"^(?P<component>[A-Za-z_]\w*)\.(?P<variable>[A-Za-z_]\w*(\[\d+(\.\.\d+)?\])?)$")
 
 
@@ -100,6 +102,14 @@ def check_keys(where: str, table: dict, allowed: set[str]) -> None:
         raise ValueError(f"{where}: unknown key {extra[0]!r}; allowed: {', '.join(sorted(allowed))}")
 
 
+def _check_model(where: str, model_name: str) -> None:
+    """ValueError naming ``where`` when ``model_name`` is not an FMU of :mod:`fmu_sources.catalogue`."""
+    try:
+        catalogue.fmu(model_name)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err} (or a path to a .fmu file)") from None
+
+
 def system_from_dict(doc: dict, base: Path | None = None, where: str = "system") -> System:
     """A :class:`System` from a parsed TOML document (keys: components, connections, stop_time, step_size).
 
@@ -117,6 +127,8 @@ def system_from_dict(doc: dict, base: Path | None = None, where: str = "system")
         fmu = str(table["fmu"])
         if fmu.endswith(".fmu") and base is not None and not Path(fmu).is_absolute():
             fmu = str(base / fmu)
+        elif not fmu.endswith(".fmu"):
+            _check_model(f"{where}: components.{name}.fmu", fmu)
         components.append(Component(name, fmu, dict(table.get("parameters", {}))))
     connections = []
     for item in doc.get("connections", []):

@@ -1,0 +1,219 @@
+"""The catalogue: every robot and every FMU of dmp-cosim, in one place.
+
+A robot entry (:class:`Robot`) holds the plant's data for the robot, a :class:`RobotSpec` (URDF,
+end-effector frame, locked joints, home posture), and the defaults of its
+``CoupledDmpController_<robot>`` (law, gains, DMP time scale, phase stop, goal).
+The FMUs (:class:`Fmu`) are CoupledDmp and Disturbance, which need no robot, and per robot one
+FMU of each :data:`ROBOT_FAMILIES` entry: ``CoupledDmpController_<robot>`` and ``Arm_<robot>``.
+
+Adding a robot is one :class:`Robot` entry in the table below (:data:`ROBOTS`) plus its URDF
+(in ``plant/urdf/``, or a path under example-robot-data): the build, the in-process runner, the
+CLI's robot list and the scenarios read this module.
+
+Data only: slave and core classes are named ``"module:Class"`` and imported only by
+:meth:`Fmu.slave_class` and :meth:`Fmu.core_class`, so this module imports nothing of the project,
+nor pythonfmu, fmpy or Pinocchio; it is importable inside every FMU and cheap for the CLI.
+Direction: ``plant`` takes its robots' data from here, reading only :attr:`Robot.spec` (the
+loading, :func:`plant.robots.load_robot`, stays in ``plant``, which knows nothing of controllers);
+``fmu_sources.controller.controller_defaults`` reads :attr:`Robot.controller`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """How to build one robot (``plant.robots.load_robot``): its URDF, controlled point, locked
+    joints and home posture."""
+
+    name: str
+    description: str
+    urdf: str  # file name: in plant/urdf/ for the project's robots, or a path under example-robot-data
+    end_effector: str  # frame whose origin is the controlled point p
+    locked_joints: tuple[str, ...] = ()
+    q_home: tuple[float, ...] = ()
+    from_example_robot_data: bool = False
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot: the plant's data (``spec``) and the controller's defaults for it (``controller``)."""
+
+    spec: RobotSpec
+    #: defaults of the CoupledDmpController_<robot> parameters (the rest: the CoupledDmp defaults)
+    controller: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "controller", MappingProxyType(dict(self.controller)))
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+
+@dataclass(frozen=True)
+class Fmu:
+    """One FMU: its model name, its pythonfmu slave class, the core the slave wraps, its robot."""
+
+    model_name: str
+    slave: str  # "module:Class" of the slave base class (fmu_sources.slaves)
+    core: str  # "module:Class" of the core: ``Core(params)``, or ``Core(robot, params)`` with a robot
+    robot: str = ""  # catalogue robot, "" for a robot-independent FMU
+    #: Python packages the FMU imports beyond the standard library (checked at instantiation)
+    requires: tuple[str, ...] = ("numpy",)
+
+    @property
+    def slave_module(self) -> str:
+        return self.slave.partition(":")[0]
+
+    @property
+    def slave_name(self) -> str:
+        return self.slave.partition(":")[2]
+
+    def slave_class(self) -> type:
+        """The slave base class (imports pythonfmu)."""
+        return load_class(self.slave)
+
+    def core_class(self) -> type:
+        """The core class (numpy, Pinocchio for the robot FMUs)."""
+        return load_class(self.core)
+
+
+@dataclass(frozen=True)
+class RobotFamily:
+    """An FMU made once per robot: model name ``<prefix>_<robot>``."""
+
+    prefix: str
+    slave: str
+    core: str
+    requires: tuple[str, ...] = ("numpy",)
+
+    def for_robot(self, robot: str) -> Fmu:
+        return Fmu(f"{self.prefix}_{robot}", self.slave, self.core, robot, self.requires)
+
+
+#: the FMUs that need no robot
+ROBOT_INDEPENDENT: tuple[Fmu, ...] = (
+    Fmu("CoupledDmp", "fmu_sources.slaves.reference:CoupledDmpSlave", "fmu_sources.reference:ReferenceGenerator"),
+    Fmu("Disturbance", "fmu_sources.slaves.disturbance:DisturbanceSlave", "fmu_sources.disturbance:DisturbanceSource"),
+)
+
+#: the FMUs built for every robot
+ROBOT_FAMILIES: tuple[RobotFamily, ...] = (
+    RobotFamily(
+        "CoupledDmpController",
+        "fmu_sources.slaves.controller:ControllerSlave",
+        "fmu_sources.controller:ControllerCore",
+        ("numpy", "scipy", "pinocchio"),
+    ),
+    RobotFamily("Arm", "fmu_sources.slaves.arm:ArmSlave", "plant.arm:ArmModel", ("numpy", "pinocchio")),
+)
+
+#: Sec. V of the paper: Panda goal = p0 + (0.35, -0.13, 0.23) m, the paper's displacement, from
+#: p0 = (0.2, 0.065, 0.33) m with the hand pointing down; also a well-conditioned straight move
+#: from the Panda's q_home (p = (0.307, 0, 0.487) m). Smallest singular value of J along both
+#: lines >= 0.11.
+PANDA_GOAL = (0.55, -0.065, 0.56)
+
+# Controller defaults. K_o, D_o, D_null: stiff wrist orientation, light self-motion damping. The
+# Panda's sampled closed loop with them is stable at h = 1 ms and 2 ms (spectral radius of the
+# linearised one-step map 0.9986 / 0.9972, the neutral self-motion position aside); the limit is
+# the hand's small rotational inertia (joint 7: 6.7e-3 kg m2): D_o >= 15 N.m.s/rad is unstable at
+# 1 ms (>= 10 at 2 ms), D_null = 10 too with inverse_dynamics. jacobian_transpose needs a slow
+# enough DMP (tau >~ 8 s on the Panda, see fmu_sources.impedance.JacobianTransposePd).
+_ENTRIES: tuple[Robot, ...] = (
+    Robot(
+        RobotSpec(
+            name="cartesian3",
+            description="1 kg point mass on three prismatic joints x, y, z (massless carriages): Lambda_p = I",
+            urdf="cartesian3.urdf",
+            end_effector="tcp",
+            q_home=(0.0, -0.2, -0.2),
+        ),
+        controller={
+            "law": "inverse_dynamics",
+            "K_d": 100.0,
+            "D_d": 20.0,
+            "Lambda_d": 1.0,  # = the point mass's operational inertia: eq. (10) realised exactly
+            "K_o": 50.0,
+            "D_o": 5.0,
+            "D_null": 1.0,
+            "nominal_payload_mass": 0.0,
+            "tau": 4.0,  # the paper's Sec. IV demonstration lasts 4 s
+            "a_sig": 300.0,
+            "c_sig": 0.13,
+            "g": (0.4, 0.2, 0.2),  # the Sec. IV goal, from p0 = q_home
+        },
+    ),
+    Robot(
+        RobotSpec(
+            name="panda",
+            description="Franka Emika Panda, 7 revolute joints, fingers locked (example-robot-data)",
+            urdf="panda_description/urdf/panda.urdf",
+            end_effector="panda_hand_tcp",
+            locked_joints=("panda_finger_joint1", "panda_finger_joint2"),
+            q_home=(0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398),
+            from_example_robot_data=True,
+        ),
+        controller={
+            "law": "jacobian_transpose",
+            "K_d": 200.0,
+            "D_d": 40.0,
+            "Lambda_d": 1.0,
+            "K_o": 50.0,
+            "D_o": 5.0,
+            "D_null": 1.0,
+            "nominal_payload_mass": 0.0,
+            "tau": 10.0,
+            "a_sig": 500.0,
+            "c_sig": 0.05,
+            "g": PANDA_GOAL,
+        },
+    ),
+)
+
+#: the robots by name
+ROBOTS: Mapping[str, Robot] = MappingProxyType({entry.name: entry for entry in _ENTRIES})
+
+
+def robot_names() -> tuple[str, ...]:
+    """The catalogue's robots, in catalogue order."""
+    return tuple(ROBOTS)
+
+
+def robot(name: str) -> Robot:
+    """The robot ``name``; ValueError naming it and the known robots otherwise."""
+    if not isinstance(name, str) or name not in ROBOTS:
+        raise ValueError(f"unknown robot {name!r}; known robots: {', '.join(ROBOTS)}")
+    return ROBOTS[name]
+
+
+def fmus(robots: Iterable[str] | None = None) -> tuple[Fmu, ...]:
+    """The FMUs for ``robots`` (default: every robot): the robot-independent ones, then per robot one
+    of each family; an unknown robot is a ValueError naming it."""
+    names = robot_names() if robots is None else tuple(robots)
+    for name in names:
+        robot(name)
+    return ROBOT_INDEPENDENT + tuple(family.for_robot(name) for name in names for family in ROBOT_FAMILIES)
+
+
+def fmu(model_name: str) -> Fmu:
+    """The FMU ``model_name``; ValueError naming it and the known model names otherwise."""
+    by_name = {entry.model_name: entry for entry in fmus()}
+    if model_name not in by_name:
+        raise ValueError(f"unknown FMU model {model_name!r}; known models: {', '.join(by_name)}")
+    return by_name[model_name]
+
+
+def load_class(reference: str) -> type:
+    """The class named ``"module:Class"``; ValueError naming the reference when it cannot be imported."""
+    module, _, name = reference.partition(":")
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"catalogue class {reference!r} cannot be loaded: {err}") from None
