@@ -82,7 +82,10 @@ def test_the_build_targets_are_the_catalogue_entries():
 def test_the_in_process_core_is_the_catalogue_core_with_the_built_fmus_variables(fmu_paths, entry):
     core, declarations, feedthrough = core_of(entry.model_name, {})
     assert type(core) is entry.core_class()
-    assert issubclass(entry.slave_class(), CoreSlave)
+    slave = entry.slave_class()
+    assert issubclass(slave, CoreSlave)
+    if entry.robot:  # a robot FMU's skin builds the same core (a robot-independent one: make_core)
+        assert slave.core_class is entry.core_class()
     md = read_model_description(str(fmu_paths[entry.model_name]))
     for causality in ("parameter", "input", "output"):
         declared = [n for d in declarations if d.causality == causality for n in d.element_names()]
