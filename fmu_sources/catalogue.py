@@ -194,9 +194,9 @@ def robot(name: str) -> Robot:
 
 
 def fmus(robots: Iterable[str] | None = None) -> tuple[Fmu, ...]:
-    """The FMUs for ``robots`` (default: every robot): the robot-independent ones, then per robot one
-    of each family; an unknown robot is a ValueError naming it."""
-    names = robot_names() if robots is None else tuple(robots)
+    """The FMUs for ``robots`` (default: every robot; each named once): the robot-independent ones,
+    then per robot one of each family; an unknown robot is a ValueError naming it."""
+    names = robot_names() if robots is None else tuple(dict.fromkeys(robots))
     for name in names:
         robot(name)
     return ROBOT_INDEPENDENT + tuple(family.for_robot(name) for name in names for family in ROBOT_FAMILIES)

@@ -74,6 +74,7 @@ def test_the_build_targets_are_the_catalogue_entries():
         (e.model_name, e.slave_module, e.slave_name, e.robot, e.requires) for e in catalogue.fmus()
     ]
     assert [t.model_name for t in targets(("panda",))] == [e.model_name for e in catalogue.fmus(["panda"])]
+    assert catalogue.fmus(["panda", "panda"]) == catalogue.fmus(["panda"])
     robot_fmus = [e for e in catalogue.fmus() if e.robot]
     assert len(robot_fmus) == len(catalogue.ROBOTS) * len(catalogue.ROBOT_FAMILIES)
 
