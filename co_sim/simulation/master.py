@@ -18,6 +18,8 @@ numpy array (time and every output of every component, named ``Component.variabl
 
 from __future__ import annotations
 
+import os
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,14 +67,76 @@ class _Node:
 
 
 def resolve_fmu(fmu: str, fmu_dir: Path) -> Path:
-    """A component's FMU: a path to a .fmu file, or a model name built into ``fmu_dir``."""
+    """A component's FMU: a path to a .fmu file, or a model name built into ``fmu_dir``.
+
+    ValueError naming the file when it is missing, not a zip or has no modelDescription.xml."""
     if fmu.endswith(".fmu"):
         path = Path(fmu)
     else:
-        path = fmu_dir / f"{fmu}.fmu"
+        path = Path(fmu_dir) / f"{fmu}.fmu"
     if not path.is_file():
         raise ValueError(f"FMU {fmu!r} not found at {path} (run `dmp-cosim build`)")
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+    except (zipfile.BadZipFile, OSError) as err:
+        raise ValueError(f"FMU {path} is not an FMU: an FMU is a zip archive ({err})") from None
+    if "modelDescription.xml" not in names:
+        raise ValueError(f"FMU {path} is not an FMU: the zip has no modelDescription.xml")
     return path
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation: MemAvailable of /proc/meminfo, else free pages."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def check_result_size(system: System, columns: int, where: str = "co-simulation") -> int:
+    """The bytes of a run's result array, (steps + 1) rows x ``columns`` x 8; ValueError when larger than
+    the available memory, naming both (so a huge stop_time is refused before any step, not mid-run)."""
+    rows = system.steps + 1
+    size = rows * columns * np.dtype(float).itemsize
+    free = available_memory()
+    if size > free:
+        raise ValueError(
+            f"{where}: the results of stop_time = {system.stop_time:g} s at step_size = {system.step_size:g} s"
+            f" ({rows:,} rows x {columns} columns x 8 bytes = {_bytes(size)}) exceed the available memory"
+            f" ({_bytes(free)}): shorten stop_time or lengthen step_size"
+        )
+    return size
+
+
+def result_columns(system: System, fmu_dir: str | Path) -> int:
+    """The columns of a run's results, read from the FMUs' model descriptions: time and every output."""
+    from fmpy import read_model_description
+
+    count = 1
+    for component in system.components:
+        description = read_model_description(str(resolve_fmu(component.fmu, Path(fmu_dir))))
+        count += sum(v.causality == "output" for v in description.modelVariables)
+    return count
+
+
+def check_system(system: System, fmu_dir: str | Path, where: str = "co-simulation") -> None:
+    """Before any work: every FMU of ``system`` is there and is an FMU, and its results fit in memory."""
+    check_result_size(system, result_columns(system, fmu_dir), where)
+
+
+def _bytes(size: float) -> str:
+    """1234567 -> '1.2 MiB'."""
+    units = ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB")
+    i = 0
+    while size >= 1024 and i < len(units) - 1:
+        size /= 1024
+        i += 1
+    return f"{size:.1f} {units[i]}"
 
 
 class Master:
@@ -167,7 +231,8 @@ class Master:
         params = {c.name: {**c.parameters, **extra.get(c.name, {})} for c in system.components}
         self._initialize(params)
         h = system.step_size
-        steps = int(round(system.stop_time / h))
+        steps = system.steps
+        check_result_size(system, len(self.column_names))
         data = np.empty((steps + 1, len(self.column_names)))
         columns = []
         col = 1

@@ -14,9 +14,15 @@ All on the true end-effector position p of the arm and the controller's outputs:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from co_sim.simulation.results import Results
+from co_sim.simulation.system import System
+
+#: the transient (s) after which run_metrics takes the RMS tracking error (the paper's figures settle by then)
+TRANSIENT_S = 6.0
 
 
 def tracking_error(r: Results, arm: str = "Arm", controller: str = "Controller") -> np.ndarray:
@@ -64,8 +70,9 @@ def phase_delay(r: Results, reference: Results, at: float, controller: str = "Co
     return float(t[i] - np.interp(-r[f"{controller}.s"][i], -s_ref, reference.time))
 
 
-def run_metrics(r: Results, goal, tau: float, transient: float = 6.0) -> dict:
-    """The standard metrics of a run (SI units: m, N/m, s)."""
+def run_metrics(r: Results, goal, tau: float, transient: float = TRANSIENT_S) -> dict:
+    """The standard metrics of a run (SI units: m, N/m, s); NaN or inf where one is undefined
+    (:func:`json_metrics` says why)."""
     t = r.time
     et = tracking_error(r)
     after = et[t > transient]
@@ -81,3 +88,37 @@ def run_metrics(r: Results, goal, tau: float, transient: float = 6.0) -> dict:
         "phase_stopped_s": float(np.count_nonzero(tau_a > 2.0 * tau) * dt),
         "final_phase": float(r["Controller.s"][-1]),
     }
+
+
+def controller_parameters(system: System) -> dict[str, object]:
+    """The Controller's parameters in ``system``, its FMU's defaults for those left out (e.g. the goal g)."""
+    from fmu_sources.controller import controller_defaults  # pinocchio: only when asked
+
+    controller = system.component("Controller")
+    robot = controller.fmu.removesuffix(".fmu").rsplit("_", 1)[-1]  # CoupledDmpController_<robot>
+    return {**controller_defaults(robot), **controller.parameters}
+
+
+def system_metrics(r: Results, system: System, transient: float = TRANSIENT_S) -> dict:
+    """:func:`run_metrics` of a run of ``system``, with the goal and tau of its Controller."""
+    controller = controller_parameters(system)
+    return run_metrics(r, goal=controller["g"], tau=float(controller["tau"]), transient=transient)
+
+
+def json_metrics(metrics: dict, r: Results, transient: float = TRANSIENT_S) -> tuple[dict, dict[str, str]]:
+    """``metrics`` for strict JSON: each NaN or inf is None, and a note {metric: why} says why."""
+    clean: dict = {}
+    notes: dict[str, str] = {}
+    end = float(r.time[-1])
+    for name, value in metrics.items():
+        if not (isinstance(value, float) and not math.isfinite(value)):
+            clean[name] = value
+            continue
+        clean[name] = None
+        if name.startswith("rms_tracking_error_after_") and end <= transient:
+            notes[name] = f"the run ends at t = {end:g} s, not after t = {transient:g} s"
+        elif name == "apparent_stiffness_N_per_m" and not np.any(tracking_error(r) > 0):
+            notes[name] = "the tracking error is 0 throughout: max |F| / max |e_t| is undefined"
+        else:
+            notes[name] = f"not a finite number ({value}): the run diverged"
+    return clean, notes

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from pathlib import Path
 
 from co_sim.export.fmu_build import build_fmus
 from co_sim.paper import figures
-from co_sim.simulation.metrics import run_metrics
+from co_sim.simulation.master import check_system
+from co_sim.simulation.metrics import controller_parameters, json_metrics, system_metrics
+from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, write_json
-from fmu_sources.controller import controller_defaults
 
 #: axis of the contact force, for the "with and without contact" figure (Fig. 8: z; Fig. 14: x)
 CONTACT_AXIS = {"paper-collision": 2, "experiment-contact": 0}
@@ -41,46 +43,73 @@ def run_scenario(
 ) -> dict:
     """Run every scheme of scenario ``name``; write ``<scheme>.csv``, ``metrics.json`` and the figures.
 
-    The FMUs the scenario needs are built first when missing or out of date. Returns the metrics
-    {scheme: {...}}. Files are written only for complete runs (a failed run raises). metrics.json
-    records the ``overrides`` and each scheme's resolved ones (its own, then ``overrides``); the
-    default folder is :func:`default_out_dir`.
+    Checked before any work: every scheme's system, the output folder's writability and, once the
+    FMUs the scenario needs are built (when missing or out of date; said on stderr when
+    ``progress``), that each FMU is one and each run's results fit in memory. The outputs are one
+    set (:class:`~co_sim.simulation.outputs.OutputSet`): they replace the folder's previous ones
+    only when all are written; a failed or interrupted run leaves the folder as it was.
+    metrics.json records the ``overrides`` and each scheme's resolved ones (its own, then
+    ``overrides``); a metric that is undefined (the RMS after 6 s of a shorter run) is null, with a
+    note saying why. The default folder is :func:`default_out_dir`. Returns the metrics
+    {scheme: {...}}, the runs, the folder and the files written.
     """
     scenario = load_scenario(name)
     out = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name, overrides)
-    build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
-    runs: dict[str, Results] = {}
-    metrics: dict[str, dict] = {}
-    controllers: dict[str, dict] = {}  # complete Controller parameters of each scheme, for the figures
     robots = robots_of(scenario)
     if plots and len(robots) != 1:
         raise ValueError(f"scenario {scenario.name!r}: the figures need one robot, it has {len(robots)}: {robots}")
-    for scheme in scenario.schemes:
-        system = scenario.scheme_system(scheme, overrides)
-        controller = system.component("Controller").parameters
-        r = run_scheme(scenario, scheme, fmu_dir, overrides, progress=progress)
-        runs[scheme] = r
-        controllers[scheme] = {**controller_defaults(robots[0]), **controller} if plots else controller
-        metrics[scheme] = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]))
-    for scheme, r in runs.items():
-        r.to_csv(out / f"{scheme}.csv")
-    resolved = {scheme: {**scenario.schemes[scheme], **(overrides or {})} for scheme in scenario.schemes}
-    record = {
+    systems = {scheme: scenario.scheme_system(scheme, overrides) for scheme in scenario.schemes}
+    controllers = {scheme: controller_parameters(system) for scheme, system in systems.items()}
+    with OutputSet(out) as outputs:
+        build_fmus(fmu_dir, robots=robots, progress=build_notice if progress else _quiet)
+        for scheme, system in systems.items():
+            check_system(system, fmu_dir, where=f"scenario {scenario.name!r}, scheme {scheme!r}")
+        runs: dict[str, Results] = {}
+        metrics: dict[str, dict] = {}
+        notes: dict[str, dict] = {}
+        for scheme, system in systems.items():
+            r = run_scheme(scenario, scheme, fmu_dir, overrides, progress=progress)
+            runs[scheme] = r
+            metrics[scheme], notes[scheme] = json_metrics(system_metrics(r, system), r)
+        for scheme, r in runs.items():
+            r.to_csv(outputs.path(f"{scheme}.csv"))
+        resolved = {scheme: {**scenario.schemes[scheme], **(overrides or {})} for scheme in scenario.schemes}
+        record = {
+            "scenario": scenario.name,
+            "title": scenario.title,
+            "overrides": dict(overrides or {}),
+            "scheme_overrides": resolved,
+            "schemes": metrics,
+        }
+        if any(notes.values()):
+            record["notes"] = {scheme: n for scheme, n in notes.items() if n}
+        write_json(outputs.path("metrics.json"), record)
+        if plots:
+            figures.scenario_figures(
+                scenario.name,
+                scenario.name,
+                runs,
+                outputs.staging,
+                CONTACT_AXIS.get(scenario.name),
+                robot=robots[0],
+                controllers=controllers,
+            )
+    files = [str(path) for path in outputs.written]
+    return {
         "scenario": scenario.name,
-        "title": scenario.title,
-        "overrides": dict(overrides or {}),
-        "scheme_overrides": resolved,
+        "out": str(out),
+        "files": files,
         "schemes": metrics,
+        "runs": runs,
+        "controllers": controllers,
     }
-    write_json(out / "metrics.json", record)
-    if plots:
-        figures.scenario_figures(
-            scenario.name,
-            scenario.name,
-            runs,
-            out,
-            CONTACT_AXIS.get(scenario.name),
-            robot=robots[0],
-            controllers=controllers,
-        )
-    return {"scenario": scenario.name, "out": str(out), "schemes": metrics, "runs": runs, "controllers": controllers}
+
+
+def build_notice(message: str) -> None:
+    """:func:`~co_sim.export.fmu_build.build_fmus`'s progress on stderr, but only when it builds."""
+    if not message.startswith("up to date"):
+        print(message, file=sys.stderr, flush=True)
+
+
+def _quiet(message: str) -> None:
+    """No build messages."""

@@ -110,9 +110,8 @@ def run_scheme(
 ) -> Results:
     """Co-simulate one scheme of ``scenario`` on the built FMUs."""
     system = scenario.scheme_system(scheme, overrides)
-    steps = int(round(system.stop_time / system.step_size))
     with Master(system, fmu_dir) as master:
-        return master.run(Progress(steps, label=f"{scenario.name} {scheme:>12s}", enabled=progress))
+        return master.run(Progress(system.steps, label=f"{scenario.name} {scheme:>12s}", enabled=progress))
 
 
 def write_json(path: Path, doc: dict) -> Path:

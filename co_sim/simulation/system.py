@@ -16,6 +16,7 @@ element). Parameter values are numbers, booleans, strings or lists (vectors).
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -55,14 +56,18 @@ class System:
         names = [c.name for c in self.components]
         if len(set(names)) != len(names):
             raise ValueError(f"component names must be unique, got {names}")
-        if not (self.step_size > 0.0 and self.stop_time > 0.0):
-            raise ValueError(f"step_size and stop_time must be > 0, got {self.step_size}, {self.stop_time}")
+        check_times(self.stop_time, self.step_size)
         for connection in self.connections:
             for component, _ in connection.endpoints():
                 if component not in names:
                     raise ValueError(
                         f"connection {connection.source} -> {connection.target}: no component {component!r}"
                     )
+
+    @property
+    def steps(self) -> int:
+        """The number of communication steps: round(stop_time / step_size), >= 1."""
+        return int(round(self.stop_time / self.step_size))
 
     def component(self, name: str) -> Component:
         for c in self.components:
@@ -117,18 +122,32 @@ def system_from_dict(doc: dict, base: Path | None = None, where: str = "system")
         fmu = str(table["fmu"])
         if fmu.endswith(".fmu") and base is not None and not Path(fmu).is_absolute():
             fmu = str(base / fmu)
-        components.append(Component(name, fmu, dict(table.get("parameters", {}))))
+        parameters = table.get("parameters", {})
+        if not isinstance(parameters, dict):
+            raise ValueError(f"{where}: components.{name}.parameters must be a table, got {parameters!r}")
+        components.append(Component(name, fmu, dict(parameters)))
     connections = []
     for item in doc.get("connections", []):
         if not (isinstance(item, list) and len(item) == 2):
-            raise ValueError(f"a connection is [source, target], got {item!r}")
+            raise ValueError(f"{where}: a connection is [source, target], got {item!r}")
         connections.append(Connection(str(item[0]), str(item[1])))
-    return System(
-        tuple(components),
-        tuple(connections),
-        stop_time=float(doc.get("stop_time", 10.0)),
-        step_size=float(doc.get("step_size", 1e-3)),
-    )
+    stop_time, step_size = doc.get("stop_time", 10.0), doc.get("step_size", 1e-3)
+    try:
+        check_times(stop_time, step_size)
+        return System(tuple(components), tuple(connections), stop_time=float(stop_time), step_size=float(step_size))
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+
+
+def check_times(stop_time: float, step_size: float) -> None:
+    """0 < step_size <= stop_time < inf (s): at least one step (a fixed-step run of stop_time / step_size steps)."""
+    for key, value in (("stop_time", stop_time), ("step_size", step_size)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{key} must be a number of seconds > 0, got {value!r}")
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{key} must be a finite number of seconds > 0, got {value!r}")
+    if step_size > stop_time:
+        raise ValueError(f"step_size = {step_size:g} s is longer than stop_time = {stop_time:g} s: no step to run")
 
 
 def load_system(path: str | Path) -> System:
