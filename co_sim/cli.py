@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 def _cmd_demo(args) -> int:
@@ -81,16 +82,17 @@ def _cmd_run(args) -> int:
 
     overrides = dict(parse_assignment(text) for text in args.set or [])
     result = run_scenario(args.scenario, args.out, overrides, fmu_dir=args.fmu_dir, plots=not args.no_plots)
-    print(json.dumps({"scenario": result["scenario"], "out": result["out"], "schemes": result["schemes"]}, indent=2))
+    shown = {k: result[k] for k in ("scenario", "out", "files", "schemes")}
+    print(json.dumps(shown, indent=2))
     return 0
 
 
 def _cmd_reproduce(args) -> int:
-    from co_sim.paper.reproduce import reproduce
+    from co_sim.paper.reproduce import reproduce, where_outputs_went
 
     result = reproduce(args.out, fmu_dir=args.fmu_dir, ablation=args.ablate)
-    print(open(result["summary"]).read())
-    print(f"written: {result['summary']}")
+    print(Path(result["summary"]).read_text())
+    print(where_outputs_went(result))
     return 0 if result["accepted"] else 1
 
 
@@ -279,6 +281,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         print(f"dmp-cosim: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("dmp-cosim: interrupted (a run's output folder keeps its previous results)", file=sys.stderr)
+        return 130
 
 
 def console() -> None:

@@ -28,6 +28,7 @@ libpython) serves Python hosts only; a C host then gets a message, not a crash.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
@@ -53,6 +54,8 @@ DEFAULT_OUT = Path("build") / "fmus"
 PACKAGES = ("fmu_sources", "plant")
 DEFAULT_ROBOTS = ("cartesian3", "panda")
 STAMP_FILE = "stamps.json"
+#: held (fcntl.flock) by a build of the folder, so that two builds at once take turns
+LOCK_FILE = ".build.lock"
 EXPORT_SOURCES = Path(__file__).resolve().parent / "fmi_layer"
 #: what fmu_sources.slaves.export_adapter and the C layer read at fmi2Instantiate
 FMI_CONFIG = "dmpcosim_fmi.txt"
@@ -137,10 +140,24 @@ def build_fmus(
     """Build the FMUs for ``robots`` into ``out_dir``, skipping those whose stamp is current.
 
     Returns {model name: FMU path}. A failed build leaves the previous FMU in place (the new one
-    is written to a temporary name and moved over it only when complete).
+    is written to a temporary name and moved over it only when complete). Builds into one folder
+    are safe to run at once: each holds the folder's lock file (``fcntl.flock`` on ``.build.lock``)
+    while it builds, so the second one waits and then finds the FMUs up to date (or, with
+    ``force``, rebuilds them); a reader meanwhile always opens a complete FMU (``os.replace``).
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        lock = (out_dir / LOCK_FILE).open("a")
+    except OSError as err:
+        raise ValueError(f"FMU folder {out_dir} is not writable: {err.strerror or err}") from None
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, also if this process dies
+        return _build_locked(out_dir, robots, force, progress)
+
+
+def _build_locked(out_dir: Path, robots: tuple[str, ...], force: bool, progress) -> dict[str, Path]:
+    """:func:`build_fmus` while holding the folder's lock."""
     stamps_path = out_dir / STAMP_FILE
     stamps = json.loads(stamps_path.read_text()) if stamps_path.is_file() else {}
     built: dict[str, Path] = {}
@@ -153,6 +170,7 @@ def build_fmus(
                 progress(f"up to date  {fmu}")
                 built[target.model_name] = fmu
                 continue
+            progress(f"building    {fmu} (missing or out of date)")
             binary = binary or compile_export_layer(Path(tmp) / "fmi2_export.so")
             _build_one(target, fmu, binary)
             _unpack_crosscheck(fmu, out_dir / CROSSCHECK / target.model_name)

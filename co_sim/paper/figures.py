@@ -8,6 +8,7 @@ dashed above all; a quantity shared by several schemes is drawn once, labelled w
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -48,10 +49,17 @@ def _plt():
 
 
 def _save(fig, path: Path) -> Path:
+    """``fig`` as a PNG at ``path``, atomically: drawn into ``<path>.partial``, then renamed over ``path``
+    (an interrupted save never leaves an unreadable PNG under its final name)."""
     if fig.get_layout_engine() is None:
         fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    _plt().close(fig)
+    tmp = path.with_name(path.name + ".partial")
+    try:
+        fig.savefig(tmp, dpi=110, format="png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        _plt().close(fig)
     return path
 
 

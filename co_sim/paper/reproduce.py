@@ -28,6 +28,7 @@ from co_sim.paper.claims import (
     summary_markdown,
 )
 from co_sim.paper.ringing import ringing_finding, ringing_study
+from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
 from co_sim.simulation.run import run_scenario
 from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
@@ -181,29 +182,50 @@ def reproduce(
     ``ablation`` (one of :data:`ABLATIONS`) removes a mechanism from every scheme; the default
     folder is then results/paper-ablate-<ablation>. ``findings``: paragraphs for a "Findings"
     section after the table (None: why the Panda rang, ``co_sim.paper.ringing``, for the table without
-    ablation). Returns the rows, the K_d searches and
-    ``accepted``: every row pass or an explained differs.
+    ablation). Written as one set (:class:`~co_sim.simulation.outputs.OutputSet`): the folder
+    keeps its previous outputs until every new one is written. Returns the folder, the summary's
+    path, each scenario's folder and files, the rows, the K_d searches and ``accepted``: every row
+    pass or an explained differs.
     """
     if ablation is not None and ablation not in ABLATIONS:
         raise ValueError(f"unknown ablation {ablation!r}; ablations: {', '.join(ABLATIONS)}")
     out = Path(out_dir) if out_dir is not None else default_out(ablation)
-    all_runs, steps = {}, {}
-    for name in PAPER_SCENARIOS:
-        overrides = ablation_overrides(name, ablation)
-        result = run_scenario(name, out / name, overrides, fmu_dir=fmu_dir, progress=progress)
-        all_runs[name] = result["runs"]
-        steps[name] = load_scenario(name).system.step_size
-    matches = match_gains(all_runs["paper-bounded"], fmu_dir, ablation_overrides("paper-bounded", ablation))
-    evidence = Evidence(all_runs, {k: m.gain for k, m in matches.items()}, scenario_facts(all_runs))
-    rows = evaluate_claims(evidence)
-    mechanism = ABLATIONS[ablation] if ablation else None
-    if findings is None:
-        findings = [] if ablation else [ringing_finding(ringing_study())]
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "summary.md.partial"
-    tmp.write_text(summary_markdown(rows, steps, mechanism, findings))
-    tmp.replace(out / "summary.md")
-    searches = {k: {**m.__dict__, "bracket": list(m.bracket)} for k, m in matches.items()}
-    ok = accepted(rows)
-    write_json(out / "summary.json", {"ablation": ablation, "accepted": ok, "claims": rows, "gain_searches": searches})
-    return {"summary": str(out / "summary.md"), "accepted": ok, "claims": rows, "gain_searches": matches}
+    all_runs, steps, folders = {}, {}, {}
+    with OutputSet(out) as outputs:  # an unwritable folder is found here; Ctrl-C leaves the old set
+        for name in PAPER_SCENARIOS:
+            overrides = ablation_overrides(name, ablation)
+            result = run_scenario(name, outputs.path(name), overrides, fmu_dir=fmu_dir, progress=progress)
+            all_runs[name] = result["runs"]
+            steps[name] = load_scenario(name).system.step_size
+            folders[name] = [Path(f).name for f in result["files"]]
+        matches = match_gains(all_runs["paper-bounded"], fmu_dir, ablation_overrides("paper-bounded", ablation))
+        evidence = Evidence(all_runs, {k: m.gain for k, m in matches.items()}, scenario_facts(all_runs))
+        rows = evaluate_claims(evidence)
+        mechanism = ABLATIONS[ablation] if ablation else None
+        if findings is None:
+            findings = [] if ablation else [ringing_finding(ringing_study())]
+        outputs.path("summary.md").write_text(summary_markdown(rows, steps, mechanism, findings))
+        searches = {k: {**m.__dict__, "bracket": list(m.bracket)} for k, m in matches.items()}
+        ok = accepted(rows)
+        summary = {"ablation": ablation, "accepted": ok, "claims": rows, "gain_searches": searches}
+        write_json(outputs.path("summary.json"), summary)
+    return {
+        "out": str(out),
+        "summary": str(out / "summary.md"),
+        "scenarios": {name: {"folder": str(out / name), "files": files} for name, files in folders.items()},
+        "accepted": ok,
+        "claims": rows,
+        "gain_searches": matches,
+    }
+
+
+def where_outputs_went(result: dict) -> str:
+    """The lines that tell the user where :func:`reproduce` wrote its CSVs, figures and summary."""
+    lines = [f"results in {result['out']}/ (one folder per scenario):"]
+    for scenario in result["scenarios"].values():
+        files = scenario["files"]
+        csvs = [f for f in files if f.endswith(".csv")]
+        pngs = [f for f in files if f.endswith(".png")]
+        lines.append(f"  {scenario['folder']}/: {', '.join(csvs)}, metrics.json and {len(pngs)} figures (*.png)")
+    lines.append(f"summary: {result['summary']} (and summary.json)")
+    return "\n".join(lines)

@@ -19,11 +19,15 @@ class Progress:
         self._every = max(self.total // (100 if self.tty else 10), 1)
         self._start = time.perf_counter()
         self._closed = False
+        self._drawn = -1
 
     def update(self, done: int) -> None:
-        if done < self._next or not self.enabled:
+        """Redraw at every 1/100 (terminal) or 1/10 of the total, and always at the total: a finished
+        bar ends at 100 %."""
+        if not self.enabled or done == self._drawn or (done < self._next and done < self.total):
             return
         self._next = done + self._every
+        self._drawn = done
         fraction = done / self.total
         elapsed = time.perf_counter() - self._start
         bar = "#" * int(30 * fraction)
