@@ -7,6 +7,7 @@ times the schemes; every axis and ``[set]`` key is checked against the FMUs' par
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
@@ -16,6 +17,10 @@ import numpy as np
 
 from co_sim.simulation.system import System, split_endpoint
 from co_sim.sweep.spec import SweepSpec, _bad
+
+#: the most cases a sweep may have: each is a task on the scheduler and a row held on the client (~1 KB
+#: with its result), and a million is already days of work at a LocalCluster's few cases per second
+MAX_CASES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -37,8 +42,29 @@ def points(spec: SweepSpec) -> list[tuple]:
     return list(zip(*columns))
 
 
+def case_count(spec: SweepSpec, schemes: int) -> int:
+    """The number of cases, from the axes' sizes (without making them): points x ``schemes``."""
+    if spec.method == "grid":
+        return math.prod(len(a.values) if a.values is not None else a.num for a in spec.axes) * schemes
+    return spec.samples * schemes
+
+
+def check_case_count(spec: SweepSpec, schemes: int) -> int:
+    """:func:`case_count`; ValueError naming it and :data:`MAX_CASES` when larger (before any case is made)."""
+    count = case_count(spec, schemes)
+    if count > MAX_CASES:
+        sizes = " x ".join(str(len(a.values) if a.values is not None else a.num) for a in spec.axes)
+        points = sizes if spec.method == "grid" else f"{spec.samples} samples"
+        raise ValueError(
+            f"{spec.name}: {count:,} cases ({points} points x {schemes} schemes) is more than a sweep may have"
+            f" ({MAX_CASES:,}): use fewer points or sampling.method = 'random'"
+        )
+    return count
+
+
 def cases(spec: SweepSpec, schemes: tuple[str, ...]) -> list[Case]:
     """Every case, numbered point by point and, within a point, scheme by scheme."""
+    check_case_count(spec, len(schemes))
     return [
         Case(p * len(schemes) + j, p, scheme, values)
         for p, values in enumerate(points(spec))
@@ -140,6 +166,7 @@ def _check_parameter(where: str, fmu_dir: Path, system: System, key: str, index:
 
 def plan_sweep(spec: SweepSpec, fmu_dir: str | Path = "build/fmus") -> Plan:
     """Check the spec against its scenario and the built FMUs; the system of every case."""
+    from co_sim.simulation.master import check_system
     from co_sim.simulation.scenarios import load_scenario
 
     fmu_dir = Path(fmu_dir).resolve()
@@ -151,6 +178,7 @@ def plan_sweep(spec: SweepSpec, fmu_dir: str | Path = "build/fmus") -> Plan:
                 f"{spec.name}: schemes",
                 f"scenario {scenario.name!r} has no scheme {scheme!r}; schemes: {', '.join(scenario.schemes)}",
             )
+    check_case_count(spec, len(schemes))
     names = {c.name for c in scenario.system.components}
     for needed in ("Arm", "Controller", "Disturbance"):
         if needed not in names:
@@ -173,5 +201,9 @@ def plan_sweep(spec: SweepSpec, fmu_dir: str | Path = "build/fmus") -> Plan:
     base = {}
     for scheme in schemes:
         system = scenario.scheme_system(scheme, spec.fixed)
-        base[scheme] = replace(system, stop_time=stop_time) if spec.stop_time else system
+        try:
+            base[scheme] = replace(system, stop_time=stop_time) if spec.stop_time else system
+        except ValueError as err:
+            raise _bad(f"{spec.name}: stop_time", str(err)) from None
+        check_system(base[scheme], fmu_dir, where=f"{spec.name}: scheme {scheme!r}")
     return Plan(spec, scenario.name, tuple(schemes), base, cases(spec, tuple(schemes)), fmu_dir, rms_after)

@@ -124,10 +124,9 @@ def _worker_name() -> str:
 
 def case_metrics(r, system: System, rms_after: float) -> dict[str, float]:
     """The table's metrics of one run (m, N/m, N, s)."""
-    from co_sim.simulation.metrics import run_metrics
+    from co_sim.simulation.metrics import system_metrics
 
-    controller = system.component("Controller").parameters
-    m = run_metrics(r, goal=controller["g"], tau=float(controller["tau"]), transient=rms_after)
+    m = system_metrics(r, system, transient=rms_after)  # the Controller's defaults where the system has none
     m["rms_tracking_error_m"] = m.pop(f"rms_tracking_error_after_{rms_after:g}s_m")
     return {name: float(m[name]) for name in METRICS}
 
