@@ -170,7 +170,7 @@ def _build_locked(out_dir: Path, robots: tuple[str, ...], force: bool, progress)
                 progress(f"up to date  {fmu}")
                 built[target.model_name] = fmu
                 continue
-            progress(f"building    {fmu} (missing or out of date)")
+            progress(f"building    {fmu} ({'--force' if force else 'missing or out of date'})")
             binary = binary or compile_export_layer(Path(tmp) / "fmi2_export.so")
             _build_one(target, fmu, binary)
             _unpack_crosscheck(fmu, out_dir / CROSSCHECK / target.model_name)
