@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from importlib import metadata
 
 
 def _cmd_demo(args) -> int:
@@ -179,6 +180,7 @@ def _cmd_replay(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dmp-cosim", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"dmp-cosim {metadata.version('dmp-cosim')}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="learn a demo, run the coupled DMP against a disturbance, plot")

@@ -37,13 +37,13 @@ from plant.robots import RobotModel, add_payload, load_robot
 
 LAWS = ("inverse_dynamics", "jacobian_transpose")
 
-#: Sec. V (DESIGN §5): Panda goal = p0 + (0.35, -0.13, 0.23) m, the paper's displacement, from
+#: Sec. V: Panda goal = p0 + (0.35, -0.13, 0.23) m, the paper's displacement, from
 #: p0 = (0.2, 0.065, 0.33) m with the hand pointing down; also a well-conditioned straight move
 #: from the Panda's q_home (p = (0.307, 0, 0.487) m). Smallest singular value of J along both
 #: lines >= 0.11.
 PANDA_GOAL = (0.55, -0.065, 0.56)
 
-#: Per-robot defaults (DESIGN §5). K_o, D_o, D_null: stiff wrist orientation, light self-motion
+#: Per-robot defaults (Sec. IV: cartesian3; Sec. V: panda). K_o, D_o, D_null: stiff wrist orientation, light self-motion
 #: damping. The Panda's sampled closed loop with them is stable at h = 1 ms and 2 ms (spectral
 #: radius of the linearised one-step map 0.9986 / 0.9972, the neutral self-motion position
 #: aside); the limit is the hand's small rotational inertia (joint 7: 6.7e-3 kg m2): D_o >= 15

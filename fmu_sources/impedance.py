@@ -144,7 +144,7 @@ class JacobianTransposePd(_Law):
     (s^2 + (d/tau) s)(Lambda s^2 + D s + K_p) + (k/tau^2)(D s + K_p). With K_p = 200, D = 40,
     k = 1600, d = 80 it is stable for Lambda below 9.8 kg at tau = 3 s, 14 kg at 6 s and 21 kg at
     10 s; the Panda's translational inertia with the hand orientation held reaches ~12.7 kg, so
-    keep tau >~ 8 s there (the paper's demonstrations lasted 6-12.5 s; DESIGN uses 10 s).
+    keep tau >~ 8 s there (the paper's demonstrations lasted 6-12.5 s; the panda scenarios use 10 s).
     """
 
     def __init__(

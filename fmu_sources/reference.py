@@ -48,7 +48,7 @@ from fmu_sources.dmp.learning import REGRESSIONS, learn
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import check_phase_stop
 
-#: Defaults of the paper's Sec. IV simulation (DESIGN §5).
+#: Defaults of the paper's Sec. IV simulation.
 REFERENCE_DEFAULTS: dict[str, object] = {
     "coupling": True,
     "tau": 4.0,
@@ -67,7 +67,7 @@ REFERENCE_DEFAULTS: dict[str, object] = {
 }
 
 CANONICAL_CLOCKS = ("auto", "exponential", "linear")
-#: The clock ``canonical_clock = "auto"`` picks for each formulation (DESIGN §4).
+#: The clock ``canonical_clock = "auto"`` picks for each formulation (bio: eq. 3; classic: linear).
 AUTO_CLOCK = {"bio": "exponential", "classic": "linear"}
 #: Samples of the synthetic minimum-jerk demonstration (exact derivatives; ~0.1 mm fit, 30 kernels).
 SYNTHETIC_SAMPLES = 2001

@@ -1,4 +1,4 @@
-"""The co-simulation through the master on the exported FMUs, against the paper's numbers (DESIGN §5)."""
+"""The co-simulation through the master on the exported FMUs, against the paper's numbers (Secs. IV, V)."""
 
 from __future__ import annotations
 

@@ -184,7 +184,7 @@ def test_target_impedance_robot_realises_eq_10():
 
 
 def test_online_step_is_rk4_of_the_classic_dmp(demo):
-    """tau dz = alpha_z (beta_z (g - y) - z) + u(x) (g - y0) phi(x), linear clock (DESIGN §4)."""
+    """tau dz = alpha_z (beta_z (g - y) - z) + u(x) (g - y0) phi(x), linear clock (Ijspeert et al. 2013)."""
     model = dmp.learn(demo, n_kernels=30, formulation="classic", canonical_clock="linear")
     ref = dmp.CoupledDmp(model, coupling=False, phase_stop=False)
     a_u = -math.log(0.05)

@@ -60,6 +60,29 @@ FMI_CONFIG = "dmpcosim_fmi.txt"
 CROSSCHECK = "crosscheck"
 
 
+def project_metadata() -> dict[str, str]:
+    """``author``, ``license`` and ``version`` of dmp-cosim: its pyproject.toml, the one place they are written.
+
+    Read from the source tree's pyproject.toml (the tree the FMUs bundle), else from the installed
+    package's metadata (importlib.metadata). Every FMU's modelDescription carries these three.
+    """
+    import tomllib
+    from importlib import metadata
+
+    pyproject = ROOT / "pyproject.toml"
+    if pyproject.is_file():
+        project = tomllib.loads(pyproject.read_text())["project"]
+        license_ = project["license"]
+        authors = ", ".join(a["name"] for a in project.get("authors", ()) if "name" in a)
+        return {
+            "author": authors or project["name"],
+            "license": license_["text"] if isinstance(license_, dict) else str(license_),
+            "version": project["version"],
+        }
+    info = metadata.metadata("dmp-cosim")
+    return {"author": info.get("Author") or info["Name"], "license": info["License"], "version": info["Version"]}
+
+
 @dataclass(frozen=True)
 class FmuTarget:
     """One FMU to build: its model name, the slave class it specialises and its robot."""
@@ -88,6 +111,7 @@ class FmuTarget:
             f"from {self.module} import {self.base_class}  # noqa: E402\n\n\n"
             f"class {self.model_name}({self.base_class}):\n"
             f"    __doc__ = {self.base_class}.__doc__\n{robot.replace('        ', '    ')}"
+            + "".join(f"    {key} = {value!r}\n" for key, value in project_metadata().items())
         )
 
 

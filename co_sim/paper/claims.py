@@ -1,7 +1,7 @@
 """The claims table of `dmp-cosim reproduce`: each claim of the paper, the mechanism it rests on, ours.
 
 A claim is one row: what the paper says, the value we measure, the tolerance we hold it to
-(DESIGN §5) and the mechanism of the scheme it is about — "coupling" (the -k e term of eq. 9),
+(per row) and the mechanism of the scheme it is about — "coupling" (the -k e term of eq. 9),
 "phase stopping" (the sigmoid tau_a of eq. 8), "compliance" (the low target stiffness K_d of
 eq. 10) or "baseline" (a fact of the stiff conventional scheme that no ablation changes). With
 that mechanism removed (``reproduce(ablation=...)``) the row must fail; a test checks it.

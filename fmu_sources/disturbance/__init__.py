@@ -1,4 +1,4 @@
-"""Disturbance / contact force source: the external force on the end effector (DESIGN §4).
+"""Disturbance / contact force source: the external force on the end effector (paper Figs. 2, 6, 11-15).
 
 Pure numpy, no FMI. F = sum of the enabled terms: constant + sinusoid (paper Fig. 2), half-sine
 pulse (Figs. 6, 13), a weight switched on (Fig. 11), a holding hand (Figs. 11-12), a unilateral

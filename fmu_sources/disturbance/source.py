@@ -1,4 +1,4 @@
-"""The disturbance / contact force source: F = sum of the enabled terms of ``terms`` (DESIGN §4).
+"""The disturbance / contact force source: F = sum of the enabled terms of ``terms``.
 
 Inputs p[1..3] (m) and v[1..3] (m/s) of the end effector, output F[1..3] (N, world frame, on the
 end effector). F depends directly on p and v (direct feedthrough) and on t; the only internal

@@ -13,7 +13,7 @@ import numpy as np
 
 from fmu_sources import checks
 
-#: Gating decay of the linear clock: u(1) = 0.05, i.e. a_u = -ln 0.05 (DESIGN §4).
+#: Gating decay of the linear clock: u(1) = 0.05, i.e. a_u = -ln 0.05 (Ijspeert et al. 2013).
 LINEAR_CLOCK_GATING_DECAY = -math.log(0.05)
 
 
@@ -66,7 +66,7 @@ class ExponentialPhase:
 class LinearClock:
     """tau_a dx/dt = 1, x(0) = 0, with exponential gating u(x) = exp(-a_u x), a_u = -ln 0.05.
 
-    The clock of the classic DMP the authors ran on their KUKA (DESIGN §4).
+    The clock of the classic DMP the authors ran on their KUKA (Sec. V).
     """
 
     name = "linear"

@@ -8,7 +8,7 @@ with u(x) the gating of the canonical system and phi(x) the normalised kernel su
 
 * ``bio`` (paper eq. 5, Hoffmann et al. 2009, the default): a = -k (g - y0), b = k, i.e.
   tau dz = k(g - y) - d z - k(g - y0) s + k f(s) with f(s) = phi(s) s;
-* ``classic`` (Ijspeert et al. 2013, DESIGN §4; k = alpha_z beta_z, d = alpha_z): a = 0,
+* ``classic`` (Ijspeert et al. 2013; k = alpha_z beta_z, d = alpha_z): a = 0,
   b = g - y0, i.e. tau dz = alpha_z(beta_z(g - y) - z) + u(x) (g - y0) phi(x).
 """
 

@@ -46,9 +46,8 @@ STEP_SIZE = 1e-3  # DefaultExperiment step: the paper's 1 kHz control loop
 class CoreSlave(Fmi2Slave):
     """Base of the project's FMUs: subclasses define ``declarations`` and ``make_core``."""
 
-    author = "dmp-cosim"
-    license = "MIT"
-    version = "0.1.0"
+    # author, license and version: written into each FMU's class by the build, from pyproject.toml
+    # (co_sim.export.fmu_build.project_metadata), the one place they are kept; none here.
     #: parameters may change between steps (the core is rebuilt, its state kept)
     tunable_parameters = False
     #: outputs depend on the inputs at the same instant (direct feedthrough)
