@@ -344,10 +344,8 @@ def test_the_required_packages_cover_what_each_fmu_imports():
         assert imported == set(target.requires), target.model_name
 
 
-# -- 5. the README section -----------------------------------------------------------------------------
-def test_readme_has_the_section_on_other_tools():
-    readme = (ROOT / "README.md").read_text()
-    assert "## Using the FMUs in other tools" in readme
-    section = readme.split("## Using the FMUs in other tools", 1)[1].split("\n## ", 1)[0]
+# -- 5. the docs page ---------------------------------------------------------------------------------
+def test_the_hosts_page_shows_the_other_tools():
+    page = (ROOT / "docs" / "hosts.md").read_text()
     for text in ("dmp-cosim export-ssp", "dmp-cosim export-fmu", "ecos simulate", "--parameterSet", "libcosimpy"):
-        assert text in section, text
+        assert text in page, text

@@ -1,16 +1,37 @@
-"""documentation/index.html of an FMU: what it is, its equations, its variables with units."""
+"""The documentation of an FMU, from its declarations: ``documentation/index.html`` inside it, and
+one Markdown page per FMU in the repository (``docs/fmus/<model>.md``).
+
+Both show what the FMU is (its slave's docstring: the equations), the co-simulation convention
+and one row per declared variable (name, causality, type, unit, start, description; min and max
+when the declarations carry them). Regenerate the Markdown pages after changing a declaration::
+
+    python -m co_sim.export.fmu_docs docs/fmus
+"""
 
 from __future__ import annotations
 
+import argparse
 import html
+import importlib
 import importlib.util
 import inspect
+from collections.abc import Iterable
 from pathlib import Path
 
+from fmu_sources.declarations import Variable
+from fmu_sources.slaves.skin import STEP_SIZE
+
 PAPER = (
-    "A. Vlachos and Z. Doulgeri, coupled DMP with a -k e coupling term and sigmoid phase stopping "
-    "driving a low-stiffness impedance-controlled arm (the paper in the project's shared/paper folder)."
+    "K. Vlachos and Z. Doulgeri, A control scheme with a novel DMP-robot coupling achieving compliance "
+    "and tracking accuracy under unknown task dynamics and model uncertainties: a virtual DMP reference "
+    "with a -k e coupling term (eq. 9) and sigmoid phase stopping (eq. 8) driving a low-stiffness "
+    "impedance-controlled arm (eq. 10)."
 )
+#: order of the rows, as the skin numbers the value references
+CAUSALITY_ORDER = {"input": 0, "output": 1, "parameter": 2}
+#: the table's columns; min and max appear when a declaration of the FMU has a bound
+COLUMNS = ("name", "causality", "type", "unit", "start", "min", "max", "description")
+GENERATED = "<!-- generated from the declarations by `python -m co_sim.export.fmu_docs docs/fmus`; do not edit -->"
 
 
 def load_slave_class(script: Path, class_name: str):
@@ -21,40 +42,192 @@ def load_slave_class(script: Path, class_name: str):
     return getattr(module, class_name)
 
 
-def write_documentation(target, script: Path, folder: Path, resources: Path) -> Path:
-    """Write ``folder/index.html`` for FMU ``target`` built from ``script``."""
-    cls = load_slave_class(script, target.model_name)
-    slave = cls(instance_name="documentation", resources=str(resources))
-    doc = inspect.cleandoc(cls.__doc__ or target.model_name)
-    title, _, body = doc.partition("\n")
-    rows = "\n".join(
-        "<tr>" + "".join(f"<td>{html.escape(str(cell))}</td>" for cell in row) + "</tr>"
-        for row in slave.variable_table()
+def target_slave_class(target) -> type:
+    """The slave class of FMU ``target`` (an ``FmuTarget``) as its generated script defines it."""
+    base = getattr(importlib.import_module(target.module), target.base_class)
+    attributes = {"__doc__": base.__doc__, "robot_name": target.robot} if target.robot else {"__doc__": base.__doc__}
+    return type(target.model_name, (base,), attributes)
+
+
+def _value(value) -> str:
+    """A start or bound as the page shows it: numbers to 6 digits, vectors in parentheses."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, (tuple, list)):
+        return "(" + ", ".join(_value(v) for v in value) + ")"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def _bound(declaration: Variable, which: str) -> str:
+    value = getattr(declaration, which, None)
+    return "" if value is None else _value(value)
+
+
+def variable_rows(
+    declarations: Iterable[Variable], elements: bool = False
+) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """(columns, rows), inputs, outputs then parameters as the skin orders them: one row per declaration
+    (a vector as ``x[1..n]``), or with ``elements`` one per FMI scalar variable (``x[1]``, ``x[2]``, ...)."""
+    rows = []
+    for d in sorted(declarations, key=lambda d: CAUSALITY_ORDER[d.causality]):
+        low, high = _bound(d, "min"), _bound(d, "max")
+        if elements:
+            for name, unit, start in zip(d.element_names(), d.element_units(), d.element_starts()):
+                rows.append((name, d.causality, d.kind, unit, _value(start), low, high, d.description))
+            continue
+        name = f"{d.name}[1..{d.size}]" if d.size else d.name
+        units = list(dict.fromkeys(d.element_units()))
+        unit = ", ".join(d.element_units()) if len(units) > 1 else units[0]
+        rows.append((name, d.causality, d.kind, unit, _value(d.start), low, high, d.description))
+    bounded = any(row[5] or row[6] for row in rows)
+    keep = [i for i, column in enumerate(COLUMNS) if bounded or column not in ("min", "max")]
+    return tuple(COLUMNS[i] for i in keep), [tuple(row[i] for i in keep) for row in rows]
+
+
+def convention(cls: type) -> str:
+    """The co-simulation convention of slave class ``cls``, one paragraph."""
+    feedthrough = (
+        "Outputs are functions of the state and the current inputs (direct feedthrough: read them after "
+        "setting the inputs of the same instant)"
+        if cls.feedthrough
+        else "Outputs are functions of the state only (no direct feedthrough)"
     )
-    page = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{html.escape(target.model_name)}</title>
+    tunable = "tunable between steps" if cls.tunable_parameters else "fixed after initialization"
+    return (
+        f"FMI 2.0 Co-Simulation, default communication step {STEP_SIZE * 1e3:g} ms, default stop time "
+        f"{cls.default_stop_time:g} s. {feedthrough}; doStep(t, h) holds the inputs over [t, t + h]. "
+        f"Parameters are {tunable}. Bad parameters are reported at exitInitializationMode (log status "
+        "error) and make every doStep return fmi2Discard; a NaN or infinite input makes the doStep that "
+        "would use it return fmi2Discard; both name the variable and its value in the log. The FMU state "
+        "(fmi2GetFMUstate / SetFMUstate / serialisation) holds every internal state."
+    )
+
+
+def _title_body(cls: type, model_name: str) -> tuple[str, str]:
+    title, _, body = inspect.cleandoc(cls.__doc__ or model_name).partition("\n")
+    return title, body.strip()
+
+
+def _slave(cls: type, resources: Path | None):
+    return cls(instance_name="documentation", resources=str(resources) if resources else None)
+
+
+def html_page(cls: type, model_name: str, resources: Path | None = None) -> str:
+    """``documentation/index.html`` of the FMU of slave class ``cls``."""
+    title, body = _title_body(cls, model_name)
+    columns, rows = variable_rows(_slave(cls, resources).declarations(), elements=True)
+    head = "".join(f"<th>{c}</th>" for c in columns)
+    table = "\n".join("<tr>" + "".join(f"<td>{html.escape(cell)}</td>" for cell in row) + "</tr>" for row in rows)
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{html.escape(model_name)}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}} td,th{{border:1px solid #ccc;padding:2px 6px}}
 table{{border-collapse:collapse}} pre{{background:#f6f6f6;padding:1em}}</style></head>
 <body>
-<h1>{html.escape(target.model_name)}</h1>
+<h1>{html.escape(model_name)}</h1>
 <p>{html.escape(title)}</p>
-<pre>{html.escape(body.strip())}</pre>
+<pre>{html.escape(body)}</pre>
 <h2>Co-simulation convention</h2>
-<p>FMI 2.0 Co-Simulation, default communication step 1 ms. Outputs are functions of the state and the
-current inputs (read them after setting the inputs of the same instant); doStep(t, h) holds the inputs
-over [t, t + h]. Bad parameters are reported at exitInitializationMode (log status error) and make every
-doStep return fmi2Discard; a NaN or infinite input makes the doStep that would use it return fmi2Discard;
-both name the variable and its value in the log. The FMU state (fmi2GetFMUstate / SetFMUstate /
-serialisation) holds every internal state.</p>
+<p>{html.escape(convention(cls))}</p>
 <h2>Variables</h2>
-<table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>description</th></tr>
-{rows}
+<table><tr>{head}</tr>
+{table}
 </table>
 <h2>Reference</h2>
 <p>{html.escape(PAPER)}</p>
 <p>Built with pythonfmu; needs a Python 3 environment with numpy, scipy and pin (Pinocchio).</p>
 </body></html>
 """
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def markdown_page(cls: type, model_name: str) -> str:
+    """``docs/fmus/<model>.md``: the FMU of slave class ``cls`` as a Markdown page."""
+    title, body = _title_body(cls, model_name)
+    columns, rows = variable_rows(_slave(cls, None).declarations())
+    lines = [
+        f"# {model_name}",
+        "",
+        GENERATED,
+        "",
+        title,
+        "",
+        "```text",
+        body,
+        "```",
+        "",
+        "## Co-simulation convention",
+        "",
+        convention(cls),
+        "",
+        "## Variables",
+        "",
+        "Vectors are the scalar variables `x[1]` ... `x[n]`.",
+        "",
+        "| " + " | ".join(columns) + " |",
+        "|" + "---|" * len(columns),
+    ]
+    for row in rows:
+        cells = [f"`{row[0]}`", *(_cell(cell) for cell in row[1:])]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "## Reference", "", PAPER, ""]
+    return "\n".join(lines)
+
+
+def markdown_pages(targets) -> dict[str, str]:
+    """{file name: text} of the pages of the FMUs ``targets`` and their ``index.md``."""
+    pages = {}
+    what = ["| FMU | what |", "|---|---|"]
+    names = ["| FMU | inputs | outputs | parameters |", "|---|---|---|---|"]
+    for target in targets:
+        cls = target_slave_class(target)
+        pages[f"{target.model_name}.md"] = markdown_page(cls, target.model_name)
+        link = f"[{target.model_name}]({target.model_name}.md)"
+        what.append(f"| {link} | {_cell(_title_body(cls, '')[0])} |")
+        _, rows = variable_rows(_slave(cls, None).declarations())
+        by_causality = [", ".join(f"`{r[0]}`" for r in rows if r[1] == c) for c in CAUSALITY_ORDER]
+        names.append(f"| {link} | " + " | ".join(by_causality) + " |")
+    intro = "One page per FMU, from its declarations: its equations, convention and variables."
+    pages["index.md"] = "\n".join(["# The FMUs", "", GENERATED, "", intro, "", *what, "", *names, ""])
+    return pages
+
+
+def write_markdown_pages(out_dir: str | Path, targets) -> list[Path]:
+    """Write :func:`markdown_pages` into ``out_dir``; returns the files written."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, text in markdown_pages(targets).items():
+        (out_dir / name).write_text(text)
+        written.append(out_dir / name)
+    return written
+
+
+def write_documentation(target, script: Path, folder: Path, resources: Path) -> Path:
+    """Write ``folder/index.html`` for FMU ``target`` built from ``script``."""
+    page = html_page(load_slave_class(script, target.model_name), target.model_name, resources)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "index.html").write_text(page)
     return folder / "index.html"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m co_sim.export.fmu_docs OUT_DIR``: the Markdown page of every FMU into OUT_DIR."""
+    from co_sim.export.fmu_build import targets  # here: fmu_build imports this module
+
+    parser = argparse.ArgumentParser(prog="python -m co_sim.export.fmu_docs", description=main.__doc__)
+    parser.add_argument("out_dir", help="folder of the pages (the repository's: docs/fmus)")
+    args = parser.parse_args(argv)
+    for path in write_markdown_pages(args.out_dir, targets()):
+        print(f"written {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
