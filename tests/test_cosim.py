@@ -237,7 +237,7 @@ def test_a_miswired_system_is_refused_and_leaves_nothing_behind(monkeypatch, con
 
 
 def test_fmpy_simulate_of_one_fmu_with_an_input_csv(tmp_path):
-    """The README's command line: fmpy simulate CoupledDmp.fmu with the robot position from a CSV."""
+    """docs/hosts.md's command line: fmpy simulate CoupledDmp.fmu with the robot position from a CSV."""
     out = tmp_path / "out.csv"
     cmd = [
         str(Path(sys.executable).parent / "fmpy"), "simulate", str(FMU_DIR / "CoupledDmp.fmu"),
