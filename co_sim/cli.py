@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from importlib import metadata
 from pathlib import Path
 
 from fmu_sources import catalogue
@@ -183,6 +184,7 @@ def _cmd_replay(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dmp-cosim", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"dmp-cosim {metadata.version('dmp-cosim')}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="learn a demo, run the coupled DMP against a disturbance, plot")
