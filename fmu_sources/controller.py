@@ -29,7 +29,6 @@ from fmu_sources.reference import (
     REFERENCE_DEFAULTS,
     REFERENCE_STATE_SIZE,
     ReferenceGenerator,
-    as_string,
     reference_outputs,
     reference_parameters,
 )
@@ -101,26 +100,6 @@ def nominal_model(robot: RobotModel, payload_mass: float) -> RobotModel:
     return RobotModel(spec=robot.spec, model=model, end_effector_id=robot.end_effector_id)
 
 
-def _gain_vector(name: str, value, positive: bool = False) -> np.ndarray:
-    """3 finite gains >= 0 (> 0 when ``positive``); ValueError naming ``name[i]`` and the value."""
-    try:
-        arr = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers, got {value!r}") from None
-    check = checks.positive if positive else checks.non_negative
-    for i, x in enumerate(arr):
-        check(f"{name}[{i + 1}]", x)
-    return arr
-
-
-def _scalar(name: str, value) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    return checks.non_negative(name, value)
-
-
 class ControllerCore:
     """CoupledDmpController_<robot>: inputs q, qd; outputs tau, p, v, y, y_d, e, s, tau_a.
 
@@ -132,19 +111,11 @@ class ControllerCore:
     def __init__(self, robot: RobotModel | str, params: Mapping[str, object] | None = None) -> None:
         robot = _robot(robot)
         params = dict(params or {})
-        defaults = controller_defaults(robot)
-        unknown = sorted(set(params) - set(defaults))
-        if unknown:
-            raise ValueError(f"unknown parameter {unknown[0]!r} = {params[unknown[0]]!r}; known: {', '.join(defaults)}")
-        v = {**defaults, **params}
-        law = checks.one_of("law", as_string("law", v["law"]), LAWS)
-        K_d = _gain_vector("K_d", v["K_d"])
-        D_d = _gain_vector("D_d", v["D_d"])
-        Lambda_d = _gain_vector("Lambda_d", v["Lambda_d"], positive=True)
-        K_o = _scalar("K_o", v["K_o"])
-        D_o = _scalar("D_o", v["D_o"])
-        D_null = _scalar("D_null", v["D_null"])
-        payload = _scalar("nominal_payload_mass", v["nominal_payload_mass"])
+        v = checks.checked_parameters(self.declarations(robot), params)
+        law = v["law"]
+        K_d, D_d, Lambda_d = v["K_d"], v["D_d"], v["Lambda_d"]
+        K_o, D_o, D_null = v["K_o"], v["D_o"], v["D_null"]
+        payload = v["nominal_payload_mass"]
         reference = ReferenceGenerator({name: v[name] for name in REFERENCE_DEFAULTS})
         nominal = nominal_model(robot, payload)
         if law == "inverse_dynamics":
@@ -174,20 +145,38 @@ class ControllerCore:
                 "impedance law: inverse_dynamics (target impedance of eq. 10) or jacobian_transpose "
                 "(Jacobian-transpose PD on p - y + nominal gravity compensation, Sec. V)",
                 str(d["law"]),
+                LAWS,
             ),
-            vector("K_d", "parameter", 3, "target stiffness K_d of eq. (10) (= K_p of Sec. V)", "N/m", d["K_d"]),
-            vector("D_d", "parameter", 3, "target damping D_d of eq. (10) (= D of Sec. V)", "N.s/m", d["D_d"]),
             vector(
-                "Lambda_d", "parameter", 3, "target inertia of eq. (10) (inverse_dynamics only)", "kg", d["Lambda_d"]
+                "K_d", "parameter", 3, "target stiffness K_d of eq. (10) (= K_p of Sec. V)", "N/m", d["K_d"], min=0.0
             ),
-            real("K_o", "parameter", "orientation stiffness holding the initial hand orientation", "N.m/rad", d["K_o"]),
-            real("D_o", "parameter", "orientation damping", "N.m.s/rad", d["D_o"]),
+            vector("D_d", "parameter", 3, "target damping D_d of eq. (10) (= D of Sec. V)", "N.s/m", d["D_d"], min=0.0),
+            vector(
+                "Lambda_d",
+                "parameter",
+                3,
+                "target inertia of eq. (10) (inverse_dynamics only)",
+                "kg",
+                d["Lambda_d"],
+                min=0.0,
+                min_exclusive=True,
+            ),
+            real(
+                "K_o",
+                "parameter",
+                "orientation stiffness holding the initial hand orientation",
+                "N.m/rad",
+                d["K_o"],
+                min=0.0,
+            ),
+            real("D_o", "parameter", "orientation damping", "N.m.s/rad", d["D_o"], min=0.0),
             real(
                 "D_null",
                 "parameter",
                 "joint damping in the null space of the task (redundant arms)",
                 "N.m.s/rad",
                 d["D_null"],
+                min=0.0,
             ),
             real(
                 "nominal_payload_mass",
@@ -195,6 +184,7 @@ class ControllerCore:
                 "payload mass the controller's model assumes at the end effector (the true one is the arm's)",
                 "kg",
                 d["nominal_payload_mass"],
+                min=0.0,
             ),
             vector(
                 "q",

@@ -14,6 +14,17 @@ Core protocol (what a skin calls; every core follows it):
   declaration order, vectors expanded) into y in place;
 * ``core.step(t, h, u)``: advance the internal state over [t, t + h] with u held;
 * ``core.get_state() -> list[float]`` / ``core.set_state(list)``: every internal state, JSON-able.
+
+Bounds: every parameter declares what it accepts, once, and the generic check
+``fmu_sources.checks.check_value`` enforces it (in the cores, the FMUs and the CLI alike):
+
+* ``min`` / ``max``: inclusive bounds of a Real or Integer (of every element of a vector); None: none.
+  A strict bound x > min is ``min=m, min_exclusive=True`` (``max_exclusive`` likewise): the
+  modelDescription carries the inclusive ``min = m`` that FMI 2 can say, the check refuses m itself;
+* ``nominal``: the order of magnitude of a Real, written into the modelDescription;
+* ``choices``: the values a String parameter may take (empty: any string);
+* ``unbounded``: why a Real or Integer parameter has no bound at all (a position, a time, a phase):
+  every such parameter says so, so a missing bound is never an oversight.
 """
 
 from __future__ import annotations
@@ -37,6 +48,20 @@ class Variable:
     kind: Kind = "Real"
     size: int = 0  # 0: scalar; n: vector name[1..n]
     units: tuple[str, ...] = ()  # per-element units of a vector whose elements differ (joints)
+    min: float | None = None
+    max: float | None = None
+    min_exclusive: bool = False  # min itself refused: x > min (FMI's min stays inclusive)
+    max_exclusive: bool = False  # max itself refused: x < max
+    nominal: float | None = None
+    choices: tuple[str, ...] = ()  # a String parameter's allowed values (empty: any)
+    unbounded: str = ""  # why a Real/Integer parameter has neither min nor max
+
+    def __post_init__(self) -> None:
+        bounded = self.min is not None or self.max is not None
+        if self.causality == "parameter" and self.kind in ("Real", "Integer") and not (bounded or self.unbounded):
+            raise ValueError(f"parameter {self.name}: give min/max or say why it is unbounded")
+        if self.choices and self.kind != "String":
+            raise ValueError(f"{self.name}: choices are for String parameters")
 
     def element_names(self) -> list[str]:
         """FMI names: ``name`` for a scalar, ``name[1]`` ... ``name[n]`` for a vector."""
@@ -59,23 +84,35 @@ class Variable:
         return [self.start] * self.size
 
 
-def vector(name: str, causality: Causality, size: int, description: str, unit: str = "1", start=0.0, units=()):
-    """A Real vector declaration ``name[1..size]``."""
+def vector(
+    name: str,
+    causality: Causality,
+    size: int,
+    description: str,
+    unit: str = "1",
+    start=0.0,
+    units=(),
+    **bounds,
+) -> Variable:
+    """A Real vector declaration ``name[1..size]``; ``bounds``: min, max, min_exclusive, nominal, unbounded."""
     start = tuple(float(s) for s in start) if isinstance(start, (tuple, list)) else float(start)
-    return Variable(name, causality, description, unit, start, "Real", size, tuple(units))
+    return Variable(name, causality, description, unit, start, "Real", size, tuple(units), **bounds)
 
 
-def real(name: str, causality: Causality, description: str, unit: str = "1", start: float = 0.0) -> Variable:
-    return Variable(name, causality, description, unit, float(start))
+def real(name: str, causality: Causality, description: str, unit: str = "1", start: float = 0.0, **bounds) -> Variable:
+    """A Real scalar; ``bounds``: min, max, min_exclusive, max_exclusive, nominal, unbounded."""
+    return Variable(name, causality, description, unit, float(start), **bounds)
 
 
-def integer(name: str, description: str, start: int = 0) -> Variable:
-    return Variable(name, "parameter", description, "1", int(start), "Integer")
+def integer(name: str, description: str, start: int = 0, **bounds) -> Variable:
+    """An Integer parameter; ``bounds``: min, max, unbounded."""
+    return Variable(name, "parameter", description, "1", int(start), "Integer", **bounds)
 
 
 def boolean(name: str, description: str, start: bool = False) -> Variable:
     return Variable(name, "parameter", description, "1", bool(start), "Boolean")
 
 
-def string(name: str, description: str, start: str = "") -> Variable:
-    return Variable(name, "parameter", description, "1", str(start), "String")
+def string(name: str, description: str, start: str = "", choices: tuple[str, ...] = ()) -> Variable:
+    """A String parameter, one of ``choices`` when given (else any string, e.g. a file name)."""
+    return Variable(name, "parameter", description, "1", str(start), "String", choices=tuple(choices))

@@ -46,7 +46,6 @@ from fmu_sources.dmp.demonstration import from_csv, minimum_jerk
 from fmu_sources.dmp.formulation import FORMULATIONS
 from fmu_sources.dmp.learning import REGRESSIONS, learn
 from fmu_sources.dmp.model import DmpModel
-from fmu_sources.dmp.phase_stop import check_phase_stop
 
 #: Defaults of the paper's Sec. IV simulation (DESIGN §5).
 REFERENCE_DEFAULTS: dict[str, object] = {
@@ -75,6 +74,8 @@ SYNTHETIC_SAMPLES = 2001
 MAX_KERNELS = 1000
 #: Length of :meth:`ReferenceGenerator.get_state`: the CoupledDmp state, the latch flag, the start.
 REFERENCE_STATE_SIZE = STATE_SIZE + 1 + 3
+#: the bounds of a strictly positive parameter (fmu_sources.declarations: min = 0 exclusive)
+POSITIVE = {"min": 0.0, "min_exclusive": True}
 
 
 def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[Variable]:
@@ -87,7 +88,15 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "false: conventional scheme, reference = desired DMP y_d (eq. 8)",
             bool(v["coupling"]),
         ),
-        real("tau", "parameter", "motion duration: temporal scaling tau of eqs. (8)-(9)", "s", v["tau"]),
+        real(
+            "tau",
+            "parameter",
+            "motion duration: temporal scaling tau of eqs. (8)-(9)",
+            "s",
+            v["tau"],
+            **POSITIVE,
+            nominal=4.0,
+        ),
         real(
             "k",
             "parameter",
@@ -95,6 +104,8 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "dimensionless because the DMP runs in the scaled time t/tau (natural frequency sqrt(k)/tau in rad/s)",
             "1",
             v["k"],
+            **POSITIVE,
+            nominal=1600.0,
         ),
         real(
             "d",
@@ -103,6 +114,8 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "(damping ratio d / (2 sqrt(k)))",
             "1",
             v["d"],
+            **POSITIVE,
+            nominal=80.0,
         ),
         real(
             "alpha_s",
@@ -111,6 +124,7 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "(not used by the linear clock)",
             "1",
             v["alpha_s"],
+            **POSITIVE,
         ),
         real(
             "a_sig",
@@ -118,6 +132,8 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "slope of the phase stop tau_a = tau (1 + exp(a_sig (|e| - c_sig))) (eq. 8)",
             "1/m",
             v["a_sig"],
+            min=0.0,
+            nominal=300.0,
         ),
         real(
             "c_sig",
@@ -125,8 +141,18 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "centre of the phase stop: the error |e| at which the phase stops (eq. 8)",
             "m",
             v["c_sig"],
+            **POSITIVE,
+            nominal=0.1,
         ),
-        vector("g", "parameter", 3, "goal position of the motion (eqs. 8, 9)", "m", start=v["g"]),
+        vector(
+            "g",
+            "parameter",
+            3,
+            "goal position of the motion (eqs. 8, 9)",
+            "m",
+            start=v["g"],
+            unbounded="a position in the world frame: any finite point",
+        ),
         string(
             "demo_file",
             "demonstration CSV with columns t,x,y,z (s, m), optionally dx,dy,dz (m/s) and ddx,ddy,ddz (m/s2), "
@@ -139,30 +165,36 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "n_kernels",
             f"number of Gaussian kernels of the forcing term (eq. 4), 2 to {MAX_KERNELS}",
             int(v["n_kernels"]),
+            min=2,
+            max=MAX_KERNELS,
         ),
         string(
             "formulation",
             "bio: bio-inspired DMP of eq. (5) (Hoffmann 2009); classic: Ijspeert 2013, "
             "tau dz = alpha_z (beta_z (g - y) - z) + u (g - y0) f",
             str(v["formulation"]),
+            FORMULATIONS,
         ),
         string(
             "canonical_clock",
             "exponential: phase s of eq. (3); linear: clock x = t/tau with gating exp(-a_u x); "
             "auto: exponential for bio, linear for classic",
             str(v["canonical_clock"]),
+            CANONICAL_CLOCKS,
         ),
         string(
             "regression",
             "weight learning: least_squares (all kernels at once) or lwr (per-kernel locally weighted regression "
             "of the forcing target of eq. (15), w_i = sum psi_i s f / sum psi_i s^2, the paper's Sec. II-A, IV)",
             str(v["regression"]),
+            REGRESSIONS,
         ),
         string(
             "integrator",
             "DMP integration over a communication step, p and tau_a held: rk4 (classic Runge-Kutta of eqs. 3, 8, 9) "
             "or euler (one explicit Euler step of eqs. 3, 8, 9, as a sampled-data controller runs it, Sec. V)",
             str(v["integrator"]),
+            INTEGRATORS,
         ),
     ]
 
@@ -200,68 +232,32 @@ class ReferenceConfig:
     integrator: str
 
 
-def _float(name: str, value) -> float:
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+def parse_reference_parameters(params: Mapping[str, object], where: str = "") -> ReferenceConfig:
+    """The reference parameters checked against their declarations (missing ones take their defaults).
 
-
-def as_boolean(name: str, value) -> bool:
-    """A Boolean parameter: bool, numpy bool or the integers 0/1; ValueError otherwise."""
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer) and value in (0, 1):
-        return bool(value)
-    raise ValueError(f"{name} must be a Boolean (true or false), got {value!r}")
-
-
-def as_string(name: str, value) -> str:
-    """A String parameter; ValueError if it is not a str."""
-    if not isinstance(value, str):
-        raise ValueError(f"{name} must be a string, got {value!r}")
-    return value
-
-
-def vector_parameter(name: str, value) -> np.ndarray:
-    """A 3-vector parameter, finite; ValueError naming ``name``."""
-    try:
-        return checks.finite_vector(name, value, 3)
-    except (TypeError, ValueError) as err:
-        if isinstance(err, ValueError) and str(err).startswith(name):
-            raise
-        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}") from None
-
-
-def parse_reference_parameters(params: Mapping[str, object]) -> ReferenceConfig:
-    """Validate the reference parameters (missing ones take their defaults).
-
-    ValueError names the parameter and its value: tau, k, d, alpha_s, c_sig <= 0; a_sig < 0;
-    g not 3 finite numbers; n_kernels < 2 or > MAX_KERNELS; an unknown formulation, canonical_clock,
-    regression or integrator; a demo_file that is not a string (its content is checked when it is learned).
+    ``fmu_sources.checks.check_value`` on each: a ValueError names the parameter, its value and what
+    is allowed (tau, k, d, alpha_s, c_sig > 0; a_sig >= 0; g 3 finite numbers; n_kernels from 2 to
+    MAX_KERNELS; formulation, canonical_clock, regression, integrator one of their choices; demo_file
+    a string, its content checked when it is learned); an unknown name too.
     """
-    v = {**REFERENCE_DEFAULTS, **params}
-    formulation = checks.one_of("formulation", as_string("formulation", v["formulation"]), FORMULATIONS)
-    clock = checks.one_of("canonical_clock", as_string("canonical_clock", v["canonical_clock"]), CANONICAL_CLOCKS)
-    a_sig, c_sig = check_phase_stop(_float("a_sig", v["a_sig"]), _float("c_sig", v["c_sig"]))
-    n_kernels = v["n_kernels"]
-    if isinstance(n_kernels, bool) or not isinstance(n_kernels, int | np.integer | float):
-        raise ValueError(f"n_kernels must be an integer from 2 to {MAX_KERNELS}, got {n_kernels!r}")
+    v = checks.checked_parameters(reference_parameters(), params, where)
+    formulation = v["formulation"]
+    clock = v["canonical_clock"]
     return ReferenceConfig(
-        coupling=as_boolean("coupling", v["coupling"]),
-        tau=checks.positive("tau", _float("tau", v["tau"])),
-        k=checks.positive("k", _float("k", v["k"])),
-        d=checks.positive("d", _float("d", v["d"])),
-        alpha_s=checks.positive("alpha_s", _float("alpha_s", v["alpha_s"])),
-        a_sig=a_sig,
-        c_sig=c_sig,
-        g=vector_parameter("g", v["g"]),
-        demo_file=as_string("demo_file", v["demo_file"]),
-        n_kernels=checks.in_range("n_kernels", n_kernels, 2, MAX_KERNELS),
+        coupling=v["coupling"],
+        tau=v["tau"],
+        k=v["k"],
+        d=v["d"],
+        alpha_s=v["alpha_s"],
+        a_sig=v["a_sig"],
+        c_sig=v["c_sig"],
+        g=v["g"],
+        demo_file=v["demo_file"],
+        n_kernels=v["n_kernels"],
         formulation=formulation,
         canonical_clock=AUTO_CLOCK[formulation] if clock == "auto" else clock,
-        regression=checks.one_of("regression", as_string("regression", v["regression"]), REGRESSIONS),
-        integrator=checks.one_of("integrator", as_string("integrator", v["integrator"]), INTEGRATORS),
+        regression=v["regression"],
+        integrator=v["integrator"],
     )
 
 
@@ -309,10 +305,6 @@ class ReferenceGenerator:
     """
 
     def __init__(self, params: Mapping[str, object]) -> None:
-        known = set(REFERENCE_DEFAULTS)
-        unknown = sorted(set(params) - known)
-        if unknown:
-            raise ValueError(f"unknown parameter {unknown[0]!r} = {params[unknown[0]]!r}; known: {', '.join(known)}")
         self.config = cfg = parse_reference_parameters(params)
         self.source = DmpSource(cfg)
         self.start = cfg.g.copy()  # provisional: replaced by the first p

@@ -24,6 +24,7 @@ from collections.abc import Mapping
 import numpy as np
 import pinocchio as pin
 
+from fmu_sources import checks
 from fmu_sources.declarations import Variable, real, vector
 from plant.integrator import FixedStepRK4
 from plant.robots import RobotModel, add_payload, load_robot
@@ -61,9 +62,27 @@ class ArmModel:
         n = robot.nq
         pos, vel, eff = robot.position_units, robot.velocity_units, robot.effort_units
         return [
-            real("payload_mass", "parameter", "Point mass carried at the end-effector frame origin", "kg", 0.0),
-            vector("q0", "parameter", n, "Initial joint positions", start=tuple(robot.q_home), units=pos),
-            vector("qd0", "parameter", n, "Initial joint velocities", start=0.0, units=vel),
+            real(
+                "payload_mass", "parameter", "Point mass carried at the end-effector frame origin", "kg", 0.0, min=0.0
+            ),
+            vector(
+                "q0",
+                "parameter",
+                n,
+                "Initial joint positions",
+                start=tuple(robot.q_home),
+                units=pos,
+                unbounded="joint positions: the URDF's joint limits are not modelled",
+            ),
+            vector(
+                "qd0",
+                "parameter",
+                n,
+                "Initial joint velocities",
+                start=0.0,
+                units=vel,
+                unbounded="joint velocities, either sign",
+            ),
             vector(
                 "viscous_friction",
                 "parameter",
@@ -71,6 +90,7 @@ class ArmModel:
                 "Viscous friction coefficient b of each joint: tau_f = -b qd - ...",
                 start=0.0,
                 units=[_viscous_unit(p) for p in robot.prismatic],
+                min=0.0,
             ),
             vector(
                 "coulomb_friction",
@@ -79,6 +99,7 @@ class ArmModel:
                 "Coulomb friction level f_c of each joint: tau_f = ... - f_c tanh(qd / coulomb_velocity)",
                 start=0.0,
                 units=eff,
+                min=0.0,
             ),
             vector(
                 "coulomb_velocity",
@@ -88,8 +109,17 @@ class ArmModel:
                 "f_c / v_s is its slope at rest)",
                 start=0.01,
                 units=vel,
+                min=0.0,
+                min_exclusive=True,
             ),
-            real("h_max", "parameter", "Largest internal RK4 sub-step of the plant solver (>= 1e-6 s)", "s", 1e-3),
+            real(
+                "h_max",
+                "parameter",
+                "Largest internal RK4 sub-step of the plant solver (>= 1e-6 s)",
+                "s",
+                1e-3,
+                min=MIN_H_MAX,
+            ),
             vector(
                 "tau", "input", n, "Joint torques (forces for prismatic joints) applied by the actuators", units=eff
             ),
@@ -110,25 +140,13 @@ class ArmModel:
             raise ValueError(f"robot {robot.name!r}: nq = {model.nq} != nv = {model.nv}; only 1-dof joints supported")
         n = model.nq
         self.n = n
-        params = dict(params or {})
-        declared = {v.name: v for v in self.declarations(robot) if v.causality == "parameter"}
-        unknown = sorted(set(params) - set(declared))
-        if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(unknown)} for the arm; known: {', '.join(declared)}")
-
-        def get(name: str):
-            if name in params:
-                return params[name]
-            var = declared[name]
-            return np.array(var.element_starts(), dtype=float) if var.size else var.start
-
-        self.payload_mass = _scalar("payload_mass", get("payload_mass"), minimum=0.0)
-        q0 = _vec("q0", get("q0"), n)
-        qd0 = _vec("qd0", get("qd0"), n)
-        self.viscous_friction = _vec("viscous_friction", get("viscous_friction"), n, minimum=0.0)
-        self.coulomb_friction = _vec("coulomb_friction", get("coulomb_friction"), n, minimum=0.0)
-        self.coulomb_velocity = _vec("coulomb_velocity", get("coulomb_velocity"), n, minimum=0.0, strict=True)
-        self.h_max = _scalar("h_max", get("h_max"), minimum=MIN_H_MAX)
+        v = checks.checked_parameters(self.declarations(robot), params or {})
+        self.payload_mass = v["payload_mass"]
+        q0, qd0 = v["q0"], v["qd0"]
+        self.viscous_friction = v["viscous_friction"]
+        self.coulomb_friction = v["coulomb_friction"]
+        self.coulomb_velocity = v["coulomb_velocity"]
+        self.h_max = v["h_max"]
         self.q0, self.qd0 = q0, qd0
 
         true_model = model.copy()
@@ -240,12 +258,12 @@ class ArmModel:
 
     def gravity_torque(self, q=None) -> np.ndarray:
         """g(q) of the true model (payload included): the torque that holds the arm at rest at q."""
-        q = self._q if q is None else _vec("q", q, self.n)
+        q = self._q if q is None else checks.finite_vector("q", q, self.n)
         return pin.computeGeneralizedGravity(self._model, self._data, q).copy()
 
     def end_effector_jacobian(self, q=None) -> np.ndarray:
         """J_p(q): linear rows of the end-effector frame Jacobian, LOCAL_WORLD_ALIGNED (3 x n)."""
-        q = self._q if q is None else _vec("q", q, self.n)
+        q = self._q if q is None else checks.finite_vector("q", q, self.n)
         return pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[:3].copy()
 
     # ---- hot path ------------------------------------------------------------------------------
@@ -304,32 +322,3 @@ class ArmModel:
             out[n:] = aba(model, data, q, qd, tau)
 
         return derivative
-
-
-def _scalar(name: str, value, minimum: float, strict: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    ok = math.isfinite(v) and (v > minimum if strict else v >= minimum)
-    if not ok:
-        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {minimum:g}, got {v!r}")
-    return v
-
-
-def _vec(name: str, value, size: int, minimum: float | None = None, strict: bool = False) -> np.ndarray:
-    """``size`` finite numbers (one number: the same for every element), each >= (or >) ``minimum``."""
-    try:
-        arr = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {size} numbers, got {value!r}") from None
-    if arr.size == 1 and np.ndim(value) == 0:
-        arr = np.full(size, arr[0])
-    if arr.size != size:
-        raise ValueError(f"{name} must have {size} entries, got {arr.size}: {arr.tolist()!r}")
-    for i, v in enumerate(arr, start=1):
-        if not math.isfinite(v):
-            raise ValueError(f"{name}[{i}] must be finite, got {float(v)!r}")
-        if minimum is not None and (v <= minimum if strict else v < minimum):
-            raise ValueError(f"{name}[{i}] must be {'>' if strict else '>='} {minimum:g}, got {float(v)!r}")
-    return arr

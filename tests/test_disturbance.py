@@ -226,12 +226,12 @@ def test_terms_add_up():
         ({"wall_damping": -5.0}, r"wall_damping must be a finite number >= 0, got -5.0"),
         ({"weight_mass": -0.5}, r"weight_mass must be a finite number >= 0, got -0.5"),
         ({"weight_on": math.inf}, r"weight_on must be a finite number, got inf"),
-        ({"omega": math.inf}, r"omega must be a finite number, got inf"),
-        ({"F0": [1.0, 2.0]}, r"F0 must have 3 entries, got 2"),
-        ({"A": [0.0, math.nan, 0.0]}, r"A must be finite"),
+        ({"omega": math.inf}, r"omega must be a finite number >= 0, got inf"),
+        ({"F0": [1.0, 2.0]}, r"F0 must be 3 finite numbers .*, got \[1.0, 2.0\]"),
+        ({"A": [0.0, math.nan, 0.0]}, r"A\[2\] must be a finite number, got nan"),
         ({"wall_stiffness": 10.0, "wall_normal": [0, 0, 0]}, r"wall_normal must be a non-zero vector"),
-        ({"force_table": 3}, r"force_table must be a file path"),
-        ({"F_0": [1.0, 0.0, 0.0]}, r"unknown disturbance parameter\(s\) F_0"),
+        ({"force_table": 3}, r"force_table must be a string, got 3"),
+        ({"F_0": [1.0, 0.0, 0.0]}, r"unknown parameter 'F_0'"),
     ],
 )
 def test_bad_parameters(params, message):

@@ -7,10 +7,9 @@ state is the holding hand's latched grab point.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
+from fmu_sources import checks
 from fmu_sources.declarations import Variable, real, string, vector
 from fmu_sources.disturbance.terms import (
     ForceTable,
@@ -52,28 +51,100 @@ class DisturbanceSource:
             vector("v", "input", 3, "End-effector linear velocity, world frame", "m/s"),
             vector("F", "output", 3, "Force on the end effector, world frame (sum of the enabled terms)", "N"),
             # 1. constant + sinusoid (Fig. 2)
-            vector("F0", "parameter", 3, "Constant force F0 of F0 + A sin(omega t + phi)", "N"),
-            vector("A", "parameter", 3, "Sinusoid amplitude A of F0 + A sin(omega t + phi)", "N"),
-            real("omega", "parameter", "Sinusoid angular frequency omega", "rad/s", 0.0),
-            real("phi", "parameter", "Sinusoid phase phi", "rad", 0.0),
+            vector(
+                "F0",
+                "parameter",
+                3,
+                "Constant force F0 of F0 + A sin(omega t + phi)",
+                "N",
+                unbounded="a force in the world frame, either sign",
+            ),
+            vector(
+                "A",
+                "parameter",
+                3,
+                "Sinusoid amplitude A of F0 + A sin(omega t + phi)",
+                "N",
+                unbounded="a force in the world frame, either sign",
+            ),
+            real("omega", "parameter", "Sinusoid angular frequency omega", "rad/s", 0.0, min=0.0),
+            real("phi", "parameter", "Sinusoid phase phi", "rad", 0.0, unbounded="a phase: any angle"),
             # 2. half-sine force pulse (Figs. 6, 13)
-            vector("pulse_F", "parameter", 3, "Peak of the half-sine pulse F sin(pi (t - t0) / T) (zero: off)", "N"),
-            real("pulse_start", "parameter", "Pulse start time t0", "s", 0.0),
-            real("pulse_duration", "parameter", "Pulse duration T (> 0)", "s", 1.0),
+            vector(
+                "pulse_F",
+                "parameter",
+                3,
+                "Peak of the half-sine pulse F sin(pi (t - t0) / T) (zero: off)",
+                "N",
+                unbounded="a force in the world frame, either sign",
+            ),
+            real(
+                "pulse_start",
+                "parameter",
+                "Pulse start time t0",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real("pulse_duration", "parameter", "Pulse duration T (> 0)", "s", 1.0, min=0.0, min_exclusive=True),
             # 3. payload weight switched on (Fig. 11)
-            real("weight_mass", "parameter", "Mass whose weight -m g along z acts from weight_on (0: off)", "kg"),
-            real("weight_on", "parameter", "Time the weight is put on", "s", 0.0),
-            real("g", "parameter", "Gravitational acceleration for the weight", "m/s2", 9.81),
+            real(
+                "weight_mass", "parameter", "Mass whose weight -m g along z acts from weight_on (0: off)", "kg", min=0.0
+            ),
+            real(
+                "weight_on",
+                "parameter",
+                "Time the weight is put on",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real("g", "parameter", "Gravitational acceleration for the weight", "m/s2", 9.81, min=0.0, nominal=9.81),
             # 4. holding hand (Figs. 11-12)
-            real("hand_stiffness", "parameter", "Hand spring to the grab point (0 with zero damping: off)", "N/m"),
-            real("hand_damping", "parameter", "Hand damping", "N.s/m"),
-            real("hand_on", "parameter", "Time the hand grabs (latches the grab point p)", "s", 0.0),
-            real("hand_off", "parameter", "Time the hand lets go (> hand_on)", "s", NEVER),
+            real(
+                "hand_stiffness",
+                "parameter",
+                "Hand spring to the grab point (0 with zero damping: off)",
+                "N/m",
+                min=0.0,
+            ),
+            real("hand_damping", "parameter", "Hand damping", "N.s/m", min=0.0),
+            real(
+                "hand_on",
+                "parameter",
+                "Time the hand grabs (latches the grab point p)",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real(
+                "hand_off",
+                "parameter",
+                "Time the hand lets go (> hand_on)",
+                "s",
+                NEVER,
+                unbounded="a time after hand_on",
+            ),
             # 5. wall (unilateral contact)
-            real("wall_stiffness", "parameter", "Wall contact stiffness (0: off)", "N/m"),
-            real("wall_damping", "parameter", "Wall contact damping", "N.s/m"),
-            vector("wall_point", "parameter", 3, "A point on the wall plane", "m"),
-            vector("wall_normal", "parameter", 3, "Wall normal, into free space (normalized)", "1", (0.0, 0.0, 1.0)),
+            real("wall_stiffness", "parameter", "Wall contact stiffness (0: off)", "N/m", min=0.0),
+            real("wall_damping", "parameter", "Wall contact damping", "N.s/m", min=0.0),
+            vector(
+                "wall_point",
+                "parameter",
+                3,
+                "A point on the wall plane",
+                "m",
+                unbounded="a position in the world frame",
+            ),
+            vector(
+                "wall_normal",
+                "parameter",
+                3,
+                "Wall normal, into free space (normalized)",
+                "1",
+                (0.0, 0.0, 1.0),
+                unbounded="a direction, normalized: any non-zero vector",
+            ),
             # 6. CSV force table
             string("force_table", "CSV file t,Fx,Fy,Fz (s, N), linear interpolation, held outside (empty: off)"),
         ]
@@ -84,11 +155,7 @@ class DisturbanceSource:
         return default_params(cls.declarations())
 
     def __init__(self, params: dict | None = None) -> None:
-        defaults = self.default_params()
-        unknown = sorted(set(params or {}) - set(defaults))
-        if unknown:
-            raise ValueError(f"unknown disturbance parameter(s) {', '.join(unknown)}; known: {', '.join(defaults)}")
-        p = {**defaults, **(params or {})}
+        p = checks.checked_parameters(self.declarations(), params or {})
         self.params = p
         self.sinusoid = Sinusoid(p["F0"], p["A"], p["omega"], p["phi"])
         self.pulse = HalfSinePulse(p["pulse_F"], p["pulse_start"], p["pulse_duration"])
@@ -96,8 +163,6 @@ class DisturbanceSource:
         self.hand = HoldingHand(p["hand_stiffness"], p["hand_damping"], p["hand_on"], p["hand_off"])
         self.wall = Wall(p["wall_stiffness"], p["wall_damping"], p["wall_point"], p["wall_normal"])
         table = p["force_table"]
-        if not isinstance(table, (str, os.PathLike)):
-            raise ValueError(f"force_table must be a file path (str), got {table!r}")
         self.table = ForceTable.from_csv(table) if str(table).strip() else None
         terms = (self.sinusoid, self.pulse, self.weight, self.hand, self.wall, self.table)
         self._adders = tuple(term.add for term in terms if term is not None and term.enabled)

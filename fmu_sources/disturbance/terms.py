@@ -2,7 +2,9 @@
 
 Every term has the same hot-path method ``add(t, pv, f)``: it adds its world-frame force at time
 ``t`` (s) to ``f`` (a list of 3 floats, N) given ``pv = [px, py, pz, vx, vy, vz]`` (m, m/s).
-Parameters are validated and everything is precomputed in ``__init__``; ``enabled`` says whether
+Parameters come checked against their declarations (``DisturbanceSource`` builds the terms through
+``fmu_sources.checks.checked_parameters``); what is not a bound of one parameter (hand_off > hand_on,
+a non-zero wall normal) is checked here, and everything is precomputed in ``__init__``; ``enabled`` says whether
 the term contributes at all (zero amplitude / stiffness / mass or no table: off), so the source
 can skip it. ``add`` allocates nothing.
 """
@@ -24,10 +26,10 @@ class Sinusoid:
     """F = F0 + A sin(omega t + phi): the bounded disturbance of the paper's Fig. 2."""
 
     def __init__(self, F0, A, omega: float, phi: float) -> None:
-        self.F0 = checks.finite_vector("F0", F0)
-        self.A = checks.finite_vector("A", A)
-        self.omega = checks.finite("omega", omega)
-        self.phi = checks.finite("phi", phi)
+        self.F0 = np.array(F0, dtype=float).reshape(3)
+        self.A = np.array(A, dtype=float).reshape(3)
+        self.omega = float(omega)
+        self.phi = float(phi)
         self._f0 = self.F0.tolist()
         self._a = self.A.tolist()
         self._oscillates = any(self._a)
@@ -51,9 +53,9 @@ class HalfSinePulse:
     """F = F_peak sin(pi (t - t0) / T) for t0 <= t < t0 + T, else 0 (paper Figs. 6 and 13)."""
 
     def __init__(self, peak, start: float, duration: float) -> None:
-        self.peak = checks.finite_vector("pulse_F", peak)
-        self.start = checks.finite("pulse_start", start)
-        self.duration = checks.positive("pulse_duration", duration)
+        self.peak = np.array(peak, dtype=float).reshape(3)
+        self.start = float(start)
+        self.duration = float(duration)
         self._peak = self.peak.tolist()
         self._end = self.start + self.duration
         self._rate = math.pi / self.duration
@@ -76,9 +78,9 @@ class SwitchedWeight:
     """
 
     def __init__(self, mass: float, on: float, g: float = 9.81) -> None:
-        self.mass = checks.non_negative("weight_mass", mass)
-        self.on = checks.finite("weight_on", on)
-        self.g = checks.non_negative("g", g)
+        self.mass = float(mass)
+        self.on = float(on)
+        self.g = float(g)
         self._fz = -self.mass * self.g
         self.enabled = self._fz != 0.0
 
@@ -98,10 +100,10 @@ class HoldingHand:
     STATE_SIZE = 4
 
     def __init__(self, stiffness: float, damping: float, on: float, off: float) -> None:
-        self.stiffness = checks.non_negative("hand_stiffness", stiffness)
-        self.damping = checks.non_negative("hand_damping", damping)
-        self.on = checks.finite("hand_on", on)
-        self.off = checks.finite("hand_off", off)
+        self.stiffness = float(stiffness)
+        self.damping = float(damping)
+        self.on = float(on)
+        self.off = float(off)
         if not self.off > self.on:
             raise ValueError(f"hand_off must be > hand_on = {self.on!r}, got {self.off!r}")
         self.enabled = self.stiffness > 0.0 or self.damping > 0.0
@@ -153,10 +155,10 @@ class Wall:
     """
 
     def __init__(self, stiffness: float, damping: float, point, normal) -> None:
-        self.stiffness = checks.non_negative("wall_stiffness", stiffness)
-        self.damping = checks.non_negative("wall_damping", damping)
-        self.point = checks.finite_vector("wall_point", point)
-        normal = checks.finite_vector("wall_normal", normal)
+        self.stiffness = float(stiffness)
+        self.damping = float(damping)
+        self.point = np.array(point, dtype=float).reshape(3)
+        normal = np.array(normal, dtype=float).reshape(3)
         self.enabled = self.stiffness > 0.0
         norm = float(np.linalg.norm(normal))
         if norm == 0.0:
