@@ -12,8 +12,11 @@ maps the declared variables to FMI scalar variables and forwards the FMI calls:
   the inputs held over [t, t + h] (discard when the core refused before any change, "step failed"
   when it failed midway), ``fmi_set_values`` stores parameters and, after initialization, checks a
   tunable one at once (refused: error, the old value kept);
-* ``exitInitializationMode`` builds the core from the parameters; a bad one (a non-finite Real
-  among them) is logged with status fmi2Error, naming the variable and its value;
+* ``exitInitializationMode`` builds the core from the parameters, which checks each against its
+  declaration (``fmu_sources.checks.check_value``: kind, size, min/max, choices); a bad one is logged
+  with status fmi2Error, naming the variable, its value and what is allowed;
+* the modelDescription carries each Real and Integer variable's declared ``min``, ``max`` and
+  ``nominal``, so a host can show and check the ranges;
 * in Initialization Mode the outputs are already computed (``initial="calculated"``): a provisional
   core is built from the parameters and inputs set so far (silently: a bad parameter is reported
   at ``exitInitializationMode``), so a host that propagates values before leaving Initialization
@@ -82,6 +85,7 @@ class CoreSlave(Fmi2Slave):
                 owners.append(d)
         self._names, self._kinds, self._causality, self._units = names, kinds, causal, units
         self._starts = starts
+        self._owners = owners  # the declaration of each value reference (its bounds)
         self._n_in = causal.count("input")
         self._n_out = causal.count("output")
         self._real = np.zeros(len(names))
@@ -360,8 +364,11 @@ class CoreSlave(Fmi2Slave):
         root.insert(variables_index, experiment)
         for sv in root.find("ModelVariables"):
             vr = int(sv.get("valueReference"))
-            if self._kinds[vr] == "Real":
+            kind = self._kinds[vr]
+            if kind == "Real":
                 sv.find("Real").set("unit", self._units[vr])
+            if kind in ("Real", "Integer"):
+                _write_bounds(sv.find(kind), self._owners[vr])
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
@@ -382,6 +389,19 @@ class CoreSlave(Fmi2Slave):
         for vr, name in enumerate(self._names):
             rows.append((name, self._causality[vr], self._kinds[vr], self._units[vr], self.vars[vr].description))
         return rows
+
+
+def _write_bounds(element: Element, decl: Variable) -> None:
+    """min, max, nominal of a Real or Integer type element from its declaration.
+
+    FMI 2's min and max are inclusive: a strict bound (``min_exclusive``) is written as its
+    inclusive limit, and the FMU's own check (``fmu_sources.checks``) refuses the limit itself.
+    """
+    text = (lambda x: str(int(x))) if decl.kind == "Integer" else (lambda x: repr(float(x)))
+    for attribute in ("min", "max", "nominal"):
+        value = getattr(decl, attribute)
+        if value is not None and not (attribute == "nominal" and decl.kind == "Integer"):
+            element.set(attribute, text(value))
 
 
 def resource_path(resources: str | None, *parts: str) -> Path | None:
