@@ -1,9 +1,14 @@
 """One FMI 2.0 Co-Simulation instance on fmpy's FMU2Slave, with names resolved once.
 
 The co-simulation master, the tests and the benchmarks drive FMUs through this: value references
-are looked up by name once (vectors written ``p[1..3]`` or ``p``), parameters are set by name with
-their declared type, and the per-step calls are batched ``getReal``/``setReal`` on prebuilt ctypes
-arrays (no lookup by name in the loop). Log messages of the FMU are collected in ``messages``.
+are looked up by name once (vectors written ``p[1..3]`` or ``p``), parameters are set by name,
+each value checked against the type the modelDescription declares (the generic check
+``fmu_sources.checks.check_value``: a Boolean is a bool, an Integer integral; a vector takes a list
+of its size or one number for all; the bounds are the FMU's to refuse, naming them, and a
+:class:`~co_sim.simulation.system.System` checks them before any run), and the per-step calls are
+batched ``getReal``/``setReal`` on prebuilt ctypes arrays (no lookup by name in the loop).
+A non-finite Real is passed on: refusing it is the FMU's part too. Log messages of the FMU are
+collected in ``messages``.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from co_sim.export import pythonfmu_runtime
+from fmu_sources.checks import check_value
+from fmu_sources.declarations import Variable
 
 FMI2_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _RANGE = re.compile(r"^(?P<base>.+)\[(?P<lo>\d+)\.\.(?P<hi>\d+)\]$")
@@ -48,6 +55,36 @@ def expand_names(pattern: str, variables, where: str) -> list[str]:
     if not names or any(n not in variables for n in names):
         raise ValueError(f"{where} has no variable {pattern!r}")
     return names
+
+
+def _bound(text: str | None, kind: str) -> float | None:
+    if text is None:
+        return None
+    return int(text) if kind == "Integer" else float(text)
+
+
+def element_declaration(variable, bounds: bool = True) -> Variable:
+    """The declaration of one scalar variable as its modelDescription states it: type, and min and
+    max when ``bounds``."""
+    kind = variable.type if variable.type in ("Real", "Integer", "Boolean", "String") else "String"
+    if kind in ("Real", "Integer") and not bounds:
+        return Variable(variable.name, "input", "", kind=kind)
+    bounds = {}
+    if kind in ("Real", "Integer"):
+        bounds = {"min": _bound(variable.min, kind), "max": _bound(variable.max, kind)}
+        if bounds["min"] is None and bounds["max"] is None:
+            bounds = {"unbounded": "no min or max in the modelDescription"}
+    return Variable(variable.name, "input" if variable.causality == "input" else "parameter", "", kind=kind, **bounds)
+
+
+def typed_value(variable, value, where: str):
+    """``value`` for one variable of the FMU, of its type (a Real: any number, NaN too: the FMU refuses
+    it); ValueError naming ``where``, the variable, the value and the type."""
+    if variable.type == "Real":
+        if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
+            raise ValueError(f"{where}: {variable.name} must be a number, got {value!r}")
+        return float(value)
+    return check_value(element_declaration(variable, bounds=False), value, where)
 
 
 class _LogRouter:
@@ -201,14 +238,27 @@ class FmuInstance:
             names += self.extracted.names(pattern)
         return RealPort(self, names)
 
-    def set(self, name: str, value) -> None:
-        """Set one variable or vector by name, with its declared type (scalars, sequences, str, bool)."""
+    def set(self, name: str, value, where: str = "") -> None:
+        """Set one variable or vector by name, each value checked against its declaration.
+
+        Its type is checked here (a Boolean a bool, an Integer integral, a Real finite); a vector takes a
+        list of its size or one value for every element. ValueError naming ``where`` (default: the FMU
+        file), the variable, the value and what is allowed. The bounds are the FMU's to refuse.
+        """
+        where = where or self.extracted.path.name
         names = self.extracted.names(name)
-        values = list(value) if isinstance(value, (list, tuple, np.ndarray)) else [value]
-        if len(values) != len(names):
-            raise ValueError(f"{name}: {len(values)} values for {len(names)} variables")
+        if isinstance(value, (list, tuple, np.ndarray)):
+            values = list(value)
+            if len(values) != len(names):
+                raise ValueError(
+                    f"{where}: {name} must be {len(names)} values (a list of {len(names)}, "
+                    f"or one value for every element), got {value!r}"
+                )
+        else:
+            values = [value] * len(names)
         for n, v in zip(names, values):
             var = self.extracted.variables[n]
+            v = typed_value(var, v, where)
             vr = [var.valueReference]
             if var.type == "Real":
                 self.slave.setReal(vr, [float(v)])
