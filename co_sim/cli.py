@@ -119,6 +119,20 @@ def _cmd_modes(args) -> int:
 def _cmd_sweep(args) -> int:
     from co_sim.sweep import run_sweep
 
+    if args.dry_run:
+        from co_sim.export.fmu_build import build_fmus
+        from co_sim.simulation.run import robots_of
+        from co_sim.simulation.scenarios import load_scenario
+        from co_sim.sweep.plan import plan_sweep
+        from co_sim.sweep.spec import load_spec
+
+        spec = load_spec(args.spec)
+        build_fmus(args.fmu_dir, robots=robots_of(load_scenario(spec.scenario)), progress=lambda message: None)
+        plan = plan_sweep(spec, args.fmu_dir)
+        summary = {"spec": spec.name, "scenario": plan.scenario_name, "schemes": list(plan.schemes)}
+        print(json.dumps({**summary, "cases": len(plan.cases)}, indent=2))
+        return 0
+
     options = {"scheduler": args.scheduler, "workers": args.workers, "fmu_dir": args.fmu_dir}
     result = run_sweep(args.spec, args.out, plots=not args.no_plots, **options)
     print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=2))
@@ -229,6 +243,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: the cores)")
     sweep.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built; workers must see it")
     sweep.add_argument("--no-plots", action="store_true", help="skip the plot")
+    sweep.add_argument(
+        "--dry-run", action="store_true", help="check the spec against its scenario and FMUs, count the cases, run none"
+    )
     sweep.set_defaults(func=_cmd_sweep)
 
     modes = sub.add_parser("modes", help="damping ratios and frequencies of a scenario's linearised closed loop")

@@ -173,9 +173,9 @@ BAD_INPUT = {
         None,
         None,
         ["--set", "n_kernels=2.5"],
-        ["n_kernels", "type Integer", "2.5"],
+        ["n_kernels", "an integer", "2.5"],
     ),
-    "--set refused by the FMU": (None, None, ["--set", "tau=-1"], ["refused the parameters", "tau", "-1"]),
+    "--set refused by the FMU": (None, None, ["--set", "tau=-1"], ["tau", "-1", "a finite number > 0"]),
     "missing demo file": (None, None, ["--demo", "no-such-demo.csv"], ["no-such-demo.csv", "does not exist"]),
 }
 

@@ -32,7 +32,8 @@ from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 BIN = Path(sys.executable).parent
 
-#: a small sweep: 1 s of paper-bounded, a bad K_d (rejected by the FMU) and one that diverges
+#: a small sweep: 1 s of paper-bounded, a force table the FMU rejects (no such file: the spec's values
+#: are all within their bounds, so only the FMU can find it) and one that makes the arm diverge
 SMALL = """
 title = "small test sweep"
 scenario = "paper-bounded"
@@ -41,7 +42,7 @@ stop_time = 1.0
 rms_after = 0.5
 
 [axes]
-"Controller.K_d[1]" = [100.0, -5.0, 1e8]
+"Disturbance.force_table" = ["", "{missing}", "{huge}"]
 "Disturbance.omega" = [0.785, 5.0]
 """
 
@@ -54,7 +55,9 @@ def built():
 @pytest.fixture(scope="module")
 def small_spec(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("spec") / "small.toml"
-    path.write_text(SMALL)
+    huge = path.with_name("huge.csv")
+    huge.write_text("t,Fx,Fy,Fz\n0,0,0,1e300\n1,0,0,1e300\n")
+    path.write_text(SMALL.replace("{missing}", str(path.with_name("missing.csv"))).replace("{huge}", str(huge)))
     return path
 
 
@@ -206,13 +209,13 @@ def test_linear_analysis_predicts_the_co_simulated_error_and_where_coupling_stop
 def test_sweep_records_failed_cases_and_goes_on(reference):
     rows = read_table(reference / "cases.csv")
     assert [r["case"] for r in rows] == list(range(12))
-    by_kd = {}
+    by_table = {}
     for r in rows:
-        by_kd.setdefault(r["Controller.K_d[1]"], set()).add(r["status"])
-    assert by_kd == {100.0: {"ok"}, -5.0: {"error"}, 1e8: {"diverged"}}
+        by_table.setdefault(Path(r["Disturbance.force_table"] or "none").name, set()).add(r["status"])
+    assert by_table == {"none": {"ok"}, "missing.csv": {"error"}, "huge.csv": {"diverged"}}
     for r in rows:
         if r["status"] == "error":
-            assert "K_d[1]" in r["error"] and "-5" in r["error"]
+            assert "force_table" in r["error"] and "missing.csv" in r["error"]
             assert all(r[m] is None for m in METRICS)
         if r["status"] == "diverged":
             assert "non-finite" in r["error"]

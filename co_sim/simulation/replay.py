@@ -34,6 +34,7 @@ import numpy as np
 from co_sim.export.fmu_build import build_fmus
 from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance, expand_names
 from co_sim.simulation.progress import Progress
+from co_sim.simulation.system import SET, Component, checked_value
 
 #: columns a recording must have, and the optional reference columns (all four or none)
 REQUIRED_COLUMNS = ("t", "p1", "p2", "p3")
@@ -46,8 +47,6 @@ OUTPUT_COLUMNS = ("t", "y1", "y2", "y3", "y_d1", "y_d2", "y_d3", "e1", "e2", "e3
 MODEL = "CoupledDmp"
 #: files a replay writes into its output folder
 REPLAYED, COMPARISON, FIGURE = "replayed.csv", "comparison.json", "replay.png"
-#: Python types a --set value may have, per FMI type (bool is not a Real nor an Integer)
-_TYPES: dict[str, tuple[type, ...]] = {"Real": (int, float), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 
 
 @dataclass(frozen=True)
@@ -185,9 +184,12 @@ def fmu_parameters(fmu: ExtractedFmu, demo: Path, overrides: Mapping[str, object
     """{element name: value} for the FMU: demo_file = ``demo``, then ``overrides`` by name.
 
     A name is any parameter of the FMU's modelDescription (a vector by its bare name, ``g``, or
-    ``g[1]``, ``g[1..3]``). ValueError naming the parameter: unknown, demo_file (given by
-    ``demo``), a wrong count of values or a value of the wrong type.
+    ``g[1]``, ``g[1..3]``); one number sets every element named. Each value is checked against the
+    parameter's declaration as a ``--set`` value is (``co_sim.simulation.system.checked_value``).
+    ValueError naming the parameter: unknown, demo_file (given by ``demo``), a wrong count of values,
+    a value of the wrong type or out of its bounds.
     """
+    component = Component(MODEL, MODEL)
     variables = {name: v for name, v in fmu.variables.items() if v.causality == "parameter"}
     bases = sorted({name.split("[")[0] for name in variables} - {"demo_file"})
     parameters: dict[str, object] = {"demo_file": str(demo)}
@@ -200,14 +202,11 @@ def fmu_parameters(fmu: ExtractedFmu, demo: Path, overrides: Mapping[str, object
             raise ValueError(
                 f"--set {name}: {MODEL} has no parameter {name!r}; parameters: {', '.join(bases)}"
             ) from None
-        values = value if isinstance(value, list) else [value]
+        values = value if isinstance(value, list) else [value] * len(elements)
         if len(values) != len(elements):
             raise ValueError(f"--set {name}: {len(elements)} value(s) expected, got {value!r}")
         for element, v in zip(elements, values):
-            kind = variables[element].type
-            if isinstance(v, bool) != (kind == "Boolean") or not isinstance(v, _TYPES[kind]):
-                raise ValueError(f"--set {name}: {element} is a parameter of type {kind}, got {v!r}")
-            parameters[element] = v
+            parameters[element] = checked_value(component, element, v, SET)
     return parameters
 
 

@@ -96,8 +96,8 @@ def load_scenario(name: str) -> Scenario:
     schemes = doc.pop("schemes", None) or {"default": {}}
     title = str(doc.pop("title", path.stem))
     system = system_from_dict(doc, base=path.parent, where=str(path))
-    for overrides in schemes.values():
-        system.with_parameters(overrides)  # ValueError on a bad override now, not mid-run
+    for scheme, overrides in schemes.items():
+        system.with_parameters(overrides, where=f"{path}: schemes.{scheme}")  # a bad override now, not mid-run
     return Scenario(path.stem, title, system, schemes)
 
 

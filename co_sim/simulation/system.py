@@ -11,7 +11,12 @@ Buildable in Python or loadable from TOML::
     parameters = { q0 = [0.0, -0.2, -0.2] }
 
 Connections go from an output to an input; a vector is written ``p[1..3]`` (or ``p[2]`` for one
-element). Parameter values are numbers, booleans, strings or lists (vectors).
+element). Parameter values are numbers, booleans, strings or lists (vectors), each checked against
+the declaration of its FMU's parameter (``co_sim.simulation.declarations``, the generic check
+``fmu_sources.checks.check_value``) when the system is read and when overrides are applied: a Boolean
+is true or false (on the command line also 1 or 0), an Integer integral, a vector a list of its size
+or one number for every element, every value within its declared bounds; an error names the source
+(the file, or --set), the key, the value and what is allowed.
 """
 
 from __future__ import annotations
@@ -21,6 +26,13 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
+from co_sim.simulation.declarations import fmu_declarations
+from fmu_sources.checks import check_value
+
+#: the source of command-line values, ``--set``: there a Boolean may also be written 1 or 0
+SET = "--set"
 _ENDPOINT = re.compile(r"^(?P<component>[A-Za-z_]\w*)\.(?P<variable>[A-Za-z_]\w*(\[\d+(\.\.\d+)?\])?)$")
 
 
@@ -70,13 +82,17 @@ class System:
                 return c
         raise ValueError(f"no component {name!r}; components: {', '.join(c.name for c in self.components)}")
 
-    def with_parameters(self, overrides: dict[str, object]) -> System:
-        """A copy with ``{"Component.parameter": value}`` applied."""
+    def with_parameters(self, overrides: dict[str, object], where: str = SET) -> System:
+        """A copy with ``{"Component.parameter": value}`` applied, each value checked
+        (:func:`checked_value`); ``where`` names the overrides' source in an error."""
         components = {c.name: dict(c.parameters) for c in self.components}
         for key, value in overrides.items():
-            component, parameter = split_endpoint(key)
-            self.component(component)
-            components[component][parameter] = value
+            try:
+                component, parameter = split_endpoint(key)
+                target = self.component(component)
+            except ValueError as err:
+                raise ValueError(f"{where}: {err}") from None
+            components[component][parameter] = checked_value(target, parameter, value, where)
         return replace(self, components=tuple(replace(c, parameters=components[c.name]) for c in self.components))
 
 
@@ -117,7 +133,9 @@ def system_from_dict(doc: dict, base: Path | None = None, where: str = "system")
         fmu = str(table["fmu"])
         if fmu.endswith(".fmu") and base is not None and not Path(fmu).is_absolute():
             fmu = str(base / fmu)
-        components.append(Component(name, fmu, dict(table.get("parameters", {}))))
+        component = Component(name, fmu)
+        parameters = {k: checked_value(component, k, v, where) for k, v in table.get("parameters", {}).items()}
+        components.append(replace(component, parameters=parameters))
     connections = []
     for item in doc.get("connections", []):
         if not (isinstance(item, list) and len(item) == 2):
@@ -145,8 +163,37 @@ def read_toml(path: Path) -> dict:
         raise ValueError(f"{path}: {err}") from None
 
 
+def checked_value(component: Component, parameter: str, value, where: str):
+    """``value`` for ``component``'s ``parameter`` (a name, or one element ``p[i]``), checked against the
+    declaration of its FMU's parameter and returned as plain data (a vector as a list of floats).
+
+    From the command line (``where`` is :data:`SET`) a Boolean may be 1 or 0. Unchanged when the FMU's
+    declarations are unknown (then the FMU checks it). ValueError naming ``where``, the key, the value
+    and what is allowed; an unknown parameter too.
+    """
+    declarations = fmu_declarations(component.fmu)
+    if declarations is None:
+        return value
+    here = f"{where}: {component.name}.{parameter}"
+    declared = {d.name: d for d in declarations if d.causality == "parameter"}
+    base, bracket, index = parameter.partition("[")
+    decl = declared.get(base)
+    if decl is None:
+        raise ValueError(f"{here}: {component.fmu} has no parameter {base!r}; parameters: {', '.join(declared)}")
+    if bracket:
+        if not (index[:-1].isdigit() and 1 <= int(index[:-1]) <= decl.size):
+            raise ValueError(f"{here}: {base} has {decl.size or 'no'} elements: give {base} or {base}[1] ... [n]")
+        decl = replace(decl, name=parameter, size=0)
+    if where == SET and decl.kind == "Boolean" and type(value) is int and value in (0, 1):
+        value = bool(value)
+    checked = check_value(decl, value, here)
+    return checked.tolist() if isinstance(checked, np.ndarray) else checked
+
+
 def parse_assignment(text: str) -> tuple[str, object]:
-    """ "Controller.K_d=[200, 200, 200]" -> ("Controller.K_d", [200, 200, 200]); bare words are strings."""
+    """ "Controller.K_d=[200, 200, 200]" -> ("Controller.K_d", [200, 200, 200]): the value read as TOML
+    (true, false, numbers, lists, quoted strings), a bare word as a string; checked when applied
+    (:meth:`System.with_parameters`)."""
     key, sep, raw = text.partition("=")
     if not sep:
         raise ValueError(f"--set expects Component.parameter=value, got {text!r}")

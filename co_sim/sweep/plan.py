@@ -15,7 +15,7 @@ from types import MappingProxyType
 import numpy as np
 
 from co_sim.simulation.system import System, split_endpoint
-from co_sim.sweep.spec import SweepSpec, _bad
+from co_sim.sweep.spec import SweepSpec, _bad, check_values
 
 
 @dataclass(frozen=True)
@@ -166,6 +166,7 @@ def plan_sweep(spec: SweepSpec, fmu_dir: str | Path = "build/fmus") -> Plan:
         kind = _variables(fmu_dir, c.fmu)[element].type
         if axis.continuous and kind != "Real":
             raise _bad(where, f"is an {kind} parameter: give 'values = [...]', not a continuous range")
+    check_values(spec, scenario.system)
     stop_time = spec.stop_time or scenario.system.stop_time
     rms_after = spec.rms_after if spec.rms_after is not None else 0.6 * stop_time
     if not 0 <= rms_after < stop_time:

@@ -26,18 +26,21 @@ A sweep spec (TOML) names a scenario, the schemes to compare and parameter axes:
     ratio = false                            # a panel proposed / conventional of the first y metric
     marks = [{ x = 1.0, label = "..." }]     # vertical lines
 
-An axis, a ``[set]`` key or a plot key that is wrong is a ValueError naming it.
+An axis, a ``[set]`` key or a plot key that is wrong is a ValueError naming it. The values (of
+``[set]``, of each axis: its values, a grid's start and stop, a random range's low and high) are
+checked against their parameters' declarations by :func:`check_values` once the scenario is known,
+by the same rules as a scenario's and ``--set``'s (a number sets every element of a vector).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from co_sim.simulation.system import check_keys, read_toml, split_endpoint
+from co_sim.simulation.system import System, check_keys, read_toml, split_endpoint
 
 #: the shipped specs (package data: co_sim/sweeps/*.toml)
 SWEEP_DIR = Path(__file__).parent.parent / "sweeps"
@@ -141,6 +144,7 @@ class SweepSpec:
     fixed: dict = field(default_factory=dict)
     plot: PlotSpec | None = None
     doc: dict = field(default_factory=dict)  # the TOML as read, recorded with the results
+    source: str = ""  # the spec's file, named in the errors of its values (else its name)
 
     @property
     def axis_keys(self) -> tuple[str, ...]:
@@ -321,6 +325,24 @@ def spec_from_dict(doc: dict, name: str = "sweep", base: Path | None = None) -> 
     )
 
 
+def check_values(spec: SweepSpec, system: System) -> None:
+    """Every ``[set]`` value and every axis value checked against its parameter's declaration in
+    ``system`` (:meth:`~co_sim.simulation.system.System.with_parameters`): an axis's values, a grid's
+    start and stop, a random range's low and high (the points between lie within the same bounds).
+    ValueError naming the spec's file, the key, the value and what is allowed."""
+    where = spec.source or spec.name
+    system.with_parameters(spec.fixed, where=f"{where}: set")
+    for axis in spec.axes:
+        if axis.values is not None:
+            values = list(axis.values)
+        elif axis.low is not None:
+            values = [axis.low, axis.high]
+        else:
+            values = [axis.start, axis.stop]
+        for value in values:
+            system.with_parameters({axis.key: value}, where=f"{where}: axes")
+
+
 def spec_path(name: str | Path) -> Path:
     """A spec by path, or a shipped spec by name (``payload``, ``frequency``)."""
     path = Path(name)
@@ -338,4 +360,4 @@ def spec_path(name: str | Path) -> Path:
 def load_spec(name: str | Path) -> SweepSpec:
     """Read and validate a sweep spec (a TOML path or a shipped spec's name)."""
     path = spec_path(name)
-    return spec_from_dict(read_toml(path), name=path.stem, base=path.parent)
+    return replace(spec_from_dict(read_toml(path), name=path.stem, base=path.parent), source=str(path))

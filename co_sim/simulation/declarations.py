@@ -1,0 +1,74 @@
+"""The declared variables of a component's FMU, known in the master process before any FMU runs.
+
+The project's FMUs (by model name: ``CoupledDmp``, ``Disturbance``, ``CoupledDmpController_<robot>``,
+``Arm_<robot>``) have their cores' declarations (``fmu_sources.declarations``): types, sizes, bounds,
+choices, exactly what the FMU checks. Any other FMU given as a ``.fmu`` path has what its
+modelDescription states (types, sizes, min and max; no choices). So a system's parameter values are
+checked (``fmu_sources.checks.check_value``) before a co-simulation starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import cache
+from pathlib import Path
+
+from fmu_sources.declarations import Variable
+
+
+@cache
+def _core_declarations(fmu: str) -> tuple[Variable, ...] | None:
+    """The declarations of a project FMU by model name, None for another name."""
+    from plant.robots import ROBOTS
+
+    prefix, _, robot = fmu.partition("_")
+    if fmu == "CoupledDmp":
+        from fmu_sources.reference import ReferenceGenerator
+
+        return tuple(ReferenceGenerator.declarations())
+    if fmu == "Disturbance":
+        from fmu_sources.disturbance import DisturbanceSource
+
+        return tuple(DisturbanceSource.declarations())
+    if robot not in ROBOTS:
+        return None
+    if prefix == "CoupledDmpController":
+        from fmu_sources.controller import ControllerCore
+
+        return tuple(ControllerCore.declarations(robot))
+    if prefix == "Arm":
+        from plant.arm import ArmModel
+
+        return tuple(ArmModel.declarations(robot))
+    return None
+
+
+@cache
+def _file_declarations(path: str, mtime: float) -> tuple[Variable, ...]:
+    """The parameters of the FMU file at ``path`` as its modelDescription states them: ``p[1]``,
+    ``p[2]``, ... grouped into a vector ``p`` with the bounds of its first element."""
+    from fmpy import read_model_description
+
+    from co_sim.simulation.fmu_instance import element_declaration
+
+    variables = [v for v in read_model_description(path).modelVariables if v.causality == "parameter"]
+    names = {v.name for v in variables}
+    out: dict[str, Variable] = {}
+    for var in variables:
+        decl = element_declaration(var)
+        base, bracket, _ = var.name.partition("[")
+        if bracket and base not in names:
+            size = sum(name.startswith(f"{base}[") for name in names)
+            out.setdefault(base, replace(decl, name=base, size=size))
+        else:
+            out[var.name] = decl
+    return tuple(out.values())
+
+
+def fmu_declarations(fmu: str) -> tuple[Variable, ...] | None:
+    """The declared variables of a component's ``fmu`` (a model name or a ``.fmu`` path), None when unknown
+    (a model name that is not the project's, a path to no file: the FMU itself is then the check)."""
+    if fmu.endswith(".fmu"):
+        path = Path(fmu)
+        return _file_declarations(str(path.resolve()), path.stat().st_mtime) if path.is_file() else None
+    return _core_declarations(fmu)
