@@ -169,7 +169,7 @@ def test_a_non_finite_parameter_fails_initialization_naming_it(fmus, value):
         inst.call("fmi2EnterInitializationMode")
         assert inst.set_real(["k"], [value]) == OK
         assert inst.call("fmi2ExitInitializationMode") == ERROR
-        assert any(f"k = {value!r} is not finite" in m for m in inst.errors())  # errors reach the logger anyway
+        assert any(f"k must be a finite number > 0, got {value!r}" in m for m in inst.errors())  # logged anyway
     finally:
         inst.free()
 

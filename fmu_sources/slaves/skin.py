@@ -31,7 +31,6 @@ FMI layer's, in C, before and after these calls. pythonfmu's slave API (``get_re
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
@@ -140,23 +139,9 @@ class CoreSlave(Fmi2Slave):
             vr += n
         return params
 
-    def _non_finite_parameter(self) -> str:
-        """A message naming the first Real parameter that is NaN or infinite, or ''."""
-        first = self._n_in + self._n_out
-        params = self._real[first:]
-        if math.isfinite(params.dot(params)) or np.isfinite(params).all():
-            return ""
-        for vr in range(first, len(self._names)):
-            if self._kinds[vr] == "Real" and not math.isfinite(self._real[vr]):
-                return f"{self._names[vr]} = {float(self._real[vr])!r} is not finite"
-        return ""
-
     def _build_core(self) -> None:
         try:
-            problem = self._non_finite_parameter()
-            if problem:
-                raise ValueError(problem)
-            self._core = self.make_core(self.parameters())
+            self._core = self.make_core(self.parameters())  # checks every parameter (fmu_sources.checks)
             self._failed = ""
         except ValueError as err:
             self._core = None
@@ -258,9 +243,6 @@ class CoreSlave(Fmi2Slave):
         old_real, old_other = self._real.copy(), dict(self._other)
         self._store(kind, vrs, values)
         try:
-            problem = self._non_finite_parameter()
-            if problem:
-                raise ValueError(problem)
             core = self.make_core(self.parameters())
             core.set_state(self._core.get_state())
         except Exception as err:
