@@ -397,6 +397,6 @@ def test_bad_option_is_refused_naming_parameter_value_and_choices(fmus, name, pa
         with pytest.raises(FmuError, match="exitInitializationMode returned fmi2Error"):
             inst.initialize({parameter: value})
         errors = [m for m in inst.messages if m.startswith("[error]")]
-        assert errors and f"{parameter} must be one of {allowed}; got {value!r}" in errors[0]
+        assert errors and f"{parameter} must be one of {allowed}, got {value!r}" in errors[0]
     finally:
         inst.free()

@@ -156,3 +156,16 @@ def test_a_refused_value_exits_2_from_the_executable_with_no_traceback(tmp_path)
     assert done.returncode == 2
     assert done.stderr.startswith("dmp-cosim: error: --set: Controller.coupling: ") and "Traceback" not in done.stderr
     assert "'maybe'" in done.stderr and not (tmp_path / "results").exists()
+
+
+def test_an_fmu_given_by_its_path_is_checked_from_its_model_description(tmp_path, monkeypatch, capsys):
+    """A component FMU named by a .fmu path (any FMU): its modelDescription's types, sizes and bounds."""
+    monkeypatch.chdir(tmp_path)
+    path = _scenario(tmp_path, f'[components.Arm]\nfmu = "{FMU_DIR / "Arm_cartesian3.fmu"}"\n')
+    args = ["run", str(path), "--no-plots", "--fmu-dir", str(FMU_DIR), "--set"]
+    assert main([*args, "Arm.payload_mass=-1"]) == 2
+    err = capsys.readouterr().err
+    assert "--set: Arm.payload_mass: payload_mass must be a finite number >= 0, got -1" in err
+    assert not (tmp_path / "results").exists()
+    system = load_scenario(str(path)).scheme_system("proposed", {"Arm.coulomb_friction": 1})
+    assert system.component("Arm").parameters["coulomb_friction"] == [1.0, 1.0, 1.0]

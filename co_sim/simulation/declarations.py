@@ -70,5 +70,10 @@ def fmu_declarations(fmu: str) -> tuple[Variable, ...] | None:
     (a model name that is not the project's, a path to no file: the FMU itself is then the check)."""
     if fmu.endswith(".fmu"):
         path = Path(fmu)
-        return _file_declarations(str(path.resolve()), path.stat().st_mtime) if path.is_file() else None
+        if not path.is_file():
+            return None
+        try:
+            return _file_declarations(str(path.resolve()), path.stat().st_mtime)
+        except Exception as err:  # not a zip, no modelDescription.xml, a malformed one
+            raise ValueError(f"FMU {fmu!r}: cannot read its modelDescription: {type(err).__name__}: {err}") from None
     return _core_declarations(fmu)
