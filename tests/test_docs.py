@@ -7,7 +7,6 @@ import subprocess
 import sys
 import tomllib
 import zipfile
-from dataclasses import dataclass
 from importlib import metadata
 
 import pytest
@@ -15,7 +14,7 @@ from fmpy import read_model_description
 
 from co_sim.export.fmu_build import targets
 from co_sim.export.fmu_docs import markdown_pages, target_slave_class, variable_rows
-from fmu_sources.declarations import Variable, real, vector
+from fmu_sources.declarations import real, vector
 from fmu_sources.slaves.skin import CoreSlave
 from tests.fmu_fixtures import ROOT, build_all
 
@@ -45,18 +44,13 @@ def test_each_fmu_page_lists_every_declared_variable_with_its_unit():
             assert all(unit in row for unit in d.element_units()), (target.model_name, name)
 
 
-@dataclass(frozen=True)
-class _Bounded(Variable):
-    min: float | None = None
-    max: float | None = None
-
-
 def test_min_and_max_columns_appear_once_a_declaration_has_bounds():
-    plain = [real("omega", "parameter", "angular frequency", "rad/s", 1.0), vector("p", "input", 3, "position", "m")]
+    omega = real("omega", "parameter", "angular frequency", "rad/s", 1.0, unbounded="a test without bounds")
+    plain = [omega, vector("p", "input", 3, "position", "m")]
     columns, rows = variable_rows(plain)
     assert "min" not in columns and "max" not in columns
     assert [row[0] for row in rows] == ["p[1..3]", "omega"]  # inputs first, as the skin orders them
-    bounded = [*plain, _Bounded("c_sig", "parameter", "centre", "m", 0.13, min=0.0, max=1.5)]
+    bounded = [*plain, real("c_sig", "parameter", "centre", "m", 0.13, min=0.0, max=1.5)]
     columns, rows = variable_rows(bounded)
     cells = dict(zip(columns, rows[-1]))
     assert (cells["min"], cells["max"], cells["start"]) == ("0", "1.5", "0.13")

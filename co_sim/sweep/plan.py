@@ -16,7 +16,7 @@ from types import MappingProxyType
 import numpy as np
 
 from co_sim.simulation.system import System, split_endpoint
-from co_sim.sweep.spec import SweepSpec, _bad
+from co_sim.sweep.spec import SweepSpec, _bad, check_values
 
 #: the most cases a sweep may have: each is a task on the scheduler and a row held on the client (~1 KB
 #: with its result), and a million is already days of work at a LocalCluster's few cases per second
@@ -194,6 +194,7 @@ def plan_sweep(spec: SweepSpec, fmu_dir: str | Path = "build/fmus") -> Plan:
         kind = _variables(fmu_dir, c.fmu)[element].type
         if axis.continuous and kind != "Real":
             raise _bad(where, f"is an {kind} parameter: give 'values = [...]', not a continuous range")
+    check_values(spec, scenario.system)
     stop_time = spec.stop_time or scenario.system.stop_time
     rms_after = spec.rms_after if spec.rms_after is not None else 0.6 * stop_time
     if not 0 <= rms_after < stop_time:
