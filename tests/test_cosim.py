@@ -67,7 +67,7 @@ def test_experiment_contact_apparent_stiffness_near_kp():
     """Compliant at K_p = 200 N/m without joint friction; the Panda's identified friction (the
     shipped scenario) resists the push too, so the arm appears stiffer, but still compliant."""
     scenario = load_scenario("experiment-contact")
-    frictionless = run_scheme(scenario, "proposed", FMU_DIR, overrides={"Arm.coulomb_friction": [0.0] * 7})
+    frictionless = run_scheme(scenario, "proposed", FMU_DIR, overrides={"Arm.coulomb_friction": 0.0})
     shipped = _run("experiment-contact", "proposed")
     assert abs(apparent_stiffness(frictionless) - 200.0) <= 0.15 * 200.0
     assert apparent_stiffness(frictionless) < apparent_stiffness(shipped) < 1.5 * 200.0

@@ -104,7 +104,7 @@ def test_estimate_without_payload_or_force_is_the_joint_friction(done):
     assert np.abs(friction).max() > 0.5
     assert np.abs(estimate - friction).max() < 0.03 * np.abs(friction).max()
     scenario = load_scenario("experiment-contact")
-    frictionless = run_scheme(scenario, "undisturbed", FMU_DIR, overrides={"Arm.coulomb_friction": [0.0] * 7})
+    frictionless = run_scheme(scenario, "undisturbed", FMU_DIR, overrides={"Arm.coulomb_friction": 0.0})
     assert np.abs(estimated_force(frictionless, "panda")).max() < 1e-3
 
 

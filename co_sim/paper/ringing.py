@@ -28,7 +28,7 @@ from fmu_sources.controller import task_gains
 
 SCENARIO = "experiment-contact"
 #: the plant without joint friction (the scenario's arm before the identified friction was added)
-NO_FRICTION = {"Arm.coulomb_friction": [0.0] * 7}
+NO_FRICTION = {"Arm.coulomb_friction": 0.0}  # one number for every joint
 #: the inverse-dynamics law with the Panda's translational inertia shaped to 1 kg
 INERTIA_SHAPING = {"Controller.law": "inverse_dynamics", "Controller.Lambda_d": [1.0, 1.0, 1.0]}
 #: the fit window after the push (it ends at 5 s): 0.5 s later, for 6 s
