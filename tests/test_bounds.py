@@ -18,18 +18,12 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
 from co_sim.simulation.declarations import fmu_declarations
+from fmu_sources import catalogue
 from fmu_sources.checks import check_value
 from fmu_sources.declarations import Variable, real
 from tests.fmu_fixtures import build_all
 
-MODELS = (
-    "CoupledDmp",
-    "Disturbance",
-    "CoupledDmpController_cartesian3",
-    "CoupledDmpController_panda",
-    "Arm_cartesian3",
-    "Arm_panda",
-)
+MODELS = tuple(entry.model_name for entry in catalogue.fmus())  # every FMU of the catalogue
 
 
 @pytest.fixture(scope="module")

@@ -20,6 +20,7 @@ from co_sim.export.crosscheck import p_signal as _p_signal
 from co_sim.export.crosscheck import pv_signal as _pv_signal
 from co_sim.export.crosscheck import q_signal as _q_signal
 from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
+from fmu_sources import catalogue
 from fmu_sources.controller import ControllerCore
 from fmu_sources.disturbance import DisturbanceSource
 from fmu_sources.reference import ReferenceGenerator
@@ -27,14 +28,7 @@ from plant.arm import ArmModel
 from plant.robots import load_robot
 from tests.fmu_fixtures import H, build_all, run_fmu
 
-ALL_FMUS = (
-    "CoupledDmp",
-    "Disturbance",
-    "CoupledDmpController_cartesian3",
-    "CoupledDmpController_panda",
-    "Arm_cartesian3",
-    "Arm_panda",
-)
+ALL_FMUS = tuple(entry.model_name for entry in catalogue.fmus())  # every FMU of the catalogue
 
 
 @pytest.fixture(scope="session")
