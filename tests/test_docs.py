@@ -8,6 +8,7 @@ import sys
 import tomllib
 import zipfile
 from importlib import metadata
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -137,3 +138,15 @@ def test_version_flag_prints_the_package_version():
     assert done.returncode == 0, done.stderr
     assert done.stdout == f"dmp-cosim {metadata.version('dmp-cosim')}\n"
     assert metadata.version("dmp-cosim") == PYPROJECT["version"]
+
+
+def test_a_change_of_the_documentation_writer_rebuilds_the_fmus(monkeypatch):
+    """documentation/index.html inside each FMU is written by co_sim/export/fmu_docs.py: it is in the stamp."""
+    from co_sim.export import fmu_build
+
+    target = fmu_build.targets()[0]
+    before = fmu_build._stamp(target)
+    read_bytes = Path.read_bytes
+    edited = lambda path: read_bytes(path) + (b"# edited" if path.name == "fmu_docs.py" else b"")  # noqa: E731
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    assert fmu_build._stamp(target) != before

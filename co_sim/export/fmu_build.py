@@ -143,7 +143,9 @@ def _stamp(target: FmuTarget) -> str:
     digest.update(target.script().encode())
     digest.update(json.dumps(builder_environment(), sort_keys=True).encode())  # an FMU is tied to its env
     extra = [urdf_path(target.robot)] if target.robot else []
-    for path in _bundled_files() + export_sources() + [Path(__file__).resolve().with_name("crosscheck.py")] + extra:
+    here = Path(__file__).resolve()
+    writers = [here.with_name("crosscheck.py"), here.with_name("fmu_docs.py")]  # what writes files into the FMU
+    for path in _bundled_files() + export_sources() + writers + extra:
         digest.update(str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path.name).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
