@@ -11,6 +11,14 @@ advances the DMPs over [t, t + h] with p = FK(q(t)) held (the sampled-data conve
 together at the first ``step`` (before it, ``outputs`` acts as if the motion started at the
 current q; see ``fmu_sources.reference``).
 
+Orientation (``orientation``): ``hold`` (default) keeps the hand at R0, the moment
+K_o log3(R0 R^T) - D_o w; ``dmp`` runs the pose DMP's orientation half
+(``fmu_sources.orientation_reference``: desired and virtual quaternion DMPs, coupled by -k e_o,
+on the position DMP's phase, one phase stop on max(|e|, w_o |e_o|)), and the moment tracks
+q_r: K_o log3(R_r R^T) - D_o (w - w_r). The orientation start q_0 is latched with p's. Outputs
+q_r (the held orientation under ``hold``) and e_o = 2 log(q q_r^-1). ``dmp`` needs an
+orientation: on cartesian3 (prismatic joints only) it is an error.
+
 Laws (``law``): ``inverse_dynamics`` — :class:`fmu_sources.impedance.InverseDynamicsImpedance`
 with K_d, D_d, Lambda_d; ``jacobian_transpose`` — :class:`fmu_sources.impedance.JacobianTransposePd`
 with K_p, D_p. Each law reads only its own gains (``TASK_GAINS``). Both on the nominal model with
@@ -25,7 +33,15 @@ import numpy as np
 
 from fmu_sources import catalogue, checks
 from fmu_sources.declarations import Variable, real, string, vector
+from fmu_sources.dmp import quaternion
 from fmu_sources.impedance import InverseDynamicsImpedance, JacobianTransposePd
+from fmu_sources.orientation_reference import (
+    ORIENTATION_DEFAULTS,
+    ORIENTATION_STATE_SIZE,
+    OrientationReference,
+    orientation_outputs,
+    orientation_parameters,
+)
 from fmu_sources.reference import (
     REFERENCE_DEFAULTS,
     REFERENCE_STATE_SIZE,
@@ -37,7 +53,19 @@ from plant.robots import RobotModel, add_payload, load_robot
 
 LAWS = ("inverse_dynamics", "jacobian_transpose")
 
-CONTROLLER_PARAMETERS = ("law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null", "nominal_payload_mass")
+CONTROLLER_PARAMETERS = (
+    "law",
+    "K_d",
+    "D_d",
+    "Lambda_d",
+    "K_p",
+    "D_p",
+    "K_o",
+    "D_o",
+    "D_null",
+    "nominal_payload_mass",
+    *ORIENTATION_DEFAULTS,
+)
 
 #: the task-space stiffness and damping parameters of each law: K_d, D_d of eq. (10); K_p, D_p of Sec. V
 TASK_GAINS: dict[str, tuple[str, str]] = {"inverse_dynamics": ("K_d", "D_d"), "jacobian_transpose": ("K_p", "D_p")}
@@ -53,7 +81,7 @@ def controller_defaults(robot: RobotModel | str) -> dict[str, object]:
     """All parameter defaults for ``robot`` (a model or a catalogue name): the reference's, then the
     robot's own from its catalogue entry (:attr:`fmu_sources.catalogue.Robot.controller`)."""
     name = robot if isinstance(robot, str) else robot.name
-    return {**REFERENCE_DEFAULTS, **catalogue.robot(name).controller}
+    return {**REFERENCE_DEFAULTS, **ORIENTATION_DEFAULTS, **catalogue.robot(name).controller}
 
 
 def _robot(robot: RobotModel | str) -> RobotModel:
@@ -68,7 +96,7 @@ def nominal_model(robot: RobotModel, payload_mass: float) -> RobotModel:
 
 
 class ControllerCore:
-    """CoupledDmpController_<robot>: inputs q, qd; outputs tau, p, v, y, y_d, e, s, tau_a.
+    """CoupledDmpController_<robot>: inputs q, qd; outputs tau, p, v, y, y_d, e, s, tau_a, q_r, e_o.
 
     ``ControllerCore(robot, params)``: ``robot`` a :class:`~plant.robots.RobotModel` (an FMU
     loads the URDF in its resources) or a catalogue name; ``params`` {name: value}, missing
@@ -95,6 +123,29 @@ class ControllerCore:
         self.dmp = reference.dmp
         self.n = nominal.nq
         self.law_name = law
+        self.orientation = v["orientation"]
+        self.pose: OrientationReference | None = None
+        if self.orientation == "dmp":
+            if not self.law.kin.orientation:
+                raise ValueError(
+                    f"orientation = 'dmp' needs a robot with an orientation (a revolute joint); robot "
+                    f"{robot.name!r} has prismatic joints only: use orientation = 'hold'"
+                )
+            cfg = reference.config
+            self.pose = OrientationReference(
+                v["g_o"],
+                v["orientation_error_scale"],
+                cfg.coupling,
+                cfg.tau,
+                cfg.k,
+                cfg.d,
+                cfg.alpha_s,
+                cfg.canonical_clock,
+                cfg.n_kernels,
+                cfg.demo_file,
+            )
+        self._held: tuple[np.ndarray | None, tuple] = (None, quaternion.IDENTITY)  # R0 and its quaternion
+        self._R_r = np.eye(3)
         self._q_seen: list[float] | None = None  # q of the last outputs() call (exact floats)
         self._u: np.ndarray | None = None  # the input array of the last call and its q, qd views
         self._q = self._qd = np.zeros(0)
@@ -158,7 +209,8 @@ class ControllerCore:
             real(
                 "K_o",
                 "parameter",
-                "orientation stiffness holding the initial hand orientation",
+                "orientation stiffness: holds the initial hand orientation (orientation = hold) "
+                "or tracks q_r (orientation = dmp)",
                 "N.m/rad",
                 d["K_o"],
                 min=0.0,
@@ -180,6 +232,7 @@ class ControllerCore:
                 d["nominal_payload_mass"],
                 min=0.0,
             ),
+            *orientation_parameters(d),
             vector(
                 "q",
                 "input",
@@ -206,11 +259,12 @@ class ControllerCore:
             ref_out["e"],
             ref_out["s"],
             ref_out["tau_a"],
+            *orientation_outputs(),
         ]
 
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a] for u = [q (n), qd (n)] at time t."""
+        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3)] for u = [q (n), qd (n)] at time t."""
         n = self.n
         law, ref, dmp = self.law, self.reference, self.dmp
         if u is not self._u:  # a host passes the same array every step: slice it once
@@ -219,11 +273,16 @@ class ControllerCore:
         law.update(q, self._qd)
         kin = law.kin
         self._q_seen = q.tolist()
-        ref.evaluate(kin.p)
-        if not ref.latched:
-            law.hold_orientation(kin.R)
+        if self.pose is not None:
+            q_r, e_o = self._track(kin.p, kin.R)
+        else:
+            ref.evaluate(kin.p)
+            if not ref.latched:
+                law.hold_orientation(kin.R)
         tau = law.torque(dmp.y, dmp.y_dot, dmp.y_ddot)
-        y[: n + 17] = [
+        if self.pose is None:
+            q_r, e_o = self._held_error(kin.R)
+        y[: n + 24] = [
             *tau.tolist(),
             *kin.p.tolist(),
             *kin.v.tolist(),
@@ -232,7 +291,32 @@ class ControllerCore:
             *dmp.e.tolist(),
             dmp.phase,
             dmp.tau_a,
+            *q_r,
+            *e_o,
         ]
+
+    def _held_error(self, R: np.ndarray) -> tuple[tuple, tuple]:
+        """(q_r, e_o) under ``hold``: the held R0 as a quaternion and 2 log(q q_r^-1)."""
+        R0 = self.law.R0
+        if R0 is not self._held[0]:  # hold_orientation makes a new array: convert it once
+            self._held = (R0, quaternion.from_matrix(R0))
+        q_r = self._held[1]
+        return q_r, quaternion.rotation_vector(quaternion.from_matrix(R), q_r)
+
+    def _track(self, p: np.ndarray, R: np.ndarray) -> tuple[tuple, tuple]:
+        """Pose DMP at (p, R): e_o, the shared tau_a of max(|e|, w_o |e_o|), the position reference,
+        then the law's orientation reference R_r, w_r (before the latch: as if starting here)."""
+        pose, ref, dmp = self.pose, self.reference, self.dmp
+        q_m = quaternion.from_matrix(R)
+        if not ref.latched:
+            pose.place(q_m)
+        ori = pose.dmp
+        ori.measure(q_m)
+        dmp.stop_error = pose.error_scale * ori.error_norm
+        ref.evaluate(p)
+        ori.rates(dmp.tau_a)
+        self.law.track_orientation(quaternion.to_matrix(ori.q_r, out=self._R_r), ori.omega_r)
+        return ori.q_r, ori.e_o
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance the DMPs over [t, t + h] with p = FK(q(t)) held (q = u[:n])."""
@@ -240,13 +324,28 @@ class ControllerCore:
         if u is not self._u:
             self._bind(u)
         q = self._q
-        if q.tolist() == self._q_seen:  # the usual case: the q of the last outputs() call
+        same = q.tolist() == self._q_seen  # the usual case: the q of the last outputs() call
+        if same:
             p, R = kin.p, kin.R
         else:
             p, R = kin.pose(q)
+        if self.pose is not None:
+            self._step_pose(p, R, h, same)
+            return
         if not ref.latched:
             self.law.hold_orientation(R)
         ref.advance(p, h)
+
+    def _step_pose(self, p: np.ndarray, R: np.ndarray, h: float, evaluated: bool) -> None:
+        """Position DMPs, then the quaternion DMPs on the same delta = h / tau_a and the phase they reached."""
+        ref, dmp, ori = self.reference, self.dmp, self.pose.dmp
+        if not evaluated:  # e_o and tau_a at this q: what outputs() would have computed
+            self._track(p, R)
+        q_m = ori.q_m
+        tau_a = dmp.tau_a
+        ref.advance(p, h)
+        x_end = dmp.phase
+        ori.step(q_m, h / tau_a, x_end, float(dmp.canonical.gating(x_end)))
 
     def _bind(self, u: np.ndarray) -> None:
         self._u = u
@@ -254,14 +353,21 @@ class ControllerCore:
         self._qd = u[self.n : 2 * self.n]
 
     def get_state(self) -> list[float]:
-        """The reference state (CoupledDmp state, latch flag, start) and the held R0 (9, row-major)."""
+        """The reference state (CoupledDmp state, latch flag, start), the held R0 (9, row-major) and,
+        with ``orientation = "dmp"``, the orientation reference's state (quaternion DMPs, q_0, goal)."""
         R0 = self.law.R0 if self.law.R0 is not None else np.eye(3)
-        return [*self.reference.get_state(), *R0.reshape(-1).tolist()]
+        state = [*self.reference.get_state(), *R0.reshape(-1).tolist()]
+        if self.pose is not None:
+            state += self.pose.get_state()
+        return state
 
     def set_state(self, state) -> None:
         """Restore a :meth:`get_state` list."""
         arr = np.asarray(state, dtype=float).reshape(-1)
-        if arr.size != REFERENCE_STATE_SIZE + 9 or not np.all(np.isfinite(arr)):
-            raise ValueError(f"a ControllerCore state is {REFERENCE_STATE_SIZE + 9} finite numbers, got {state!r}")
+        size = REFERENCE_STATE_SIZE + 9 + (ORIENTATION_STATE_SIZE if self.pose is not None else 0)
+        if arr.size != size or not np.all(np.isfinite(arr)):
+            raise ValueError(f"a ControllerCore state is {size} finite numbers, got {state!r}")
         self.reference.set_state(arr[:REFERENCE_STATE_SIZE])
-        self.law.hold_orientation(arr[REFERENCE_STATE_SIZE:].reshape(3, 3))
+        self.law.hold_orientation(arr[REFERENCE_STATE_SIZE : REFERENCE_STATE_SIZE + 9].reshape(3, 3))
+        if self.pose is not None:
+            self.pose.set_state(arr[REFERENCE_STATE_SIZE + 9 :])

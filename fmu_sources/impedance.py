@@ -97,6 +97,7 @@ class _Law:
         self._R0_T = np.eye(3)  # R0 transposed, contiguous
         self.tau = np.zeros(self.kin.nv)
         self._relative = np.zeros((3, 3))
+        self._w_r = [0.0, 0.0, 0.0]  # reference angular velocity (0 while holding R0)
 
     def reset(self) -> None:
         """Forget the held orientation: the next torque call latches R0 = R."""
@@ -106,6 +107,21 @@ class _Law:
         """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
         self.R0 = np.array(R0, dtype=float).reshape(3, 3)
         self._R0_T = np.ascontiguousarray(self.R0.T)
+        self._w_r = [0.0, 0.0, 0.0]
+
+    def track_orientation(self, R_r: np.ndarray, w_r) -> None:
+        """Track the orientation reference R_r (world frame) and its angular velocity w_r (rad/s, world axes).
+
+        The moment becomes K_o log3(R_r R^T) - D_o (w - w_r): the orientation PD on the pose DMP's
+        q_r (``fmu_sources.orientation_reference``). The laws have no angular-acceleration feed-forward
+        (the orientation is a moment, not an acceleration task), so w_r_dot is not used.
+        """
+        if self.R0 is None:
+            self.R0 = np.eye(3)
+        self.R0[:] = R_r
+        self._R0_T[:] = self.R0.T
+        wx, wy, wz = w_r
+        self._w_r = [wx, wy, wz]
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Kinematics at (q, qd): afterwards ``kin.p``, ``kin.v`` are the measured p, v."""
@@ -114,17 +130,20 @@ class _Law:
         self.kin.update(q, qd)
 
     def _orientation_moment(self) -> list[float]:
-        """m_o = K_o log3(R0 R^T) - D_o w (world frame), R0 latched at the first call.
+        """m_o = K_o log3(R0 R^T) - D_o (w - w_r) (world frame), R0 latched at the first call.
 
-        Computed as -log3(R R0^T): the inverse rotation, one product on contiguous arrays.
+        w_r = 0 while holding R0 (:meth:`hold_orientation`); R0 = R_r and w_r the reference's under
+        :meth:`track_orientation`. Computed as -log3(R R0^T): the inverse rotation, one product on
+        contiguous arrays.
         """
         kin = self.kin
         if self.R0 is None:
             self.hold_orientation(kin.R)
         dx, dy, dz = pin.log3(kin.R.dot(self._R0_T, out=self._relative)).tolist()
         wx, wy, wz = kin.w.tolist()
+        rx, ry, rz = self._w_r
         k, d = self.K_o, self.D_o
-        return [-k * dx - d * wx, -k * dy - d * wy, -k * dz - d * wz]
+        return [-k * dx - d * (wx - rx), -k * dy - d * (wy - ry), -k * dz - d * (wz - rz)]
 
 
 class JacobianTransposePd(_Law):

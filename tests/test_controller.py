@@ -51,7 +51,7 @@ def run_core(core, robot, duration, q0=None, h=H):
     model, data, n = robot.model, robot.model.createData(), robot.nq
     q = robot.q_home.copy() if q0 is None else np.array(q0, dtype=float)
     qd = np.zeros(n)
-    y = np.zeros(n + 17)
+    y = np.zeros(n + 24)
     outs, states = [], []
     for k in range(int(round(duration / h))):
         u = np.concatenate([q, qd])
@@ -412,7 +412,7 @@ def test_declared_start_values_build_a_core(robot):
     }
     core = ControllerCore(robot, params)
     n = core.n
-    y = np.zeros(n + 17)
+    y = np.zeros(n + 24)
     u = np.concatenate([load_robot(robot).q_home, np.zeros(n)])
     core.outputs(0.0, u, y)
     assert np.all(np.isfinite(y))

@@ -118,7 +118,7 @@ def test_each_law_reads_the_gains_named_for_it(law):
         n = core.n
         u = np.zeros(2 * n)
         u[:n] = core.robot.q_home
-        y = np.zeros(n + 17)
+        y = np.zeros(n + 24)
         core.outputs(0.0, u, y)
         core.step(0.0, 1e-3, u)  # latches the start of the motion at q_home
         u[:n] += 0.01  # away from the reference: a spring force

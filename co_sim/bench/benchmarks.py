@@ -212,7 +212,7 @@ def bench_controller_core(robot: str = "panda", steps: int = 5000, repeats: int 
     core = ControllerCore(robot)
     inputs = _fmu_inputs(f"CoupledDmpController_{robot}")
     u = np.concatenate(list(inputs.values()))
-    y = np.zeros(core.n + 17)
+    y = np.zeros(core.n + 24)
 
     def loop(n):
         for _ in range(n):

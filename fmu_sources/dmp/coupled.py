@@ -127,6 +127,9 @@ class CoupledDmp:
         self._evaluated = np.zeros(9)  # e, y_dot, y_ddot: one buffer, written by one assignment
         self.e, self.y_dot, self.y_ddot = self._evaluated[0:3], self._evaluated[3:6], self._evaluated[6:9]
         self.error_norm = 0.0
+        #: a second error (m) the phase stop watches besides |e|: tau_a from max(|e|, stop_error); the
+        #: pose DMP's weighted orientation error (``fmu_sources.dmp.quaternion``); 0: eq. (8) as it is
+        self.stop_error = 0.0
         self.tau_a = model.tau
         self._p_evaluated: list[float] | None = None  # p of the last evaluate(), None once the state moved
         self._powers = np.ones(5)
@@ -222,7 +225,8 @@ class CoupledDmp:
         e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
         self.error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         tau = self.model.tau
-        tau_a = adaptive_tau(tau, self.error_norm, self.a_sig, self.c_sig) if self.phase_stop else tau
+        stop = max(self.error_norm, self.stop_error)
+        tau_a = adaptive_tau(tau, stop, self.a_sig, self.c_sig) if self.phase_stop else tau
         self.tau_a = tau_a
         self._p_evaluated = p_list
         inv = 1.0 / tau_a
@@ -259,7 +263,7 @@ class CoupledDmp:
             e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
             tau = self.model.tau
             tau_a = (
-                adaptive_tau(tau, math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.a_sig, self.c_sig)
+                adaptive_tau(tau, max(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.stop_error), self.a_sig, self.c_sig)
                 if self.phase_stop
                 else tau
             )

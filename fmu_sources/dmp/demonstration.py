@@ -1,8 +1,10 @@
 """Demonstrations: sampled Cartesian motions to learn a DMP from.
 
 A demonstration is time t (n,) and position y (n, 3), with velocity and acceleration
-given or obtained by second-order finite differences (``numpy.gradient``). A CSV file holds
-t,x,y,z and, optionally, the velocity dx,dy,dz and acceleration ddx,ddy,ddz (:func:`from_csv`).
+given or obtained by second-order finite differences (``numpy.gradient``), and optionally the
+hand orientation q (n, 4) as unit quaternions w, x, y, z for the pose DMP
+(``fmu_sources.dmp.quaternion``). A CSV file holds t,x,y,z and, optionally, the velocity
+dx,dy,dz, the acceleration ddx,ddy,ddz and the orientation qw,qx,qy,qz (:func:`from_csv`).
 """
 
 from __future__ import annotations
@@ -13,16 +15,22 @@ from pathlib import Path
 import numpy as np
 
 from fmu_sources import checks
+from fmu_sources.dmp.quaternion import orientation_demonstration
 
 
 @dataclass(frozen=True)
 class Demonstration:
-    """A demonstrated motion: t (n,), y, yd, ydd (n, dims), t strictly increasing, all finite."""
+    """A demonstrated motion: t (n,), y, yd, ydd (n, dims), t strictly increasing, all finite.
+
+    ``q``: the demonstrated orientations (n, 4), unit quaternions w, x, y, z made sign-continuous
+    (``quaternion.orientation_demonstration``), or None for a position-only demonstration.
+    """
 
     t: np.ndarray
     y: np.ndarray
     yd: np.ndarray
     ydd: np.ndarray
+    q: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -37,11 +45,11 @@ class Demonstration:
         return self.y[-1].copy()
 
 
-def from_arrays(t, y, yd=None, ydd=None, dims: int = 3) -> Demonstration:
-    """Check and wrap arrays; missing derivatives by finite differences.
+def from_arrays(t, y, yd=None, ydd=None, dims: int = 3, q=None) -> Demonstration:
+    """Check and wrap arrays; missing derivatives by finite differences; ``q`` optional orientations (n, 4).
 
     Raises ValueError naming the array when it has fewer than 2 samples, the wrong number
-    of columns, NaN or inf values, or when t is not strictly increasing.
+    of columns, NaN or inf values, or when t is not strictly increasing; a zero quaternion too.
     """
     t = np.array(t, dtype=float).reshape(-1)
     y = np.array(y, dtype=float)
@@ -70,20 +78,25 @@ def from_arrays(t, y, yd=None, ydd=None, dims: int = 3) -> Demonstration:
             raise ValueError(f"demonstration {name} must have shape {y.shape}, got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"demonstration {name} has non-finite values")
-    return Demonstration(t - t[0], y, yd, ydd)
+    if q is not None:
+        q = orientation_demonstration(t, q).q
+    return Demonstration(t - t[0], y, yd, ydd, q)
 
 
-#: Column names of a demonstration CSV: time (s), position (m), velocity (m/s), acceleration (m/s2).
-CSV_COLUMNS = ("t", "x", "y", "z", "dx", "dy", "dz", "ddx", "ddy", "ddz")
-_POSITION, _VELOCITY, _ACCELERATION = CSV_COLUMNS[:4], CSV_COLUMNS[4:7], CSV_COLUMNS[7:]
+#: Column names of a demonstration CSV: time (s), position (m), velocity (m/s), acceleration (m/s2),
+#: orientation (unit quaternion w, x, y, z; by header name only).
+CSV_COLUMNS = ("t", "x", "y", "z", "dx", "dy", "dz", "ddx", "ddy", "ddz", "qw", "qx", "qy", "qz")
+_POSITION, _VELOCITY, _ACCELERATION = CSV_COLUMNS[:4], CSV_COLUMNS[4:7], CSV_COLUMNS[7:10]
+_ORIENTATION = CSV_COLUMNS[10:]
 
 
 def from_csv(path: str | Path) -> Demonstration:
-    """Read a demonstration CSV: ``t,x,y,z``, optionally ``dx,dy,dz`` and ``ddx,ddy,ddz``.
+    """Read a demonstration CSV: ``t,x,y,z``, optionally ``dx,dy,dz``, ``ddx,ddy,ddz``, ``qw,qx,qy,qz``.
 
     With a header line (its first line that is not blank nor a ``#`` comment, not all numbers),
     columns are matched by name, in any order: t, x, y, z are required, the velocity group
-    dx, dy, dz and the acceleration group ddx, ddy, ddz are each whole or absent. Without a
+    dx, dy, dz, the acceleration group ddx, ddy, ddz and the orientation group qw, qx, qy, qz
+    (a quaternion per row, normalised on reading) are each whole or absent. Without a
     header the columns are positional: 4 (t,x,y,z), 7 (+ dx,dy,dz) or 10 (+ ddx,ddy,ddz).
     Given velocities and accelerations are used as they are; missing ones come from finite
     differences (:func:`from_arrays`). Units: s, m, m/s, m/s2.
@@ -127,7 +140,9 @@ def from_csv(path: str | Path) -> Demonstration:
         return np.column_stack([column[m] for m in members]) if members[0] in column else None
 
     try:
-        return from_arrays(column["t"], group(_POSITION[1:]), group(_VELOCITY), group(_ACCELERATION))
+        return from_arrays(
+            column["t"], group(_POSITION[1:]), group(_VELOCITY), group(_ACCELERATION), q=group(_ORIENTATION)
+        )
     except ValueError as err:
         raise ValueError(f"{where}: {err}") from None
 
@@ -140,7 +155,7 @@ def _header_columns(where: str, line: str) -> tuple[str, ...]:
             raise ValueError(f"{where}: unknown column {name!r} in the header; known: {', '.join(CSV_COLUMNS)}")
         if names.count(name) > 1:
             raise ValueError(f"{where}: column {name!r} appears {names.count(name)} times in the header")
-    for members in (_POSITION, _VELOCITY, _ACCELERATION):
+    for members in (_POSITION, _VELOCITY, _ACCELERATION, _ORIENTATION):
         present = [m for m in members if m in names]
         if (present or members is _POSITION) and len(present) < len(members):
             missing = next(m for m in members if m not in names)
@@ -159,14 +174,16 @@ def _positional_columns(where: str, line: str) -> tuple[str, ...]:
 
 
 def to_csv(demo: Demonstration, path: str | Path, derivatives: bool = False) -> None:
-    """Write ``t,x,y,z`` (with ``derivatives``: also dx,dy,dz,ddx,ddy,ddz) with a header line.
+    """Write ``t,x,y,z`` (with ``derivatives``: also dx,dy,dz,ddx,ddy,ddz; then qw,qx,qy,qz if any) with a header.
 
     Values are written with 17 significant digits, so :func:`from_csv` reads back the same floats.
     """
     if demo.y.shape[1] != 3:
         raise ValueError(f"a demonstration CSV holds 3-D motions, got {demo.y.shape[1]} dimensions")
     columns = [demo.t, demo.y, demo.yd, demo.ydd] if derivatives else [demo.t, demo.y]
-    names = CSV_COLUMNS if derivatives else _POSITION
+    names = CSV_COLUMNS[:10] if derivatives else _POSITION
+    if demo.q is not None:
+        columns, names = [*columns, demo.q], (*names, *_ORIENTATION)
     np.savetxt(path, np.column_stack(columns), delimiter=",", header=",".join(names), comments="", fmt="%.17g")
 
 
