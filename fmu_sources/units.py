@@ -26,6 +26,7 @@ UNITS: dict[str, dict[str, int]] = {
     "N.s/m": {"kg": 1, "s": -1},
     "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "m/rad": {"m": 1, "rad": -1},
     "N.s": {"kg": 1, "m": 1, "s": -1},
     "J": {"kg": 1, "m": 2, "s": -2},
 }

@@ -184,7 +184,7 @@ def test_inverse_dynamics_on_cartesian3_is_eq_10_with_unit_mass(cartesian3):
     core = ControllerCore("cartesian3", {})
     assert core.law_name == "inverse_dynamics"
     rng = np.random.default_rng(2)
-    y = np.zeros(3 + 17)
+    y = np.zeros(3 + 24)
     q, qd = cartesian3.q_home.copy(), np.zeros(3)
     largest = 0.0
     for i in range(1500):
@@ -388,7 +388,8 @@ def test_declarations_order_units_and_defaults():
         *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "g", "demo_file", "n_kernels"],
         *["formulation", "canonical_clock", "regression", "integrator"],
         *["law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null"],
-        *["nominal_payload_mass", "q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a"],
+        *["nominal_payload_mass", "orientation", "g_o", "orientation_error_scale"],
+        *["q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a", "q_r", "e_o"],
     ]
     decl = {v.name: v for v in ControllerCore.declarations("panda")}
     assert decl["q"].size == 7 and decl["q"].element_units() == ["rad"] * 7

@@ -150,7 +150,7 @@ def test_controller_fmu_equals_core(fmus, robot):
     params = {"nominal_payload_mass": 0.1}
     out = run_fmu(fmus[f"CoupledDmpController_{robot}"], params, ("q", "qd"), outputs, signal, steps)
     core = ControllerCore(model, _as_core_params(params))
-    ref = _step_core(core, signal, steps, model.nq + 17)
+    ref = _step_core(core, signal, steps, model.nq + 24)[:, : model.nq + 17]  # + q_r, e_o
     assert np.abs(out - ref).max() < 1e-9
     assert np.abs(out[:, : model.nq]).max() > 1.0  # real torques
 

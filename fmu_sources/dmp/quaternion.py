@@ -4,7 +4,7 @@ Ude, Nemec, Petric & Morimoto 2014, "Orientation in Cartesian space dynamic move
 (ICRA), with the same gains k = alpha_z beta_z, d = alpha_z and the same phase x as the position
 DMP, so one canonical system (eq. 3) and one tau_a (eq. 8) drive both:
 
-    tau_a deta/dt = k 2 log(g_o * q^-1) - d eta + f(x),        tau_a dq/dt = 1/2 eta * q      (Ude eqs. 16-17)
+    tau_a deta/dt = k 2 log(g_o * q^-1) - d eta + f(x),        tau_a dq/dt = 1/2 eta * q
 
 with * the quaternion product, eta the scaled angular velocity (world axes, omega = eta / tau_a)
 and f(x) = u(x) phi(x), phi the normalised kernel sum of eq. (4) with 3 weight rows (Ude's
@@ -24,12 +24,13 @@ shortest rotation vector (rad, world axes) from b to a, whichever sign a and b c
 
 Integration over one step of delta = dt / tau_a (q_m and tau_a held, as for the position DMP),
 on the sphere: a half step of eta, a full step of q by the exponential map, a half step of eta
-(a velocity-Verlet splitting; second order in delta):
+(a velocity-Verlet splitting, its damping trapezoidal; second order in delta):
 
-    eta_h = eta + delta/2 F(q, eta, x0),   q1 = exp(delta/2 eta_h) * q,   eta1 = eta_h + delta/2 F(q1, eta_h, x1)
+    eta_h = eta + delta/2 F(q, eta, x0),   q1 = exp(delta/2 eta_h) * q,   eta1 = eta_h + delta/2 F(q1, eta1, x1)
 
-with F the right-hand side above and x0, x1 the phase at the step's start and end. q1 is
-renormalised, so |q| = 1 to rounding for any number of steps.
+with F the right-hand side above (linear in eta: the last equation is solved for eta1) and x0, x1
+the phase at the step's start and end. q1 is renormalised, so |q| = 1 to rounding for any number
+of steps.
 """
 
 from __future__ import annotations
@@ -302,7 +303,7 @@ def learn_orientation(
     tau: float | None = None,
     goal=None,
 ) -> QuaternionDmpModel:
-    """Fit the forcing term of the quaternion DMP to ``demo`` by least squares (Ude et al. 2014, eq. 19):
+    """Fit the forcing term of the quaternion DMP to ``demo`` by least squares (the target of Ude et al. 2014):
 
         f_target(t) = tau^2 omega_dot + d tau omega - k 2 log(g_o * q^-1) = u(x) phi(x),
 
@@ -429,13 +430,14 @@ class CoupledQuaternionDmp:
         self.omega_r_dot = (fx * inv2, fy * inv2, fz * inv2)
 
     def _advance(self, q, eta, q_m, k_c, delta, f1):
-        """One velocity-Verlet step on the sphere (module docstring)."""
+        """One velocity-Verlet step on the sphere (module docstring), the second half implicit in -d eta."""
         h = 0.5 * delta
         fx, fy, fz = self._rhs(q, eta, self.f, q_m, k_c)
         eta_h = (eta[0] + h * fx, eta[1] + h * fy, eta[2] + h * fz)
         q1 = normalise(multiply(exp((h * eta_h[0], h * eta_h[1], h * eta_h[2])), q))
-        fx, fy, fz = self._rhs(q1, eta_h, f1, q_m, k_c)
-        return q1, (eta_h[0] + h * fx, eta_h[1] + h * fy, eta_h[2] + h * fz)
+        fx, fy, fz = self._rhs(q1, (0.0, 0.0, 0.0), f1, q_m, k_c)  # F without its -d eta term
+        inv = 1.0 / (1.0 + h * self.model.d)
+        return q1, ((eta_h[0] + h * fx) * inv, (eta_h[1] + h * fy) * inv, (eta_h[2] + h * fz) * inv)
 
     def step(self, q_m, delta: float, x_end: float, u_end: float) -> None:
         """Advance both DMPs by ``delta = dt / tau_a``, ``q_m`` held; x_end, u_end: phase and gating at the end."""
