@@ -392,3 +392,120 @@ def test_state_round_trip_is_bit_exact():
         other.outputs(i * H, u, y)
         assert np.array_equal(y, outs[i]), i
         other.step(i * H, H, u)
+
+
+# ---- through the built FMUs -----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmu_paths():
+    from tests.fmu_fixtures import build_all
+
+    return build_all()
+
+
+def test_controller_fmu_with_the_pose_dmp_equals_the_core(fmu_paths):
+    """CoupledDmpController_panda with orientation = dmp, driven by a joint signal through fmpy: every output,
+    q_r and e_o included, equals the core's to 1e-9."""
+    from co_sim.export.crosscheck import q_signal
+    from co_sim.simulation.fmu_instance import ExtractedFmu
+    from tests.fmu_fixtures import run_fmu
+
+    model, signal = q_signal("panda")
+    params = {"orientation": "dmp", "g_o": [0.9887710779360422, 0.0, 0.0, 0.14943813247359922]}
+    outputs = ("tau[1..7]", "p", "v", "y", "y_d", "e", "s", "tau_a", "q_r", "e_o")
+    fmu = ExtractedFmu(fmu_paths["CoupledDmpController_panda"])
+    try:
+        out = run_fmu(fmu, params, ("q", "qd"), outputs, signal, 600)
+    finally:
+        fmu.cleanup()
+    core = ControllerCore(model, {**params, "g_o": np.array(params["g_o"])})
+    ref = np.zeros((600, model.nq + 24))
+    for i in range(600):
+        u = signal(i * H)
+        core.outputs(i * H, u, ref[i])
+        core.step(i * H, H, u)
+    assert np.abs(out - ref).max() < 1e-9
+    assert np.abs(ref[:, -3:]).max() > 1e-3  # the signal turned the hand away from q_r
+
+
+PANDA_Q0 = [0.1286, -1.2398, 0.153, -2.9475, 0.1461, 1.7099, 0.9437]  # the Sec. V scenarios' start
+
+
+def panda_system(controller: dict, stop_time: float):
+    from co_sim.simulation.system import Component, Connection, System
+
+    return System(
+        components=(
+            Component("Arm", "Arm_panda", {"q0": PANDA_Q0}),
+            Component("Controller", "CoupledDmpController_panda", controller),
+        ),
+        connections=(
+            Connection("Arm.q[1..7]", "Controller.q[1..7]"),
+            Connection("Arm.qd[1..7]", "Controller.qd[1..7]"),
+            Connection("Controller.tau[1..7]", "Arm.tau[1..7]"),
+        ),
+        stop_time=stop_time,
+        step_size=0.002,
+    )
+
+
+def test_master_runs_the_pose_dmp_to_its_goal_orientation(fmu_paths):
+    """The co-simulation master on the built FMUs (Arm_panda + controller, 500 Hz as Sec. V): with
+    orientation = dmp and g_o a 0.3 rad turn about world z, q_r ends at g_o * q_0 and the hand on it (|e_o| below
+    1 mrad), q_r stays a unit quaternion, and the position reaches g as under hold."""
+    from co_sim.simulation.master import simulate
+    from tests.fmu_fixtures import FMU_DIR
+
+    g_o = [math.cos(0.15), 0.0, 0.0, math.sin(0.15)]
+    results = simulate(panda_system({"orientation": "dmp", "g_o": g_o}, 14.0), FMU_DIR)
+    q_r, e_o = results["Controller.q_r"], results["Controller.e_o"]
+    np.testing.assert_allclose(np.linalg.norm(q_r, axis=1), 1.0, atol=1e-12)
+    start = tuple(q_r[0])
+    assert angle(tuple(q_r[-1]), quat.multiply(tuple(g_o), start)) < 1e-3
+    assert np.linalg.norm(e_o[-1]) < 1e-3
+    held = simulate(panda_system({}, 14.0), FMU_DIR)
+    assert np.linalg.norm(results["Arm.p"][-1] - held["Arm.p"][-1]) < 2e-3
+    assert np.abs(held["Controller.q_r"] - held["Controller.q_r"][0]).max() == 0.0  # hold: q_r is the held R0
+
+
+def test_arm_fmu_moment_input_coupled_converges_conventional_keeps_d_over_k(fmu_paths):
+    """Arm_panda's external moment input M_ext (world axes) at 2 N.m about the tool axis of the start posture,
+    orientation = dmp with g_o = identity (the hand keeps its start orientation, so the moment stays about the
+    tool axis): coupled, the hand returns to q_0 (below 1 mrad); conventional, it keeps D / K_o = 0.04 rad."""
+    names = [d.name for d in ArmModel.declarations("panda")]
+    if "M_ext" not in names:
+        pytest.skip("the Arm FMU has no external moment input M_ext yet")
+    from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
+
+    arm_fmu = ExtractedFmu(fmu_paths["Arm_panda"])
+    ctrl_fmu = ExtractedFmu(fmu_paths["CoupledDmpController_panda"])
+    try:
+        final = {}
+        for coupling in (True, False):
+            arm, ctrl = FmuInstance(arm_fmu, "arm"), FmuInstance(ctrl_fmu, "ctrl")
+            try:
+                arm.initialize({"q0": PANDA_Q0})
+                ctrl.initialize({"orientation": "dmp", "coupling": coupling})
+                arm_out, arm_tau, arm_moment = arm.port("q", "qd"), arm.port("tau"), arm.port("M_ext")
+                ctrl_in, ctrl_out = ctrl.port("q", "qd"), ctrl.port("tau", "q_r", "e_o")
+                start = None
+                for _ in range(10000):
+                    ctrl_in.set(arm_out.get())
+                    values = ctrl_out.get()
+                    if start is None:
+                        start = tuple(values[7:11])  # q_r = q_0 before the motion
+                        arm_moment.set(2.0 * quat.to_matrix(start)[:, 2])
+                    arm_tau.set(values[:7])
+                    ctrl.step(H)
+                    arm.step(H)
+                e_o = values[-3:]
+                hand = quat.multiply(quat.exp(tuple(0.5 * e_o)), tuple(values[7:11]))  # q = exp(e_o / 2) q_r
+                final[coupling] = angle(hand, start), float(np.linalg.norm(e_o))
+            finally:
+                arm.free()
+                ctrl.free()
+        assert final[False][0] == pytest.approx(2.0 / 50.0, rel=0.03)  # conventional: the hand off q_0 by D / K_o
+        assert final[True][0] < 1e-3  # coupled: back at q_0
+        assert final[True][1] == pytest.approx(2.0 / 50.0, rel=0.03)  # |e_o| to the displaced virtual q_r
+    finally:
+        arm_fmu.cleanup()
+        ctrl_fmu.cleanup()
