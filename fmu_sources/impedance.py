@@ -154,7 +154,8 @@ class JacobianTransposePd(_Law):
               + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
 
     with J^T+ = (J J^T)^-1 J. R0 is the orientation latched at the first call (or set by
-    :meth:`hold_orientation`). No inertia shaping: the uncompensated dynamics and any unknown
+    :meth:`hold_orientation`); under :meth:`track_orientation` R0 = R_r and the damping acts on
+    w - w_r. No inertia shaping: the uncompensated dynamics and any unknown
     payload act as the disturbance F_e(t) of eq. (10) with Lambda_d = Lambda_p(q) (Sec. V).
     y_ddot is not used. Gains are diagonal (3 entries or a scalar), K_o/D_o/D_null scalars.
 
@@ -232,7 +233,8 @@ class InverseDynamicsImpedance(_Law):
     so J_p qdd + Jdot_p qd = a exactly on the nominal model. With more than 3 joints tau_0 =
     J_w^T (K_o log3(R0 R^T) - D_o w) - D_null qd holds the orientation and damps the self-motion
     in the dynamically consistent null space of the position task (it adds no p_dd); otherwise
-    tau_0 = 0. F_ext is not measured, so the closed loop is Lambda_d (p_dd - y_dd) + ... =
+    tau_0 = 0; under :meth:`track_orientation` its moment is K_o log3(R_r R^T) - D_o (w - w_r). F_ext
+    is not measured, so the closed loop is Lambda_d (p_dd - y_dd) + ... =
     Lambda_d Lambda_p^-1 F_ext: eq. (10) holds exactly only when Lambda_d = Lambda_p, e.g. on
     cartesian3 (1 kg point mass, M = Lambda_p = I) with Lambda_d = I (the paper's Sec. IV).
     ``Lambda_d`` is diagonal (3 entries or a scalar) or a full symmetric positive definite 3 x 3.

@@ -23,6 +23,14 @@ class ControllerSlave(RobotCoreSlave):
               + J_w^T (K_o log(R0 R^T) - D_o w) + (I - J^T J^T+) (-D_null qd)
 
     The nominal model carries nominal_payload_mass only: an unknown payload stays unknown.
+
+    orientation = hold (default): the moment K_o log(R0 R^T) - D_o w holds the start orientation R0.
+    orientation = dmp (robots with an orientation): a unit-quaternion DMP (Ude et al. 2014) on the same phase,
+    desired q_d and virtual q_r, the latter coupled as (9) on the orientation (none when coupling = false):
+        tau_a eta' = k 2 log(g_o q_r^-1) - d eta + f(s) - k e_o,   tau_a q_r' = 1/2 eta * q_r,   e_o = 2 log(q q_r^-1)
+        tau_a = tau (1 + exp(a_sig (max(|e|, w_o |e_o|) - c_sig)))      (one phase stop, w_o = orientation_error_scale)
+    and the moment tracks it: K_o log(R_r R^T) - D_o (w - eta / tau_a). Goal g_o * q_0, q_0 the start orientation.
+    Outputs q_r (w, x, y, z; the held orientation under hold) and e_o.
     """
 
     core_class = ControllerCore
