@@ -371,3 +371,4 @@ class ControllerCore:
         self.law.hold_orientation(arr[REFERENCE_STATE_SIZE : REFERENCE_STATE_SIZE + 9].reshape(3, 3))
         if self.pose is not None:
             self.pose.set_state(arr[REFERENCE_STATE_SIZE + 9 :])
+            self._q_seen = None  # e_o and tau_a of the last outputs() belong to the old state

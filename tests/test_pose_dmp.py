@@ -392,6 +392,14 @@ def test_state_round_trip_is_bit_exact():
         other.outputs(i * H, u, y)
         assert np.array_equal(y, outs[i]), i
         other.step(i * H, H, u)
+    # a rollback on the same instance, then a step at the q of its last outputs(): nothing stale is reused
+    fresh = ControllerCore("panda", params)
+    fresh.set_state(saved)
+    core.set_state(saved)
+    u = np.concatenate([qs[-1], np.zeros(n)])
+    for c in (core, fresh):
+        c.step(150 * H, H, u)
+    assert core.get_state() == fresh.get_state()
 
 
 # ---- through the built FMUs -----------------------------------------------------------------------------
