@@ -402,6 +402,35 @@ def test_state_round_trip_is_bit_exact():
     assert core.get_state() == fresh.get_state()
 
 
+def test_controller_learns_the_orientation_of_its_demo_file(tmp_path):
+    """demo_file with qw,qx,qy,qz: the orientation DMP is learned from those columns at the file's duration and
+    scaled to tau (the weights stay); a file without them, or none, gives the synthetic minimum-jerk slerp to g_o."""
+    demo = reach_demo(801)
+    position = dmp.minimum_jerk([0.3, 0.0, 0.5], [0.5, -0.1, 0.55], 4.0, samples=801)
+    with_q = tmp_path / "pose.csv"
+    dmp.to_csv(dmp.from_arrays(position.t, position.y, q=demo.q), with_q)
+    core = ControllerCore("panda", {"orientation": "dmp", "demo_file": str(with_q)})
+    expected = quat.learn_orientation(quat.orientation_demonstration(demo.t, dmp.from_csv(with_q).q), n_kernels=30)
+    np.testing.assert_array_equal(core.pose._base.weights, expected.weights)
+    assert core.pose._base.tau == 10.0  # the Panda's tau_dmp
+    without_q = tmp_path / "position.csv"
+    dmp.to_csv(position, without_q)
+    g_o = quat.exp((0.0, 0.0, 0.15))
+    for demo_file in (str(without_q), ""):
+        core = ControllerCore("panda", {"orientation": "dmp", "demo_file": demo_file, "g_o": g_o})
+        slerp = quat.minimum_jerk_slerp(quat.IDENTITY, g_o, 10.0, 2001)
+        np.testing.assert_array_equal(core.pose._base.weights, quat.learn_orientation(slerp, tau=10.0).weights)
+
+
+def test_bad_orientation_parameters_are_named():
+    with pytest.raises(ValueError, match="orientation"):
+        ControllerCore("panda", {"orientation": "track"})
+    with pytest.raises(ValueError, match="orientation_error_scale"):
+        ControllerCore("panda", {"orientation": "dmp", "orientation_error_scale": -1.0})
+    with pytest.raises(ValueError, match="g_o"):
+        ControllerCore("panda", {"orientation": "dmp", "g_o": (1.0, 0.0, 0.0)})
+
+
 # ---- through the built FMUs -----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def fmu_paths():
