@@ -124,6 +124,7 @@ class ControllerCore:
         self.n = nominal.nq
         self.law_name = law
         self.orientation = v["orientation"]
+        quaternion.unit_quaternion("g_o", v["g_o"])  # a zero quaternion is an error in either mode
         self.pose: OrientationReference | None = None
         if self.orientation == "dmp":
             if not self.law.kin.orientation:

@@ -62,6 +62,8 @@ def test_zero_quaternion_is_refused():
         quat.unit_quaternion("g_o", (0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="g_o must be a nonzero quaternion"):
         ControllerCore("panda", {"orientation": "dmp", "g_o": (0.0, 0.0, 0.0, 0.0)})
+    with pytest.raises(ValueError, match="g_o must be a nonzero quaternion"):
+        ControllerCore("panda", {"g_o": (0.0, 0.0, 0.0, 0.0)})
 
 
 # ---- (a) learning and open-loop reproduction ----------------------------------------------------------
