@@ -51,7 +51,7 @@ def run_core(core, robot, duration, q0=None, h=H):
     model, data, n = robot.model, robot.model.createData(), robot.nq
     q = robot.q_home.copy() if q0 is None else np.array(q0, dtype=float)
     qd = np.zeros(n)
-    y = np.zeros(n + 17)
+    y = np.zeros(n + 24)
     outs, states = [], []
     for k in range(int(round(duration / h))):
         u = np.concatenate([q, qd])
@@ -184,7 +184,7 @@ def test_inverse_dynamics_on_cartesian3_is_eq_10_with_unit_mass(cartesian3):
     core = ControllerCore("cartesian3", {})
     assert core.law_name == "inverse_dynamics"
     rng = np.random.default_rng(2)
-    y = np.zeros(3 + 17)
+    y = np.zeros(3 + 24)
     q, qd = cartesian3.q_home.copy(), np.zeros(3)
     largest = 0.0
     for i in range(1500):
@@ -388,7 +388,8 @@ def test_declarations_order_units_and_defaults():
         *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "g", "demo_file", "n_kernels"],
         *["formulation", "canonical_clock", "regression", "integrator"],
         *["law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null"],
-        *["nominal_payload_mass", "q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a"],
+        *["nominal_payload_mass", "orientation", "g_o", "orientation_error_scale"],
+        *["q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a", "q_r", "e_o"],
     ]
     decl = {v.name: v for v in ControllerCore.declarations("panda")}
     assert decl["q"].size == 7 and decl["q"].element_units() == ["rad"] * 7
@@ -412,7 +413,7 @@ def test_declared_start_values_build_a_core(robot):
     }
     core = ControllerCore(robot, params)
     n = core.n
-    y = np.zeros(n + 17)
+    y = np.zeros(n + 24)
     u = np.concatenate([load_robot(robot).q_home, np.zeros(n)])
     core.outputs(0.0, u, y)
     assert np.all(np.isfinite(y))
