@@ -8,7 +8,12 @@ FMU of each :data:`ROBOT_FAMILIES` entry: ``CoupledDmpController_<robot>`` and `
 
 Adding a robot is one :class:`Robot` entry in the table below (:data:`ROBOTS`) plus its URDF
 (in ``plant/urdf/``, or a path under example-robot-data): the build, the in-process runner, the
-CLI's robot list and the scenarios read this module.
+CLI's robot list and the scenarios read this module. A plain ``dmp-cosim build`` builds the
+:data:`DEFAULT_ROBOTS` (what :func:`fmus` returns without an argument); every other entry is built
+by name (``dmp-cosim build --robot ur5``, or a scenario that uses it). A robot from any URDF is a
+:class:`Robot` made at run time (``plant.robots.robot_from_urdf``), never added to this table: the
+build writes it into its FMUs (:func:`robot_to_dict`, ``resources/robots/<robot>.json``) and the
+FMUs read it back (:func:`robot_from_dict`), so they run where nothing registered it.
 
 Data only: slave and core classes are named ``"module:Class"`` and imported only by
 :meth:`Fmu.slave_class` and :meth:`Fmu.core_class`, so this module imports nothing of the project,
@@ -33,7 +38,9 @@ class RobotSpec:
 
     name: str
     description: str
-    urdf: str  # file name: in plant/urdf/ for the project's robots, or a path under example-robot-data
+    #: file name in plant/urdf/ for the project's robots, a path under example-robot-data, or (a
+    #: robot from any URDF) the file's absolute path
+    urdf: str
     end_effector: str  # frame whose origin is the controlled point p
     locked_joints: tuple[str, ...] = ()
     q_home: tuple[float, ...] = ()
@@ -126,6 +133,43 @@ PANDA_GOAL = (0.55, -0.065, 0.56)
 # the hand's small rotational inertia (joint 7: 6.7e-3 kg m2): D_o >= 15 N.m.s/rad is unstable at
 # 1 ms (>= 10 at 2 ms), D_null = 10 too with inverse_dynamics. jacobian_transpose needs a slow
 # enough DMP (tau >~ 8 s on the Panda, see fmu_sources.impedance.JacobianTransposePd).
+#: the Sec. V controller of the Panda, also the default of every arm without hand-set gains
+SEC_V_CONTROLLER: Mapping[str, object] = MappingProxyType(
+    {
+        "law": "jacobian_transpose",
+        "K_d": 200.0,  # eq. (10)'s gains, used only under law = "inverse_dynamics"
+        "D_d": 40.0,
+        "Lambda_d": 1.0,
+        "K_p": 200.0,
+        "D_p": 40.0,
+        "K_o": 50.0,
+        "D_o": 5.0,
+        "D_null": 1.0,
+        "nominal_payload_mass": 0.0,
+        "tau_dmp": 10.0,
+        "a_sig": 500.0,
+        "c_sig": 0.05,
+    }
+)
+
+
+def _erd_arm(
+    name: str,
+    description: str,
+    urdf: str,
+    end_effector: str,
+    q_home: tuple[float, ...],
+    goal: tuple[float, float, float],
+    locked: tuple[str, ...] = (),
+) -> Robot:
+    """An arm of example-robot-data with the Sec. V controller. Its q_home and goal are those
+    ``plant.posture`` chooses (``plant.robots.robot_from_urdf`` on the same URDF and frame gives
+    them again; tests/test_robots.py checks it), its locked joints those off the chain."""
+    stated = "; start posture and goal chosen by plant.posture (example-robot-data)"
+    spec = RobotSpec(name, description + stated, urdf, end_effector, locked, q_home, from_example_robot_data=True)
+    return Robot(spec, {**SEC_V_CONTROLLER, "g": goal})
+
+
 _ENTRIES: tuple[Robot, ...] = (
     Robot(
         RobotSpec(
@@ -162,32 +206,79 @@ _ENTRIES: tuple[Robot, ...] = (
             q_home=(0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398),
             from_example_robot_data=True,
         ),
-        controller={
-            "law": "jacobian_transpose",
-            "K_d": 200.0,  # eq. (10)'s gains, used only under law = "inverse_dynamics"
-            "D_d": 40.0,
-            "Lambda_d": 1.0,
-            "K_p": 200.0,
-            "D_p": 40.0,
-            "K_o": 50.0,
-            "D_o": 5.0,
-            "D_null": 1.0,
-            "nominal_payload_mass": 0.0,
-            "tau_dmp": 10.0,
-            "a_sig": 500.0,
-            "c_sig": 0.05,
-            "g": PANDA_GOAL,
-        },
+        controller={**SEC_V_CONTROLLER, "g": PANDA_GOAL},
+    ),
+    *(
+        _erd_arm(*arm)
+        for arm in (
+            (
+                "ur3",
+                "Universal Robots UR3, 6 revolute joints",
+                "ur_description/urdf/ur3_robot.urdf",
+                "tool0",
+                (1.411774, -1.343306, -1.851515, -1.25699, 1.441481, -1.37786),
+                (-0.0165, -0.293, 0.4176),
+            ),
+            (
+                "ur5",
+                "Universal Robots UR5, 6 revolute joints",
+                "ur_description/urdf/ur5_robot.urdf",
+                "tool0",
+                (-1.060856, 0.54297, -1.951553, -0.574414, -1.647354, 0.053383),
+                (0.5633, -0.5038, 0.3551),
+            ),
+            (
+                "ur10",
+                "Universal Robots UR10, 6 revolute joints",
+                "ur_description/urdf/ur10_robot.urdf",
+                "tool0",
+                (-1.060856, 0.54297, -1.951553, -0.574414, -1.647354, 0.053383),
+                (0.7999, -0.6947, 0.5301),
+            ),
+            (
+                "kinova",
+                "Kinova Jaco j2s6s200, 6 revolute joints (3 continuous: read as revolute, +-2 pi), fingers fixed",
+                "kinova_description/robots/kinova.urdf",
+                "j2s6s200_end_effector",
+                (2.352331, 1.87317, 1.451229, 0.253448, 2.266304, 0.719955),
+                (-0.0238, -0.3977, 1.0777),
+            ),
+            (
+                "xarm7",
+                "UFactory xArm7, 7 revolute joints",
+                "xarm_description/urdf/xarm7.urdf",
+                "link_eef",
+                (-0.738652, 0.395506, 0.056027, 0.898914, -0.298058, 0.522554, 0.619648),
+                (0.5727, -0.2144, 0.2915),
+            ),
+            (
+                "z1",
+                "Unitree Z1, 6 revolute joints, gripper locked",
+                "z1_description/urdf/z1.urdf",
+                "gripperStator",
+                (1.227459, 1.850557, -1.056636, 0.351724, -0.085398, 1.336723),
+                (0.2961, 0.2743, 0.2793),
+                ("jointGripper",),
+            ),
+        )
     ),
 )
 
 #: the robots by name
 ROBOTS: Mapping[str, Robot] = MappingProxyType({entry.name: entry for entry in _ENTRIES})
+#: the robots a plain ``dmp-cosim build`` builds (the paper's two); the others are built by name
+DEFAULT_ROBOTS: tuple[str, ...] = ("cartesian3", "panda")
 
 
 def robot_names() -> tuple[str, ...]:
     """The catalogue's robots, in catalogue order."""
     return tuple(ROBOTS)
+
+
+def arm_controller_defaults(goal: tuple[float, float, float]) -> dict[str, object]:
+    """The controller defaults of an arm without hand-set ones: :data:`SEC_V_CONTROLLER` (the
+    Panda's law, gains, DMP time scale and phase stop) with the goal ``goal``."""
+    return {**SEC_V_CONTROLLER, "g": tuple(float(x) for x in goal)}
 
 
 def robot(name: str) -> Robot:
@@ -197,18 +288,23 @@ def robot(name: str) -> Robot:
     return ROBOTS[name]
 
 
-def fmus(robots: Iterable[str] | None = None) -> tuple[Fmu, ...]:
-    """The FMUs for ``robots`` (default: every robot; each named once): the robot-independent ones,
-    then per robot one of each family; an unknown robot is a ValueError naming it."""
-    names = robot_names() if robots is None else tuple(dict.fromkeys(robots))
-    for name in names:
-        robot(name)
+def fmus(robots: Iterable[str | Robot] | None = None) -> tuple[Fmu, ...]:
+    """The FMUs for ``robots`` (default: :data:`DEFAULT_ROBOTS`; each named once; a :class:`Robot`
+    entry stands for a robot made at run time): the robot-independent ones, then per robot one of
+    each family; an unknown robot name is a ValueError naming it."""
+    given = DEFAULT_ROBOTS if robots is None else tuple(robots)
+    names = tuple(dict.fromkeys(r.name if isinstance(r, Robot) else robot(r).name for r in given))
     return ROBOT_INDEPENDENT + tuple(family.for_robot(name) for name in names for family in ROBOT_FAMILIES)
 
 
+def all_fmus() -> tuple[Fmu, ...]:
+    """The FMUs of every catalogue robot (the defaults first)."""
+    return fmus(DEFAULT_ROBOTS + robot_names())
+
+
 def fmu(model_name: str) -> Fmu:
-    """The FMU ``model_name``; ValueError naming it and the known model names otherwise."""
-    by_name = {entry.model_name: entry for entry in fmus()}
+    """The FMU ``model_name`` (of any catalogue robot); ValueError naming it and the known model names otherwise."""
+    by_name = {entry.model_name: entry for entry in all_fmus()}
     if model_name not in by_name:
         raise ValueError(f"unknown FMU model {model_name!r}; known models: {', '.join(by_name)}")
     return by_name[model_name]
@@ -221,3 +317,33 @@ def load_class(reference: str) -> type:
         return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as err:
         raise ValueError(f"catalogue class {reference!r} cannot be loaded: {err}") from None
+
+
+def robot_to_dict(entry: Robot) -> dict[str, object]:
+    """``entry`` as plain JSON data (tuples as lists): what an FMU carries in ``resources/robots/<robot>.json``."""
+    spec = entry.spec
+    return {
+        "spec": {
+            "name": spec.name,
+            "description": spec.description,
+            "urdf": spec.urdf,
+            "end_effector": spec.end_effector,
+            "locked_joints": list(spec.locked_joints),
+            "q_home": list(spec.q_home),
+            "from_example_robot_data": spec.from_example_robot_data,
+        },
+        "controller": {k: list(v) if isinstance(v, tuple) else v for k, v in entry.controller.items()},
+    }
+
+
+def robot_from_dict(doc: Mapping[str, object]) -> Robot:
+    """The :class:`Robot` :func:`robot_to_dict` wrote (lists back to tuples); ValueError naming a
+    missing or unknown key."""
+    try:
+        spec = dict(doc["spec"])
+        spec["locked_joints"] = tuple(spec["locked_joints"])
+        spec["q_home"] = tuple(float(x) for x in spec["q_home"])
+        controller = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(doc["controller"]).items()}
+        return Robot(RobotSpec(**spec), controller)
+    except (KeyError, TypeError) as err:
+        raise ValueError(f"robot description is not a dmp-cosim robot (spec, controller): {err}") from None

@@ -51,9 +51,13 @@ def task_gains(params: Mapping[str, object]) -> tuple[np.ndarray, np.ndarray]:
 
 def controller_defaults(robot: RobotModel | str) -> dict[str, object]:
     """All parameter defaults for ``robot`` (a model or a catalogue name): the reference's, then the
-    robot's own from its catalogue entry (:attr:`fmu_sources.catalogue.Robot.controller`)."""
-    name = robot if isinstance(robot, str) else robot.name
-    return {**REFERENCE_DEFAULTS, **catalogue.robot(name).controller}
+    robot's own from its catalogue entry (:attr:`fmu_sources.catalogue.Robot.controller`; a model
+    built from a run-time entry carries it, :attr:`plant.robots.RobotModel.entry`)."""
+    if isinstance(robot, str):
+        entry = catalogue.robot(robot)
+    else:
+        entry = robot.entry if robot.entry is not None else catalogue.robot(robot.name)
+    return {**REFERENCE_DEFAULTS, **entry.controller}
 
 
 def _robot(robot: RobotModel | str) -> RobotModel:
@@ -64,7 +68,7 @@ def nominal_model(robot: RobotModel, payload_mass: float) -> RobotModel:
     """A private copy of ``robot`` carrying ``payload_mass`` at its end effector (the controller's model)."""
     model = robot.model.copy()
     add_payload(model, robot.end_effector_id, payload_mass)
-    return RobotModel(spec=robot.spec, model=model, end_effector_id=robot.end_effector_id)
+    return RobotModel(spec=robot.spec, model=model, end_effector_id=robot.end_effector_id, entry=robot.entry)
 
 
 class ControllerCore:
