@@ -13,8 +13,7 @@ from co_sim.simulation.master import check_system
 from co_sim.simulation.metrics import controller_parameters, json_metrics, system_metrics
 from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
-from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, write_json
-from fmu_sources import catalogue
+from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, system_robots, write_json
 
 #: axis of the contact force, for the "with and without contact" figure (Fig. 8: z; Fig. 14: x)
 CONTACT_AXIS = {"paper-collision": 2, "experiment-contact": 0}
@@ -22,9 +21,9 @@ CONTACT_AXIS = {"paper-collision": 2, "experiment-contact": 0}
 
 def robots_of(scenario: Scenario) -> tuple[str, ...]:
     """The robots of the scenario's FMUs, from their catalogue entries (a component given as a path to
-    a .fmu file aside); ValueError naming an FMU model that is not in the catalogue."""
-    entries = [catalogue.fmu(c.fmu) for c in scenario.system.components if not c.fmu.endswith(".fmu")]
-    return tuple(sorted({entry.robot for entry in entries if entry.robot}))
+    a .fmu file aside); ValueError naming an FMU model that is not in the catalogue. ``dmp-cosim run``
+    builds these robots' FMUs when missing (any catalogue robot, not only the defaults)."""
+    return system_robots(scenario.system)
 
 
 def default_out_dir(scenario: str, overrides: dict[str, object] | None) -> Path:

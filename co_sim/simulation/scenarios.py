@@ -1,8 +1,9 @@
 """Named scenarios: a system (TOML, possibly ``extends`` a shared one) and the schemes it runs.
 
 A scenario file adds to a system file a ``title`` and ``[schemes.<name>]`` tables of parameter
-overrides ``"Component.parameter" = value`` (e.g. proposed: coupling = true, conventional: false).
-The shipped scenarios live in ``co_sim/scenarios/``; a path to any TOML file works too.
+overrides ``"Component.parameter" = value`` (e.g. proposed: coupling = true, conventional: false),
+and may name its robot, ``robot = "ur5"``: then its arm and controller FMUs must be that robot's
+(checked at load). The shipped scenarios live in ``co_sim/scenarios/``; a path to any TOML file works too.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from co_sim.simulation.master import Master
 from co_sim.simulation.progress import Progress
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import SYSTEM_KEYS, System, check_keys, read_toml, system_from_dict
+from fmu_sources import catalogue
 
 SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"
 PAPER_SCENARIOS = (
@@ -34,6 +36,7 @@ class Scenario:
     title: str
     system: System
     schemes: dict[str, dict[str, object]]
+    robot: str = ""  # the robot the file names ("" when it names none)
 
     def scheme_system(self, scheme: str, overrides: dict[str, object] | None = None) -> System:
         if scheme not in self.schemes:
@@ -49,7 +52,14 @@ def _merge(base: dict, extra: dict) -> dict:
 
 
 #: keys a scenario file adds to those of a system file
-SCENARIO_KEYS = {"title", "extends", "schemes"}
+SCENARIO_KEYS = {"title", "extends", "schemes", "robot"}
+
+
+def system_robots(system: System) -> tuple[str, ...]:
+    """The robots of the system's FMUs, from their catalogue entries (a component given as a path to
+    a .fmu file aside); ValueError naming an FMU model that is not in the catalogue."""
+    entries = [catalogue.fmu(c.fmu) for c in system.components if not c.fmu.endswith(".fmu")]
+    return tuple(sorted({entry.robot for entry in entries if entry.robot}))
 
 
 def _base_path(path: Path, parent: str) -> Path:
@@ -95,10 +105,18 @@ def load_scenario(name: str) -> Scenario:
     doc = _read_with_extends(path)
     schemes = doc.pop("schemes", None) or {"default": {}}
     title = str(doc.pop("title", path.stem))
+    robot = doc.pop("robot", "")
     system = system_from_dict(doc, base=path.parent, where=str(path))
+    if robot != "":
+        if not isinstance(robot, str) or robot not in catalogue.ROBOTS:
+            known = ", ".join(catalogue.robot_names())
+            raise ValueError(f"{path}: robot = {robot!r} is not a catalogue robot; known robots: {known}")
+        used = system_robots(system)
+        if used != (robot,):
+            raise ValueError(f"{path}: robot = {robot!r}, but its FMUs are those of {', '.join(used) or 'no robot'}")
     for scheme, overrides in schemes.items():
         system.with_parameters(overrides, where=f"{path}: schemes.{scheme}")  # a bad override now, not mid-run
-    return Scenario(path.stem, title, system, schemes)
+    return Scenario(path.stem, title, system, schemes, robot)
 
 
 def run_scheme(
