@@ -73,9 +73,12 @@ def _cmd_bench(args) -> int:
 
 
 def _cmd_build(args) -> int:
-    from co_sim.export.fmu_build import build_fmus
+    from co_sim.export.fmu_build import build_fmus, build_robots, robot_listing
 
-    build_fmus(args.out, robots=tuple(args.robot) if args.robot else None, force=args.force)
+    if args.list:
+        print(robot_listing())
+        return 0
+    build_fmus(args.out, robots=build_robots(args.robot, args.ee_frame, args.name), force=args.force)
     return 0
 
 
@@ -208,12 +211,17 @@ def build_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build", help="build the FMUs with pythonfmu into build/fmus (skips what is up to date)")
     build.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
     robots = ", ".join(catalogue.robot_names())
+    defaults = ", ".join(catalogue.DEFAULT_ROBOTS)
     build.add_argument(
         "--robot",
         action="append",
         metavar="ROBOT",
-        help=f"robot to build a controller and an arm for, one of: {robots} (repeatable; default: all)",
+        help=f"robot to build a controller and an arm for: one of {robots}, or a URDF file path/to/robot.urdf"
+        f" (with --ee-frame) (repeatable; default: {defaults})",
     )
+    build.add_argument("--ee-frame", default=None, metavar="FRAME", help="the controlled frame of the URDF robot")
+    build.add_argument("--name", default=None, help="the URDF robot's name (default: the file's stem)")
+    build.add_argument("--list", action="store_true", help="list the robots that can be built and the FMUs")
     build.add_argument("--force", action="store_true", help="rebuild even when up to date")
     build.set_defaults(func=_cmd_build)
 

@@ -153,6 +153,23 @@ SEC_V_CONTROLLER: Mapping[str, object] = MappingProxyType(
 )
 
 
+def arm_controller_defaults(
+    goal: tuple[float, float, float], wrist: tuple[float, float, float] = (50.0, 5.0, 1.0)
+) -> dict[str, object]:
+    """The controller defaults of an arm without hand-set ones: :data:`SEC_V_CONTROLLER` (the
+    Panda's law, gains, DMP time scale and phase stop) with the goal ``goal`` and the wrist gains
+    ``wrist`` = (K_o, D_o, D_null)."""
+    K_o, D_o, D_null = (float(x) for x in wrist)
+    return {**SEC_V_CONTROLLER, "K_o": K_o, "D_o": D_o, "D_null": D_null, "g": tuple(float(x) for x in goal)}
+
+
+def robot(name: str) -> Robot:
+    """The robot ``name``; ValueError naming it and the known robots otherwise."""
+    if not isinstance(name, str) or name not in ROBOTS:
+        raise ValueError(f"unknown robot {name!r}; known robots: {', '.join(ROBOTS)}")
+    return ROBOTS[name]
+
+
 def _erd_arm(
     name: str,
     description: str,
@@ -160,14 +177,16 @@ def _erd_arm(
     end_effector: str,
     q_home: tuple[float, ...],
     goal: tuple[float, float, float],
+    wrist: tuple[float, float, float],
     locked: tuple[str, ...] = (),
 ) -> Robot:
-    """An arm of example-robot-data with the Sec. V controller. Its q_home and goal are those
+    """An arm of example-robot-data with the Sec. V controller, its ``wrist`` gains (K_o, D_o,
+    D_null) lowered where its light wrist needs it. Its q_home, goal and wrist gains are those
     ``plant.posture`` chooses (``plant.robots.robot_from_urdf`` on the same URDF and frame gives
     them again; tests/test_robots.py checks it), its locked joints those off the chain."""
-    stated = "; start posture and goal chosen by plant.posture (example-robot-data)"
+    stated = "; start posture, goal and wrist gains chosen by plant.posture (example-robot-data)"
     spec = RobotSpec(name, description + stated, urdf, end_effector, locked, q_home, from_example_robot_data=True)
-    return Robot(spec, {**SEC_V_CONTROLLER, "g": goal})
+    return Robot(spec, arm_controller_defaults(goal, wrist))
 
 
 _ENTRIES: tuple[Robot, ...] = (
@@ -218,6 +237,7 @@ _ENTRIES: tuple[Robot, ...] = (
                 "tool0",
                 (1.411774, -1.343306, -1.851515, -1.25699, 1.441481, -1.37786),
                 (-0.0165, -0.293, 0.4176),
+                (6.6, 0.66, 1.0),  # K_o, D_o, D_null
             ),
             (
                 "ur5",
@@ -226,6 +246,7 @@ _ENTRIES: tuple[Robot, ...] = (
                 "tool0",
                 (-1.060856, 0.54297, -1.951553, -0.574414, -1.647354, 0.053383),
                 (0.5633, -0.5038, 0.3551),
+                (50.0, 5.0, 1.0),  # K_o, D_o, D_null
             ),
             (
                 "ur10",
@@ -234,6 +255,7 @@ _ENTRIES: tuple[Robot, ...] = (
                 "tool0",
                 (-1.060856, 0.54297, -1.951553, -0.574414, -1.647354, 0.053383),
                 (0.7999, -0.6947, 0.5301),
+                (4.2, 0.42, 1.0),  # K_o, D_o, D_null
             ),
             (
                 "kinova",
@@ -242,6 +264,7 @@ _ENTRIES: tuple[Robot, ...] = (
                 "j2s6s200_end_effector",
                 (2.352331, 1.87317, 1.451229, 0.253448, 2.266304, 0.719955),
                 (-0.0238, -0.3977, 1.0777),
+                (6.2, 0.62, 1.0),  # K_o, D_o, D_null
             ),
             (
                 "xarm7",
@@ -250,6 +273,7 @@ _ENTRIES: tuple[Robot, ...] = (
                 "link_eef",
                 (-0.738652, 0.395506, 0.056027, 0.898914, -0.298058, 0.522554, 0.619648),
                 (0.5727, -0.2144, 0.2915),
+                (0.98, 0.098, 0.02),  # K_o, D_o, D_null
             ),
             (
                 "z1",
@@ -258,6 +282,7 @@ _ENTRIES: tuple[Robot, ...] = (
                 "gripperStator",
                 (1.227459, 1.850557, -1.056636, 0.351724, -0.085398, 1.336723),
                 (0.2961, 0.2743, 0.2793),
+                (5.5, 0.55, 1.0),  # K_o, D_o, D_null
                 ("jointGripper",),
             ),
         )
@@ -273,19 +298,6 @@ DEFAULT_ROBOTS: tuple[str, ...] = ("cartesian3", "panda")
 def robot_names() -> tuple[str, ...]:
     """The catalogue's robots, in catalogue order."""
     return tuple(ROBOTS)
-
-
-def arm_controller_defaults(goal: tuple[float, float, float]) -> dict[str, object]:
-    """The controller defaults of an arm without hand-set ones: :data:`SEC_V_CONTROLLER` (the
-    Panda's law, gains, DMP time scale and phase stop) with the goal ``goal``."""
-    return {**SEC_V_CONTROLLER, "g": tuple(float(x) for x in goal)}
-
-
-def robot(name: str) -> Robot:
-    """The robot ``name``; ValueError naming it and the known robots otherwise."""
-    if not isinstance(name, str) or name not in ROBOTS:
-        raise ValueError(f"unknown robot {name!r}; known robots: {', '.join(ROBOTS)}")
-    return ROBOTS[name]
 
 
 def fmus(robots: Iterable[str | Robot] | None = None) -> tuple[Fmu, ...]:

@@ -194,3 +194,43 @@ def choose_goal(model: pin.Model, frame_id: int, home: Posture) -> tuple[float, 
         if tracked is not None and tracked[1] >= 0.5 * home.sigma_min:
             return tuple(float(x) for x in goal)
     raise ValueError("no goal found: no straight line of the tried directions stays well-conditioned; set g by hand")
+
+
+#: the Panda's Sec. V gains (fmu_sources.catalogue.SEC_V_CONTROLLER), the start of :func:`wrist_gains`
+PANDA_GAINS = {"D_p": 40.0, "K_o": 50.0, "D_o": 5.0, "D_null": 1.0}
+#: h * the largest eigenvalue of M^-1 B the gains may reach (the Panda's at h = 2 ms is 1.55, stable)
+DAMPING_BOUND = 1.6
+
+
+def damping_rate(model: pin.Model, frame_id: int, q, D_p: float, D_o: float, D_null: float) -> float:
+    """The largest eigenvalue of M(q)^-1 B, with the joint damping of the Jacobian-transpose law
+    (fmu_sources.impedance.JacobianTransposePd) B = J^T diag(D_p I3, D_o I3) J + D_null (I - J^T J^T+)
+    (the null-space term on redundant arms only). A sampled velocity feedback qdd = -M^-1 B qd held
+    over h is stable for h * that eigenvalue < 2 (the explicit Euler bound)."""
+    q = np.asarray(q, dtype=float)
+    data = model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = pin.computeFrameJacobian(model, data, q, frame_id, _LWA)
+    B = J.T @ np.diag([D_p] * 3 + [D_o] * 3) @ J
+    if model.nv > 6:
+        B = B + D_null * (np.eye(model.nv) - J.T @ np.linalg.pinv(J.T))
+    return float(np.max(np.linalg.eigvals(np.linalg.solve(M, B)).real))
+
+
+def wrist_gains(model: pin.Model, frame_id: int, q, h: float = 0.002) -> dict[str, float]:
+    """K_o, D_o, D_null for an arm: the Panda's, scaled down together (K_o / D_o = 10 kept, 2
+    significant digits) until h * :func:`damping_rate` <= :data:`DAMPING_BOUND` at q (the Panda's
+    own margin at 2 ms). The orientation terms set the bound on arms with light wrists; the position
+    gains K_p = 200, D_p = 40 stay (their share of the rate is <= 0.21 / 2 ms on the catalogue arms)."""
+    D_p, D_o, D_null = PANDA_GAINS["D_p"], PANDA_GAINS["D_o"], PANDA_GAINS["D_null"]
+    rate = damping_rate(model, frame_id, q, D_p, D_o, D_null)
+    scale = min(1.0, DAMPING_BOUND / (h * rate))
+    while scale < 1.0:
+        D_o = float(f"{PANDA_GAINS['D_o'] * scale:.2g}")
+        if model.nv > 6:  # the null-space damping acts on redundant arms only
+            D_null = float(f"{PANDA_GAINS['D_null'] * scale:.2g}")
+        if h * damping_rate(model, frame_id, q, D_p, D_o, D_null) <= DAMPING_BOUND:
+            break
+        scale *= 0.9
+    return {"K_o": float(f"{10.0 * D_o:.2g}"), "D_o": D_o, "D_null": D_null}

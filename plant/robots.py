@@ -217,8 +217,9 @@ def robot_from_urdf(path: str | Path, end_effector: str, name: str | None = None
     """A :class:`~fmu_sources.catalogue.Robot` for the serial arm of the URDF at ``path`` whose
     controlled point is frame ``end_effector``, named ``name`` (default: the file's stem).
 
-    Joints off the chain are locked (:func:`check_serial`), the start posture and the goal are
-    chosen by :mod:`plant.posture` and the controller defaults are
+    Joints off the chain are locked (:func:`check_serial`), the start posture, the goal and the
+    wrist gains (K_o, D_o, D_null: :func:`plant.posture.wrist_gains`) are chosen by
+    :mod:`plant.posture`, the other controller defaults are
     :func:`fmu_sources.catalogue.arm_controller_defaults`; the description states them. ValueError
     naming the file, the frame, the branching link or the name when they do not fit.
     """
@@ -236,9 +237,10 @@ def robot_from_urdf(path: str | Path, end_effector: str, name: str | None = None
         except ValueError as err:  # e.g. a joint and a link of the same name
             raise ValueError(f"{where}: Pinocchio cannot lock {', '.join(locked)}: {err}") from None
     ee = frame_id(model, end_effector, where)
-    home = posture.choose_home(model, ee)
+    q_home = tuple(round(x, 6) for x in posture.choose_home(model, ee).q)
+    home = posture.describe(model, ee, q_home)
     goal = posture.choose_goal(model, ee, home)
-    q_home = tuple(round(x, 6) for x in home.q)
+    wrist = posture.wrist_gains(model, ee, q_home)
     description = (
         f"{name}: {model.nq} joints of {path.name}, controlled frame {end_effector}"
         + (f", locked {', '.join(locked)}" if locked else "")
@@ -246,7 +248,7 @@ def robot_from_urdf(path: str | Path, end_effector: str, name: str | None = None
         f" limit margin {home.limit_margin:.2f} of the range, tool down)"
     )
     spec = RobotSpec(name, description, str(path), end_effector, locked, q_home)
-    return Robot(spec, catalogue.arm_controller_defaults(goal))
+    return Robot(spec, catalogue.arm_controller_defaults(goal, (wrist["K_o"], wrist["D_o"], wrist["D_null"])))
 
 
 def add_payload(model: pin.Model, frame_id: int, mass: float) -> None:

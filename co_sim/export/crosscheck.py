@@ -76,7 +76,7 @@ def p_signal(t: float) -> np.ndarray:
     return np.array([0.05 * np.sin(5 * t), -0.2 + 0.4 * t, -0.2 + 0.1 * t])
 
 
-def q_signal(robot_name: str):
+def q_signal(robot_name):
     """The robot's model and q, qd = q_home + 0.05 sin(2 t + j), 0.1 cos(2 t + j) (the controller's inputs)."""
     from plant.robots import load_robot
 
@@ -90,7 +90,7 @@ def q_signal(robot_name: str):
     return model, signal
 
 
-def arm_signal(robot_name: str) -> Signal:
+def arm_signal(robot_name) -> Signal:
     """tau = g(q_home) + 0.5 sin(2 t + j) (the gravity torque at home plus a sine), F_ext = (2 sin t, 0, -1)."""
     import pinocchio as pin
 
@@ -124,8 +124,9 @@ def _names(declarations, causality: str) -> list[str]:
     return [name for d in declarations if d.causality == causality for name in d.element_names()]
 
 
-def _case(model_name: str):
-    """The core of FMU ``model_name`` with default parameters, its input and output names, its signal."""
+def _case(model_name: str, target=None):
+    """The core of FMU ``model_name`` (a default FMU, or the build target ``target``) with default
+    parameters, its input and output names, its signal."""
     from co_sim.export.fmu_build import targets
     from fmu_sources.controller import ControllerCore
     from fmu_sources.disturbance import DisturbanceSource
@@ -134,17 +135,18 @@ def _case(model_name: str):
     from plant.robots import load_robot
 
     by_name = {target.model_name: target for target in targets()}
-    if model_name not in by_name:
+    if target is None and model_name not in by_name:
         raise ValueError(f"no FMU {model_name!r}; known: {', '.join(by_name)}")
-    target = by_name[model_name]
+    target = target or by_name[model_name]
+    robot_ref = target.robot_entry or target.robot
     if target.base_class == "DisturbanceSlave":
         cls, robot, signal = DisturbanceSource, None, pv_signal
     elif target.base_class == "CoupledDmpSlave":
         cls, robot, signal = ReferenceGenerator, None, p_signal
     elif target.base_class == "ControllerSlave":
-        cls, robot, signal = ControllerCore, load_robot(target.robot), q_signal(target.robot)[1]
+        cls, robot, signal = ControllerCore, load_robot(robot_ref), q_signal(robot_ref)[1]
     elif target.base_class == "ArmSlave":
-        cls, robot, signal = ArmModel, load_robot(target.robot), arm_signal(target.robot)
+        cls, robot, signal = ArmModel, load_robot(robot_ref), arm_signal(robot_ref)
     else:
         raise ValueError(f"no cross-check for {model_name} ({target.base_class})")
     declarations = cls.declarations() if robot is None else cls.declarations(robot)
@@ -201,13 +203,14 @@ def crosscheck_files(model_name: str, folder: Path) -> dict[str, Path]:
     }
 
 
-def write_crosscheck(model_name: str, folder: Path) -> dict[str, Path]:
-    """Write ``<model>_in.csv``, ``<model>_ref.csv`` and ``<model>_ref.opt`` into ``folder``.
+def write_crosscheck(model_name: str, folder: Path, target=None) -> dict[str, Path]:
+    """Write ``<model>_in.csv``, ``<model>_ref.csv`` and ``<model>_ref.opt`` into ``folder``
+    (for the build target ``target`` when given, else the default FMU ``model_name``).
 
     The reference is the core library's, stepped in this process (see the module docstring).
     Returns {"in", "ref", "opt"}: the paths written.
     """
-    core, inputs, outputs, signal = _case(model_name)
+    core, inputs, outputs, signal = _case(model_name, target)
     steps = int(round((STOP_TIME - START_TIME) / STEP_SIZE))
     u, y = reference_run(core, signal, len(outputs), steps, STEP_SIZE)
     files = crosscheck_files(model_name, folder)

@@ -3,7 +3,10 @@
 For every FMU a tiny script is generated (``class Arm_panda(ArmSlave): robot_name = "panda"``: a
 unique module and model name per FMU, so several load in one process) and pythonfmu packs it with
 the packages ``fmu_sources`` and ``plant``, the robot's URDF (``resources/robots/<robot>.urdf``, so
-the FMU does not need example-robot-data at run time), a generated ``documentation/index.html`` and
+the FMU does not need example-robot-data at run time) and its entry (``resources/robots/<robot>.json``:
+controlled frame, locked joints, q_home, controller defaults; so the FMU of a robot made from any
+URDF, :func:`plant.robots.robot_from_urdf`, runs where nothing registered it), a generated
+``documentation/index.html`` and
 the FMI cross-check files ``documentation/crosscheck/<model>_in.csv``, ``_ref.csv``, ``_ref.opt``
 (:mod:`co_sim.export.crosscheck`; also unpacked beside the FMUs in ``crosscheck/<model>/``).
 pythonfmu writes the modelDescription (completed by the skin: units, structure); its binary is then
@@ -37,7 +40,7 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -96,10 +99,12 @@ class FmuTarget:
     robot: str = ""
     #: Python packages the FMU imports beyond the standard library, checked at instantiation
     requires: tuple[str, ...] = ("numpy",)
+    #: the robot's entry (a catalogue one, or one made at run time), None for a robot-independent FMU
+    robot_entry: catalogue.Robot | None = field(default=None, compare=False)
 
     @classmethod
-    def of(cls, entry: catalogue.Fmu) -> FmuTarget:
-        return cls(entry.model_name, entry.slave_module, entry.slave_name, entry.robot, entry.requires)
+    def of(cls, entry: catalogue.Fmu, robot_entry: catalogue.Robot | None = None) -> FmuTarget:
+        return cls(entry.model_name, entry.slave_module, entry.slave_name, entry.robot, entry.requires, robot_entry)
 
     @property
     def script_name(self) -> str:
@@ -122,10 +127,83 @@ class FmuTarget:
         )
 
 
-def targets(robots: tuple[str, ...] | None = None) -> list[FmuTarget]:
-    """The catalogue's FMUs for ``robots`` (default: every robot of :mod:`fmu_sources.catalogue`):
-    CoupledDmp and Disturbance, and a controller and an arm per robot; ValueError on an unknown robot."""
-    return [FmuTarget.of(entry) for entry in catalogue.fmus(robots)]
+def targets(robots: tuple[str | catalogue.Robot, ...] | None = None) -> list[FmuTarget]:
+    """The FMUs for ``robots`` (catalogue names or entries made at run time; default: the catalogue's
+    :data:`~fmu_sources.catalogue.DEFAULT_ROBOTS`): CoupledDmp and Disturbance, and a controller and
+    an arm per robot; ValueError on an unknown robot name."""
+    given = catalogue.DEFAULT_ROBOTS if robots is None else tuple(robots)
+    entries = {r.name: r for r in given if isinstance(r, catalogue.Robot)}
+    return [
+        FmuTarget.of(fmu, (entries.get(fmu.robot) or catalogue.robot(fmu.robot)) if fmu.robot else None)
+        for fmu in catalogue.fmus(given)
+    ]
+
+
+def build_robots(
+    robots: list[str] | tuple[str, ...] | None, ee_frame: str | None = None, name: str | None = None
+) -> tuple[str | catalogue.Robot, ...] | None:
+    """What ``dmp-cosim build --robot ... [--ee-frame FRAME] [--name NAME]`` builds: each item a
+    catalogue name, or the path of a URDF file (a name ending in ``.urdf``; at most one), which with
+    the controlled frame ``ee_frame`` becomes a robot named ``name`` (default: the file's stem,
+    :func:`plant.robots.robot_from_urdf`). None: the default robots. ValueError naming what is wrong."""
+    from plant.robots import robot_from_urdf
+
+    urdfs = [item for item in robots or () if item.endswith(".urdf")]
+    if len(urdfs) > 1:
+        raise ValueError(f"one URDF file per build (--ee-frame names its frame), got {', '.join(urdfs)}")
+    if not urdfs and (ee_frame is not None or name is not None):
+        raise ValueError("--ee-frame and --name go with --robot path/to/robot.urdf, and no URDF file is given")
+    if urdfs and ee_frame is None:
+        raise ValueError(f"--robot {urdfs[0]} needs --ee-frame FRAME: the frame whose origin is the controlled point")
+    if not robots:
+        return None
+    return tuple(
+        robot_from_urdf(item, ee_frame, name) if item.endswith(".urdf") else catalogue.robot(item).name
+        for item in robots
+    )
+
+
+def robot_listing() -> str:
+    """What ``dmp-cosim build --list`` prints: every robot that can be built (name, joints,
+    controlled frame, source, start posture, goal, controller) and the FMUs."""
+    lines = ["robots (dmp-cosim build --robot NAME; * = built by a plain dmp-cosim build):"]
+    for entry in catalogue.ROBOTS.values():
+        spec = entry.spec
+        source = f"example-robot-data {spec.urdf}" if spec.from_example_robot_data else f"plant/urdf/{spec.urdf}"
+        mark = "*" if entry.name in catalogue.DEFAULT_ROBOTS else " "
+        lines += [f"{mark} {entry.name:11s} {source}", f"    {robot_statement(entry)}"]
+    lines.append("  any serial arm: --robot path/to/robot.urdf --ee-frame FRAME [--name NAME]")
+    families = ", ".join(f"{family.prefix}_<robot>" for family in catalogue.ROBOT_FAMILIES)
+    independent = ", ".join(entry.model_name for entry in catalogue.ROBOT_INDEPENDENT)
+    lines.append(f"FMUs: {independent}, and per robot {families}")
+    return "\n".join(lines)
+
+
+def robot_json(entry: catalogue.Robot) -> str:
+    """The text of ``resources/robots/<robot>.json``."""
+    return json.dumps(catalogue.robot_to_dict(entry), indent=2) + "\n"
+
+
+def robot_statement(entry: catalogue.Robot) -> str:
+    """One line stating a robot's start posture, goal and controller: what a build of it prints."""
+    from plant.posture import describe
+    from plant.robots import load_robot
+
+    model = load_robot(entry)
+    home = describe(model.model, model.end_effector_id, model.q_home)
+    from fmu_sources.controller import TASK_GAINS
+
+    c = entry.controller
+    gains = ", ".join(f"{k} = {c[k]:g}" for k in (*TASK_GAINS[str(c["law"])], "K_o", "D_o", "D_null") if k in c)
+
+    def vec(values) -> str:
+        return "(" + ", ".join(f"{x:.4g}" for x in values) + ")"
+
+    return (
+        f"robot {entry.name}: {model.nq} joints, frame {entry.spec.end_effector}; q_home = {vec(home.q)} "
+        f"(p = {vec(home.p)} m, sigma_min(J) = {home.sigma_min:.3f}, limit margin {home.limit_margin:.2f}); "
+        f"goal g = {vec(c['g'])} m; law {c['law']}, {gains}"
+    )
 
 
 def _bundled_files() -> list[Path]:
@@ -142,7 +220,9 @@ def _stamp(target: FmuTarget) -> str:
     digest.update(pythonfmu.__version__.encode())
     digest.update(target.script().encode())
     digest.update(json.dumps(builder_environment(), sort_keys=True).encode())  # an FMU is tied to its env
-    extra = [urdf_path(target.robot)] if target.robot else []
+    extra = [urdf_path(target.robot_entry)] if target.robot_entry else []
+    if target.robot_entry:
+        digest.update(robot_json(target.robot_entry).encode())
     here = Path(__file__).resolve()
     writers = [here.with_name("crosscheck.py"), here.with_name("fmu_docs.py")]  # what writes files into the FMU
     for path in _bundled_files() + export_sources() + writers + extra:
@@ -153,11 +233,15 @@ def _stamp(target: FmuTarget) -> str:
 
 def build_fmus(
     out_dir: str | Path = DEFAULT_OUT,
-    robots: tuple[str, ...] | None = None,
+    robots: tuple[str | catalogue.Robot, ...] | None = None,
     force: bool = False,
     progress=print,
 ) -> dict[str, Path]:
-    """Build the FMUs for ``robots`` (default: all) into ``out_dir``, skipping those whose stamp is current.
+    """Build the FMUs for ``robots`` (catalogue names or entries made at run time, default: the
+    catalogue's default robots) into ``out_dir``, skipping those whose stamp is current.
+
+    When it builds a robot's FMUs it states the robot's start posture, goal and controller
+    (:func:`robot_statement`) through ``progress``.
 
     Returns {model name: FMU path}. A failed build leaves the previous FMU in place (the new one
     is written to a temporary name and moved over it only when complete). Builds into one folder
@@ -176,11 +260,12 @@ def build_fmus(
         return _build_locked(out_dir, robots, force, progress)
 
 
-def _build_locked(out_dir: Path, robots: tuple[str, ...], force: bool, progress) -> dict[str, Path]:
+def _build_locked(out_dir: Path, robots, force: bool, progress) -> dict[str, Path]:
     """:func:`build_fmus` while holding the folder's lock."""
     stamps_path = out_dir / STAMP_FILE
     stamps = json.loads(stamps_path.read_text()) if stamps_path.is_file() else {}
     built: dict[str, Path] = {}
+    stated: set[str] = set()
     with tempfile.TemporaryDirectory(prefix="dmpcosim_layer_") as tmp:
         binary = None
         for target in targets(robots):
@@ -191,6 +276,9 @@ def _build_locked(out_dir: Path, robots: tuple[str, ...], force: bool, progress)
                 built[target.model_name] = fmu
                 continue
             progress(f"building    {fmu} ({'--force' if force else 'missing or out of date'})")
+            if target.robot_entry and target.robot not in stated:
+                stated.add(target.robot)
+                progress(robot_statement(target.robot_entry))
             binary = binary or compile_export_layer(Path(tmp) / "fmi2_export.so")
             _build_one(target, fmu, binary)
             _unpack_crosscheck(fmu, out_dir / CROSSCHECK / target.model_name)
@@ -208,17 +296,18 @@ def _build_one(target: FmuTarget, fmu: Path, binary: Path) -> None:
         script.parent.mkdir()
         script.write_text(target.script())
         project = [ROOT / package for package in PACKAGES]
-        if target.robot:
+        if target.robot_entry:
             robots_dir = tmp / "robots"
             robots_dir.mkdir()
-            shutil.copy2(urdf_path(target.robot), robots_dir / f"{target.robot}.urdf")
+            shutil.copy2(urdf_path(target.robot_entry), robots_dir / f"{target.robot}.urdf")
+            (robots_dir / f"{target.robot}.json").write_text(robot_json(target.robot_entry))
             project.append(robots_dir)
         environment = tmp / ENVIRONMENT_FILE
         environment.write_text(json.dumps(builder_environment(), indent=2))
         project.append(environment)
         docs = tmp / "documentation"
         write_documentation(target, script, docs, resources=tmp)
-        write_crosscheck(target.model_name, docs / CROSSCHECK)  # documentation/crosscheck/<model>_*
+        write_crosscheck(target.model_name, docs / CROSSCHECK, target)  # documentation/crosscheck/<model>_*
         partial = fmu.with_name(fmu.name + ".partial")
         package_fmu(script, target.model_name, project, partial, binary, documentation=docs)
         os.replace(partial, fmu)

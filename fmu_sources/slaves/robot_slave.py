@@ -1,14 +1,26 @@
-"""Robot-specific FMUs: the robot's URDF bundled in the FMU's resources (else the catalogue's)."""
+"""Robot-specific FMUs: the robot bundled in the FMU's resources (else the catalogue's).
+
+A built FMU carries ``resources/robots/<robot>.urdf`` and ``resources/robots/<robot>.json`` (the
+robot's entry, :func:`fmu_sources.catalogue.robot_to_dict`: controlled frame, locked joints,
+q_home, controller defaults), so an FMU of a robot made from any URDF runs in a process that
+never heard of it.
+"""
 
 from __future__ import annotations
 
+import json
+
+from fmu_sources.catalogue import robot_from_dict
 from fmu_sources.slaves.skin import CoreSlave, resource_path
 from plant.robots import RobotModel, load_robot
 
 
 def bundled_robot(name: str, resources: str | None) -> RobotModel:
-    """Robot ``name`` from ``resources/robots/<name>.urdf`` when present (inside an FMU)."""
-    return load_robot(name, urdf=resource_path(resources, "robots", f"{name}.urdf"))
+    """Robot ``name`` from ``resources/robots/<name>.json`` and ``.urdf`` when present (inside an
+    FMU), else from the catalogue."""
+    described = resource_path(resources, "robots", f"{name}.json")
+    entry = robot_from_dict(json.loads(described.read_text())) if described else name
+    return load_robot(entry, urdf=resource_path(resources, "robots", f"{name}.urdf"))
 
 
 class RobotCoreSlave(CoreSlave):
