@@ -75,8 +75,11 @@ def test_the_build_targets_are_the_catalogue_entries():
     ]
     assert [t.model_name for t in targets(("panda",))] == [e.model_name for e in catalogue.fmus(["panda"])]
     assert catalogue.fmus(["panda", "panda"]) == catalogue.fmus(["panda"])
-    robot_fmus = [e for e in catalogue.fmus() if e.robot]
-    assert len(robot_fmus) == len(catalogue.ROBOTS) * len(catalogue.ROBOT_FAMILIES)
+    robot_fmus = [e for e in catalogue.fmus() if e.robot]  # a plain build: the default robots
+    assert len(robot_fmus) == len(catalogue.DEFAULT_ROBOTS) * len(catalogue.ROBOT_FAMILIES)
+    every = [e for e in catalogue.all_fmus() if e.robot]  # every catalogue robot, buildable by name
+    assert len(every) == len(catalogue.ROBOTS) * len(catalogue.ROBOT_FAMILIES)
+    assert all(catalogue.fmu(e.model_name) == e for e in catalogue.all_fmus())
 
 
 @pytest.mark.parametrize("entry", catalogue.fmus(), ids=lambda e: e.model_name)
@@ -117,7 +120,7 @@ def test_the_catalogue_imports_neither_pythonfmu_nor_fmpy_nor_a_core():
 def test_a_new_robot_entry_reaches_the_build_the_in_process_runner_the_cli_and_the_scenarios(
     new_robot, tmp_path, capsys
 ):
-    names = {t.model_name: t for t in targets()}
+    names = {t.model_name: t for t in targets(catalogue.DEFAULT_ROBOTS + (NEW,))}
     for family in catalogue.ROBOT_FAMILIES:
         assert names[f"{family.prefix}_{NEW}"].robot == NEW
     assert catalogue.fmu(f"Arm_{NEW}").core_class() is catalogue.fmu("Arm_cartesian3").core_class()
@@ -143,13 +146,13 @@ def test_a_new_robot_entry_reaches_the_build_the_in_process_runner_the_cli_and_t
 @pytest.mark.parametrize(
     ("call", "named"),
     [
-        (lambda: catalogue.fmu("Arm_ur5"), "unknown FMU model 'Arm_ur5'"),
-        (lambda: core_of("Arm_ur5", {}), "unknown FMU model 'Arm_ur5'"),
-        (lambda: catalogue.robot("ur5"), "unknown robot 'ur5'"),
-        (lambda: catalogue.fmus(["cartesian3", "ur5"]), "unknown robot 'ur5'"),
-        (lambda: targets(("ur5",)), "unknown robot 'ur5'"),
-        (lambda: load_robot("ur5"), "unknown robot 'ur5'"),
-        (lambda: controller_defaults("ur5"), "unknown robot 'ur5'"),
+        (lambda: catalogue.fmu("Arm_ur99"), "unknown FMU model 'Arm_ur99'"),
+        (lambda: core_of("Arm_ur99", {}), "unknown FMU model 'Arm_ur99'"),
+        (lambda: catalogue.robot("ur99"), "unknown robot 'ur99'"),
+        (lambda: catalogue.fmus(["cartesian3", "ur99"]), "unknown robot 'ur99'"),
+        (lambda: targets(("ur99",)), "unknown robot 'ur99'"),
+        (lambda: load_robot("ur99"), "unknown robot 'ur99'"),
+        (lambda: controller_defaults("ur99"), "unknown robot 'ur99'"),
     ],
 )
 def test_an_unknown_model_or_robot_is_an_error_naming_it_and_the_known_ones(call, named):
@@ -162,11 +165,11 @@ def test_an_unknown_model_or_robot_is_an_error_naming_it_and_the_known_ones(call
 def test_a_system_file_naming_an_unknown_fmu_model_fails_through_the_cli_naming_file_component_and_model(
     tmp_path, capsys
 ):
-    path = tmp_path / "ur5.toml"
-    path.write_text('extends = "system-cartesian3"\n[components.Arm]\nfmu = "Arm_ur5"\n')
-    with pytest.raises(ValueError, match="components.Arm.fmu: unknown FMU model 'Arm_ur5'"):
+    path = tmp_path / "ur99.toml"
+    path.write_text('extends = "system-cartesian3"\n[components.Arm]\nfmu = "Arm_ur99"\n')
+    with pytest.raises(ValueError, match="components.Arm.fmu: unknown FMU model 'Arm_ur99'"):
         load_scenario(str(path))
     assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
     err = capsys.readouterr().err
-    assert str(path) in err and "'Arm_ur5'" in err and "Arm_cartesian3" in err
+    assert str(path) in err and "'Arm_ur99'" in err and "Arm_cartesian3" in err
     assert not (tmp_path / "out").exists()

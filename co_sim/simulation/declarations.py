@@ -20,7 +20,7 @@ from fmu_sources.declarations import Variable
 @cache
 def _core_declarations(fmu: str) -> tuple[Variable, ...] | None:
     """The declarations of a catalogue FMU by model name (its core's), None for another name."""
-    if fmu not in {entry.model_name for entry in catalogue.fmus()}:
+    if fmu not in {entry.model_name for entry in catalogue.all_fmus()}:
         return None
     entry = catalogue.fmu(fmu)
     core = entry.core_class()

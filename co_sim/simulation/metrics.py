@@ -102,7 +102,7 @@ def controller_parameters(system: System) -> dict[str, object]:
 
     controller = system.component("Controller")
     model = Path(controller.fmu).stem if controller.fmu.endswith(".fmu") else controller.fmu
-    if model not in {entry.model_name for entry in catalogue.fmus()}:
+    if model not in {entry.model_name for entry in catalogue.all_fmus()}:
         return dict(controller.parameters)
     return {**controller_defaults(catalogue.fmu(model).robot), **controller.parameters}
 
