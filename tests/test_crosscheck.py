@@ -101,7 +101,7 @@ def test_writing_is_deterministic(tmp_path):
 
 def test_unknown_model_is_refused(tmp_path):
     with pytest.raises(ValueError, match="Arm_panda"):
-        write_crosscheck("Arm_ur5", tmp_path)
+        write_crosscheck("Arm_ur99", tmp_path)
 
 
 def test_comparison_fails_beyond_rel_tol():

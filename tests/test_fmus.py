@@ -445,9 +445,9 @@ def test_demo_file_is_learned(fmus, tmp_path):
 def test_unknown_robot_is_refused_by_the_build(tmp_path, capsys):
     from co_sim.cli import main
 
-    assert main(["build", "--out", str(tmp_path), "--robot", "ur5"]) == 2
+    assert main(["build", "--out", str(tmp_path), "--robot", "ur99"]) == 2
     err = capsys.readouterr().err
-    assert "unknown robot 'ur5'" in err and "cartesian3" in err
+    assert "unknown robot 'ur99'" in err and "cartesian3" in err
     assert not list(tmp_path.glob("*.fmu"))
 
 

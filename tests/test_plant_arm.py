@@ -450,5 +450,5 @@ def test_bad_state_and_robot():
         arm.set_state([0.0] * 5)
     with pytest.raises(ValueError, match="arm state must be finite"):
         arm.set_state([0.0] * 5 + [math.nan])
-    with pytest.raises(ValueError, match="unknown robot 'ur5'"):
-        ArmModel("ur5", {})
+    with pytest.raises(ValueError, match="unknown robot 'ur99'"):
+        ArmModel("ur99", {})

@@ -125,7 +125,7 @@ def _names(declarations, causality: str) -> list[str]:
 
 
 def _case(model_name: str, target=None):
-    """The core of FMU ``model_name`` (a default FMU, or the build target ``target``) with default
+    """The core of FMU ``model_name`` (of a catalogue robot, or the build target ``target``) with default
     parameters, its input and output names, its signal."""
     from co_sim.export.fmu_build import targets
     from fmu_sources.controller import ControllerCore
@@ -134,7 +134,9 @@ def _case(model_name: str, target=None):
     from plant.arm import ArmModel
     from plant.robots import load_robot
 
-    by_name = {target.model_name: target for target in targets()}
+    from fmu_sources import catalogue
+
+    by_name = {target.model_name: target for target in targets(catalogue.robot_names())}
     if target is None and model_name not in by_name:
         raise ValueError(f"no FMU {model_name!r}; known: {', '.join(by_name)}")
     target = target or by_name[model_name]
@@ -205,7 +207,7 @@ def crosscheck_files(model_name: str, folder: Path) -> dict[str, Path]:
 
 def write_crosscheck(model_name: str, folder: Path, target=None) -> dict[str, Path]:
     """Write ``<model>_in.csv``, ``<model>_ref.csv`` and ``<model>_ref.opt`` into ``folder``
-    (for the build target ``target`` when given, else the default FMU ``model_name``).
+    (for the build target ``target`` when given, else the catalogue FMU ``model_name``).
 
     The reference is the core library's, stepped in this process (see the module docstring).
     Returns {"in", "ref", "opt"}: the paths written.
