@@ -128,13 +128,12 @@ def _case(model_name: str, target=None):
     """The core of FMU ``model_name`` (of a catalogue robot, or the build target ``target``) with default
     parameters, its input and output names, its signal."""
     from co_sim.export.fmu_build import targets
+    from fmu_sources import catalogue
     from fmu_sources.controller import ControllerCore
     from fmu_sources.disturbance import DisturbanceSource
     from fmu_sources.reference import ReferenceGenerator
     from plant.arm import ArmModel
     from plant.robots import load_robot
-
-    from fmu_sources import catalogue
 
     by_name = {target.model_name: target for target in targets(catalogue.robot_names())}
     if target is None and model_name not in by_name:
