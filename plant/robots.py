@@ -244,8 +244,8 @@ def robot_from_urdf(path: str | Path, end_effector: str, name: str | None = None
     description = (
         f"{name}: {model.nq} joints of {path.name}, controlled frame {end_effector}"
         + (f", locked {', '.join(locked)}" if locked else "")
-        + f"; start posture chosen by plant.posture (sigma_min(J) = {home.sigma_min:.3f},"
-        f" limit margin {home.limit_margin:.2f} of the range, tool down)"
+        + f"; start posture (sigma_min(J) = {home.sigma_min:.3f}, limit margin {home.limit_margin:.2f} of the"
+        " range, tool down), goal and wrist gains chosen by plant.posture"
     )
     spec = RobotSpec(name, description, str(path), end_effector, locked, q_home)
     return Robot(spec, catalogue.arm_controller_defaults(goal, (wrist["K_o"], wrist["D_o"], wrist["D_null"])))

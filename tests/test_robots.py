@@ -197,6 +197,8 @@ def test_build_a_urdf_robot_whose_fmus_run_in_a_plain_fmpy_process_that_never_re
     with zipfile.ZipFile(out / "Arm_myarm.fmu") as z:
         doc = json.loads(z.read("resources/robots/myarm.json"))
         assert z.read("resources/robots/myarm.urdf").decode() == (tmp_path / "my_arm.urdf").read_text()
+        page = z.read("documentation/index.html").decode()
+        assert "<h2>Robot</h2>" in page and "robot myarm: 6 joints, frame tool0; q_home = (" in page
     entry = catalogue.robot_from_dict(doc)
     assert entry.spec.end_effector == "tool0" and entry.spec.locked_joints == ("finger_joint",)
     assert "myarm" not in catalogue.ROBOTS

@@ -306,7 +306,9 @@ def _build_one(target: FmuTarget, fmu: Path, binary: Path) -> None:
         environment.write_text(json.dumps(builder_environment(), indent=2))
         project.append(environment)
         docs = tmp / "documentation"
-        write_documentation(target, script, docs, resources=tmp)
+        entry = target.robot_entry
+        robot = f"{robot_statement(entry)}. {entry.spec.description}." if entry else ""
+        write_documentation(target, script, docs, resources=tmp, robot=robot)
         write_crosscheck(target.model_name, docs / CROSSCHECK, target)  # documentation/crosscheck/<model>_*
         partial = fmu.with_name(fmu.name + ".partial")
         package_fmu(script, target.model_name, project, partial, binary, documentation=docs)

@@ -116,8 +116,8 @@ def _slave(cls: type, resources: Path | None):
     return cls(instance_name="documentation", resources=str(resources) if resources else None)
 
 
-def html_page(cls: type, model_name: str, resources: Path | None = None) -> str:
-    """``documentation/index.html`` of the FMU of slave class ``cls``."""
+def html_page(cls: type, model_name: str, resources: Path | None = None, robot: str = "") -> str:
+    """``documentation/index.html`` of the FMU of slave class ``cls``; ``robot``: a paragraph on its robot."""
     title, body = _title_body(cls, model_name)
     columns, rows = variable_rows(_slave(cls, resources).declarations(), elements=True)
     head = "".join(f"<th>{c}</th>" for c in columns)
@@ -130,7 +130,7 @@ table{{border-collapse:collapse}} pre{{background:#f6f6f6;padding:1em}}</style><
 <h1>{html.escape(model_name)}</h1>
 <p>{html.escape(title)}</p>
 <pre>{html.escape(body)}</pre>
-<h2>Co-simulation convention</h2>
+{f"<h2>Robot</h2>{chr(10)}<p>{html.escape(robot)}</p>{chr(10)}" if robot else ""}<h2>Co-simulation convention</h2>
 <p>{html.escape(convention(cls))}</p>
 <h2>Variables</h2>
 <table><tr>{head}</tr>
@@ -209,9 +209,9 @@ def write_markdown_pages(out_dir: str | Path, targets) -> list[Path]:
     return written
 
 
-def write_documentation(target, script: Path, folder: Path, resources: Path) -> Path:
-    """Write ``folder/index.html`` for FMU ``target`` built from ``script``."""
-    page = html_page(load_slave_class(script, target.model_name), target.model_name, resources)
+def write_documentation(target, script: Path, folder: Path, resources: Path, robot: str = "") -> Path:
+    """Write ``folder/index.html`` for FMU ``target`` built from ``script`` (``robot``: a paragraph on its robot)."""
+    page = html_page(load_slave_class(script, target.model_name), target.model_name, resources, robot)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "index.html").write_text(page)
     return folder / "index.html"
