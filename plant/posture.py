@@ -1,4 +1,4 @@
-"""A start posture and a goal for an arm that has none set by hand: deterministic, well-conditioned.
+"""A start posture, a goal and wrist gains for an arm that has none set by hand: deterministic.
 
 Start posture (:func:`choose_home`): among candidate postures q (the middle of the joint ranges and
 :data:`CANDIDATES` points drawn uniformly, with a fixed seed, inside the ranges shrunk by 10 % at
@@ -11,14 +11,19 @@ with the largest
     score(q) = sigma_min(J(q)) * min(1, m(q) / 0.2),
 
 with J the 6 x n Jacobian of the controlled frame (LOCAL_WORLD_ALIGNED; its 3 x n position rows
-when n < 6), sigma_min its smallest singular value (Yoshikawa's distance to a singularity:
-Yoshikawa, *Manipulability of robotic mechanisms*, IJRR 4(2), 1985) and m(q) the smallest distance
-of a joint to its limits as a fraction of its range.
+when n < 6), sigma_min its smallest singular value (the distance to the nearest singularity:
+Klein & Blaho, *Dexterity measures for the design and control of kinematically redundant
+manipulators*, IJRR 6(2), 1987) and m(q) the smallest distance of a joint to its limits as a
+fraction of its range.
 
 Goal (:func:`choose_goal`): g = p_home + L d for the first direction d of :data:`GOAL_DIRECTIONS`
 (the paper's Sec. V displacement (0.35, -0.13, 0.23) m first) with L = 0.25 r, whose straight line
 from p_home is tracked by inverse kinematics (orientation held, damped least squares) with every
 joint inside its limits and sigma_min(J) >= half its value at home along the whole line.
+
+Wrist gains (:func:`wrist_gains`): the Panda's K_o, D_o, D_null of the Jacobian-transpose law,
+scaled down until the sampled loop's fastest damping mode is as far inside the explicit-Euler bound
+at h = 2 ms as the Panda's own (:func:`damping_rate`): a light wrist needs it.
 """
 
 from __future__ import annotations
