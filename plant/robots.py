@@ -227,7 +227,9 @@ def robot_from_urdf(path: str | Path, end_effector: str, name: str | None = None
     name = path.stem if name is None else name
     if not NAME.fullmatch(name) or name in catalogue.ROBOTS:
         taken = " (a catalogue robot has it)" if name in catalogue.ROBOTS else ""
-        raise ValueError(f"robot name {name!r} is not allowed{taken}: a letter, then letters, digits or _")
+        raise ValueError(
+            f"robot name {name!r} is not allowed{taken}: a letter, then letters, digits or _ (give another name)"
+        )
     model, parents = read_urdf(path)
     where = f"URDF {path}"
     locked = check_serial(model, end_effector, parents, where)

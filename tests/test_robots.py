@@ -15,6 +15,7 @@ import pytest
 
 from co_sim.cli import main
 from co_sim.export.fmu_build import build_fmus, robot_listing
+from co_sim.simulation.fmu_instance import ExtractedFmu
 from co_sim.simulation.inprocess import simulate_in_process
 from co_sim.simulation.run import robots_of, run_scenario
 from co_sim.simulation.scenarios import load_scenario
@@ -23,7 +24,7 @@ from fmu_sources import catalogue
 from fmu_sources.controller import controller_defaults
 from plant import posture
 from plant.robots import check_serial, load_robot, read_urdf, robot_from_urdf, urdf_path
-from tests.fmu_fixtures import FMU_DIR
+from tests.fmu_fixtures import FMU_DIR, run_fmu
 
 ARMS = tuple(name for name in catalogue.robot_names() if name != "cartesian3")
 #: the arms the catalogue takes from example-robot-data with an automatically chosen posture
@@ -140,6 +141,24 @@ def test_a_scenario_names_its_robot_and_a_wrong_one_is_an_error(tmp_path):
     unknown.write_text('extends = "system-ur5"\nrobot = "ur99"\n')
     with pytest.raises(ValueError, match=r"robot = 'ur99' is not a catalogue robot"):
         load_scenario(str(unknown))
+
+
+# -- every arm built -------------------------------------------------------------------------------------
+
+
+def test_build_robot_name_builds_the_controller_and_the_arm_of_every_arm_that_start_at_q_home():
+    built = build_fmus(FMU_DIR, robots=ARMS, progress=lambda message: None)
+    for name in ARMS:
+        robot = load_robot(name)
+        n = robot.nq
+        arm = ExtractedFmu(built[f"Arm_{name}"])
+        assert arm.input_names()[:n] == [f"tau[{i}]" for i in range(1, n + 1)]
+        gravity = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), robot.q_home)
+        out = run_fmu(arm, {}, (f"tau[1..{n}]",), (f"q[1..{n}]", "p[1..3]"), lambda t, g=gravity: g, 5, name=name)
+        assert out[0, :n] == pytest.approx(robot.q_home, abs=1e-12)
+        assert out[-1, n:] == pytest.approx(robot.end_effector_position(robot.q_home), abs=1e-6)  # held by g(q)
+        controller = ExtractedFmu(built[f"CoupledDmpController_{name}"])
+        assert controller.output_names()[:n] == [f"tau[{i}]" for i in range(1, n + 1)]
 
 
 # -- the UR5 pair through the master -------------------------------------------------------------------
