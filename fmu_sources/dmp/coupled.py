@@ -28,6 +28,20 @@ The drive is kept as its constant part k g plus the forcing part f(x) = u(x)(a +
 stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step.
 G has a fifth row that copies f1 (exactly: 1 f1 + 0 elsewhere), so the product also hands the
 drive at the step's end to the next step's f0.
+
+Goal filter (``alpha_g`` given; Ijspeert et al. 2013, Sec. 3.2): the goal of both DMPs is then a
+state g_f that follows a target g_in (``goal_target``, the goal input) by
+
+    tau_a dg_f/dt = alpha_g (g_in - g_f)                                                (G)
+
+in the same scaled time as (3), (8), (9), so a stopped phase holds the goal too. g_f enters
+only the accelerations (through the drive c = k g_f + u (a(g_f) + b(g_f) phi), a and b of
+``fmu_sources.dmp.formulation.goal_coefficients``, the weights unchanged): y, y_dot stay
+continuous when g_in jumps, and y_ddot too because g_f is continuous. (G) does not depend on
+(y_d, y, z_d, z), so RK4 of the extended system has g_f's stage values g_1..g_4 in closed form;
+the drive at the four stages (c_1, c_2 and c_3 both at the mid phase, c_4) enters through
+``_rk4_split_polynomials``, exactly RK4 of (3), (8), (9), (G). The Euler path steps (G) with
+the rest. Without ``alpha_g`` the goal is the model's, fixed (today's code path, unchanged).
 """
 
 from __future__ import annotations
@@ -37,14 +51,14 @@ import math
 import numpy as np
 
 from fmu_sources import checks
-from fmu_sources.dmp.formulation import drive_coefficients
+from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
 from fmu_sources.dmp.kernels import KernelEvaluator
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import adaptive_tau, check_phase_stop
 
 #: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
-#: of the drive c(x) = k g + f(x).
-STATE_SIZE = 16
+#: of the drive c(x) = k g + f(x), goal g_f (3; the fixed goal without a goal filter).
+STATE_SIZE = 19
 
 #: Integrators of :meth:`CoupledDmp.step`: classic RK4 (default) or one explicit Euler step.
 INTEGRATORS = ("rk4", "euler")
@@ -91,6 +105,44 @@ def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
     return h
 
 
+def _rk4_split_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
+    """H_n (n = 0..4), each 4 x 9, with RK4 over one step X1 = (sum delta^n H_n) S for
+    S = (X, c_1, c_2, c_3, c_4, p): the drive at each of the four RK4 stages on its own column.
+
+    RK4 of dX/dt = (A0 X + Bc c_j + Bp k_c p) / tau_a at stage j gives, with N = delta A0,
+        X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X + delta/6 [(I + N + N^2/2 + N^3/4) Bc c_1
+             + (2I + N + N^2/2) Bc c_2 + (2I + N) Bc c_3 + Bc c_4 + (6I + 3N + N^2 + N^3/4) Bp k_c p]
+    (c_2 = c_3 gives the c_mid column of ``_rk4_stage_polynomials``).
+    """
+    a0 = np.array(
+        [
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [-k, 0.0, -d, 0.0],
+            [0.0, -(k - k_c), 0.0, -d],
+        ]
+    )
+    bc = np.array([0.0, 0.0, 1.0, 1.0])
+    bp = np.array([0.0, 0.0, 0.0, -k_c])
+    powers = [np.linalg.matrix_power(a0, n) for n in range(5)]
+    columns = (
+        (4, (1.0, 1.0, 0.5, 0.25), bc),
+        (5, (2.0, 1.0, 0.5), bc),
+        (6, (2.0, 1.0), bc),
+        (7, (1.0,), bc),
+        (8, (6.0, 3.0, 1.0, 0.25), bp),
+    )
+    h = np.zeros((5, 4, 9))
+    for n in range(5):
+        h[n, :, :4] = powers[n] / math.factorial(n)
+        if n >= 1:
+            j = n - 1
+            for col, coef, vec in columns:
+                if j < len(coef):
+                    h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
+    return h
+
+
 class CoupledDmp:
     """Online desired + virtual DMP pair, stepped once per control cycle from a measured p.
 
@@ -98,6 +150,8 @@ class CoupledDmp:
     ``e`` (p - y), ``error_norm``, ``tau_a``, ``y_dot``, ``y_ddot`` (the reference for the
     robot). States: ``y_d``, ``y``, ``z_d``, ``z`` (views into the step stack), ``phase``.
     ``integrator``: "rk4" (default) or "euler" (see the module docstring).
+    ``alpha_g``: None (default) keeps the model's goal fixed; a number > 0 makes the goal g_f a
+    state following ``goal_target`` by the goal filter (G) of the module docstring.
     """
 
     def __init__(
@@ -108,8 +162,17 @@ class CoupledDmp:
         coupling: bool = True,
         phase_stop: bool = True,
         integrator: str = "rk4",
+        alpha_g: float | None = None,
     ) -> None:
         self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
+        self.alpha_g = None if alpha_g is None else checks.positive("alpha_g", alpha_g)
+        self.g_f = np.zeros(3)  # the goal state of (G) (the model's goal when fixed)
+        self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
+        self._goal_stack = np.zeros((9, 3))  # S = (X, c_1..c_4, p) of _rk4_split_polynomials
+        self._goal_x = self._goal_stack[_X]
+        self._goal_c = self._goal_stack[4:8].reshape(-1)
+        self._goal_p = self._goal_stack[8]
+        self._uphi = np.zeros(6)  # u phi(x) at the mid and end phases (goal filter)
         self.integrator = checks.one_of("integrator", integrator, INTEGRATORS)
         self.coupling = bool(coupling)
         self.phase_stop = bool(phase_stop)
@@ -148,6 +211,13 @@ class CoupledDmp:
         carry = np.zeros((5, 1, 9))
         carry[0, 0, _F1] = 1.0  # a fifth row of G(delta): f(x1) becomes the next step's f(x0)
         self._h_flat = np.concatenate([h, carry], axis=1).reshape(5, 45)
+        if self.alpha_g is not None:
+            self._h_goal_flat = _rk4_split_polynomials(model.k, model.d, self.k_c).reshape(5, 36)
+            self._g_goal_flat = np.zeros(36)
+            self._g_goal = self._g_goal_flat.reshape(4, 9)
+            self._goal_delta = None
+        self.g_f[:] = model.goal
+        self.goal_target[:] = model.goal
         self._set_goal_terms()
         self.reset()
 
@@ -161,10 +231,20 @@ class CoupledDmp:
         self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2)
         self._single = KernelEvaluator(m.kernels(), drive_weights, 1)
         self._cached_delta = None
+        if self.alpha_g is not None:  # u phi with the learned weights; a(g_f), b(g_f) per step
+            self._raw = KernelEvaluator(m.kernels(), m.weights, 2)
+            self._raw_single = KernelEvaluator(m.kernels(), m.weights, 1)
+            self._goal_coef = goal_coefficients(m.formulation, m.k)
+            self._kg = (m.k * self.g_f).tolist()
 
     def set_goal(self, goal) -> None:
-        """Move the goal online (spatial scaling); the states keep their values."""
+        """Move the goal online at once (spatial scaling); the states keep their values.
+
+        With the goal filter, g_f and the target jump to ``goal`` together."""
         self.model = self.model.with_goal(goal)
+        if self.alpha_g is not None:
+            self.g_f[:] = self.model.goal
+            self.goal_target[:] = self.model.goal
         self._set_goal_terms()
         self._refresh_drive()
 
@@ -173,6 +253,9 @@ class CoupledDmp:
         if start is not None:
             self.model = self.model.with_start(start)
             self._set_goal_terms()
+        if self.alpha_g is not None:
+            self.g_f[:] = self.model.goal
+            self._kg = (self.model.k * self.g_f).tolist()
         self._x_rows[:] = 0.0
         self.y_d[:] = self.model.start
         self.y[:] = self.model.start
@@ -182,21 +265,46 @@ class CoupledDmp:
 
     def _refresh_drive(self) -> None:
         x = self._x
-        self._single.evaluate_into((x,), (self._gating(x),), self._f_now)
+        if self.alpha_g is None:
+            self._single.evaluate_into((x,), (self._gating(x),), self._f_now)
+            return
+        u = self._gating(x)
+        uphi = self._raw_single.evaluate_into((x,), (u,), self._uphi[:3]).tolist()
+        self._f_now[:] = self._goal_forcing(u, self.g_f.tolist(), uphi)
+
+    def _goal_forcing(self, u: float, g: list[float], uphi: list[float]) -> list[float]:
+        """f = u a(g) + b(g) u phi = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi, per axis."""
+        a_g, b_0, b_g = self._goal_coef
+        s0, s1, s2 = (g[i] - y0 for i, y0 in enumerate(self.model.start.tolist()))
+        return [
+            u * a_g * s0 + (b_0 + b_g * s0) * uphi[0],
+            u * a_g * s1 + (b_0 + b_g * s1) * uphi[1],
+            u * a_g * s2 + (b_0 + b_g * s2) * uphi[2],
+        ]
+
+    @property
+    def goal(self) -> np.ndarray:
+        """The goal the DMPs move to now: g_f of (G) with the goal filter, else the model's (a copy)."""
+        return self.g_f.copy() if self.alpha_g is not None else self.model.goal.copy()
 
     @property
     def state(self) -> np.ndarray:
-        """y_d, y, z_d, z, phase x, forcing part f(x) of the drive (``STATE_SIZE`` numbers, a copy)."""
-        return np.concatenate([self._x_rows.reshape(-1), [self._x], self._f_now])
+        """y_d, y, z_d, z, phase x, forcing part f(x) of the drive, goal (``STATE_SIZE`` numbers, a copy)."""
+        goal = self.g_f if self.alpha_g is not None else self.model.goal
+        return np.concatenate([self._x_rows.reshape(-1), [self._x], self._f_now, goal])
 
     def set_state(self, state: np.ndarray) -> None:
-        """Restore a state saved from :attr:`state` (bit-exact rollback)."""
+        """Restore a state saved from :attr:`state` (bit-exact rollback); its goal is g_f with the
+        goal filter and ignored without (the model's goal is fixed)."""
         state = np.asarray(state, dtype=float)
         if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
             raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
         self._x_rows[:] = state[:12].reshape(4, 3)
         self._x = float(state[12])
         self._f_now[:] = state[13:16]
+        if self.alpha_g is not None:
+            self.g_f[:] = state[16:19]
+            self._kg = (self.model.k * self.g_f).tolist()
         self._p_evaluated = None
 
     @property
@@ -268,6 +376,9 @@ class CoupledDmp:
         if self.integrator == "euler":
             self._euler_step(p_list, delta)
             return
+        if self.alpha_g is not None:
+            self._goal_rk4_step(p_list, delta)
+            return
         x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
         self._evaluator.evaluate_into((x_mid, x_end), (u_mid, u_end), self._f_next)
         self._p_row[:] = p_list
@@ -313,5 +424,60 @@ class CoupledDmp:
             z2 + delta * (c2 - (k_y * y2 + d * z2 + k_c * p2)),
         )
         x_end, u_end = self.canonical.euler_step(self._x, delta)
-        self._single.evaluate_into((x_end,), (u_end,), self._f_now)
         self._x = x_end
+        if self.alpha_g is None:
+            self._single.evaluate_into((x_end,), (u_end,), self._f_now)
+            return
+        a = delta * self.alpha_g  # (G) by Euler: g_f += delta alpha_g (g_in - g_f)
+        g = [gi + a * (ti - gi) for gi, ti in zip(self.g_f.tolist(), self.goal_target.tolist())]
+        self.g_f[:] = g
+        self._kg = [self.model.k * gi for gi in g]
+        uphi = self._raw_single.evaluate_into((x_end,), (u_end,), self._uphi[:3]).tolist()
+        self._f_now[:] = self._goal_forcing(u_end, g, uphi)
+
+    def _goal_rk4_step(self, p_list: list[float], delta: float) -> None:
+        """RK4 of (3), (8), (9) and the goal filter (G) over ``delta = dt / tau_a``.
+
+        (G)'s RK4 stages, with a = alpha_g delta: g_1 = g_f, g_2 = g_1 + a/2 (g_in - g_1),
+        g_3 = g_1 + a/2 (g_in - g_2), g_4 = g_1 + a (g_in - g_3), and
+        g_f += a/6 [(g_in - g_1) + 2 (g_in - g_2) + 2 (g_in - g_3) + (g_in - g_4)];
+        the drive c_j = k g_j + f(x_j, g_j) at the stage phases x_0, x_mid, x_mid, x_end.
+        """
+        x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
+        uphi = self._raw.evaluate_into((x_mid, x_end), (u_mid, u_end), self._uphi).tolist()
+        a = delta * self.alpha_g
+        k = self.model.k
+        g1 = self.g_f.tolist()
+        target = self.goal_target.tolist()
+        g2 = [gi + 0.5 * a * (ti - gi) for gi, ti in zip(g1, target)]
+        g3 = [gi + 0.5 * a * (ti - hi) for gi, ti, hi in zip(g1, target, g2)]
+        g4 = [gi + a * (ti - hi) for gi, ti, hi in zip(g1, target, g3)]
+        g_new = [
+            gi + a / 6.0 * ((ti - gi) + 2.0 * (ti - hi) + 2.0 * (ti - ji) + (ti - li))
+            for gi, ti, hi, ji, li in zip(g1, target, g2, g3, g4)
+        ]
+        f_mid2 = self._goal_forcing(u_mid, g2, uphi[0:3])
+        f_mid3 = self._goal_forcing(u_mid, g3, uphi[0:3])
+        f_end4 = self._goal_forcing(u_end, g4, uphi[3:6])
+        f_now = self._f_now.tolist()
+        self._goal_c[:] = (
+            *(k * gi + fi for gi, fi in zip(g1, f_now)),
+            *(k * gi + fi for gi, fi in zip(g2, f_mid2)),
+            *(k * gi + fi for gi, fi in zip(g3, f_mid3)),
+            *(k * gi + fi for gi, fi in zip(g4, f_end4)),
+        )
+        self._goal_x[:] = self._x_rows
+        self._goal_p[:] = p_list
+        if delta != self._goal_delta:
+            pw = self._powers
+            pw[1] = delta
+            pw[2] = delta * delta
+            pw[3] = pw[2] * delta
+            pw[4] = pw[3] * delta
+            pw.dot(self._h_goal_flat, out=self._g_goal_flat)
+            self._goal_delta = delta
+        self._g_goal.dot(self._goal_stack, out=self._x_rows)
+        self._x = x_end
+        self.g_f[:] = g_new
+        self._kg = [k * gi for gi in g_new]
+        self._f_now[:] = self._goal_forcing(u_end, g_new, uphi[3:6])
