@@ -30,8 +30,10 @@ from fmu_sources.reference import (
     REFERENCE_DEFAULTS,
     REFERENCE_STATE_SIZE,
     ReferenceGenerator,
+    goal_declaration,
     reference_outputs,
     reference_parameters,
+    split_goal,
 )
 from plant.robots import RobotModel, add_payload, load_robot
 
@@ -77,14 +79,14 @@ class ControllerCore:
 
     def __init__(self, robot: RobotModel | str, params: Mapping[str, object] | None = None) -> None:
         robot = _robot(robot)
-        params = dict(params or {})
+        params, goal = split_goal(params or {}, controller_defaults(robot))  # g: the goal input's initial value
         v = checks.checked_parameters(self.declarations(robot), params)
         law = v["law"]
         K_d, D_d, Lambda_d = v["K_d"], v["D_d"], v["Lambda_d"]
         K_p, D_p = v["K_p"], v["D_p"]
         K_o, D_o, D_null = v["K_o"], v["D_o"], v["D_null"]
         payload = v["nominal_payload_mass"]
-        reference = ReferenceGenerator({name: v[name] for name in REFERENCE_DEFAULTS})
+        reference = ReferenceGenerator({**{name: v[name] for name in REFERENCE_DEFAULTS if name != "g"}, "g": goal})
         nominal = nominal_model(robot, payload)
         if law == "inverse_dynamics":
             self.law = InverseDynamicsImpedance(nominal, K_d, D_d, Lambda_d, K_o, D_o, D_null)
@@ -96,12 +98,13 @@ class ControllerCore:
         self.n = nominal.nq
         self.law_name = law
         self._q_seen: list[float] | None = None  # q of the last outputs() call (exact floats)
-        self._u: np.ndarray | None = None  # the input array of the last call and its q, qd views
+        self._u: np.ndarray | None = None  # the input array of the last call and its q, qd, g views
         self._q = self._qd = np.zeros(0)
+        self._goal: np.ndarray | None = None
 
     @staticmethod
     def declarations(robot: RobotModel | str) -> list[Variable]:
-        """Parameters (reference, then law), inputs q, qd, outputs tau, p, v, y, y_d, e, s, tau_a."""
+        """Parameters (reference, then law), inputs q, qd, g, outputs tau, p, v, y, y_d, e, s, tau_a."""
         model = _robot(robot)
         d = controller_defaults(model)
         n = model.nq
@@ -190,6 +193,7 @@ class ControllerCore:
                 units=model.position_units,
             ),
             vector("qd", "input", n, "joint velocities", model.velocity_units[0], 0.0, units=model.velocity_units),
+            goal_declaration(d),
             vector(
                 "tau",
                 "output",
@@ -210,7 +214,8 @@ class ControllerCore:
 
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a] for u = [q (n), qd (n)] at time t."""
+        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a] for u = [q (n), qd (n), g (3)] at time t
+        (u = [q, qd] leaves the goal at the value the core was built with)."""
         n = self.n
         law, ref, dmp = self.law, self.reference, self.dmp
         if u is not self._u:  # a host passes the same array every step: slice it once
@@ -219,7 +224,7 @@ class ControllerCore:
         law.update(q, self._qd)
         kin = law.kin
         self._q_seen = q.tolist()
-        ref.evaluate(kin.p)
+        ref.evaluate(kin.p, self._goal)
         if not ref.latched:
             law.hold_orientation(kin.R)
         tau = law.torque(dmp.y, dmp.y_dot, dmp.y_ddot)
@@ -246,12 +251,13 @@ class ControllerCore:
             p, R = kin.pose(q)
         if not ref.latched:
             self.law.hold_orientation(R)
-        ref.advance(p, h)
+        ref.advance(p, h, self._goal)
 
     def _bind(self, u: np.ndarray) -> None:
         self._u = u
         self._q = u[: self.n]
         self._qd = u[self.n : 2 * self.n]
+        self._goal = u[2 * self.n : 2 * self.n + 3] if u.size >= 2 * self.n + 3 else None
 
     def get_state(self) -> list[float]:
         """The reference state (CoupledDmp state, latch flag, start) and the held R0 (9, row-major)."""

@@ -23,6 +23,17 @@ current p (at rest there, e = 0, phase at its start), so a host's initialization
 a consistent reference whatever p it propagates first. ``get_state`` carries the latch flag and
 the start, so a restored state needs no new latch.
 
+Goal input: the goal g[1..3] is an input (its start: the default goal, or the value ``params["g"]``
+gives; a host sets it like a parameter before initialization). With ``goal_input`` false (the
+default) g is read until the start latch and is then fixed: the motion is placed with it, exactly
+as a goal parameter; a later change is ignored, with a warning once (``warn``, which an FMU skin
+points at its logger). With ``goal_input`` true the DMPs follow g online through the goal filter
+tau_a dg_f/dt = alpha_g (g - g_f) of ``fmu_sources.dmp.coupled``, g_f starting at the latched goal;
+the learned weights stay those of the latched goal (bio: the forcing term keeps its shape and size,
+the -k (g_f - y0) s term and the spring k (g_f - y) move with g_f; classic: the forcing term
+u (g_f - y0) phi scales with g_f - y0). An input array u without the g entries leaves g at the
+value the core was built with.
+
 Weights by ``regression`` (least_squares or lwr, ``fmu_sources.dmp.learning``); the synthetic
 unit-span scaling holds for both, each being linear in the span.
 
@@ -63,6 +74,8 @@ REFERENCE_DEFAULTS: dict[str, object] = {
     "canonical_clock": "auto",
     "regression": "least_squares",
     "integrator": "rk4",
+    "goal_input": False,
+    "alpha_g": 20.0,
 }
 
 CANONICAL_CLOCKS = ("auto", "exponential", "linear")
@@ -72,8 +85,8 @@ AUTO_CLOCK = {"bio": "exponential", "classic": "linear"}
 SYNTHETIC_SAMPLES = 2001
 #: most kernels a reference generator accepts: bounds the learning at initialization (the paper uses 30)
 MAX_KERNELS = 1000
-#: Length of :meth:`ReferenceGenerator.get_state`: the CoupledDmp state, the latch flag, the start.
-REFERENCE_STATE_SIZE = STATE_SIZE + 1 + 3
+#: Length of :meth:`ReferenceGenerator.get_state`: the CoupledDmp state, the latch flag, the start, the goal.
+REFERENCE_STATE_SIZE = STATE_SIZE + 1 + 3 + 3
 #: the bounds of a strictly positive parameter (fmu_sources.declarations: min = 0 exclusive)
 POSITIVE = {"min": 0.0, "min_exclusive": True}
 
@@ -144,15 +157,6 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             **POSITIVE,
             nominal=0.1,
         ),
-        vector(
-            "g",
-            "parameter",
-            3,
-            "goal position of the motion (eqs. 8, 9)",
-            "m",
-            start=v["g"],
-            unbounded="a position in the world frame: any finite point",
-        ),
         string(
             "demo_file",
             "demonstration CSV with columns t,x,y,z (s, m), optionally dx,dy,dz (m/s) and ddx,ddy,ddz (m/s2), "
@@ -196,7 +200,49 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             str(v["integrator"]),
             INTEGRATORS,
         ),
+        boolean(
+            "goal_input",
+            "false: the goal input g is read until the start latch, then fixed (later changes ignored, with a "
+            "warning); true: the DMPs follow g online through the goal filter tau_a dg_f/dt = alpha_g (g - g_f)",
+            bool(v["goal_input"]),
+        ),
+        real(
+            "alpha_g",
+            "parameter",
+            "rate of the goal filter tau_a dg_f/dt = alpha_g (g - g_f) (Ijspeert et al. 2013; goal_input only); "
+            "dimensionless in the scaled time t/tau_a like alpha_s",
+            "1",
+            v["alpha_g"],
+            **POSITIVE,
+            nominal=20.0,
+        ),
     ]
+
+
+def goal_declaration(defaults: Mapping[str, object] | None = None) -> Variable:
+    """The goal input g[1..3], start the default goal (from ``defaults``)."""
+    v = {**REFERENCE_DEFAULTS, **(defaults or {})}
+    return vector(
+        "g",
+        "input",
+        3,
+        "goal position of the motion (eqs. 8, 9): read until the start latch, or followed online "
+        "through the goal filter when goal_input is true",
+        "m",
+        start=v["g"],
+        unbounded="a position in the world frame: any finite point",
+    )
+
+
+def split_goal(
+    params: Mapping[str, object], defaults: Mapping[str, object] | None = None, where: str = ""
+) -> tuple[dict, np.ndarray]:
+    """(``params`` without "g", the goal): ``params["g"]`` checked against :func:`goal_declaration`,
+    else its start. The goal is an input; a core takes its initial value with the parameters."""
+    rest = dict(params)
+    decl = goal_declaration(defaults)
+    goal = rest.pop("g", decl.start)
+    return rest, checks.check_value(decl, goal, where)
 
 
 def reference_outputs() -> list[Variable]:
@@ -230,6 +276,8 @@ class ReferenceConfig:
     canonical_clock: str
     regression: str
     integrator: str
+    goal_input: bool
+    alpha_g: float
 
 
 def parse_reference_parameters(params: Mapping[str, object], where: str = "") -> ReferenceConfig:
@@ -238,8 +286,10 @@ def parse_reference_parameters(params: Mapping[str, object], where: str = "") ->
     ``fmu_sources.checks.check_value`` on each: a ValueError names the parameter, its value and what
     is allowed (tau, k, d, alpha_s, c_sig > 0; a_sig >= 0; g 3 finite numbers; n_kernels from 2 to
     MAX_KERNELS; formulation, canonical_clock, regression, integrator one of their choices; demo_file
-    a string, its content checked when it is learned); an unknown name too.
+    a string, its content checked when it is learned; goal_input a Boolean; alpha_g > 0); an unknown
+    name too. ``g``, the initial value of the goal input, is accepted with them.
     """
+    params, goal = split_goal(params, where=where)
     v = checks.checked_parameters(reference_parameters(), params, where)
     formulation = v["formulation"]
     clock = v["canonical_clock"]
@@ -251,13 +301,15 @@ def parse_reference_parameters(params: Mapping[str, object], where: str = "") ->
         alpha_s=v["alpha_s"],
         a_sig=v["a_sig"],
         c_sig=v["c_sig"],
-        g=v["g"],
+        g=goal,
         demo_file=v["demo_file"],
         n_kernels=v["n_kernels"],
         formulation=formulation,
         canonical_clock=AUTO_CLOCK[formulation] if clock == "auto" else clock,
         regression=v["regression"],
         integrator=v["integrator"],
+        goal_input=v["goal_input"],
+        alpha_g=v["alpha_g"],
     )
 
 
@@ -286,74 +338,102 @@ class DmpSource:
                 raise ValueError(f"demo_file {cfg.demo_file!r}: {err}") from None
             self._base = learn(demo, **options).with_tau(cfg.tau).with_goal(cfg.g)
 
-    def model(self, start: np.ndarray) -> DmpModel:
-        """The DMP from ``start`` to g (see the module docstring for the scaling)."""
+    def model(self, start: np.ndarray, goal: np.ndarray | None = None) -> DmpModel:
+        """The DMP from ``start`` to ``goal`` (default g; see the module docstring for the scaling)."""
+        goal = self.cfg.g if goal is None else checks.finite_vector("g", goal, 3)
         if not self.synthetic:
-            return self._base.with_start(start)
+            base = self._base if np.array_equal(goal, self._base.goal) else self._base.with_goal(goal)
+            return base.with_start(start)
         start = checks.finite_vector("start", start, 3)
         weights = self._base.weights
         if self.cfg.formulation == "bio":
-            weights = (self.cfg.g - start)[:, None] * weights
-        return dataclasses.replace(self._base, start=start, goal=self.cfg.g, weights=weights)
+            weights = (goal - start)[:, None] * weights
+        return dataclasses.replace(self._base, start=start, goal=goal, weights=weights)
 
 
 class ReferenceGenerator:
     """The CoupledDmp core: desired DMP (8) + virtual DMP (9) + phase stop, input p.
 
-    Outputs (declaration order): y, y_dot, y_ddot, y_d, e (3 each), s, tau_a. With
-    ``coupling`` false the virtual DMP has k_c = 0, so y = y_d and e = p - y_d.
+    Inputs p, g (u = [p, g]; u = [p] leaves g at ``params["g"]``). Outputs (declaration order):
+    y, y_dot, y_ddot, y_d, e (3 each), s, tau_a. With ``coupling`` false the virtual DMP has
+    k_c = 0, so y = y_d and e = p - y_d. ``warn``: None, or a function taking the message of the
+    warning given once when g changes after the latch with ``goal_input`` false.
     """
 
     def __init__(self, params: Mapping[str, object]) -> None:
         self.config = cfg = parse_reference_parameters(params)
         self.source = DmpSource(cfg)
         self.start = cfg.g.copy()  # provisional: replaced by the first p
+        self.goal = cfg.g.copy()  # the goal the motion is placed with: the input g until the latch
         self.dmp = CoupledDmp(
             self.source.model(self.start),
             a_sig=cfg.a_sig,
             c_sig=cfg.c_sig,
             coupling=cfg.coupling,
             integrator=cfg.integrator,
+            alpha_g=cfg.alpha_g if cfg.goal_input else None,
         )
         self.latched = False
+        self.warn = None
+        self._goal_list = self.goal.tolist()
+        self._warned = False
 
     @staticmethod
     def declarations(defaults: Mapping[str, object] | None = None) -> list[Variable]:
-        """Parameters, input p, outputs y, y_dot, y_ddot, y_d, e, s, tau_a."""
+        """Parameters, inputs p and g, outputs y, y_dot, y_ddot, y_d, e, s, tau_a."""
         return [
             *reference_parameters(defaults),
             vector("p", "input", 3, "measured position of the controlled point (robot tip)", "m"),
+            goal_declaration(defaults),
             *reference_outputs(),
         ]
 
     # ---- the two calls of a cycle, on a position p (used by the controller core too) --------------
-    def _place(self, p: np.ndarray) -> None:
-        """Start the DMP at rest at ``p`` (the start latch, or its provisional form)."""
+    def _place(self, p: np.ndarray, goal: np.ndarray) -> None:
+        """Start the DMP at rest at ``p`` towards ``goal`` (the start latch, or its provisional form)."""
         start = checks.finite_vector("p", p, 3)
-        self.dmp.set_model(self.source.model(start))
+        goal = checks.finite_vector("g", goal, 3)
+        self.dmp.set_model(self.source.model(start, goal))
         self.start = start
+        self.goal = goal
+        self._goal_list = goal.tolist()
 
-    def evaluate(self, p: np.ndarray) -> None:
-        """e, tau_a, y_dot, y_ddot at the current state for p (before the latch: as if starting at p)."""
-        if not self.latched and not np.array_equal(p, self.start):
-            self._place(p)
+    def _moved(self, p: np.ndarray, goal: np.ndarray | None) -> bool:
+        return not np.array_equal(p, self.start) or (goal is not None and not np.array_equal(goal, self.goal))
+
+    def evaluate(self, p: np.ndarray, goal: np.ndarray | None = None) -> None:
+        """e, tau_a, y_dot, y_ddot at the current state for p (before the latch: as if starting at p
+        towards ``goal``, the input g; None: the goal so far)."""
+        if not self.latched and self._moved(p, goal):
+            self._place(p, self.goal if goal is None else goal)
         self.dmp.evaluate(p)
 
-    def advance(self, p: np.ndarray, h: float) -> None:
-        """Latch the start at the first call, then CoupledDmp.step(p, h) (p held over the step)."""
+    def advance(self, p: np.ndarray, h: float, goal: np.ndarray | None = None) -> None:
+        """Latch the start (and the goal) at the first call, then CoupledDmp.step(p, h) (p held over
+        the step); after the latch ``goal`` is the goal filter's target (goal_input), else ignored."""
         if not self.latched:
-            if not np.array_equal(p, self.start):
-                self._place(p)
+            if self._moved(p, goal):
+                self._place(p, self.goal if goal is None else goal)
             self.latched = True
+        elif goal is not None:
+            if self.dmp.alpha_g is not None:
+                self.dmp.goal_target[:] = goal
+            elif not self._warned and goal.tolist() != self._goal_list:
+                self._warned = True
+                if self.warn is not None:
+                    self.warn(
+                        f"g changed to {goal.tolist()} after the start of the motion: ignored, the goal stays "
+                        f"{self._goal_list} (set goal_input = true to move the goal online)"
+                    )
         if not h > 0.0:
             raise ValueError(f"communication step h must be > 0, got {h!r}")
         self.dmp.step(p, h)
 
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y = [y, y_dot, y_ddot, y_d, e, s, tau_a] at time t for the input u = p."""
+        """y = [y, y_dot, y_ddot, y_d, e, s, tau_a] at time t for the input u = [p, g]."""
         dmp = self.dmp
-        self.evaluate(u[0:3])
+        self.evaluate(u[0:3], u[3:6] if u.size >= 6 else None)
         y[0:3] = dmp.y
         y[3:6] = dmp.y_dot
         y[6:9] = dmp.y_ddot
@@ -363,20 +443,20 @@ class ReferenceGenerator:
         y[16] = dmp.tau_a
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
-        """Advance the DMPs over [t, t + h] with p = u held."""
-        self.advance(u[0:3], h)
+        """Advance the DMPs over [t, t + h] with u = [p, g] held."""
+        self.advance(u[0:3], h, u[3:6] if u.size >= 6 else None)
 
     def get_state(self) -> list[float]:
-        """CoupledDmp state (y_d, y, z_d, z, phase, drive), latch flag (0/1), start (3)."""
-        return [*self.dmp.state.tolist(), 1.0 if self.latched else 0.0, *self.start.tolist()]
+        """CoupledDmp state (y_d, y, z_d, z, phase, drive, goal), latch flag (0/1), start (3), latched goal (3)."""
+        return [*self.dmp.state.tolist(), 1.0 if self.latched else 0.0, *self.start.tolist(), *self.goal.tolist()]
 
     def set_state(self, state) -> None:
         """Restore a :meth:`get_state` list (bit-exact)."""
         arr = np.asarray(state, dtype=float).reshape(-1)
         if arr.size != REFERENCE_STATE_SIZE or not np.all(np.isfinite(arr)):
             raise ValueError(f"a ReferenceGenerator state is {REFERENCE_STATE_SIZE} finite numbers, got {state!r}")
-        start = arr[STATE_SIZE + 1 :]
-        if not np.array_equal(start, self.start):
-            self._place(start)
+        start, goal = arr[STATE_SIZE + 1 : STATE_SIZE + 4], arr[STATE_SIZE + 4 :]
+        if self._moved(start, goal):
+            self._place(start, goal)
         self.dmp.set_state(arr[:STATE_SIZE])
         self.latched = bool(arr[STATE_SIZE])

@@ -159,7 +159,7 @@ def test_reference_state_round_trip_is_bit_exact():
         ref.step(i * H, H, p)
         p = ref.dmp.y + np.array([0.001, 0.0, -0.002])
     saved = ref.get_state()
-    assert len(saved) == 20 and all(isinstance(x, float) for x in saved)
+    assert len(saved) == 26 and all(isinstance(x, float) for x in saved)
 
     def continue_run(r):
         rows = []
@@ -385,10 +385,10 @@ def test_default_gains_are_stable_at_1ms_sampling(panda, law_name):
 def test_declarations_order_units_and_defaults():
     names = [v.name for v in ControllerCore.declarations("panda")]
     assert names == [
-        *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "g", "demo_file", "n_kernels"],
-        *["formulation", "canonical_clock", "regression", "integrator"],
+        *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "demo_file", "n_kernels"],
+        *["formulation", "canonical_clock", "regression", "integrator", "goal_input", "alpha_g"],
         *["law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null"],
-        *["nominal_payload_mass", "q", "qd", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a"],
+        *["nominal_payload_mass", "q", "qd", "g", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a"],
     ]
     decl = {v.name: v for v in ControllerCore.declarations("panda")}
     assert decl["q"].size == 7 and decl["q"].element_units() == ["rad"] * 7
@@ -398,7 +398,7 @@ def test_declarations_order_units_and_defaults():
     assert c3["tau"].element_units() == ["N"] * 3 and c3["qd"].element_units() == ["m/s"] * 3
     assert c3["law"].start == "inverse_dynamics" and c3["K_d"].start == 100.0 and c3["tau"].size == 3
     ref_names = [v.name for v in ReferenceGenerator.declarations()]
-    assert ref_names[-8:] == ["p", "y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a"]
+    assert ref_names[-9:] == ["p", "g", "y", "y_dot", "y_ddot", "y_d", "e", "s", "tau_a"]
     units = {v.name: v.unit for v in ReferenceGenerator.declarations()}
     assert units["k"] == "1" and units["a_sig"] == "1/m" and units["c_sig"] == "m" and units["tau_dmp"] == "s"
 
@@ -423,7 +423,7 @@ def test_controller_state_round_trip(panda):
     core = ControllerCore("panda", {"tau_dmp": 2.0})
     run_core(core, panda, 0.3)
     saved = core.get_state()
-    assert len(saved) == 29
+    assert len(saved) == 35
     q0 = panda.q_home + 0.01
     first, _ = run_core(core, panda, 0.2, q0=q0)
     again = ControllerCore("panda", {"tau_dmp": 2.0})

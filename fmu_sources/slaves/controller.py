@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pythonfmu.enums import Fmi2Status
+
 from fmu_sources.controller import ControllerCore
 from fmu_sources.slaves.robot_slave import RobotCoreSlave
 
@@ -22,8 +24,15 @@ class ControllerSlave(RobotCoreSlave):
         tau = J_p^T (-K_p (p - y) - D_p (v - y_dot)) + g_nominal(q)
               + J_w^T (K_o log(R0 R^T) - D_o w) + (I - J^T J^T+) (-D_null qd)
 
-    The nominal model carries nominal_payload_mass only: an unknown payload stays unknown.
+    The nominal model carries nominal_payload_mass only: an unknown payload stays unknown. Input g is
+    the goal: read until the first step (goal_input = false; a later change is ignored with a
+    warning), or followed online through the goal filter tau_a dg_f/dt = alpha_g (g - g_f).
     """
 
     core_class = ControllerCore
     default_stop_time = 20.0
+
+    def make_core(self, params: dict):
+        core = super().make_core(params)
+        core.reference.warn = lambda message: self.log(message, Fmi2Status.warning)
+        return core

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pythonfmu.enums import Fmi2Status
+
 from fmu_sources.reference import ReferenceGenerator
 from fmu_sources.slaves.skin import CoreSlave
 
@@ -20,6 +22,9 @@ class CoupledDmpSlave(CoreSlave):
     per-kernel locally weighted regression of eq. (15) (regression). The DMP starts at the first
     measured p. Input p is sampled at each communication point and held over the step; tau_a is
     computed from the sampled error; the DMPs advance by RK4 or by one explicit Euler step (integrator).
+    Input g is the goal: read until the first step (goal_input = false; a later change is ignored
+    with a warning), or followed online through the goal filter tau_a dg_f/dt = alpha_g (g - g_f)
+    (goal_input = true).
     """
 
     default_stop_time = 10.0
@@ -28,4 +33,6 @@ class CoupledDmpSlave(CoreSlave):
         return ReferenceGenerator.declarations()
 
     def make_core(self, params: dict):
-        return ReferenceGenerator(params)
+        core = ReferenceGenerator(params)
+        core.warn = lambda message: self.log(message, Fmi2Status.warning)
+        return core
