@@ -28,11 +28,15 @@ gives; a host sets it like a parameter before initialization). With ``goal_input
 default) g is read until the start latch and is then fixed: the motion is placed with it, exactly
 as a goal parameter; a later change is ignored, with a warning once (``warn``, which an FMU skin
 points at its logger). With ``goal_input`` true the DMPs follow g online through the goal filter
-tau_a dg_f/dt = alpha_g (g - g_f) of ``fmu_sources.dmp.coupled``, g_f starting at the latched goal;
-the learned weights stay those of the latched goal (bio: the forcing term keeps its shape and size,
-the -k (g_f - y0) s term and the spring k (g_f - y) move with g_f; classic: the forcing term
-u (g_f - y0) phi scales with g_f - y0). An input array u without the g entries leaves g at the
-value the core was built with.
+tau_a dg_f/dt = alpha_g (g - g_f) of ``fmu_sources.dmp.coupled``, g_f starting at the latched goal.
+The spring k (g_f - y) and, under bio, the -k (g_f - y0) s term move with g_f; the forcing term:
+* synthetic motion, bio: its weights are the unit-span weights times g_f - y0, so at every instant
+  the DMP is the one learned for the goal g_f (``DmpSource.span_weights``);
+* classic: u (g_f - y0) phi scales with g_f - y0 through b (the weights stay);
+* demo_file, bio: the learned weights stay, so the forcing term keeps its size (Hoffmann et al.
+  2009: a motion independent of the span); a goal moved closer can then be overshot by up to
+  about the forcing's share of the motion (docs/dmp-library.md: Goal input).
+An input array u without the g entries leaves g at the value the core was built with.
 
 Weights by ``regression`` (least_squares or lwr, ``fmu_sources.dmp.learning``); the synthetic
 unit-span scaling holds for both, each being linear in the span.
@@ -75,7 +79,7 @@ REFERENCE_DEFAULTS: dict[str, object] = {
     "regression": "least_squares",
     "integrator": "rk4",
     "goal_input": False,
-    "alpha_g": 20.0,
+    "alpha_g": 40.0,
 }
 
 CANONICAL_CLOCKS = ("auto", "exponential", "linear")
@@ -214,7 +218,7 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "1",
             v["alpha_g"],
             **POSITIVE,
-            nominal=20.0,
+            nominal=40.0,
         ),
     ]
 
@@ -338,6 +342,11 @@ class DmpSource:
                 raise ValueError(f"demo_file {cfg.demo_file!r}: {err}") from None
             self._base = learn(demo, **options).with_tau(cfg.tau).with_goal(cfg.g)
 
+    def span_weights(self) -> np.ndarray | None:
+        """The weights per unit span of the synthetic motion under bio (those of ``model`` are them
+        times g - start per axis), None otherwise (the weights do not depend on the goal)."""
+        return self._base.weights if self.synthetic and self.cfg.formulation == "bio" else None
+
     def model(self, start: np.ndarray, goal: np.ndarray | None = None) -> DmpModel:
         """The DMP from ``start`` to ``goal`` (default g; see the module docstring for the scaling)."""
         goal = self.cfg.g if goal is None else checks.finite_vector("g", goal, 3)
@@ -372,6 +381,7 @@ class ReferenceGenerator:
             coupling=cfg.coupling,
             integrator=cfg.integrator,
             alpha_g=cfg.alpha_g if cfg.goal_input else None,
+            span_weights=self.source.span_weights() if cfg.goal_input else None,
         )
         self.latched = False
         self.warn = None

@@ -105,7 +105,7 @@ def parameter_values(component: str, fmu: FmuInterface, parameters: dict) -> lis
             raise ValueError(f"{where}: {len(values)} values for {len(names)} variables")
         for n, v in zip(names, values):
             var = fmu.variables[n]
-            if var.causality != "parameter":
+            if var.causality not in ("parameter", "input"):  # an input: its start value
                 raise ValueError(f"{component}.{n} is not a parameter (causality {var.causality})")
             out.append((n, var.type, _literal(v, var.type, f"{component}.{n}"), var.unit or ""))
     return out
@@ -250,6 +250,11 @@ def prepare_export(
     default = default_scheme(scenario.schemes)
     scheme = scheme or default
     system = scenario.scheme_system(scheme, overrides)
+    if system.events:
+        raise ValueError(
+            f"scenario {scenario.name!r} has [[events]] (inputs set during the run): an SSP package or a "
+            "system FMU cannot carry them; run it with `dmp-cosim run`"
+        )
     build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
     stem = scenario.name if scheme == default else f"{scenario.name}-{scheme}"
     return scenario.name, scheme, stem, system
@@ -319,7 +324,7 @@ def validate_ssp(path: str | Path) -> list[str]:
                     problems.append(f"component {comp.get('name')}: connector {c.get('name')} not in {source}")
             for p in comp.iter(_q("ssv:Parameter")):
                 var = fmu.variables.get(p.get("name"))
-                if var is None or var.causality != "parameter":
+                if var is None or var.causality not in ("parameter", "input"):
                     problems.append(f"component {comp.get('name')}: parameter {p.get('name')} not in {source}")
         for c in ssd.iter(_q("ssd:Connection")):
             for end, kind in (("start", "output"), ("end", "input")):

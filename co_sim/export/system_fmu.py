@@ -6,7 +6,9 @@ three component FMUs unpacked under ``resources/``. It exposes
 * every output of every component, named ``Component.variable`` (``Arm.p[1]``, ``Controller.e[3]``,
   ``Controller.s``, ``Disturbance.F[1]``, ...): the columns of the fmpy master's results;
 * every parameter of every component, named the same way, with the scenario's value (scheme
-  overrides applied) as start value: ``fmpy simulate --start-values Controller.K_d[1] 300`` works.
+  overrides applied) as start value: ``fmpy simulate --start-values Controller.K_d[1] 300`` works;
+* every input of a component that no connection feeds (the Controller's goal ``g``), as an input
+  of the system FMU, its start the scenario's value: a host can drive it.
 
 So ``fmpy simulate build/system/<scenario>.fmu --output-interval 0.001`` reproduces the scenario.
 
@@ -123,9 +125,11 @@ def container_configuration(system: System, fmus: dict[str, Path], model_name: s
         name: Component(name=name, filename=Path(path), modelDescription=mds[name]) for name, path in fmus.items()
     }
     connections = []
+    connected: dict[str, set[str]] = {name: set() for name in fmus}
     for c in gauss_seidel_order(system, mds):
         (src, sv), (dst, dv) = c.endpoints()
         src_names, dst_names = interfaces[src].names(sv), interfaces[dst].names(dv)
+        connected[dst].update(dst_names)
         if len(src_names) != len(dst_names):
             raise ValueError(f"connection {c.source} -> {c.target}: sizes differ")
         connections.append(
@@ -157,6 +161,14 @@ def container_configuration(system: System, fmus: dict[str, Path], model_name: s
                 raise ValueError(f"{component.name}.{key}: {len(items)} values for {len(names)} variables")
             values.update(zip(names, items))
         for var in mds[component.name].modelVariables:
+            if var.causality == "input" and var.name not in connected[component.name]:
+                # an unconnected input (the Controller's goal g): an input of the system, its start the scenario's
+                where = f"{component.name}.{var.name}"
+                start = _literal(values[var.name], var.type, where) if var.name in values else var.start
+                exposed = _copy(var, where, initial=None, start=start)
+                variables.append(exposed)
+                mappings[exposed] = [(components[component.name], var)]
+                continue
             if var.causality != "parameter":
                 continue
             where = f"{component.name}.{var.name}"

@@ -23,7 +23,15 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 AXES = ("x", "y", "z")
-COLORS = {"proposed": "C0", "conventional": "C3", "undisturbed": "C2", "bounded": "C4", "collision": "C1"}
+COLORS = {
+    "proposed": "C0",
+    "conventional": "C3",
+    "undisturbed": "C2",
+    "bounded": "C4",
+    "collision": "C1",
+    "moving-goal": "C0",
+    "fixed-goal": "C2",
+}
 WIDTHS = (3.0, 1.7, 1.0)
 DASHES = ("-", (0, (6, 2)), (0, (2, 1.5)))
 DESIRED = {"color": "k", "lw": 1.0, "ls": (0, (4, 3)), "zorder": 10}
@@ -273,6 +281,33 @@ def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[s
     return fig
 
 
+def goal_figure(runs: Mapping[str, Results], title: str, goals: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> Figure:
+    """A goal moved during the motion: per axis, each scheme's position p and desired y_d with the
+    goal its Controller moves to, ``goals`` {scheme: (times, goals)} (a step at each change,
+    :func:`co_sim.simulation.metrics.goal_schedule`); the goal changes marked by vertical lines."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")
+    changes = sorted({float(t) for times, _ in goals.values() for t in times[1:]})
+    for i, ax in enumerate(axes):
+        for j, (name, r) in enumerate(runs.items()):
+            style = _style(j, name)
+            ax.plot(r.time, r["Arm.p"][:, i], **style, label=f"p ({name})")
+            ax.plot(r.time, r["Controller.y_d"][:, i], **{**DESIRED, "color": style["color"]}, label=f"y_d ({name})")
+            times, values = goals[name]
+            t = np.append(times, r.time[-1])
+            g = np.vstack([values, values[-1:]])
+            ax.step(t, g[:, i], where="post", color=style["color"], lw=0.9, ls=":", label=f"goal ({name})")
+        for t in changes:
+            ax.axvline(t, color="0.4", lw=0.8, ls="--")
+        ax.set(ylabel=f"{AXES[i]} [m]")
+        ax.grid(True)
+    _legend_above(axes[0], 3)
+    axes[-1].set(xlabel="t [s]")
+    moved = ", ".join(f"{t:g} s" for t in changes) or "never"
+    fig.suptitle(f"Position, desired y_d and the goal (goal moved at {moved})\n{title}", fontsize=10)
+    return fig
+
+
 def force_estimates(
     runs: Mapping[str, Results], robot: str, controllers: Mapping[str, Mapping[str, object]]
 ) -> dict[str, np.ndarray]:
@@ -295,9 +330,11 @@ def scenario_figures(
     *,
     robot: str,
     controllers: Mapping[str, Mapping[str, object]],
+    goals: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[Path]:
     """Every figure of one scenario into ``out_dir``; ``controllers`` holds each scheme's complete
-    Controller parameters (defaults included), ``robot`` the catalogue name of its arm."""
+    Controller parameters (defaults included), ``robot`` the catalogue name of its arm; ``goals``
+    {scheme: (times, goals)}, when some scheme's goal moves, adds the goal figure (:func:`goal_figure`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     main = {k: v for k, v in runs.items() if k != "undisturbed"}
     missing = sorted(set(runs) - set(controllers))
@@ -313,4 +350,6 @@ def scenario_figures(
         figs["error-decomposition"] = decomposition_figure(runs["proposed"], title)
     if contact_axis is not None and "undisturbed" in runs:
         figs["contact-response"] = contact_response_figure(runs, contact_axis, title)
+    if goals and any(len(times) > 1 for times, _ in goals.values()):
+        figs["goal"] = goal_figure(main, title, goals)
     return [_save(fig, out_dir / f"{name}-{kind}.png") for kind, fig in figs.items()]

@@ -29,13 +29,13 @@ def _core_declarations(fmu: str) -> tuple[Variable, ...] | None:
 
 @cache
 def _file_declarations(path: str, mtime: float) -> tuple[Variable, ...]:
-    """The parameters of the FMU file at ``path`` as its modelDescription states them: ``p[1]``,
-    ``p[2]``, ... grouped into a vector ``p`` with the bounds of its first element."""
+    """The parameters and inputs of the FMU file at ``path`` as its modelDescription states them:
+    ``p[1]``, ``p[2]``, ... grouped into a vector ``p`` with the bounds of its first element."""
     from fmpy import read_model_description
 
     from co_sim.simulation.fmu_instance import element_declaration
 
-    variables = [v for v in read_model_description(path).modelVariables if v.causality == "parameter"]
+    variables = [v for v in read_model_description(path).modelVariables if v.causality in ("parameter", "input")]
     names = {v.name for v in variables}
     out: dict[str, Variable] = {}
     for var in variables:

@@ -43,6 +43,13 @@ class _Node:
         self.y = np.zeros(len(self.output_names))
         starts = [s for d in decls if d.causality == "input" for s in d.element_starts()]
         self.u[:] = starts
+        offset = 0
+        for d in decls:  # an input named among the parameters starts there, as the master sets it
+            if d.causality == "input":
+                size = max(d.size, 1)
+                if d.name in params:
+                    self.u[offset : offset + size] = np.broadcast_to(np.asarray(params[d.name], dtype=float), size)
+                offset += size
         self.wires: list[tuple[np.ndarray, np.ndarray]] = []  # (source outputs, target inputs) views
 
     def pull(self) -> None:
@@ -118,8 +125,18 @@ def simulate_in_process(system: System) -> Results:
     for n in order:
         columns.append((n.y, data[:, col : col + n.y.size]))
         col += n.y.size
+    events = [
+        (event.step_index(h), run.nodes[key.split(".", 1)[0]], key.split(".", 1)[1], value)
+        for event in system.events
+        for key, value in event.values.items()
+    ]
+    events.sort(key=lambda item: item[0])
     for k in range(steps + 1):
         t = k * h
+        while events and events[0][0] <= k:  # the system's events, as the master applies them
+            _, node, variable, value = events.pop(0)
+            index = [node.input_names.index(n) for n in expand_names(variable, node.input_names, node.name)]
+            node.u[index] = value
         run.outputs(t)
         data[k, 0] = t
         for values, target in columns:

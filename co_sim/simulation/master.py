@@ -10,7 +10,9 @@ communication point t_k = k h:
 4. doStep(t_k, h) on every component: each holds its inputs over [t_k, t_k + h].
 
 So the torque applied over a step is computed from the arm's state at its start, as a sampled-data
-controller does, with no extra delay. Value references are resolved once; per step there is one
+controller does, with no extra delay. The system's events (``co_sim.simulation.system.Event``) set
+their inputs at the start of the communication point t_k they fall on, before 1., and the inputs
+hold those values after (no connection feeds them). Value references are resolved once; per step there is one
 batched getReal per component, one batched setReal per component with inputs, and one doStep each;
 connections are index maps applied with ``np.take`` into preallocated buffers. Results stay in one
 numpy array (time and every output of every component, named ``Component.variable``).
@@ -156,6 +158,7 @@ class Master:
             self._by_name = {n.name: n for n in self.nodes}
             self._wire()
             self._order()
+            self._events = self._resolve_events()
         except BaseException:
             self.close()  # a system that cannot be wired leaves no instance or extracted FMU behind
             raise
@@ -190,6 +193,18 @@ class Master:
                 view = dst.inputs.values[offset : offset + len(dst_names)]
                 dst.wires.append(_Wire(src.outputs.values, np.array(index, dtype=np.intp), view))
                 offset += len(dst_names)
+
+    def _resolve_events(self) -> list[tuple[int, list]]:
+        """[(k, [(port, values)])] of the system's events, by communication point k (ports resolved once)."""
+        by_step: dict[int, list] = {}
+        for event in self.system.events:
+            k = event.step_index(self.system.step_size)
+            for key, value in event.values.items():
+                component, variable = key.split(".", 1)
+                port = self._by_name[component].instance.port(variable)
+                values = np.broadcast_to(np.asarray(value, dtype=float), (port.size,)).copy()
+                by_step.setdefault(k, []).append((port, values))
+        return sorted(by_step.items(), key=lambda item: item[0])
 
     def _order(self) -> None:
         """Gauss-Seidel order: state-only outputs first, then feedthrough components topologically."""
@@ -242,10 +257,16 @@ class Master:
         free, feed, nodes = self.free_nodes, self.feedthrough_nodes, self.nodes
         free_inputs = [n for n in free if n.inputs is not None]
         progress = progress or Progress(steps, label="co-simulation", enabled=False)
+        events = iter(self._events)
+        next_event = next(events, None)
         t = 0.0
         try:
             for k in range(steps + 1):
                 t = k * h
+                while next_event is not None and next_event[0] <= k:
+                    for port, values in next_event[1]:
+                        port.set(values)
+                    next_event = next(events, None)
                 for n in free:
                     n.outputs.get()
                 for n in feed:

@@ -107,10 +107,37 @@ def controller_parameters(system: System) -> dict[str, object]:
     return {**controller_defaults(catalogue.fmu(model).robot), **controller.parameters}
 
 
-def system_metrics(r: Results, system: System, transient: float = TRANSIENT_S) -> dict:
-    """:func:`run_metrics` of a run of ``system``, with the goal and tau of its Controller."""
+def goal_schedule(system: System) -> tuple[np.ndarray, np.ndarray]:
+    """(times, goals): the goal the Controller moves to, from t = 0 and after each of the system's
+    events that sets Controller.g (or an element g[i]) while its goal_input is true; with goal_input
+    false the goal input is read only at the start, so one row."""
     controller = controller_parameters(system)
-    return run_metrics(r, goal=controller["g"], tau=float(controller["tau_dmp"]), transient=transient)
+    goal = np.array(controller["g"], dtype=float)
+    times, goals = [0.0], [goal.copy()]
+    if not controller.get("goal_input", False):
+        return np.array(times), np.array(goals)
+    for event in sorted(system.events, key=lambda e: e.time):
+        for key, value in event.values.items():
+            component, _, variable = key.partition(".")
+            base, bracket, index = variable.partition("[")
+            if component != "Controller" or base != "g":
+                continue
+            if bracket:
+                goal[int(index[:-1]) - 1] = float(value)
+            else:
+                goal[:] = value
+        if not np.array_equal(goal, goals[-1]):
+            times.append(event.step_index(system.step_size) * system.step_size)
+            goals.append(goal.copy())
+    return np.array(times), np.array(goals)
+
+
+def system_metrics(r: Results, system: System, transient: float = TRANSIENT_S) -> dict:
+    """:func:`run_metrics` of a run of ``system``, with tau of its Controller and the goal it ends
+    with (:func:`goal_schedule`: its g, or the last one an event set with goal_input)."""
+    controller = controller_parameters(system)
+    goal = goal_schedule(system)[1][-1]
+    return run_metrics(r, goal=goal, tau=float(controller["tau_dmp"]), transient=transient)
 
 
 def json_metrics(metrics: dict, r: Results, transient: float = TRANSIENT_S) -> tuple[dict, dict[str, str]]:

@@ -190,7 +190,9 @@ def fmu_parameters(fmu: ExtractedFmu, demo: Path, overrides: Mapping[str, object
     a value of the wrong type or out of its bounds.
     """
     component = Component(MODEL, MODEL)
-    variables = {name: v for name, v in fmu.variables.items() if v.causality == "parameter"}
+    variables = {  # the parameters and the goal input g (its start value); p is the recording's
+        name: v for name, v in fmu.variables.items() if v.causality == "parameter" or name.startswith("g[")
+    }
     bases = sorted({name.split("[")[0] for name in variables} - {"demo_file"})
     parameters: dict[str, object] = {"demo_file": str(demo)}
     for name, value in overrides.items():

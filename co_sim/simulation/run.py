@@ -10,7 +10,7 @@ from pathlib import Path
 from co_sim.export.fmu_build import build_fmus
 from co_sim.paper import figures
 from co_sim.simulation.master import check_system
-from co_sim.simulation.metrics import controller_parameters, json_metrics, system_metrics
+from co_sim.simulation.metrics import controller_parameters, goal_schedule, json_metrics, system_metrics
 from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, write_json
@@ -96,6 +96,7 @@ def run_scenario(
                 CONTACT_AXIS.get(scenario.name),
                 robot=robots[0],
                 controllers=controllers,
+                goals={scheme: goal_schedule(system) for scheme, system in systems.items()},
             )
     files = [str(path) for path in outputs.written]
     return {

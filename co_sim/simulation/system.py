@@ -10,6 +10,12 @@ Buildable in Python or loadable from TOML::
     fmu = "Arm_cartesian3"              # a built FMU's model name (build/fmus/<name>.fmu) or a path
     parameters = { q0 = [0.0, -0.2, -0.2] }
 
+Events set inputs that no connection feeds at given times (a goal moved during the motion)::
+
+    [[events]]
+    time = 2.0                          # s: applied at the first communication point t_k >= time
+    set = { "Controller.g" = [0.45, -0.1, 0.45] }
+
 Connections go from an output to an input; a vector is written ``p[1..3]`` (or ``p[2]`` for one
 element). Parameter values are numbers, booleans, strings or lists (vectors), each checked against
 the declaration of its FMU's parameter (``co_sim.simulation.declarations``, the generic check
@@ -59,11 +65,25 @@ class Connection:
 
 
 @dataclass(frozen=True)
+class Event:
+    """At ``time`` (s) the inputs ``values`` {"Component.input": value} take their values: from the first
+    communication point t_k >= time on (t_k = k h, k = ceil(time / h) up to rounding), held after."""
+
+    time: float
+    values: dict
+
+    def step_index(self, step_size: float) -> int:
+        """k of the first communication point t_k = k h at or after ``time`` (within 1e-9 h)."""
+        return max(0, math.ceil(self.time / step_size - 1e-9))
+
+
+@dataclass(frozen=True)
 class System:
     components: tuple[Component, ...]
     connections: tuple[Connection, ...]
     stop_time: float = 10.0
     step_size: float = 1e-3
+    events: tuple[Event, ...] = ()
 
     def __post_init__(self) -> None:
         names = [c.name for c in self.components]
@@ -110,9 +130,10 @@ def split_endpoint(text: str) -> tuple[str, str]:
     return match["component"], match["variable"]
 
 
-#: keys of a system document, and of each of its [components.<name>] tables
-SYSTEM_KEYS = {"components", "connections", "stop_time", "step_size"}
+#: keys of a system document, of each of its [components.<name>] tables and of each [[events]] table
+SYSTEM_KEYS = {"components", "connections", "stop_time", "step_size", "events"}
 COMPONENT_KEYS = {"fmu", "parameters"}
+EVENT_KEYS = {"time", "set"}
 
 
 def check_keys(where: str, table: dict, allowed: set[str]) -> None:
@@ -163,9 +184,49 @@ def system_from_dict(doc: dict, base: Path | None = None, where: str = "system")
     stop_time, step_size = doc.get("stop_time", 10.0), doc.get("step_size", 1e-3)
     try:
         check_times(stop_time, step_size)
-        return System(tuple(components), tuple(connections), stop_time=float(stop_time), step_size=float(step_size))
+        system = System(tuple(components), tuple(connections), stop_time=float(stop_time), step_size=float(step_size))
     except ValueError as err:
         raise ValueError(f"{where}: {err}") from None
+    events = doc.get("events", [])
+    if not isinstance(events, list):
+        raise ValueError(f"{where}: events must be a list of [[events]] tables, got {events!r}")
+    checked = tuple(checked_event(system, event, f"{where}: events[{i}]") for i, event in enumerate(events))
+    return replace(system, events=checked)
+
+
+def checked_event(system: System, table, where: str) -> Event:
+    """An [[events]] table (keys ``time``, ``set``) checked against ``system``: 0 <= time <= stop_time;
+    each key of ``set`` an input of its component's FMU that no connection feeds, its value checked
+    against the input's declaration (:func:`checked_value`). ValueError naming ``where`` and the key."""
+    if not isinstance(table, dict):
+        raise ValueError(f"{where}: an event is a table with time and set, got {table!r}")
+    check_keys(where, table, EVENT_KEYS)
+    if "time" not in table or "set" not in table:
+        raise ValueError(f"{where}: an event needs both time (s) and set (a table of inputs)")
+    time, values = table["time"], table["set"]
+    if isinstance(time, bool) or not isinstance(time, (int, float)) or not (0.0 <= time <= system.stop_time):
+        allowed = f"a number of seconds from 0 to stop_time = {system.stop_time:g}"
+        raise ValueError(f"{where}: time must be {allowed}, got {time!r}")
+    if not isinstance(values, dict) or not values:
+        raise ValueError(f"{where}: set must be a table of 'Component.input' = value, got {values!r}")
+    fed = {split_endpoint(c.target) for c in system.connections}
+    checked = {}
+    for key, value in values.items():
+        try:
+            name, variable = split_endpoint(key)
+            component = system.component(name)
+        except ValueError as err:
+            raise ValueError(f"{where}: {err}") from None
+        base = variable.partition("[")[0]
+        declarations = fmu_declarations(component.fmu)
+        if declarations is not None:
+            inputs = [d.name for d in declarations if d.causality == "input"]
+            if base not in inputs:
+                raise ValueError(f"{where}: {key}: {component.fmu} has no input {base!r}; inputs: {', '.join(inputs)}")
+        if any(c == name and v.partition("[")[0] == base for c, v in fed):
+            raise ValueError(f"{where}: {key} is fed by a connection: an event sets only an unconnected input")
+        checked[key] = checked_value(component, variable, value, where)
+    return Event(float(time), checked)
 
 
 def check_times(stop_time: float, step_size: float) -> None:
@@ -195,7 +256,8 @@ def read_toml(path: Path) -> dict:
 
 def checked_value(component: Component, parameter: str, value, where: str):
     """``value`` for ``component``'s ``parameter`` (a name, or one element ``p[i]``), checked against the
-    declaration of its FMU's parameter and returned as plain data (a vector as a list of floats).
+    declaration of its FMU's parameter and returned as plain data (a vector as a list of floats). An
+    input's start value is set the same way (the goal ``g`` of the controller, an input).
 
     From the command line (``where`` is :data:`SET`) a Boolean may be 1 or 0. Unchanged when the FMU's
     declarations are unknown (then the FMU checks it). ValueError naming ``where``, the key, the value
@@ -206,10 +268,12 @@ def checked_value(component: Component, parameter: str, value, where: str):
         return value
     here = f"{where}: {component.name}.{parameter}"
     declared = {d.name: d for d in declarations if d.causality == "parameter"}
+    declared.update({d.name: d for d in declarations if d.causality == "input" and d.name not in declared})
     base, bracket, index = parameter.partition("[")
     decl = declared.get(base)
     if decl is None:
-        raise ValueError(f"{here}: {component.fmu} has no parameter {base!r}; parameters: {', '.join(declared)}")
+        parameters = ", ".join(d.name for d in declarations if d.causality == "parameter")
+        raise ValueError(f"{here}: {component.fmu} has no parameter {base!r}; parameters: {parameters}")
     if bracket:
         if not (index[:-1].isdigit() and 1 <= int(index[:-1]) <= decl.size):
             raise ValueError(f"{here}: {base} has {decl.size or 'no'} elements: give {base} or {base}[1] ... [n]")

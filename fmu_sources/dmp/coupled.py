@@ -152,6 +152,10 @@ class CoupledDmp:
     ``integrator``: "rk4" (default) or "euler" (see the module docstring).
     ``alpha_g``: None (default) keeps the model's goal fixed; a number > 0 makes the goal g_f a
     state following ``goal_target`` by the goal filter (G) of the module docstring.
+    ``span_weights``: None (the model's weights throughout), or weights per unit span (dims x
+    n_kernels) that the goal filter scales by g_f - y0 per axis, weights (g_f - y0) W: the forcing
+    term then grows and shrinks with the goal as a motion learned anew for g_f (the synthetic
+    minimum-jerk motion of ``fmu_sources.reference``, bio).
     """
 
     def __init__(
@@ -163,9 +167,11 @@ class CoupledDmp:
         phase_stop: bool = True,
         integrator: str = "rk4",
         alpha_g: float | None = None,
+        span_weights: np.ndarray | None = None,
     ) -> None:
         self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
         self.alpha_g = None if alpha_g is None else checks.positive("alpha_g", alpha_g)
+        self.span_weights = None if span_weights is None else np.array(span_weights, dtype=float)
         self.g_f = np.zeros(3)  # the goal state of (G) (the model's goal when fixed)
         self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
         self._goal_stack = np.zeros((9, 3))  # S = (X, c_1..c_4, p) of _rk4_split_polynomials
@@ -232,8 +238,9 @@ class CoupledDmp:
         self._single = KernelEvaluator(m.kernels(), drive_weights, 1)
         self._cached_delta = None
         if self.alpha_g is not None:  # u phi with the learned weights; a(g_f), b(g_f) per step
-            self._raw = KernelEvaluator(m.kernels(), m.weights, 2)
-            self._raw_single = KernelEvaluator(m.kernels(), m.weights, 1)
+            raw = m.weights if self.span_weights is None else self.span_weights
+            self._raw = KernelEvaluator(m.kernels(), raw, 2)
+            self._raw_single = KernelEvaluator(m.kernels(), raw, 1)
             self._goal_coef = goal_coefficients(m.formulation, m.k)
             self._kg = (m.k * self.g_f).tolist()
 
@@ -273,9 +280,12 @@ class CoupledDmp:
         self._f_now[:] = self._goal_forcing(u, self.g_f.tolist(), uphi)
 
     def _goal_forcing(self, u: float, g: list[float], uphi: list[float]) -> list[float]:
-        """f = u a(g) + b(g) u phi = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi, per axis."""
+        """f = u a(g) + b(g) u phi = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi, per axis; with
+        ``span_weights`` W, phi of the weights (g - y0) W is (g - y0) times the ``uphi`` of W."""
         a_g, b_0, b_g = self._goal_coef
         s0, s1, s2 = (g[i] - y0 for i, y0 in enumerate(self.model.start.tolist()))
+        if self.span_weights is not None:
+            uphi = [uphi[0] * s0, uphi[1] * s1, uphi[2] * s2]
         return [
             u * a_g * s0 + (b_0 + b_g * s0) * uphi[0],
             u * a_g * s1 + (b_0 + b_g * s1) * uphi[1],
