@@ -215,7 +215,8 @@ def test_a_demonstration_under_bio_keeps_its_forcing_and_can_overshoot(tmp_path)
     2009), so a goal moved to 60 % at mid-motion is overshot (what docs/dmp-library.md states)."""
     demo = minimum_jerk(np.zeros(3), np.array([0.3, 0.25, 0.1]), 2.0, samples=801)
     path = tmp_path / "demo.csv"
-    path.write_text("t,x,y,z\n" + "".join(f"{t},{q[0]},{q[1]},{q[2]}\n" for t, q in zip(demo.t.tolist(), demo.y.tolist())))
+    lines = [f"{t},{x},{y},{z}" for t, (x, y, z) in zip(demo.t.tolist(), demo.y.tolist())]
+    path.write_text("t,x,y,z\n" + "\n".join(lines) + "\n")
     rows, new = _move(0.6, TAU / 2, demo_file=str(path))
     overshoot = ((rows[:, 0:3] - new) * np.sign(new - P0)).max(axis=0)
     assert overshoot.max() > 0.01  # m
