@@ -98,7 +98,8 @@ def test_every_robot_has_the_same_controller_defaults_all_declared_by_the_contro
     keys = {name: set(entry.controller) for name, entry in catalogue.ROBOTS.items()}
     assert len({frozenset(k) for k in keys.values()}) == 1, keys
     for name, own in keys.items():
-        parameters = {v.name for v in ControllerCore.declarations(name) if v.causality == "parameter"}
+        # the parameters and the goal g, an input whose start value the catalogue gives
+        parameters = {v.name for v in ControllerCore.declarations(name) if v.causality in ("parameter", "input")}
         assert own <= parameters, own - parameters
         assert {k: controller_defaults(name)[k] for k in own} == dict(catalogue.robot(name).controller)
         assert load_robot(name).spec is catalogue.robot(name).spec

@@ -150,7 +150,16 @@ def _case(model_name: str):
     declarations = cls.declarations() if robot is None else cls.declarations(robot)
     params = default_parameters(declarations)
     core = cls(params) if robot is None else cls(robot, params)
-    return core, _names(declarations, "input"), _names(declarations, "output"), signal
+    inputs = _names(declarations, "input")
+    starts = [s for d in declarations if d.causality == "input" for s in d.element_starts()]
+    moving = len(signal(0.0))
+    if moving < len(inputs):  # the inputs after the signal's (the goal g) hold their start values
+        held, smooth = np.array(starts[moving:], dtype=float), signal
+
+        def signal(t):
+            return np.r_[smooth(t), held]
+
+    return core, inputs, _names(declarations, "output"), signal
 
 
 def reference_run(core, signal: Signal, n_out: int, steps: int, h: float) -> tuple[np.ndarray, np.ndarray]:
