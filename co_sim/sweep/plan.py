@@ -158,7 +158,7 @@ def _check_parameter(where: str, fmu_dir: Path, system: System, key: str, index:
     if name not in variables:
         params = sorted({n.split("[")[0] for n, v in variables.items() if v.causality == "parameter"})
         raise _bad(where, f"{c.fmu} has no parameter {parameter!r}; parameters: {', '.join(params)}")
-    if variables[name].causality != "parameter":
+    if variables[name].causality not in ("parameter", "input"):  # an input: its start value (the goal g)
         raise _bad(where, f"{c.fmu}.{parameter} is an {variables[name].causality}, not a parameter")
     if index is not None and not (size and 1 <= index <= size):
         raise _bad(where, f"{c.fmu}.{parameter} has {size or 'no'} elements, not [{index}]")

@@ -36,7 +36,8 @@ state g_f that follows a target g_in (``goal_target``, the goal input) by
 
 in the same scaled time as (3), (8), (9), so a stopped phase holds the goal too. g_f enters
 only the accelerations (through the drive c = k g_f + u (a(g_f) + b(g_f) phi), a and b of
-``fmu_sources.dmp.formulation.goal_coefficients``, the weights unchanged): y, y_dot stay
+``fmu_sources.dmp.formulation.goal_coefficients``; the weights the model's, or ``span_weights``
+times g_f - y0): y, y_dot stay
 continuous when g_in jumps, and y_ddot too because g_f is continuous. (G) does not depend on
 (y_d, y, z_d, z), so RK4 of the extended system has g_f's stage values g_1..g_4 in closed form;
 the drive at the four stages (c_1, c_2 and c_3 both at the mid phase, c_4) enters through
@@ -242,6 +243,7 @@ class CoupledDmp:
             self._raw = KernelEvaluator(m.kernels(), raw, 2)
             self._raw_single = KernelEvaluator(m.kernels(), raw, 1)
             self._goal_coef = goal_coefficients(m.formulation, m.k)
+            self._start_list = m.start.tolist()
             self._kg = (m.k * self.g_f).tolist()
 
     def set_goal(self, goal) -> None:
@@ -283,7 +285,8 @@ class CoupledDmp:
         """f = u a(g) + b(g) u phi = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi, per axis; with
         ``span_weights`` W, phi of the weights (g - y0) W is (g - y0) times the ``uphi`` of W."""
         a_g, b_0, b_g = self._goal_coef
-        s0, s1, s2 = (g[i] - y0 for i, y0 in enumerate(self.model.start.tolist()))
+        y0 = self._start_list
+        s0, s1, s2 = g[0] - y0[0], g[1] - y0[1], g[2] - y0[2]
         if self.span_weights is not None:
             uphi = [uphi[0] * s0, uphi[1] * s1, uphi[2] * s2]
         return [
