@@ -387,6 +387,9 @@ class ReferenceGenerator:
         self.warn = None
         self._goal_list = self.goal.tolist()
         self._warned = False
+        self._u: np.ndarray | None = None  # the input array of the last call and its p, g views
+        self._p_in: np.ndarray = np.zeros(3)
+        self._g_in: np.ndarray | None = None
 
     @staticmethod
     def declarations(defaults: Mapping[str, object] | None = None) -> list[Variable]:
@@ -443,7 +446,9 @@ class ReferenceGenerator:
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y = [y, y_dot, y_ddot, y_d, e, s, tau_a] at time t for the input u = [p, g]."""
         dmp = self.dmp
-        self.evaluate(u[0:3], u[3:6] if u.size >= 6 else None)
+        if u is not self._u:  # a host passes the same array every step: slice it once
+            self._bind(u)
+        self.evaluate(self._p_in, self._g_in)
         y[0:3] = dmp.y
         y[3:6] = dmp.y_dot
         y[6:9] = dmp.y_ddot
@@ -454,7 +459,14 @@ class ReferenceGenerator:
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance the DMPs over [t, t + h] with u = [p, g] held."""
-        self.advance(u[0:3], h, u[3:6] if u.size >= 6 else None)
+        if u is not self._u:
+            self._bind(u)
+        self.advance(self._p_in, h, self._g_in)
+
+    def _bind(self, u: np.ndarray) -> None:
+        self._u = u
+        self._p_in = u[0:3]
+        self._g_in = u[3:6] if u.size >= 6 else None
 
     def get_state(self) -> list[float]:
         """CoupledDmp state (y_d, y, z_d, z, phase, drive, goal), latch flag (0/1), start (3), latched goal (3)."""
