@@ -393,3 +393,30 @@ def test_a_scenario_still_sets_the_goal_like_a_parameter(fmu_paths, tmp_path):
     short = dataclasses.replace(scenario.system, stop_time=1.0)
     with Master(short, FMU_DIR) as master:
         np.testing.assert_allclose(master.run().data, simulate_in_process(short).data, rtol=0.0, atol=1e-9)
+
+
+def test_an_exported_goal_reaches_the_fmu_in_an_ssp_host_and_in_the_system_fmu(fmu_paths, tmp_path):
+    """The goal, an input, travels as a start value: the SSP parameter set (libcosim applies it) and
+    the system FMU's input Controller.g (fmpy's container), both with a goal other than the default."""
+    from fmpy import simulate_fmu
+
+    from co_sim.cli import main
+    from tests.test_interop import run_libcosim
+
+    goal = [0.3, 0.1, 0.25]
+    ssp, system_fmu = tmp_path / "goal.ssp", tmp_path / "goal.fmu"
+    where = ["paper-bounded", "--set", f"Controller.g={goal}", "--fmu-dir", str(FMU_DIR)]
+    assert main(["export-ssp", *where, "--out", str(ssp)]) == 0
+    np.testing.assert_allclose(run_libcosim(ssp, stop_time=8.0)["Controller.y_d"][-1], goal, atol=1e-5)
+    assert main(["export-fmu", *where, "--out", str(system_fmu)]) == 0
+    names = [f"Controller.y_d[{i}]" for i in (1, 2, 3)]
+    row = simulate_fmu(str(system_fmu), stop_time=8.0, output_interval=0.01, output=names)[-1]
+    np.testing.assert_allclose([row[name] for name in names], goal, atol=1e-5)
+
+
+def test_a_scenario_with_events_is_not_exported(fmu_paths, tmp_path):
+    from co_sim.cli import main
+
+    assert main(["export-ssp", SCENARIO, "--out", str(tmp_path / "x.ssp")]) == 2
+    assert main(["export-fmu", SCENARIO, "--out", str(tmp_path / "x.fmu")]) == 2
+    assert not list(tmp_path.iterdir())
