@@ -46,8 +46,10 @@ from fmu_sources.reference import (
     REFERENCE_DEFAULTS,
     REFERENCE_STATE_SIZE,
     ReferenceGenerator,
+    goal_declaration,
     reference_outputs,
     reference_parameters,
+    split_goal,
 )
 from plant.robots import RobotModel, add_payload, load_robot
 
@@ -109,14 +111,14 @@ class ControllerCore:
 
     def __init__(self, robot: RobotModel | str, params: Mapping[str, object] | None = None) -> None:
         robot = _robot(robot)
-        params = dict(params or {})
+        params, goal = split_goal(params or {}, controller_defaults(robot))  # g: the goal input's initial value
         v = checks.checked_parameters(self.declarations(robot), params)
         law = v["law"]
         K_d, D_d, Lambda_d = v["K_d"], v["D_d"], v["Lambda_d"]
         K_p, D_p = v["K_p"], v["D_p"]
         K_o, D_o, D_null = v["K_o"], v["D_o"], v["D_null"]
         payload = v["nominal_payload_mass"]
-        reference = ReferenceGenerator({name: v[name] for name in REFERENCE_DEFAULTS})
+        reference = ReferenceGenerator({**{name: v[name] for name in REFERENCE_DEFAULTS if name != "g"}, "g": goal})
         nominal = nominal_model(robot, payload)
         if law == "inverse_dynamics":
             self.law = InverseDynamicsImpedance(nominal, K_d, D_d, Lambda_d, K_o, D_o, D_null)
@@ -152,12 +154,13 @@ class ControllerCore:
         self._held: tuple[np.ndarray | None, tuple] = (None, quaternion.IDENTITY)  # R0 and its quaternion
         self._R_r = np.eye(3)
         self._q_seen: list[float] | None = None  # q of the last outputs() call (exact floats)
-        self._u: np.ndarray | None = None  # the input array of the last call and its q, qd views
+        self._u: np.ndarray | None = None  # the input array of the last call and its q, qd, g views
         self._q = self._qd = np.zeros(0)
+        self._goal: np.ndarray | None = None
 
     @staticmethod
     def declarations(robot: RobotModel | str) -> list[Variable]:
-        """Parameters (reference, then law), inputs q, qd, outputs tau, p, v, y, y_d, e, s, tau_a."""
+        """Parameters (reference, then law), inputs q, qd, g, outputs tau, p, v, y, y_d, e, s, tau_a."""
         model = _robot(robot)
         d = controller_defaults(model)
         n = model.nq
@@ -248,6 +251,7 @@ class ControllerCore:
                 units=model.position_units,
             ),
             vector("qd", "input", n, "joint velocities", model.velocity_units[0], 0.0, units=model.velocity_units),
+            goal_declaration(d),
             vector(
                 "tau",
                 "output",
@@ -269,7 +273,8 @@ class ControllerCore:
 
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3)] for u = [q (n), qd (n)] at time t."""
+        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3)] for u = [q (n), qd (n), g (3)]
+        at time t (u = [q, qd] leaves the goal at the value the core was built with)."""
         n = self.n
         law, ref, dmp = self.law, self.reference, self.dmp
         if u is not self._u:  # a host passes the same array every step: slice it once
@@ -281,7 +286,7 @@ class ControllerCore:
         if self.pose is not None:
             q_r, e_o = self._track(kin.p, kin.R)
         else:
-            ref.evaluate(kin.p)
+            ref.evaluate(kin.p, self._goal)
             if not ref.latched:
                 law.hold_orientation(kin.R)
         tau = law.torque(dmp.y, dmp.y_dot, dmp.y_ddot)
@@ -318,7 +323,7 @@ class ControllerCore:
         ori = pose.dmp
         ori.measure(q_m)
         dmp.stop_error = pose.error_scale * ori.error_norm
-        ref.evaluate(p)
+        ref.evaluate(p, self._goal)
         ori.rates(dmp.tau_a)
         self.law.track_orientation(quaternion.to_matrix(ori.q_r, out=self._R_r), ori.omega_r)
         return ori.q_r, ori.e_o
@@ -339,7 +344,7 @@ class ControllerCore:
             return
         if not ref.latched:
             self.law.hold_orientation(R)
-        ref.advance(p, h)
+        ref.advance(p, h, self._goal)
 
     def _step_pose(self, p: np.ndarray, R: np.ndarray, h: float, evaluated: bool) -> None:
         """Position DMPs, then the quaternion DMPs on the same delta = h / tau_a and the phase they reached."""
@@ -348,7 +353,7 @@ class ControllerCore:
             self._track(p, R)
         q_m = ori.q_m
         tau_a = dmp.tau_a
-        ref.advance(p, h)
+        ref.advance(p, h, self._goal)
         x_end = dmp.phase
         ori.step(q_m, h / tau_a, x_end, float(dmp.canonical.gating(x_end)))
 
@@ -356,6 +361,7 @@ class ControllerCore:
         self._u = u
         self._q = u[: self.n]
         self._qd = u[self.n : 2 * self.n]
+        self._goal = u[2 * self.n : 2 * self.n + 3] if u.size >= 2 * self.n + 3 else None
 
     def get_state(self) -> list[float]:
         """The reference state (CoupledDmp state, latch flag, start), the held R0 (9, row-major) and,
