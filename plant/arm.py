@@ -1,15 +1,19 @@
-"""The Modelica-style arm: rigid-body dynamics of a catalogue robot with payload and joint friction.
+"""The Modelica-style arm: rigid-body dynamics of a catalogue robot with payload, joint friction and end stops.
 
-States x = (q, qd), inputs u = (tau, F_ext), outputs y = (q, qd, p, v). The model is
+States x = (q, qd), inputs u = (tau, F_ext, M_ext), outputs y = (q, qd, p, v, at_limit,
+limit_torque). The model is
 
-    M(q) qdd + C(q, qd) qd + g(q) = tau + tau_f + J_p(q)^T F_ext,
+    M(q) qdd + C(q, qd) qd + g(q) = tau + tau_f + tau_stop + J_p(q)^T F_ext + J_w(q)^T M_ext,
     tau_f = -b qd - f_c tanh(qd / v_s),
 
 the joint-space dynamics of a manipulator with viscous and Coulomb joint friction and an
-end-effector force (Siciliano, Sciavicco, Villani & Oriolo, *Robotics: Modelling, Planning and
-Control*, 2009, ch. 7, where h_e = -F_ext is the force the arm exerts), with sign(qd) smoothed by
-tanh(qd / v_s). F_ext is a pure force at the end-effector frame origin in world axes, so J_p is
-the linear part of that frame's LOCAL_WORLD_ALIGNED Jacobian. qdd comes from Pinocchio's
+end-effector wrench (Siciliano, Sciavicco, Villani & Oriolo, *Robotics: Modelling, Planning and
+Control*, 2009, ch. 7, where h_e = -(F_ext, M_ext) is the wrench the arm exerts), with sign(qd)
+smoothed by tanh(qd / v_s). F_ext is a force at the end-effector frame origin and M_ext a moment
+on that frame, both in world axes, so J_p and J_w are the linear and angular rows of that frame's
+LOCAL_WORLD_ALIGNED Jacobian. tau_stop is the joints' end stops at q_min / q_max (the URDF's
+limits by default; :mod:`plant.end_stops`): zero inside the limits, so a motion that stays inside
+is the same as without them, bit for bit. qdd comes from Pinocchio's
 articulated-body algorithm (ABA; Featherstone, *Rigid Body Dynamics Algorithms*, 2008, ch. 7) on a
 private copy of the robot model that carries the payload; the solver is
 :class:`plant.integrator.FixedStepRK4`. No FMI import: a skin maps FMI variables onto this core
@@ -25,7 +29,14 @@ import numpy as np
 import pinocchio as pin
 
 from fmu_sources import checks
-from fmu_sources.declarations import Variable, real, vector
+from fmu_sources.declarations import Variable, boolean, real, vector
+from plant.end_stops import (
+    PRISMATIC_DAMPING,
+    PRISMATIC_STIFFNESS,
+    REVOLUTE_DAMPING,
+    REVOLUTE_STIFFNESS,
+    EndStops,
+)
 from plant.integrator import FixedStepRK4
 from plant.robots import RobotModel, add_payload, load_robot
 
@@ -42,6 +53,18 @@ def _viscous_unit(prismatic: bool) -> str:
     return "N.s/m" if prismatic else "N.m.s/rad"
 
 
+def _stiffness_unit(prismatic: bool) -> str:
+    return "N/m" if prismatic else "N.m/rad"
+
+
+def _limits(robot: RobotModel) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The model's (URDF's) position limits; an infinite one becomes the largest float (no stop)."""
+    big = float(np.finfo(float).max)
+    lower = np.nan_to_num(robot.model.lowerPositionLimit, nan=-big, neginf=-big, posinf=big)
+    upper = np.nan_to_num(robot.model.upperPositionLimit, nan=big, neginf=-big, posinf=big)
+    return tuple(lower.tolist()), tuple(upper.tolist())
+
+
 class ArmModel:
     """Arm plant core: ``der`` (dx/dt), ``outputs``, ``step`` (RK4 sub-steps <= h_max), state I/O.
 
@@ -50,8 +73,15 @@ class ArmModel:
     of n entries); missing ones take their declared start. The payload is added to a private copy
     of the model, so the caller's ``robot`` is left unchanged.
 
-    Flat layouts (declaration order): u = [tau[1..n], F_ext[1..3]],
-    y = [q[1..n], qd[1..n], p[1..3], v[1..3]], state = [q[1..n], qd[1..n]].
+    Flat layouts (declaration order): u = [tau[1..n], F_ext[1..3], M_ext[1..3]],
+    y = [q[1..n], qd[1..n], p[1..3], v[1..3], at_limit, limit_torque[1..n]],
+    state = [q[1..n], qd[1..n]]. For callers of the layouts before M_ext and the limit outputs,
+    u may also be [tau, F_ext] (M_ext = 0) and y any leading part of the outputs (y = [q, qd, p, v]).
+
+    End stops (``joint_limits``, on by default): ``q_min`` / ``q_max`` start at the URDF's limits;
+    ``at_limit`` is 1.0 while any joint is at or beyond one of them, whether or not the stops are on
+    (a Real 0/1 flag: the co-simulation reads and records Real outputs), and ``limit_torque`` is
+    tau_stop at the current state (0 with the stops off).
     """
 
     # ---- declarations ----------------------------------------------------------------------
@@ -61,6 +91,7 @@ class ArmModel:
         robot = _robot(robot)
         n = robot.nq
         pos, vel, eff = robot.position_units, robot.velocity_units, robot.effort_units
+        lower, upper = _limits(robot)
         return [
             real(
                 "payload_mass", "parameter", "Point mass carried at the end-effector frame origin", "kg", 0.0, min=0.0
@@ -72,7 +103,7 @@ class ArmModel:
                 "Initial joint positions",
                 start=tuple(robot.q_home),
                 units=pos,
-                unbounded="joint positions: the URDF's joint limits are not modelled",
+                unbounded="joint positions: may start beyond q_min / q_max (the end stop then pushes back)",
             ),
             vector(
                 "qd0",
@@ -112,6 +143,50 @@ class ArmModel:
                 min=0.0,
                 min_exclusive=True,
             ),
+            boolean(
+                "joint_limits",
+                "true: a stiff, damped end stop acts beyond q_min and q_max of each joint; false: none "
+                "(the joints pass through; at_limit still reports it)",
+                True,
+            ),
+            vector(
+                "q_min",
+                "parameter",
+                n,
+                "Lower position limit of each joint, where its end stop begins (start: the URDF's)",
+                start=lower,
+                units=pos,
+                unbounded="a joint position, below q_max (the largest float: no stop)",
+            ),
+            vector(
+                "q_max",
+                "parameter",
+                n,
+                "Upper position limit of each joint, where its end stop begins (start: the URDF's)",
+                start=upper,
+                units=pos,
+                unbounded="a joint position, above q_min (the largest float: no stop)",
+            ),
+            vector(
+                "limit_stiffness",
+                "parameter",
+                n,
+                "End-stop stiffness k of each joint: tau_stop = -(k e + clamp(d qd, -k |e|, k |e|)), "
+                "e the penetration beyond the limit (0: no stop)",
+                start=tuple(PRISMATIC_STIFFNESS if p else REVOLUTE_STIFFNESS for p in robot.prismatic),
+                units=[_stiffness_unit(p) for p in robot.prismatic],
+                min=0.0,
+            ),
+            vector(
+                "limit_damping",
+                "parameter",
+                n,
+                "End-stop damping d of each joint (acts only while the joint penetrates, bounded by k |e|: "
+                "never pulls)",
+                start=tuple(PRISMATIC_DAMPING if p else REVOLUTE_DAMPING for p in robot.prismatic),
+                units=[_viscous_unit(p) for p in robot.prismatic],
+                min=0.0,
+            ),
             real(
                 "h_max",
                 "parameter",
@@ -126,10 +201,24 @@ class ArmModel:
             vector(
                 "F_ext", "input", 3, "External force on the end-effector frame origin, world axes", unit="N", start=0.0
             ),
+            vector("M_ext", "input", 3, "External moment on the end-effector frame, world axes", unit="N.m", start=0.0),
             vector("q", "output", n, "Joint positions", units=pos),
             vector("qd", "output", n, "Joint velocities", units=vel),
             vector("p", "output", 3, "End-effector frame origin position, world frame", unit="m"),
             vector("v", "output", 3, "End-effector frame origin linear velocity, world frame", unit="m/s"),
+            real(
+                "at_limit",
+                "output",
+                "1 while any joint is at or beyond q_min / q_max (an end stop is hit), else 0",
+                "1",
+            ),
+            vector(
+                "limit_torque",
+                "output",
+                n,
+                "End-stop torque (force for prismatic joints) on each joint now: 0 inside the limits",
+                units=eff,
+            ),
         ]
 
     # ---- construction ----------------------------------------------------------------------
@@ -148,6 +237,15 @@ class ArmModel:
         self.coulomb_velocity = v["coulomb_velocity"]
         self.h_max = v["h_max"]
         self.q0, self.qd0 = q0, qd0
+        self.joint_limits = bool(v["joint_limits"])
+        self.q_min, self.q_max = v["q_min"], v["q_max"]
+        self.limit_stiffness, self.limit_damping = v["limit_stiffness"], v["limit_damping"]
+        for i in range(n):
+            if not self.q_min[i] < self.q_max[i]:
+                raise ValueError(f"q_min[{i + 1}] = {self.q_min[i]!r} must be below q_max[{i + 1}] = {self.q_max[i]!r}")
+        #: the end stops (evaluated whether on or not: at_limit reports a joint beyond its limit either way)
+        self.end_stops = EndStops(self.q_min, self.q_max, self.limit_stiffness, self.limit_damping)
+        self._stops_on = self.joint_limits and bool(np.any(self.limit_stiffness > 0.0))
 
         true_model = model.copy()
         add_payload(true_model, robot.end_effector_id, self.payload_mass)
@@ -164,14 +262,19 @@ class ArmModel:
         self._qd = self._x[n:]
 
         # inputs held over a step (u copied once per step), derivative scratch
-        self._u = np.zeros(n + 3)
+        self._u = np.zeros(n + 6)
+        self._u_no_moment = self._u[: n + 3]  # u = [tau, F_ext] (the layout before M_ext)
         self._tau_in = self._u[:n]
-        self._F = self._u[n:]
-        self._f_on = False  # J_p(q)^T F_ext needed at every RK4 stage
-        #: J_p of a chain of prismatic joints does not depend on q: J_p^T F_ext is then added once per step
-        self._fixed_jp = None
+        self._F = self._u[n : n + 3]
+        self._M = self._u[n + 3 :]
+        self._f_on = False  # J(q)^T (F_ext, M_ext) needed at every RK4 stage
+        #: the Jacobian of a chain of prismatic joints does not depend on q: J_p^T F_ext + J_w^T M_ext
+        #: is then added once per step (J_w = 0 there: a moment moves no prismatic joint)
+        self._fixed_jp = self._fixed_jw = None
         if all(robot.prismatic):
-            self._fixed_jp = pin.computeFrameJacobian(true_model, self._data, q0, self._fid, _LWA)[:3].copy()
+            jacobian = pin.computeFrameJacobian(true_model, self._data, q0, self._fid, _LWA)
+            self._fixed_jp, self._fixed_jw = jacobian[:3].copy(), jacobian[3:].copy()
+        self._moment_moves = self._fixed_jw is None or bool(np.any(self._fixed_jw != 0.0))
         self._tau_ext = np.zeros(n)
         self._tau_held = self._tau_in  # tau, or tau + J_p^T F_ext with a fixed J_p (see _load_inputs)
         self._viscous_on = bool(np.any(self.viscous_friction > 0.0))
@@ -179,8 +282,9 @@ class ArmModel:
         self._derivative = self._make_derivative()
 
         # outputs cache (valid until the state changes)
-        self._y = np.zeros(2 * n + 6)
+        self._y = np.zeros(3 * n + 7)
         self._y_valid = False
+        self._y_stop = self._y[2 * n + 7 :]  # limit_torque
 
         self.integrator = FixedStepRK4(self._derivative, 2 * n, self.h_max)
 
@@ -196,12 +300,14 @@ class ArmModel:
 
     # ---- core protocol -----------------------------------------------------------------------
     def der(self, x: np.ndarray, u: np.ndarray, t: float, out: np.ndarray) -> None:
-        """dx/dt = (qd, qdd) at state x and input u into ``out``: qdd = ABA(q, qd, tau + tau_f + J_p^T F_ext)."""
+        """dx/dt = (qd, qdd) at state x and input u into ``out``:
+        qdd = ABA(q, qd, tau + tau_f + tau_stop + J_p^T F_ext + J_w^T M_ext)."""
         self._load_inputs(u)
         self._derivative(x, u, t, out)
 
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y = (q, qd, p, v) from the current state (no direct feedthrough: u is not read)."""
+        """y = (q, qd, p, v, at_limit, limit_torque) from the current state (no direct feedthrough:
+        u is not read); a shorter y gets the leading outputs."""
         if not self._y_valid:
             n, c = self.n, self._y
             q, qd = self._q, self._qd
@@ -210,9 +316,19 @@ class ArmModel:
             m, d, fid = self._model, self._data, self._fid
             pin.forwardKinematics(m, d, q, qd)
             c[2 * n : 2 * n + 3] = pin.updateFramePlacement(m, d, fid).translation
-            c[2 * n + 3 :] = pin.getFrameVelocity(m, d, fid, _LWA).linear
+            c[2 * n + 3 : 2 * n + 6] = pin.getFrameVelocity(m, d, fid, _LWA).linear
+            stops = self.end_stops
+            c[2 * n + 6] = 1.0 if stops.at_limit(q) else 0.0
+            if self._stops_on and stops.penetrating(q):
+                stops.torque(qd, self._y_stop)
+            else:
+                self._y_stop[:] = 0.0
             self._y_valid = True
-        y[:] = self._y
+        c = self._y
+        if y.shape[0] == c.shape[0]:
+            y[:] = c
+        else:
+            y[:] = c[: y.shape[0]]
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance (q, qd) over [t, t + h] with u held: RK4 in ceil(h / h_max) equal sub-steps.
@@ -232,7 +348,7 @@ class ArmModel:
             np.copyto(x, self._x_prev)
             raise ValueError(
                 f"arm state became non-finite over [{t!r}, {t + h!r}] with tau = {self._tau_in.tolist()!r}, "
-                f"F_ext = {self._F.tolist()!r}; state left at t = {t!r}"
+                f"F_ext = {self._F.tolist()!r}, M_ext = {self._M.tolist()!r}; state left at t = {t!r}"
             )
 
     def get_state(self) -> list[float]:
@@ -266,33 +382,56 @@ class ArmModel:
         q = self._q if q is None else checks.finite_vector("q", q, self.n)
         return pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[:3].copy()
 
+    def end_effector_angular_jacobian(self, q=None) -> np.ndarray:
+        """J_w(q): angular rows of the end-effector frame Jacobian, LOCAL_WORLD_ALIGNED (3 x n)."""
+        q = self._q if q is None else checks.finite_vector("q", q, self.n)
+        return pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[3:].copy()
+
     # ---- hot path ------------------------------------------------------------------------------
     def _load_inputs(self, u: np.ndarray) -> None:
         u_held = self._u
-        u_held[:] = u
         n = self.n
+        size = len(u)
+        if size == n + 6:
+            u_held[:] = u
+        elif size == n + 3:  # [tau, F_ext]: no moment
+            self._u_no_moment[:] = u
+            self._M[:] = 0.0
+        else:
+            raise ValueError(f"arm input u must have {n + 6} entries (tau, F_ext, M_ext), got {size}")
         force = u_held[n] != 0.0 or u_held[n + 1] != 0.0 or u_held[n + 2] != 0.0
-        self._f_on = force and self._fixed_jp is None
+        moment = (u_held[n + 3] != 0.0 or u_held[n + 4] != 0.0 or u_held[n + 5] != 0.0) and self._moment_moves
+        self._f_on = (force or moment) and self._fixed_jp is None
         self._tau_held = self._tau_in
         if self._f_on:
             self._wrench[:3] = self._F
-        elif force:  # fixed J_p: the generalized force J_p^T F_ext is the same at every stage
-            self._F.dot(self._fixed_jp, out=self._tau_ext)
-            self._tau_held = np.add(self._tau_in, self._tau_ext, out=self._tau_ext)
+            self._wrench[3:] = self._M
+        elif force or moment:  # fixed J: the generalized force J^T (F_ext, M_ext) is the same at every stage
+            tau_ext = self._tau_ext
+            if force:
+                self._F.dot(self._fixed_jp, out=tau_ext)
+            else:
+                tau_ext[:] = 0.0
+            if moment:
+                tau_ext += self._M.dot(self._fixed_jw)
+            self._tau_held = np.add(self._tau_in, tau_ext, out=tau_ext)
 
     def _make_derivative(self):
         """dx/dt with the inputs held by :meth:`_load_inputs` (its u and t are not read again).
 
         A closure over preallocated buffers: no allocation beyond Pinocchio's returned arrays,
-        no attribute lookup but the held torque and the input flag, and the J_p^T F_ext and friction
-        terms skipped when they are zero (J_p^T F_ext is in the held torque when J_p is fixed).
+        no attribute lookup but the held torque and the input flag, and the J^T (F_ext, M_ext) and
+        friction terms skipped when they are zero (J^T (F_ext, M_ext) is in the held torque when J is
+        fixed). The end stops cost one clamp and a count of non-zero penetrations per stage; their
+        torque is computed and added only while a joint is beyond a limit.
         """
         n = self.n
         model, data, fid = self._model, self._data, self._fid
-        wrench = self._wrench = np.zeros(6)  # (F_ext, 0): J^T wrench = J_p^T F_ext, no [:3] slice
-        tau_buf, tmp = np.zeros(n), np.zeros(n)
+        wrench = self._wrench = np.zeros(6)  # (F_ext, M_ext): J^T wrench = J_p^T F_ext + J_w^T M_ext
+        tau_buf, tmp, stop_buf = np.zeros(n), np.zeros(n), np.zeros(n)
         b, f_c, inv_vs = self.viscous_friction, self.coulomb_friction, 1.0 / self.coulomb_velocity
         viscous_on, coulomb_on = self._viscous_on, self._coulomb_on
+        stops_on, penetrating, stop_torque = self._stops_on, self.end_stops.penetrating, self.end_stops.torque
         aba, jacobian, add, sub, mul, tanh = (
             pin.aba,
             pin.computeFrameJacobian,
@@ -307,7 +446,7 @@ class ArmModel:
             q = x[:n]
             qd = x[n:]
             tau = arm._tau_held
-            if arm._f_on:  # tau + J_p(q)^T F_ext
+            if arm._f_on:  # tau + J_p(q)^T F_ext + J_w(q)^T M_ext
                 wrench.dot(jacobian(model, data, q, fid, _LWA), out=tmp)
                 tau = add(tau, tmp, out=tau_buf)
             if viscous_on:  # - b qd
@@ -318,6 +457,8 @@ class ArmModel:
                 tanh(tmp, out=tmp)
                 mul(f_c, tmp, out=tmp)
                 tau = sub(tau, tmp, out=tau_buf)
+            if stops_on and penetrating(q):  # + tau_stop (plant.end_stops), only beyond a limit
+                tau = add(tau, stop_torque(qd, stop_buf), out=tau_buf)
             out[:n] = qd
             out[n:] = aba(model, data, q, qd, tau)
 

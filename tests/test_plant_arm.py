@@ -18,6 +18,9 @@ G = 9.81
 # A potential-energy minimum of the Panda (arm hanging down, found by BFGS on V(q), rounded): the
 # constant torque g(q0) makes it a *stable* equilibrium, unlike q_home (see test below).
 Q_HANG = np.array([0.0, 2.9224, -0.0238, -0.4964, 0.7249, 2.4140, -0.8993])
+#: the end stops off: the rigid-body physics alone (Q_HANG, random poses and free falls pass the
+#: Panda's joint limits; the stops are tested in test_joint_limits.py)
+NO_STOPS = {"joint_limits": False}
 
 
 @pytest.fixture(scope="module")
@@ -71,13 +74,21 @@ def test_declarations_names_units_and_starts(panda, cartesian3):
         "viscous_friction",
         "coulomb_friction",
         "coulomb_velocity",
+        "joint_limits",
+        "q_min",
+        "q_max",
+        "limit_stiffness",
+        "limit_damping",
         "h_max",
         "tau",
         "F_ext",
+        "M_ext",
         "q",
         "qd",
         "p",
         "v",
+        "at_limit",
+        "limit_torque",
     ]
     assert all(v.description for v in decl.values())
     assert decl["q0"].element_names()[0] == "q0[1]" and decl["q0"].size == 7
@@ -107,7 +118,10 @@ def test_der_matches_crba_rnea_with_friction_and_force(request, robot_name):
     n = robot.nq
     rng = np.random.default_rng(1)
     b, fc, vs = rng.uniform(0.1, 1.0, n), rng.uniform(0.1, 2.0, n), 0.05
-    arm = ArmModel(robot, {"viscous_friction": b, "coulomb_friction": fc, "coulomb_velocity": vs, "payload_mass": 0.7})
+    arm = ArmModel(
+        robot,
+        {"viscous_friction": b, "coulomb_friction": fc, "coulomb_velocity": vs, "payload_mass": 0.7, **NO_STOPS},
+    )
     model = arm.robot.model
     data = model.createData()
     for _ in range(3):
@@ -154,7 +168,7 @@ def test_outputs_are_forward_kinematics_and_its_derivative(panda):
 def test_panda_held_by_constant_gravity_torque_at_stable_pose(panda):
     """tau = g(q0) held, no friction: the end effector stays put (within 1e-6 m) for 10 s."""
     assert np.all(gravity_stiffness_rates(panda.model, Q_HANG) < 1e-9)  # precondition: stable
-    arm = ArmModel(panda, {"q0": Q_HANG})
+    arm = ArmModel(panda, {"q0": Q_HANG, **NO_STOPS})
     p0 = panda.end_effector_position(Q_HANG)
     u = inputs(arm, pin.computeGeneralizedGravity(panda.model, panda.model.createData(), Q_HANG))
     worst = [0.0]
@@ -203,7 +217,7 @@ def test_cartesian3_held_by_gravity_force(cartesian3):
 
 def test_panda_free_fall_conserves_energy(panda):
     """tau = 0, no friction, from q_home: |E(t) - E0| / |E0| < 1e-6 over 2 s (RK4 at 1 ms)."""
-    arm = ArmModel(panda, {})
+    arm = ArmModel(panda, NO_STOPS)
     e0 = arm.total_energy()
     energies = []
     simulate(arm, inputs(arm), 2.0, each=lambda a, y: energies.append(a.total_energy()))
@@ -237,7 +251,7 @@ def test_cartesian3_constant_force_gives_constant_acceleration(cartesian3, paylo
 def test_viscous_friction_dissipates_exactly_b_qd_squared(panda):
     """dE/dt = -b |qd|^2: E decreases every step and E0 - E(t) = integral of b |qd|^2 dt."""
     b = 0.5
-    arm = ArmModel(panda, {"viscous_friction": np.full(7, b)})
+    arm = ArmModel(panda, {"viscous_friction": np.full(7, b), **NO_STOPS})
     energies, power = [arm.total_energy()], [0.0]
     simulate(
         arm,
@@ -269,11 +283,11 @@ def test_coulomb_friction_opposes_motion_and_stops_it(cartesian3):
 
 
 def test_coulomb_friction_dissipates_energy_on_panda(panda):
-    arm = ArmModel(panda, {"coulomb_friction": np.full(7, 1.0)})
+    arm = ArmModel(panda, {"coulomb_friction": np.full(7, 1.0), **NO_STOPS})
     energies = [arm.total_energy()]
     simulate(arm, inputs(arm), 0.5, each=lambda a, y: energies.append(a.total_energy()))
     assert np.all(np.diff(energies) <= 1e-12)
-    free = ArmModel(panda, {})
+    free = ArmModel(panda, NO_STOPS)
     simulate(free, inputs(free), 0.5)
     assert energies[-1] < free.total_energy() - 1.0
 
