@@ -23,13 +23,13 @@ def evaluate(src: DisturbanceSource, t: float, p=P, v=V) -> np.ndarray:
 def test_declarations_names_units_and_defaults_all_off():
     decls = DisturbanceSource.declarations()
     names = [v.name for v in decls]
-    assert names[:3] == ["p", "v", "F"]
-    assert [v.causality for v in decls[:3]] == ["input", "input", "output"]
+    assert names[:4] == ["p", "v", "F", "M"]
+    assert [v.causality for v in decls[:4]] == ["input", "input", "output", "output"]
     assert all(v.unit and v.description for v in decls)
     units = {v.name: v.unit for v in decls}
-    assert units["F"] == "N" and units["hand_damping"] == "N.s/m" and units["gravity"] == "m/s2"
+    assert units["F"] == "N" and units["M"] == "N.m" and units["hand_damping"] == "N.s/m" and units["gravity"] == "m/s2"
     defaults = DisturbanceSource.default_params()
-    assert set(defaults) == set(names[3:])
+    assert set(defaults) == set(names[4:])
     assert defaults["gravity"] == 9.81 and defaults["force_table"] == ""
     np.testing.assert_array_equal(defaults["wall_normal"], [0.0, 0.0, 1.0])
     src = DisturbanceSource()

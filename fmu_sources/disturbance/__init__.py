@@ -2,11 +2,11 @@
 
 Pure numpy, no FMI. F = sum of the enabled terms: constant + sinusoid (paper Fig. 2), half-sine
 pulse (Figs. 6, 13), a weight switched on (Fig. 11), a holding hand (Figs. 11-12), a unilateral
-wall and a CSV force table. Typical use::
+wall and a CSV force table; M = a constant moment switched on and off. Typical use::
 
     from fmu_sources.disturbance import DisturbanceSource
     src = DisturbanceSource({"pulse_F": [0, 0, -50], "pulse_start": 2.0, "pulse_duration": 1.0})
-    src.outputs(t, u, y)  # u = (p, v), y = F, in place
+    src.outputs(t, u, y)  # u = (p, v), y = (F, M), in place
 """
 
 from fmu_sources.disturbance.source import DisturbanceSource, default_params
@@ -15,6 +15,7 @@ from fmu_sources.disturbance.terms import (
     HalfSinePulse,
     HoldingHand,
     Sinusoid,
+    SwitchedMoment,
     SwitchedWeight,
     Wall,
     load_force_table,
@@ -26,6 +27,7 @@ __all__ = [
     "HalfSinePulse",
     "HoldingHand",
     "Sinusoid",
+    "SwitchedMoment",
     "SwitchedWeight",
     "Wall",
     "default_params",

@@ -1,8 +1,9 @@
-"""The disturbance / contact force source: F = sum of the enabled terms of ``terms``.
+"""The disturbance / contact force source: F and M = sums of the enabled terms of ``terms``.
 
-Inputs p[1..3] (m) and v[1..3] (m/s) of the end effector, output F[1..3] (N, world frame, on the
-end effector). F depends directly on p and v (direct feedthrough) and on t; the only internal
-state is the holding hand's latched grab point.
+Inputs p[1..3] (m) and v[1..3] (m/s) of the end effector, outputs F[1..3] (N) and M[1..3] (N.m),
+the force and the moment on the end effector in world axes. F depends directly on p and v (direct
+feedthrough) and on t, M on t only; the only internal state is the holding hand's latched grab
+point.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from fmu_sources.disturbance.terms import (
     HalfSinePulse,
     HoldingHand,
     Sinusoid,
+    SwitchedMoment,
     SwitchedWeight,
     Wall,
 )
@@ -35,21 +37,23 @@ def default_params(declarations: list[Variable]) -> dict:
 
 
 class DisturbanceSource:
-    """F = F_sinusoid + F_pulse + F_weight + F_hand + F_wall + F_table (each off unless set).
+    """F = F_sinusoid + F_pulse + F_weight + F_hand + F_wall + F_table, M = M_switched (each off unless set).
 
-    Follows the core protocol of ``fmu_sources.declarations``; u = (p, v), y = F.
+    Follows the core protocol of ``fmu_sources.declarations``; u = (p, v), y = (F, M). For callers of
+    the layout before M, y may be F alone.
     """
 
     #: Which inputs each output depends on (for the FMU's ModelStructure).
-    output_dependencies = {"F": ("p", "v")}
+    output_dependencies = {"F": ("p", "v"), "M": ()}
 
     @staticmethod
     def declarations() -> list[Variable]:
-        """Inputs p, v; output F; the parameters of the six terms, in this order."""
+        """Inputs p, v; outputs F, M; the parameters of the six force terms and the moment term, in this order."""
         return [
             vector("p", "input", 3, "End-effector position, world frame", "m"),
             vector("v", "input", 3, "End-effector linear velocity, world frame", "m/s"),
             vector("F", "output", 3, "Force on the end effector, world frame (sum of the enabled terms)", "N"),
+            vector("M", "output", 3, "Moment on the end effector, world axes (sum of the enabled moment terms)", "N.m"),
             # 1. constant + sinusoid (Fig. 2)
             vector(
                 "F0",
@@ -155,6 +159,31 @@ class DisturbanceSource:
             ),
             # 6. CSV force table
             string("force_table", "CSV file t,Fx,Fy,Fz (s, N), linear interpolation, held outside (empty: off)"),
+            # 7. constant moment switched on and off
+            vector(
+                "M0",
+                "parameter",
+                3,
+                "Constant moment M0 on the end effector, world axes, for M_on <= t < M_off (zero: off)",
+                "N.m",
+                unbounded="a moment in the world frame, either sign",
+            ),
+            real(
+                "M_on",
+                "parameter",
+                "Time the moment M0 is switched on",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real(
+                "M_off",
+                "parameter",
+                "Time the moment M0 is switched off (> M_on)",
+                "s",
+                NEVER,
+                unbounded="a time after M_on",
+            ),
         ]
 
     @classmethod
@@ -174,17 +203,21 @@ class DisturbanceSource:
         self.table = ForceTable.from_csv(table) if str(table).strip() else None
         terms = (self.sinusoid, self.pulse, self.weight, self.hand, self.wall, self.table)
         self._adders = tuple(term.add for term in terms if term is not None and term.enabled)
+        self.moment = SwitchedMoment(p["M0"], p["M_on"], p["M_off"])
+        self._moment_adders = tuple(term.add for term in (self.moment,) if term.enabled)
         self._hand_on = self.hand.enabled
         self._f = [0.0, 0.0, 0.0]
+        self._m = [0.0, 0.0, 0.0]
 
     @property
     def enabled_terms(self) -> list[str]:
         """Names of the terms that contribute."""
-        names = ("sinusoid", "pulse", "weight", "hand", "wall", "table")
+        names = ("sinusoid", "pulse", "weight", "hand", "wall", "table", "moment")
         return [n for n in names if getattr(self, n) is not None and getattr(self, n).enabled]
 
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y[:] = F(t, p, v) with u = (p, v); latches the hand's grab point at its first t >= hand_on."""
+        """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone); latches the hand's grab
+        point at its first t >= hand_on."""
         pv = u.tolist()
         f = self._f
         f[0] = f[1] = f[2] = 0.0
@@ -193,6 +226,14 @@ class DisturbanceSource:
         y[0] = f[0]
         y[1] = f[1]
         y[2] = f[2]
+        if len(y) > 3:
+            m = self._m
+            m[0] = m[1] = m[2] = 0.0
+            for add in self._moment_adders:
+                add(t, pv, m)
+            y[3] = m[0]
+            y[4] = m[1]
+            y[5] = m[2]
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Nothing to integrate; an evaluation at (t, u) for the hand latch, as outputs() does."""
@@ -204,6 +245,13 @@ class DisturbanceSource:
         y = np.zeros(3)
         self.outputs(t, np.concatenate([np.asarray(p, float).reshape(3), np.asarray(v, float).reshape(3)]), y)
         return y
+
+    def moment_at(self, t: float) -> np.ndarray:
+        """M at t as a new array (convenience; M depends on t only)."""
+        m = [0.0, 0.0, 0.0]
+        for add in self._moment_adders:
+            add(t, [], m)
+        return np.array(m)
 
     def get_state(self) -> list[float]:
         """[hand latched (0/1), p_grab x, y, z]."""

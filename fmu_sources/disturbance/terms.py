@@ -1,12 +1,13 @@
-"""The force terms of the disturbance source, one class per term (pure Python floats, no FMI).
+"""The force and moment terms of the disturbance source, one class per term (pure Python floats, no FMI).
 
 Every term has the same hot-path method ``add(t, pv, f)``: it adds its world-frame force at time
-``t`` (s) to ``f`` (a list of 3 floats, N) given ``pv = [px, py, pz, vx, vy, vz]`` (m, m/s).
+``t`` (s) to ``f`` (a list of 3 floats, N) given ``pv = [px, py, pz, vx, vy, vz]`` (m, m/s); a
+moment term (:class:`SwitchedMoment`) adds its moment (N.m) the same way.
 Parameters come checked against their declarations (``DisturbanceSource`` builds the terms through
 ``fmu_sources.checks.checked_parameters``); what is not a bound of one parameter (hand_off > hand_on,
-a non-zero wall normal) is checked here, and everything is precomputed in ``__init__``; ``enabled`` says whether
-the term contributes at all (zero amplitude / stiffness / mass or no table: off), so the source
-can skip it. ``add`` allocates nothing.
+a non-zero wall normal, M_off > M_on) is checked here, and everything is precomputed in
+``__init__``; ``enabled`` says whether the term contributes at all (zero amplitude / stiffness /
+mass / moment or no table: off), so the source can skip it. ``add`` allocates nothing.
 """
 
 from __future__ import annotations
@@ -87,6 +88,30 @@ class SwitchedWeight:
     def add(self, t: float, pv: list[float], f: list[float]) -> None:
         if t >= self.on:
             f[2] += self._fz
+
+
+class SwitchedMoment:
+    """M = M0 for t_on <= t < t_off, else 0: a constant moment on the end effector, world axes.
+
+    A disturbance torque, e.g. about the tool axis (a screwdriver's reaction, a hand twisting the
+    tool). On when M0 != 0.
+    """
+
+    def __init__(self, M0, on: float, off: float) -> None:
+        self.M0 = np.array(M0, dtype=float).reshape(3)
+        self.on = float(on)
+        self.off = float(off)
+        if not self.off > self.on:
+            raise ValueError(f"M_off must be > M_on = {self.on!r}, got {self.off!r}")
+        self._m0 = self.M0.tolist()
+        self.enabled = any(self._m0)
+
+    def add(self, t: float, pv: list[float], m: list[float]) -> None:
+        if self.on <= t < self.off:
+            m0 = self._m0
+            m[0] += m0[0]
+            m[1] += m0[1]
+            m[2] += m0[2]
 
 
 class HoldingHand:

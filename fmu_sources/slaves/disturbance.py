@@ -7,7 +7,7 @@ from fmu_sources.slaves.skin import CoreSlave
 
 
 class DisturbanceSlave(CoreSlave):
-    """Disturbance and contact forces on the end effector: the sum of the enabled terms.
+    """Disturbance and contact forces and moments on the end effector: the sums of the enabled terms.
 
         F = F0 + A sin(omega t + phi)                             constant + sinusoid (paper Fig. 2)
           + pulse_F sin(pi (t - t0) / T)     for t0 <= t < t0 + T  half-sine force pulse (Figs. 6, 13)
@@ -17,8 +17,11 @@ class DisturbanceSlave(CoreSlave):
           + (K_w d - D_w v.n) n              wall contact while the penetration d > 0 (never pulls)
           + table(t)                         CSV force table t,Fx,Fy,Fz, linear, held outside its range
 
-    A term with zero amplitude, stiffness, mass or an empty file name is off. Parameters are tunable
-    between steps. Inputs p, v are the end effector's position and velocity (direct feedthrough).
+        M = M0                               for M_on <= t < M_off: a constant moment, world axes
+
+    A term with zero amplitude, stiffness, mass, moment or an empty file name is off. Parameters are
+    tunable between steps. Inputs p, v are the end effector's position and velocity (direct
+    feedthrough); M depends on t only.
     """
 
     tunable_parameters = True
