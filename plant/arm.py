@@ -240,9 +240,9 @@ class ArmModel:
         self.joint_limits = bool(v["joint_limits"])
         self.q_min, self.q_max = v["q_min"], v["q_max"]
         self.limit_stiffness, self.limit_damping = v["limit_stiffness"], v["limit_damping"]
-        for i in range(n):
-            if not self.q_min[i] < self.q_max[i]:
-                raise ValueError(f"q_min[{i + 1}] = {self.q_min[i]!r} must be below q_max[{i + 1}] = {self.q_max[i]!r}")
+        for i, (lo, hi) in enumerate(zip(self.q_min.tolist(), self.q_max.tolist()), start=1):
+            if not lo < hi:
+                raise ValueError(f"q_min[{i}] = {lo!r} must be below q_max[{i}] = {hi!r}")
         #: the end stops (evaluated whether on or not: at_limit reports a joint beyond its limit either way)
         self.end_stops = EndStops(self.q_min, self.q_max, self.limit_stiffness, self.limit_damping)
         self._stops_on = self.joint_limits and bool(np.any(self.limit_stiffness > 0.0))

@@ -202,6 +202,41 @@ def test_force_table_missing_file(tmp_path):
         DisturbanceSource({"force_table": str(tmp_path / "nope.csv")})
 
 
+# --- 7. constant moment switched on and off -------------------------------------------------------
+
+
+def evaluate_both(src: DisturbanceSource, t: float, p=P, v=V) -> np.ndarray:
+    y = np.full(6, np.nan)
+    src.outputs(t, np.concatenate([p, v]), y)
+    return y
+
+
+def test_moment_on_in_its_window_only_and_force_unchanged():
+    M0 = [0.0, 0.0, 1.5]
+    src = DisturbanceSource({"M0": M0, "M_on": 2.0, "M_off": 3.0, "F0": [1.0, 2.0, 3.0]})
+    assert src.enabled_terms == ["sinusoid", "moment"]
+    for t in (0.0, 1.999, 3.0, 3.5):
+        np.testing.assert_array_equal(evaluate_both(src, t), [1.0, 2.0, 3.0, 0.0, 0.0, 0.0])
+    for t in (2.0, 2.5, 2.999):
+        np.testing.assert_array_equal(evaluate_both(src, t), [1.0, 2.0, 3.0, *M0])
+        np.testing.assert_array_equal(src.moment_at(t), M0)
+    np.testing.assert_array_equal(evaluate(src, 2.5), [1.0, 2.0, 3.0])  # y of 3 entries: F alone
+    # defaults: on from t = 0, never off; zero moment: off
+    src = DisturbanceSource({"M0": [0.1, -0.2, 0.3]})
+    np.testing.assert_array_equal(evaluate_both(src, 1e6)[3:], [0.1, -0.2, 0.3])
+    assert DisturbanceSource().enabled_terms == []
+    np.testing.assert_array_equal(evaluate_both(DisturbanceSource(), 1.0), 0.0)
+
+
+def test_moment_bad_parameters():
+    with pytest.raises(ValueError, match=r"M_off must be > M_on = 4.0, got 4.0"):
+        DisturbanceSource({"M0": [0.0, 0.0, 1.0], "M_on": 4.0, "M_off": 4.0})
+    with pytest.raises(ValueError, match=r"M0\[3\] must be a finite number, got nan"):
+        DisturbanceSource({"M0": [0.0, 0.0, math.nan]})
+    with pytest.raises(ValueError, match=r"M_on must be a finite number, got inf"):
+        DisturbanceSource({"M_on": math.inf})
+
+
 # --- the sum, and bad parameters ----------------------------------------------------------------
 
 
