@@ -304,7 +304,7 @@ def test_arm_energy_is_conserved_without_torque_and_friction(fmus):
         return pin.computeKineticEnergy(model.model, data, q, qd) + pin.computePotentialEnergy(model.model, data, q)
 
     try:
-        inst.initialize({})
+        inst.initialize({"joint_limits": False})  # the free fall passes the joint limits: no end stops
         q, qd = inst.port("q"), inst.port("qd")
         e0 = energy(q.get(), qd.get())
         worst = 0.0
