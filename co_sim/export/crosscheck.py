@@ -91,7 +91,8 @@ def q_signal(robot_name: str):
 
 
 def arm_signal(robot_name: str) -> Signal:
-    """tau = g(q_home) + 0.5 sin(2 t + j) (the gravity torque at home plus a sine), F_ext = (2 sin t, 0, -1)."""
+    """tau = g(q_home) + 0.5 sin(2 t + j) (the gravity torque at home plus a sine), F_ext = (2 sin t, 0, -1),
+    M_ext = (0, 0, 0.2 cos t)."""
     import pinocchio as pin
 
     from plant.robots import load_robot
@@ -101,7 +102,7 @@ def arm_signal(robot_name: str) -> Signal:
     n = model.nq
 
     def signal(t):
-        return np.r_[g0 + 0.5 * np.sin(2 * t + np.arange(n)), [2.0 * np.sin(t), 0.0, -1.0]]
+        return np.r_[g0 + 0.5 * np.sin(2 * t + np.arange(n)), [2.0 * np.sin(t), 0.0, -1.0, 0.0, 0.0, 0.2 * np.cos(t)]]
 
     return signal
 
