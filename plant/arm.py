@@ -285,6 +285,7 @@ class ArmModel:
         self._y = np.zeros(3 * n + 7)
         self._y_valid = False
         self._y_stop = self._y[2 * n + 7 :]  # limit_torque
+        self._y_stop_zero = True
 
         self.integrator = FixedStepRK4(self._derivative, 2 * n, self.h_max)
 
@@ -318,11 +319,14 @@ class ArmModel:
             c[2 * n : 2 * n + 3] = pin.updateFramePlacement(m, d, fid).translation
             c[2 * n + 3 : 2 * n + 6] = pin.getFrameVelocity(m, d, fid, _LWA).linear
             stops = self.end_stops
-            c[2 * n + 6] = 1.0 if stops.at_limit(q) else 0.0
-            if self._stops_on and stops.penetrating(q):
+            at_limit = stops.at_limit(q)
+            c[2 * n + 6] = 1.0 if at_limit else 0.0
+            if at_limit and self._stops_on and stops.penetrating(q):
                 stops.torque(qd, self._y_stop)
-            else:
+                self._y_stop_zero = False
+            elif not self._y_stop_zero:
                 self._y_stop[:] = 0.0
+                self._y_stop_zero = True
             self._y_valid = True
         c = self._y
         if y.shape[0] == c.shape[0]:
@@ -400,7 +404,7 @@ class ArmModel:
         else:
             raise ValueError(f"arm input u must have {n + 6} entries (tau, F_ext, M_ext), got {size}")
         force = u_held[n] != 0.0 or u_held[n + 1] != 0.0 or u_held[n + 2] != 0.0
-        moment = (u_held[n + 3] != 0.0 or u_held[n + 4] != 0.0 or u_held[n + 5] != 0.0) and self._moment_moves
+        moment = self._moment_moves and (u_held[n + 3] != 0.0 or u_held[n + 4] != 0.0 or u_held[n + 5] != 0.0)
         self._f_on = (force or moment) and self._fixed_jp is None
         self._tau_held = self._tau_in
         if self._f_on:

@@ -88,4 +88,4 @@ class EndStops:
         above, below = self._above, self._below
         np.greater_equal(q, self.q_max, out=above)
         np.less_equal(q, self.q_min, out=below)
-        return np.count_nonzero(above) + np.count_nonzero(below) > 0
+        return bool(np.count_nonzero(above) or np.count_nonzero(below))
