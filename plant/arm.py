@@ -30,13 +30,7 @@ import pinocchio as pin
 
 from fmu_sources import checks
 from fmu_sources.declarations import Variable, boolean, real, vector
-from plant.end_stops import (
-    PRISMATIC_DAMPING,
-    PRISMATIC_STIFFNESS,
-    REVOLUTE_DAMPING,
-    REVOLUTE_STIFFNESS,
-    EndStops,
-)
+from plant.end_stops import EndStops, default_stop_gains
 from plant.integrator import FixedStepRK4
 from plant.robots import RobotModel, add_payload, load_robot
 
@@ -47,6 +41,13 @@ MIN_H_MAX = 1e-6
 
 def _robot(robot: RobotModel | str) -> RobotModel:
     return load_robot(robot) if isinstance(robot, str) else robot
+
+
+def apparent_inertia(robot: RobotModel) -> np.ndarray:
+    """I_i = 1 / (M(q_home)^-1)_ii: the inertia (mass) joint i moves with the other joints free, at home."""
+    model = robot.model
+    inverse = pin.computeMinverse(model, model.createData(), robot.q_home)
+    return 1.0 / np.diag(inverse)  # computeMinverse fills the upper triangle, the diagonal included
 
 
 def _viscous_unit(prismatic: bool) -> str:
@@ -92,6 +93,7 @@ class ArmModel:
         n = robot.nq
         pos, vel, eff = robot.position_units, robot.velocity_units, robot.effort_units
         lower, upper = _limits(robot)
+        stop_stiffness, stop_damping = default_stop_gains(apparent_inertia(robot), robot.prismatic)
         return [
             real(
                 "payload_mass", "parameter", "Point mass carried at the end-effector frame origin", "kg", 0.0, min=0.0
@@ -173,7 +175,7 @@ class ArmModel:
                 n,
                 "End-stop stiffness k of each joint: tau_stop = -(k e + clamp(d qd, -k |e|, k |e|)), "
                 "e the penetration beyond the limit (0: no stop)",
-                start=tuple(PRISMATIC_STIFFNESS if p else REVOLUTE_STIFFNESS for p in robot.prismatic),
+                start=stop_stiffness,
                 units=[_stiffness_unit(p) for p in robot.prismatic],
                 min=0.0,
             ),
@@ -183,7 +185,7 @@ class ArmModel:
                 n,
                 "End-stop damping d of each joint (acts only while the joint penetrates, bounded by k |e|: "
                 "never pulls)",
-                start=tuple(PRISMATIC_DAMPING if p else REVOLUTE_DAMPING for p in robot.prismatic),
+                start=stop_damping,
                 units=[_viscous_unit(p) for p in robot.prismatic],
                 min=0.0,
             ),

@@ -20,7 +20,10 @@ when every root s of I s^2 + d s + k has |R(h s)| <= 1, R(z) = 1 + z + z^2/2 + z
 (1e4 N.m/rad, 10 N.m.s/rad) is stable for I >= 2.3e-3 kg m2 (the Panda's lightest joint, joint 7,
 has I = 6.5e-3 kg m2: sqrt(k / I) h = 1.24, damping ratio 0.62); a prismatic joint's
 (1e5 N/m, 100 N.s/m) for a mass >= 0.023 kg (cartesian3: 1 kg, sqrt(k / m) h = 0.32). A lighter
-joint, or a larger h_max, needs a softer stop.
+joint gets a softer stop by default (:func:`default_stop_gains`): k and d scaled by
+I / REFERENCE_INERTIA when I is below it, twice the bound, so that sqrt(k / I) h = 1.47 and the damping
+ratio 0.74 whatever I (the wrists of the xArm7, 1.4e-4 kg m2, and of the UR10, 5.3e-4). A larger
+h_max needs a softer stop.
 """
 
 from __future__ import annotations
@@ -31,6 +34,24 @@ import numpy as np
 REVOLUTE_STIFFNESS, PRISMATIC_STIFFNESS = 1.0e4, 1.0e5
 #: default damping of a revolute joint's stop (N.m.s/rad) and of a prismatic joint's (N.s/m)
 REVOLUTE_DAMPING, PRISMATIC_DAMPING = 10.0, 100.0
+#: apparent inertia (kg m2) / mass (kg) below which the default stop is softened: twice the RK4 bound at 1 ms
+REVOLUTE_REFERENCE_INERTIA, PRISMATIC_REFERENCE_MASS = 4.6e-3, 0.046
+
+
+def default_stop_gains(apparent_inertia, prismatic) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """(stiffness, damping) of each joint's default stop: the defaults above, scaled by
+    r = min(1, I / I_ref) for a joint of apparent inertia (or mass) I below I_ref (module docstring)."""
+    stiffness, damping = [], []
+    for inertia, is_prismatic in zip(apparent_inertia, prismatic, strict=True):
+        k, d, reference = (
+            (PRISMATIC_STIFFNESS, PRISMATIC_DAMPING, PRISMATIC_REFERENCE_MASS)
+            if is_prismatic
+            else (REVOLUTE_STIFFNESS, REVOLUTE_DAMPING, REVOLUTE_REFERENCE_INERTIA)
+        )
+        r = min(1.0, float(inertia) / reference)
+        stiffness.append(k if r == 1.0 else k * r)
+        damping.append(d if r == 1.0 else d * r)
+    return tuple(stiffness), tuple(damping)
 
 
 def stop_torque(q, qd, q_min, q_max, stiffness, damping) -> np.ndarray:

@@ -8,16 +8,19 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from co_sim.export.crosscheck import arm_signal
 from co_sim.simulation.master import Master
 from co_sim.simulation.system import Component, Connection, System
+from fmu_sources import catalogue
 from plant import robots
-from plant.arm import ArmModel
+from plant.arm import ArmModel, apparent_inertia
 from plant.end_stops import (
     PRISMATIC_DAMPING,
     PRISMATIC_STIFFNESS,
     REVOLUTE_DAMPING,
     REVOLUTE_STIFFNESS,
     EndStops,
+    default_stop_gains,
     stop_torque,
 )
 from plant.integrator import FixedStepRK4
@@ -106,6 +109,32 @@ def test_stated_rk4_stability_bound_of_the_default_stops(k, d, inertia, stable):
     for k_step in range(100):
         rk4.integrate(x, np.zeros(0), k_step * H, H)
     assert (abs(x[0]) < 1e-5) == stable and (abs(x[0]) > 1.0) == (not stable)
+
+
+@pytest.mark.parametrize("name", catalogue.robot_names())
+def test_every_arms_default_stops_are_stable_on_its_lightest_joint_and_hold_an_open_loop_spin(name):
+    """default_stop_gains: each joint's default stop, at that joint's apparent inertia 1 / (M^-1)_ii,
+    is stable under RK4 at h_max = 1 ms (the oscillator of the stability test above: spectral radius of
+    its one-step map < 1); and the arm driven
+    open loop by the cross-check's torques and moment (joints spin into their stops) stays finite for 5 s."""
+    robot = robots.load_robot(name)
+    inertia = apparent_inertia(robot)
+    stiffness, damping = default_stop_gains(inertia, robot.prismatic)
+    for k, d, i in zip(stiffness, damping, inertia, strict=True):
+        assert math.sqrt(k / i) * H <= 1.5  # the stated sqrt(k / I) h = 1.47 for a softened stop
+
+        def der(x, u, t, out, k=k, d=d, i=i):
+            out[0] = x[1]
+            out[1] = -(k * x[0] + d * x[1]) / i
+
+        rk4, columns = FixedStepRK4(der, 2, H), [np.array([1.0, 0.0]), np.array([0.0, 1.0])]
+        for x in columns:  # the linear one-step map of RK4, column by column
+            rk4.integrate(x, np.zeros(0), 0.0, H)
+        assert max(abs(np.linalg.eigvals(np.column_stack(columns)))) < 1.0
+    arm, signal = ArmModel(robot), arm_signal(name)
+    for k_step in range(5000):
+        arm.step(k_step * H, H, signal(k_step * H))
+    assert np.all(np.isfinite(arm.get_state()))
 
 
 # ---- the arm against a stop ---------------------------------------------------------------------
