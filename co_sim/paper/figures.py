@@ -17,6 +17,7 @@ import numpy as np
 
 from co_sim.paper.force_estimate import estimated_force
 from co_sim.simulation.metrics import tracking_error
+from co_sim.simulation.orientation import orientation_error_to_goal
 from co_sim.simulation.results import Results
 
 if TYPE_CHECKING:
@@ -321,6 +322,34 @@ def force_estimates(
     }
 
 
+def orientation_figure(
+    runs: Mapping[str, Results], title: str, robot: str, controllers: Mapping[str, Mapping[str, object]]
+) -> Figure:
+    """The pose DMP's orientation: the hand's angle to the goal g_o q_0 (forward kinematics of Arm.q,
+    :mod:`co_sim.simulation.orientation`), the error |e_o| to the virtual (coupled) or desired
+    orientation q_r, and the applied moment |Disturbance.M| where there is one."""
+    plt = _plt()
+    moment = any("Disturbance.M" in r and np.any(r["Disturbance.M"]) for r in runs.values())
+    rows = 3 if moment else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(7.5, 2.3 * rows + 0.4), sharex=True, layout="constrained")
+    for i, (name, r) in enumerate(runs.items()):
+        style = _style(i, name)
+        axes[0].plot(r.time, orientation_error_to_goal(r, robot, controllers[name]), **style, label=name)
+        axes[1].plot(r.time, np.linalg.norm(r["Controller.e_o"], axis=1), **style, label=name)
+        if moment:
+            axes[2].plot(r.time, np.linalg.norm(r["Disturbance.M"], axis=1), **style, label=name)
+    axes[0].set(ylabel="hand to goal [rad]")
+    axes[1].set(ylabel="|e_o| [rad]")
+    if moment:
+        axes[2].set(ylabel="|M| [N.m]")
+    for ax in axes:
+        ax.grid(True)
+    axes[-1].set(xlabel="t [s]")
+    _legend_above(axes[0], len(runs))
+    fig.suptitle(f"Orientation: hand to goal (FK of Arm.q) and e_o = 2 log(q q_r^-1)\n{title}", fontsize=10)
+    return fig
+
+
 def scenario_figures(
     name: str,
     title: str,
@@ -348,6 +377,8 @@ def scenario_figures(
     }
     if "proposed" in runs:
         figs["error-decomposition"] = decomposition_figure(runs["proposed"], title)
+    if any(controllers[name].get("orientation") == "dmp" for name in main):
+        figs["orientation"] = orientation_figure(main, title, robot, controllers)
     if contact_axis is not None and "undisturbed" in runs:
         figs["contact-response"] = contact_response_figure(runs, contact_axis, title)
     if goals and any(len(times) > 1 for times, _ in goals.values()):

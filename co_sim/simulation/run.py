@@ -11,6 +11,7 @@ from co_sim.export.fmu_build import build_fmus
 from co_sim.paper import figures
 from co_sim.simulation.master import check_system
 from co_sim.simulation.metrics import controller_parameters, goal_schedule, json_metrics, system_metrics
+from co_sim.simulation.orientation import orientation_metrics
 from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import Scenario, load_scenario, run_scheme, system_robots, write_json
@@ -72,7 +73,10 @@ def run_scenario(
         for scheme, system in systems.items():
             r = run_scheme(scenario, scheme, fmu_dir, overrides, progress=progress)
             runs[scheme] = r
-            metrics[scheme], notes[scheme] = json_metrics(system_metrics(r, system), r)
+            values = system_metrics(r, system)
+            if robots and controllers[scheme].get("orientation") == "dmp":
+                values.update(orientation_metrics(r, robots[0], controllers[scheme]))
+            metrics[scheme], notes[scheme] = json_metrics(values, r)
         for scheme, r in runs.items():
             r.to_csv(outputs.path(f"{scheme}.csv"))
         resolved = {scheme: {**scenario.schemes[scheme], **(overrides or {})} for scheme in scenario.schemes}
