@@ -19,6 +19,13 @@ q_r: K_o log3(R_r R^T) - D_o (w - w_r). The orientation start q_0 is latched wit
 q_r (the held orientation under ``hold``) and e_o = 2 log(q q_r^-1). ``dmp`` needs an
 orientation: on cartesian3 (prismatic joints only) it is an error.
 
+Goal inputs: u = [q, qd, g, g_o]. g (``fmu_sources.reference``) and the goal orientation g_o
+(``fmu_sources.orientation_reference``: the rotation from q_0 to the goal) are read until the start
+latch with ``goal_input`` false (a later change ignored, with one warning each), or followed online
+through their goal filters (the same alpha_g, the same scaled time) with ``goal_input`` true. Under
+``hold`` g_o is read but unused. An input array without the g_o (or g) entries leaves it at the
+value the core was built with.
+
 Laws (``law``): ``inverse_dynamics`` — :class:`fmu_sources.impedance.InverseDynamicsImpedance`
 with K_d, D_d, Lambda_d; ``jacobian_transpose`` — :class:`fmu_sources.impedance.JacobianTransposePd`
 with K_p, D_p. Each law reads only its own gains (``TASK_GAINS``). Both on the nominal model with
@@ -39,8 +46,10 @@ from fmu_sources.orientation_reference import (
     ORIENTATION_DEFAULTS,
     ORIENTATION_STATE_SIZE,
     OrientationReference,
+    orientation_goal_declaration,
     orientation_outputs,
     orientation_parameters,
+    split_orientation_goal,
 )
 from fmu_sources.reference import (
     REFERENCE_DEFAULTS,
@@ -111,7 +120,9 @@ class ControllerCore:
 
     def __init__(self, robot: RobotModel | str, params: Mapping[str, object] | None = None) -> None:
         robot = _robot(robot)
-        params, goal = split_goal(params or {}, controller_defaults(robot))  # g: the goal input's initial value
+        defaults = controller_defaults(robot)
+        params, goal = split_goal(params or {}, defaults)  # g: the goal input's initial value
+        params, g_o = split_orientation_goal(params, defaults)  # g_o: the goal orientation input's (normalised)
         v = checks.checked_parameters(self.declarations(robot), params)
         law = v["law"]
         K_d, D_d, Lambda_d = v["K_d"], v["D_d"], v["Lambda_d"]
@@ -130,7 +141,6 @@ class ControllerCore:
         self.n = nominal.nq
         self.law_name = law
         self.orientation = v["orientation"]
-        quaternion.unit_quaternion("g_o", v["g_o"])  # a zero quaternion is an error in either mode
         self.pose: OrientationReference | None = None
         if self.orientation == "dmp":
             if not self.law.kin.orientation:
@@ -140,7 +150,7 @@ class ControllerCore:
                 )
             cfg = reference.config
             self.pose = OrientationReference(
-                v["g_o"],
+                g_o,
                 v["orientation_error_scale"],
                 cfg.coupling,
                 cfg.tau,
@@ -150,6 +160,7 @@ class ControllerCore:
                 cfg.canonical_clock,
                 cfg.n_kernels,
                 cfg.demo_file,
+                cfg.alpha_g if cfg.goal_input else None,
             )
         self._held: tuple[np.ndarray | None, tuple] = (None, quaternion.IDENTITY)  # R0 and its quaternion
         self._R_r = np.eye(3)
@@ -157,10 +168,15 @@ class ControllerCore:
         self._u: np.ndarray | None = None  # the input array of the last call and its q, qd, g views
         self._q = self._qd = np.zeros(0)
         self._goal: np.ndarray | None = None
+        self._goal_o: np.ndarray | None = None  # the g_o view of the input array
+        self._g_o_raw: list[float] | None = None  # the g_o input last normalised, and its unit quaternion
+        self._g_o_unit: tuple = g_o
+        self._g_o_warned = False
 
     @staticmethod
     def declarations(robot: RobotModel | str) -> list[Variable]:
-        """Parameters (reference, then law), inputs q, qd, g, outputs tau, p, v, y, y_d, e, s, tau_a."""
+        """Parameters (reference, law, orientation), inputs q, qd, g, g_o, outputs tau, p, v, y, y_d, e, s,
+        tau_a, q_r, e_o."""
         model = _robot(robot)
         d = controller_defaults(model)
         n = model.nq
@@ -252,6 +268,7 @@ class ControllerCore:
             ),
             vector("qd", "input", n, "joint velocities", model.velocity_units[0], 0.0, units=model.velocity_units),
             goal_declaration(d),
+            orientation_goal_declaration(d),
             vector(
                 "tau",
                 "output",
@@ -273,8 +290,8 @@ class ControllerCore:
 
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3)] for u = [q (n), qd (n), g (3)]
-        at time t (u = [q, qd] leaves the goal at the value the core was built with)."""
+        """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3)] for u = [q (n), qd (n), g (3),
+        g_o (4)] at time t (u = [q, qd] leaves the goals at the values the core was built with)."""
         n = self.n
         law, ref, dmp = self.law, self.reference, self.dmp
         if u is not self._u:  # a host passes the same array every step: slice it once
@@ -319,7 +336,7 @@ class ControllerCore:
         pose, ref, dmp = self.pose, self.reference, self.dmp
         q_m = quaternion.from_matrix(R)
         if not ref.latched:
-            pose.place(q_m)
+            pose.place(q_m, self._orientation_goal())
         ori = pose.dmp
         ori.measure(q_m)
         dmp.stop_error = pose.error_scale * ori.error_norm
@@ -353,6 +370,16 @@ class ControllerCore:
             self._track(p, R)
         q_m = ori.q_m
         tau_a = dmp.tau_a
+        g_o = self._orientation_goal()
+        if not ref.latched:
+            self.pose.place(q_m, g_o)  # the g_o input at the latch (outputs() may have seen another)
+        elif g_o is not None and self.pose.follow(g_o) and not self._g_o_warned:
+            self._g_o_warned = True
+            if ref.warn is not None:
+                ref.warn(
+                    f"g_o changed to {list(g_o)} after the start of the motion: ignored, the goal orientation "
+                    f"stays {list(self.pose.g_o)} (set goal_input = true to move the goal online)"
+                )
         ref.advance(p, h, self._goal)
         x_end = dmp.phase
         ori.step(q_m, h / tau_a, x_end, float(dmp.canonical.gating(x_end)))
@@ -362,6 +389,17 @@ class ControllerCore:
         self._q = u[: self.n]
         self._qd = u[self.n : 2 * self.n]
         self._goal = u[2 * self.n : 2 * self.n + 3] if u.size >= 2 * self.n + 3 else None
+        self._goal_o = u[2 * self.n + 3 : 2 * self.n + 7] if u.size >= 2 * self.n + 7 else None
+
+    def _orientation_goal(self) -> tuple | None:
+        """The g_o input as a unit quaternion (None without one), normalised again only when it changed."""
+        if self._goal_o is None:
+            return None
+        raw = self._goal_o.tolist()
+        if raw != self._g_o_raw:
+            self._g_o_unit = quaternion.unit_quaternion("g_o", raw)
+            self._g_o_raw = raw
+        return self._g_o_unit
 
     def get_state(self) -> list[float]:
         """The reference state (CoupledDmp state, latch flag, start), the held R0 (9, row-major) and,

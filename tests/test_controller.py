@@ -388,8 +388,8 @@ def test_declarations_order_units_and_defaults():
         *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "demo_file", "n_kernels"],
         *["formulation", "canonical_clock", "regression", "integrator", "goal_input", "alpha_g"],
         *["law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null"],
-        *["nominal_payload_mass", "orientation", "g_o", "orientation_error_scale"],
-        *["q", "qd", "g", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a", "q_r", "e_o"],
+        *["nominal_payload_mass", "orientation", "orientation_error_scale"],
+        *["q", "qd", "g", "g_o", "tau", "p", "v", "y", "y_d", "e", "s", "tau_a", "q_r", "e_o"],
     ]
     decl = {v.name: v for v in ControllerCore.declarations("panda")}
     assert decl["q"].size == 7 and decl["q"].element_units() == ["rad"] * 7

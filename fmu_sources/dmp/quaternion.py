@@ -31,6 +31,24 @@ on the sphere: a half step of eta, a full step of q by the exponential map, a ha
 with F the right-hand side above (linear in eta: the last equation is solved for eta1) and x0, x1
 the phase at the step's start and end. q1 is renormalised, so |q| = 1 to rounding for any number
 of steps.
+
+Goal filter (``alpha_g`` given; the orientation analogue of the position DMP's first-order filter
+tau_a dg_f/dt = alpha_g (g_in - g_f), Ijspeert et al. 2013, Sec. 3.2): the goal g_f is a state that
+follows a target g_in (``goal_target``) along the geodesic in the same scaled time,
+
+    tau_a dg_f/dt = 1/2 (alpha_g 2 log(g_in * g_f^-1)) * g_f,
+
+solved exactly over a step (the angle to g_in decays as exp(-alpha_g delta); :func:`goal_filter_step`):
+
+    g_f1 = exp((1 - exp(-alpha_g delta)) log(g_in * g_f0^-1)) * g_f0.
+
+In the splitting above the first half step of eta uses g_f0 and the second g_f1 (each half step
+sees the goal at its own end point, as it sees the phase x0, x1). g_f enters only the spring
+k 2 log(g_f q^-1) and the forcing term, so q and eta stay continuous when g_in jumps, and the
+angular acceleration too (g_f is continuous). ``span_weights`` (weights per radian of rotation, the
+same row three times) make the forcing term f = u(x) phi(x) 2 log(g_f * q_0^-1), q_0 the model's
+start: the synthetic minimum-jerk slerp of :func:`minimum_jerk_slerp` has f linear in its rotation
+vector 2 log(g * q_0^-1), so at every instant the DMP is the one learned for the goal g_f.
 """
 
 from __future__ import annotations
@@ -339,8 +357,17 @@ class CoupledQuaternionDmp:
     ``rates(tau_a)`` (omega_r, omega_r_dot, omega_d), then ``step(q_m, delta, x_end, u_end)``.
     """
 
-    def __init__(self, model: QuaternionDmpModel, coupling: bool = True) -> None:
+    def __init__(
+        self,
+        model: QuaternionDmpModel,
+        coupling: bool = True,
+        alpha_g: float | None = None,
+        span_weights: np.ndarray | None = None,
+    ) -> None:
         self.coupling = bool(coupling)
+        self.alpha_g = None if alpha_g is None else checks.positive("alpha_g", alpha_g)
+        self.span_weights = None if span_weights is None else np.array(span_weights, dtype=float)
+        self.goal = self.goal_target = IDENTITY  # g_f and g_in of the goal filter (the model's goal when fixed)
         self.q_m = IDENTITY
         self.e_o = (0.0, 0.0, 0.0)
         self.error_norm = 0.0
@@ -351,19 +378,23 @@ class CoupledQuaternionDmp:
         """Use ``model`` and reset to its start (phase at the canonical system's start)."""
         self.model = model
         self.k_c = model.k if self.coupling else 0.0
-        self._evaluator = KernelEvaluator(model.kernels(), model.weights, 1)
+        weights = model.weights if self.span_weights is None else self.span_weights
+        self._evaluator = KernelEvaluator(model.kernels(), weights, 1)
         self._f_buf = np.zeros(3)
+        self.goal = self.goal_target = model.goal
         self.reset()
 
     def set_goal(self, goal) -> None:
-        """Move the goal orientation online; the states keep their values."""
+        """Move the goal orientation online at once (the filter's target with it); the states keep their values."""
         self.model = self.model.with_goal(goal)
+        self.goal = self.goal_target = self.model.goal
 
     def approach_goal(self, target, alpha_g: float, dt: float) -> None:
         """Move the goal one filter step towards ``target`` (:func:`goal_filter_step`, on the sphere)."""
         self.model = dataclasses.replace(
-            self.model, goal=goal_filter_step(self.model.goal, unit_quaternion("target", target), alpha_g, dt)
+            self.model, goal=goal_filter_step(self.goal, unit_quaternion("target", target), alpha_g, dt)
         )
+        self.goal = self.model.goal
 
     def reset(self, start=None) -> None:
         """Back to rest at the model's start (or ``start``), the forcing at the initial phase."""
@@ -373,12 +404,16 @@ class CoupledQuaternionDmp:
         self.eta_d = self.eta = (0.0, 0.0, 0.0)
         canonical = self.model.canonical()
         x0 = float(canonical.start)
-        self.f = self._forcing(x0, canonical.gating(x0))
+        self.f = self._forcing(x0, canonical.gating(x0), self.goal)
         self.measure(self.q_r)
 
-    def _forcing(self, x: float, u: float) -> tuple[float, float, float]:
+    def _forcing(self, x: float, u: float, goal) -> tuple[float, float, float]:
+        """f(x) = u(x) phi(x), or u(x) phi(x) 2 log(goal * q_0^-1) with ``span_weights`` (module docstring)."""
         fx, fy, fz = self._evaluator.evaluate_into((x,), (u,), self._f_buf).tolist()
-        return (fx, fy, fz)
+        if self.span_weights is None:
+            return (fx, fy, fz)
+        rx, ry, rz = rotation_vector(goal, self.model.start)
+        return (fx * rx, fy * ry, fz * rz)
 
     @property
     def state(self) -> np.ndarray:
@@ -406,10 +441,10 @@ class CoupledQuaternionDmp:
         self.e_o = ex, ey, ez = rotation_vector(q_m, self.q_r)
         self.error_norm = math.sqrt(ex * ex + ey * ey + ez * ez)
 
-    def _rhs(self, q, eta, f, q_m, k_c) -> tuple[float, float, float]:
-        """F = k 2 log(g_o q^-1) - d eta + f - k_c 2 log(q_m q^-1)."""
+    def _rhs(self, q, eta, f, q_m, k_c, goal) -> tuple[float, float, float]:
+        """F = k 2 log(g_o q^-1) - d eta + f - k_c 2 log(q_m q^-1), g_o = ``goal``."""
         k, d = self.model.k, self.model.d
-        gx, gy, gz = rotation_vector(self.model.goal, q)
+        gx, gy, gz = rotation_vector(goal, q)
         if k_c:
             ex, ey, ez = rotation_vector(q_m, q)
         else:
@@ -425,29 +460,42 @@ class CoupledQuaternionDmp:
         inv = 1.0 / tau_a
         self.omega_r = (self.eta[0] * inv, self.eta[1] * inv, self.eta[2] * inv)
         self.omega_d = (self.eta_d[0] * inv, self.eta_d[1] * inv, self.eta_d[2] * inv)
-        fx, fy, fz = self._rhs(self.q_r, self.eta, self.f, self.q_m, self.k_c)
+        fx, fy, fz = self._rhs(self.q_r, self.eta, self.f, self.q_m, self.k_c, self.goal)
         inv2 = inv * inv
         self.omega_r_dot = (fx * inv2, fy * inv2, fz * inv2)
 
-    def _advance(self, q, eta, q_m, k_c, delta, f1):
-        """One velocity-Verlet step on the sphere (module docstring), the second half implicit in -d eta."""
+    def _advance(self, q, eta, q_m, k_c, delta, f1, g1):
+        """One velocity-Verlet step on the sphere (module docstring), the second half implicit in -d eta;
+        the first half with the goal and forcing at the step's start, the second with ``g1``, ``f1`` at its end."""
         h = 0.5 * delta
-        fx, fy, fz = self._rhs(q, eta, self.f, q_m, k_c)
+        fx, fy, fz = self._rhs(q, eta, self.f, q_m, k_c, self.goal)
         eta_h = (eta[0] + h * fx, eta[1] + h * fy, eta[2] + h * fz)
         q1 = normalise(multiply(exp((h * eta_h[0], h * eta_h[1], h * eta_h[2])), q))
-        fx, fy, fz = self._rhs(q1, (0.0, 0.0, 0.0), f1, q_m, k_c)  # F without its -d eta term
+        fx, fy, fz = self._rhs(q1, (0.0, 0.0, 0.0), f1, q_m, k_c, g1)  # F without its -d eta term
         inv = 1.0 / (1.0 + h * self.model.d)
         return q1, ((eta_h[0] + h * fx) * inv, (eta_h[1] + h * fy) * inv, (eta_h[2] + h * fz) * inv)
 
+    def _filtered_goal(self, delta: float) -> tuple:
+        """g_f at the step's end: the goal filter's exact step over ``delta`` (module docstring), or the goal."""
+        goal, target = self.goal, self.goal_target
+        if self.alpha_g is None or goal == target:
+            return goal
+        fraction = 1.0 - math.exp(-self.alpha_g * delta)
+        lx, ly, lz = log(multiply(target, conjugate(goal)))
+        return normalise(multiply(exp((fraction * lx, fraction * ly, fraction * lz)), goal))
+
     def step(self, q_m, delta: float, x_end: float, u_end: float) -> None:
-        """Advance both DMPs by ``delta = dt / tau_a``, ``q_m`` held; x_end, u_end: phase and gating at the end."""
-        f1 = self._forcing(x_end, u_end)
-        self.q_d, self.eta_d = self._advance(self.q_d, self.eta_d, q_m, 0.0, delta, f1)
+        """Advance both DMPs (and the goal filter) by ``delta = dt / tau_a``, ``q_m`` held; x_end, u_end:
+        phase and gating at the end."""
+        g1 = self._filtered_goal(delta)
+        f1 = self._forcing(x_end, u_end, g1)
+        self.q_d, self.eta_d = self._advance(self.q_d, self.eta_d, q_m, 0.0, delta, f1, g1)
         if self.k_c:
-            self.q_r, self.eta = self._advance(self.q_r, self.eta, q_m, self.k_c, delta, f1)
+            self.q_r, self.eta = self._advance(self.q_r, self.eta, q_m, self.k_c, delta, f1, g1)
         else:  # conventional: the virtual DMP is the desired one
             self.q_r, self.eta = self.q_d, self.eta_d
         self.f = f1
+        self.goal = g1
 
 
 def rollout_orientation(model: QuaternionDmpModel, dt: float, duration: float | None = None) -> np.ndarray:
