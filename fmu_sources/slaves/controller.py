@@ -33,7 +33,9 @@ class ControllerSlave(RobotCoreSlave):
     desired q_d and virtual q_r, the latter coupled as (9) on the orientation (none when coupling = false):
         tau_a eta' = k 2 log(g_o q_r^-1) - d eta + f(s) - k e_o,   tau_a q_r' = 1/2 eta * q_r,   e_o = 2 log(q q_r^-1)
         tau_a = tau (1 + exp(a_sig (max(|e|, w_o |e_o|) - c_sig)))      (one phase stop, w_o = orientation_error_scale)
-    and the moment tracks it: K_o log(R_r R^T) - D_o (w - eta / tau_a). Goal g_o * q_0, q_0 the start orientation.
+    and the moment tracks it: K_o log(R_r R^T) - D_o (w - eta / tau_a). Goal g_o * q_0, q_0 the start orientation;
+    input g_o is read like g (until the first step, or with goal_input = true followed online through the goal
+    filter on the sphere tau_a dg_f/dt = 1/2 (alpha_g 2 log(g_o q_0 g_f^-1)) * g_f); under hold it is unused.
     Outputs q_r (w, x, y, z; the held orientation under hold) and e_o.
     """
 
