@@ -282,3 +282,41 @@ def test_the_master_sets_g_o_like_a_parameter_with_set_and_by_an_event(fmu_paths
     short = dataclasses.replace(system, stop_time=3.0)
     with Master(short, FMU_DIR) as master:
         np.testing.assert_allclose(master.run().data, simulate_in_process(short).data, rtol=0.0, atol=1e-9)
+
+
+def test_an_exported_g_o_reaches_the_ssp_parameter_set_and_the_system_fmu(fmu_paths, tmp_path):
+    """g_o, an input, travels as a start value (``--set Controller.g_o=...``): into the SSP parameter set, and the
+    system FMU's input Controller.g_o (fmpy's container) turns q_r as the master does. (libcosim itself is not run:
+    the Panda system diverges there at t = 0.27 s with any orientation, a limitation of that host's stepping.)"""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from fmpy import simulate_fmu
+
+    from co_sim.cli import main
+    from co_sim.simulation.master import Master
+    from co_sim.simulation.scenarios import load_scenario
+
+    g_o = list(turn((0.0, 0.0, 0.3)))
+    sets = ["--set", 'Controller.orientation="dmp"', "--set", f"Controller.g_o={g_o}"]
+    ssp, system_fmu = tmp_path / "pose-goal.ssp", tmp_path / "pose-goal.fmu"
+    assert main(["export-ssp", "system-panda", *sets, "--fmu-dir", str(FMU_DIR), "--out", str(ssp)]) == 0
+    assert main(["export-fmu", "system-panda", *sets, "--fmu-dir", str(FMU_DIR), "--out", str(system_fmu)]) == 0
+    with zipfile.ZipFile(ssp) as package:
+        root = ET.fromstring(package.read("SystemStructure.ssd"))
+    values = {}
+    for element in root.iter():
+        if element.tag.endswith("}Parameter") and element.get("name", "").startswith("g_o["):
+            values[element.get("name")] = float(next(iter(element)).get("value"))
+    assert [values[f"g_o[{i}]"] for i in (1, 2, 3, 4)] == g_o
+    system = load_scenario("system-panda").system.with_parameters(
+        {"Controller.orientation": "dmp", "Controller.g_o": g_o}
+    )
+    with Master(dataclasses.replace(system, stop_time=4.0), FMU_DIR) as master:
+        q_r = master.run()["Controller.q_r"]
+    turned = angle(tuple(q_r[-1]), tuple(q_r[0]))
+    assert turned > 0.05  # rad: on the way to the 0.3 rad turn (none with the default g_o)
+    names = [f"Controller.q_r[{i}]" for i in (1, 2, 3, 4)]
+    rows = simulate_fmu(str(system_fmu), stop_time=4.0, output_interval=0.01, output=names)
+    last = [rows[-1][name] for name in names]
+    assert angle(tuple(last), tuple(q_r[-1])) < 1e-3 * turned
