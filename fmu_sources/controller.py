@@ -111,7 +111,7 @@ def nominal_model(robot: RobotModel, payload_mass: float) -> RobotModel:
 
 
 class ControllerCore:
-    """CoupledDmpController_<robot>: inputs q, qd; outputs tau, p, v, y, y_d, e, s, tau_a, q_r, e_o.
+    """CoupledDmpController_<robot>: inputs q, qd, g, g_o; outputs tau, p, v, y, y_d, e, s, tau_a, q_r, e_o.
 
     ``ControllerCore(robot, params)``: ``robot`` a :class:`~plant.robots.RobotModel` (an FMU
     loads the URDF in its resources) or a catalogue name; ``params`` {name: value}, missing

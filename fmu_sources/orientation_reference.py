@@ -206,8 +206,9 @@ class OrientationReference:
             self.start = tuple(q_m)
 
     def follow(self, g_o: tuple) -> bool:
-        """After the latch: with the goal filter its target becomes ``g_o`` * q_0 (True); without, nothing
-        moves and the answer says whether ``g_o`` differs from the latched goal (to warn about)."""
+        """After the latch, the input ``g_o`` (a unit quaternion): with the goal filter its target becomes
+        ``g_o`` * q_0 (answer False); without, nothing moves and the answer says whether ``g_o`` differs from
+        the latched goal (a change to warn about)."""
         if self.dmp.alpha_g is None:
             return g_o != self.g_o
         if g_o is not self._target_for:

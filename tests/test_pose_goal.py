@@ -85,6 +85,39 @@ def test_the_goal_filter_runs_in_the_scaled_time_and_the_forcing_is_the_one_lear
     np.testing.assert_allclose(ori.f, expected, rtol=0.0, atol=1e-9 * np.abs(expected).max())
 
 
+def test_one_step_uses_the_goal_at_its_start_then_the_filtered_goal_at_its_end():
+    """One velocity-Verlet step of the virtual DMP with the filter, written out: eta_h = eta + delta/2 F(q, eta,
+    f0, g_f0), q1 = exp(delta/2 eta_h) q, eta1 = (eta_h + delta/2 (k 2 log(g_f1 q1^-1) + f1 - k e_o(q1))) /
+    (1 + delta/2 d), g_f1 the exact filter step, f = u phi 2 log(g_f q_0^-1)."""
+    pose = pose_reference(alpha_g=40.0)
+    pose.place(START, turn(ROTATIONS["skew"], 0.5))
+    ori = pose.dmp
+    x = 1.0
+    for _ in range(300):  # under way
+        x *= math.exp(-4.0 * H / TAU)
+        ori.measure(ori.q_r)
+        ori.step(ori.q_r, H / TAU, x, x)
+    pose.follow(turn(ROTATIONS["skew"]))
+    q_m = quat.multiply(quat.exp((0.01, -0.02, 0.005)), ori.q_r)  # the hand off q_r: the coupling acts
+    delta, k, d = 0.02, 1600.0, 80.0
+    x1 = x * math.exp(-4.0 * delta)
+    q, eta, f0, g0, target = ori.q_r, np.array(ori.eta), np.array(ori.f), ori.goal, ori.goal_target
+    fraction = 1.0 - math.exp(-40.0 * delta)
+    g1 = quat.multiply(quat.exp(tuple(fraction * c for c in quat.log(quat.multiply(target, quat.conjugate(g0))))), g0)
+    uphi = ori.span_weights[0] @ pose.dmp.model.kernels().activations(np.array([x1]))[0]
+    uphi *= x1 / pose.dmp.model.kernels().activations(np.array([x1]))[0].sum()  # u(x) = x (exponential clock)
+    f1 = uphi * np.array(quat.rotation_vector(g1, START))
+    rv = lambda a, b: np.array(quat.rotation_vector(a, b))  # noqa: E731
+    eta_h = eta + delta / 2 * (k * rv(g0, q) - d * eta + f0 - k * rv(q_m, q))
+    q1 = quat.normalise(quat.multiply(quat.exp(tuple(delta / 2 * eta_h)), q))
+    eta1 = (eta_h + delta / 2 * (k * rv(g1, q1) + f1 - k * rv(q_m, q1))) / (1.0 + delta / 2 * d)
+    ori.step(q_m, delta, x1, x1)
+    assert angle(ori.goal, g1) < 1e-13
+    np.testing.assert_allclose(ori.f, f1, rtol=0.0, atol=1e-9 * np.abs(f1).max())
+    assert angle(ori.q_r, q1) < 1e-12
+    np.testing.assert_allclose(ori.eta, eta1, rtol=0.0, atol=1e-9 * np.abs(eta1).max())
+
+
 # ---- the motion when g_o moves (ideal tracking) -------------------------------------------------------------
 def test_q_r_and_its_angular_velocity_stay_continuous_when_the_goal_orientation_jumps():
     """At the switch the increments per step of q_r, omega_r and omega_r_dot stay those of the steady motion: g_o

@@ -42,8 +42,8 @@ solved exactly over a step (the angle to g_in decays as exp(-alpha_g delta); :fu
 
     g_f1 = exp((1 - exp(-alpha_g delta)) log(g_in * g_f0^-1)) * g_f0.
 
-In the splitting above the first half step of eta uses g_f0 and the second g_f1 (each half step
-sees the goal at its own end point, as it sees the phase x0, x1). g_f enters only the spring
+In the splitting above the first half step of eta evaluates F with g_f0, the second with g_f1 (the
+goal at the step's start and end, as F sees the phase x0 and x1; the forcing f(x1) with g_f1). g_f enters only the spring
 k 2 log(g_f q^-1) and the forcing term, so q and eta stay continuous when g_in jumps, and the
 angular acceleration too (g_f is continuous). ``span_weights`` (weights per radian of rotation, the
 same row three times) make the forcing term f = u(x) phi(x) 2 log(g_f * q_0^-1), q_0 the model's
