@@ -3,7 +3,7 @@
 A robot entry (:class:`Robot`) holds the plant's data for the robot, a :class:`RobotSpec` (URDF,
 end-effector frame, locked joints, home posture), and the defaults of its
 ``CoupledDmpController_<robot>`` (law, gains, DMP time scale, phase stop, goal).
-The FMUs (:class:`Fmu`) are CoupledDmp and Disturbance, which need no robot, and per robot one
+The FMUs (:class:`Fmu`) are CoupledDmp, Disturbance and GoalStep, which need no robot, and per robot one
 FMU of each :data:`ROBOT_FAMILIES` entry: ``CoupledDmpController_<robot>`` and ``Arm_<robot>``.
 
 Adding a robot is one :class:`Robot` entry in the table below (:data:`ROBOTS`) plus its URDF
@@ -108,6 +108,7 @@ class RobotFamily:
 ROBOT_INDEPENDENT: tuple[Fmu, ...] = (
     Fmu("CoupledDmp", "fmu_sources.slaves.reference:CoupledDmpSlave", "fmu_sources.reference:ReferenceGenerator"),
     Fmu("Disturbance", "fmu_sources.slaves.disturbance:DisturbanceSlave", "fmu_sources.disturbance:DisturbanceSource"),
+    Fmu("GoalStep", "fmu_sources.slaves.goal_source:GoalStepSlave", "fmu_sources.goal_source:GoalStep"),
 )
 
 #: the FMUs built for every robot

@@ -87,7 +87,8 @@ def test_files_name_the_fmus_variables_and_the_experiment(crosscheck_dir, model)
     assert u.shape[0] == ref.shape[0] == steps + 1
     assert np.array_equal(u[:, 0], np.arange(steps + 1) * STEP_SIZE)
     assert np.array_equal(ref[:, 0], u[:, 0])
-    assert np.ptp(u[:, 1:], axis=0).max() > 0.01  # the inputs move
+    if u.shape[1] > 1:  # GoalStep has no inputs
+        assert np.ptp(u[:, 1:], axis=0).max() > 0.01  # the inputs move
     if model != "Disturbance":  # its default parameters switch every term off: F = 0
         assert np.ptp(ref[:, 1:], axis=0).max() > 1e-3
 

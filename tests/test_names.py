@@ -83,7 +83,7 @@ def system_descriptions(component_descriptions):
 
 def test_no_scalar_is_also_an_array_in_any_built_fmu(component_descriptions, system_descriptions):
     walked = {**component_descriptions, **{f"system {s}": md for s, md in system_descriptions.items()}}
-    assert len(component_descriptions) == 6
+    assert len(component_descriptions) == 7  # the default build: 3 robot-independent, 2 per default robot
     for name, md in walked.items():
         names = [v.name for v in md.modelVariables]
         assert len(names) == len(set(names)), name

@@ -8,10 +8,11 @@ Next to an FMU, the FMI cross-check convention (modelica/fmi-cross-check, the Re
 
 :func:`write_crosscheck` writes them for one of the FMUs of :func:`co_sim.export.fmu_build.targets`, with
 the FMU's default parameters (the declarations' start values) and smooth inputs that exercise it
-(:func:`pv_signal`, :func:`p_signal`, :func:`q_signal`, :func:`arm_signal`); 1 s, 1 ms steps. The
-reference comes from the core library stepped in this process, not from the FMU: that is what
-makes the files a check of the FMU. (With its defaults every term of Disturbance is off: its
-reference is F = 0, whatever the inputs.)
+(:func:`pv_signal`, :func:`p_signal`, :func:`q_signal`, :func:`arm_signal`; GoalStep has no inputs,
+:func:`no_signal`); 1 s, 1 ms steps. The reference comes from the core library stepped in this
+process, not from the FMU: that is what makes the files a check of the FMU. (With its defaults
+every term of Disturbance is off: its reference is F = 0, whatever the inputs. GoalStep's defaults
+step g at t = 0.5 s, on the grid: a host whose t_k lands just short of it must still switch there.)
 
 Inputs are sampled and held: the value of row t_i is applied over [t_i, t_i + h]; the row at
 StopTime is never applied. Outputs are sampled as fmpy, Ecos and libcosim sample them: row t_0
@@ -76,6 +77,11 @@ def p_signal(t: float) -> np.ndarray:
     return np.array([0.05 * np.sin(5 * t), -0.2 + 0.4 * t, -0.2 + 0.1 * t])
 
 
+def no_signal(t: float) -> np.ndarray:
+    """No inputs (GoalStep: its goal steps at t_switch = 0.5 s, a point of the 1 ms grid)."""
+    return np.zeros(0)
+
+
 def q_signal(robot_name):
     """The robot's model and q, qd = q_home + 0.05 sin(2 t + j), 0.1 cos(2 t + j) (the controller's inputs)."""
     from plant.robots import load_robot
@@ -132,6 +138,7 @@ def _case(model_name: str, target=None):
     from fmu_sources import catalogue
     from fmu_sources.controller import ControllerCore
     from fmu_sources.disturbance import DisturbanceSource
+    from fmu_sources.goal_source import GoalStep
     from fmu_sources.reference import ReferenceGenerator
     from plant.arm import ArmModel
     from plant.robots import load_robot
@@ -145,6 +152,8 @@ def _case(model_name: str, target=None):
         cls, robot, signal = DisturbanceSource, None, pv_signal
     elif target.base_class == "CoupledDmpSlave":
         cls, robot, signal = ReferenceGenerator, None, p_signal
+    elif target.base_class == "GoalStepSlave":
+        cls, robot, signal = GoalStep, None, no_signal
     elif target.base_class == "ControllerSlave":
         cls, robot, signal = ControllerCore, load_robot(robot_ref), q_signal(robot_ref)[1]
     elif target.base_class == "ArmSlave":
