@@ -163,6 +163,8 @@ def _rollback_case(name: str):
         return DISTURBANCE_PARAMS | {"hand_on": 1.2, "hand_off": 1.6}, ("p", "v"), ("F",), _pv_signal
     if name == "CoupledDmp":
         return {}, ("p",), ("y", "y_dot", "y_d", "e", "s", "tau_a"), _p_signal
+    if name == "GoalStep":  # no inputs; the goal steps at 1.5 s, inside the rolled-back second
+        return {"t_switch": 1.5}, (), ("g", "g_o"), lambda t: np.zeros(0)
     robot = name.split("_")[1]
     if name.startswith("CoupledDmpController"):
         model, signal = _q_signal(robot)

@@ -232,6 +232,8 @@ def _fmu_inputs(name: str) -> dict[str, np.ndarray]:
         return {"p": np.array([0.3, 0.0, 0.5]), "v": np.array([0.01, 0.0, 0.0])}
     if name == "CoupledDmp":
         return {"p": np.array([0.0, -0.2, -0.2])}
+    if name == "GoalStep":  # no inputs
+        return {}
     entry = catalogue.fmu(name)
     robot = load_robot(entry.robot)
     if entry.core_class() is ArmModel:
@@ -263,7 +265,8 @@ def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, repeats: int = 10, progr
             inst.initialize({})
             inputs = _fmu_inputs(path.stem)
             u = inst.port(*inputs)
-            u.values[:] = np.concatenate(list(inputs.values()))
+            if inputs:
+                u.values[:] = np.concatenate(list(inputs.values()))
             y = inst.port(*fmu.output_names())
 
             def loop(n, u=u, y=y, inst=inst):

@@ -284,7 +284,8 @@ def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[s
 
 def goal_figure(runs: Mapping[str, Results], title: str, goals: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> Figure:
     """A goal moved during the motion: per axis, each scheme's position p and desired y_d with the
-    goal its Controller moves to, ``goals`` {scheme: (times, goals)} (a step at each change,
+    goal its Controller moves to, ``goals`` {scheme: (times, goals)} (a step at each change of a goal
+    source connected to Controller.g or of an event,
     :func:`co_sim.simulation.metrics.goal_schedule`); the goal changes marked by vertical lines."""
     plt = _plt()
     fig, axes = plt.subplots(3, 1, figsize=(7.5, 6.8), sharex=True, layout="constrained")

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from co_sim.simulation.results import Results
-from co_sim.simulation.system import System
+from co_sim.simulation.system import Event, System
 
 #: the transient (s) after which run_metrics takes the RMS tracking error (the paper's figures settle by then)
 TRANSIENT_S = 6.0
@@ -107,34 +107,81 @@ def controller_parameters(system: System) -> dict[str, object]:
     return {**controller_defaults(catalogue.fmu(model).robot), **controller.parameters}
 
 
+def _elements(variable: str, size: int) -> tuple[str, list[int]]:
+    """ "g[1..3]" -> ("g", [0, 1, 2]), "g[2]" -> ("g", [1]), "g" -> ("g", [0 .. size - 1])."""
+    base, bracket, index = variable.partition("[")
+    if not bracket:
+        return base, list(range(size))
+    first, _, last = index[:-1].partition("..")
+    return base, list(range(int(first) - 1, int(last or first)))
+
+
+def _model_name(fmu: str) -> str:
+    return Path(fmu).stem if fmu.endswith(".fmu") else fmu
+
+
+def _goal_changes(system: System, goal: np.ndarray) -> list[tuple[int, dict[int, float]]]:
+    """(step index k, {element of Controller.g: value}) of every change of the goal input: the
+    events that set it, and the goal sources (GoalStep) connected to it, whose t = 0 value is also
+    written into ``goal``."""
+    from fmu_sources.goal_source import GoalStep
+
+    changes: list[tuple[int, dict[int, float]]] = []
+    for connection in system.connections:
+        (source, output), (target, variable) = connection.endpoints()
+        base, elements = _elements(variable, goal.size)
+        if target != "Controller" or base != "g":
+            continue
+        component = system.component(source)
+        if _model_name(component.fmu) != "GoalStep":
+            continue
+        core = GoalStep(component.parameters)
+        out_base, outputs = _elements(output, 3)
+        if out_base != "g":
+            continue
+        start, end = np.asarray(core.goal(0.0)), np.asarray(core.goal(core.t_switch))
+        goal[elements] = start[outputs]
+        k = Event(core.t_switch, {}).step_index(system.step_size)
+        if k > 0:
+            changes.append((k, dict(zip(elements, end[outputs].tolist()))))
+    for event in system.events:
+        values: dict[int, float] = {}
+        for key, value in event.values.items():
+            component, _, variable = key.partition(".")
+            base, elements = _elements(variable, goal.size)
+            if component == "Controller" and base == "g":
+                values.update(zip(elements, np.broadcast_to(np.asarray(value, dtype=float), len(elements)).tolist()))
+        if values:
+            changes.append((event.step_index(system.step_size), values))
+    return sorted(changes, key=lambda change: change[0])
+
+
 def goal_schedule(system: System) -> tuple[np.ndarray, np.ndarray]:
-    """(times, goals): the goal the Controller moves to, from t = 0 and after each of the system's
-    events that sets Controller.g (or an element g[i]) while its goal_input is true; with goal_input
-    false the goal input is read only at the start, so one row."""
+    """(times, goals): the goal the Controller moves to, from t = 0 and after each change of its
+    goal input Controller.g while its goal_input is true: a goal source (the GoalStep FMU, its
+    parameters g_start, g_end, t_switch) connected to it, and the system's events that set it (or
+    an element g[i]), each from the first communication point t_k >= its time within the run;
+    with goal_input false the goal input is read only at the start, so one row."""
     controller = controller_parameters(system)
     goal = np.array(controller["g"], dtype=float)
+    changes = _goal_changes(system, goal)
     times, goals = [0.0], [goal.copy()]
     if not controller.get("goal_input", False):
         return np.array(times), np.array(goals)
-    for event in sorted(system.events, key=lambda e: e.time):
-        for key, value in event.values.items():
-            component, _, variable = key.partition(".")
-            base, bracket, index = variable.partition("[")
-            if component != "Controller" or base != "g":
-                continue
-            if bracket:
-                goal[int(index[:-1]) - 1] = float(value)
-            else:
-                goal[:] = value
+    for k, values in changes:
+        if k > system.steps:
+            continue
+        for element, value in values.items():
+            goal[element] = value
         if not np.array_equal(goal, goals[-1]):
-            times.append(event.step_index(system.step_size) * system.step_size)
+            times.append(k * system.step_size)
             goals.append(goal.copy())
     return np.array(times), np.array(goals)
 
 
 def system_metrics(r: Results, system: System, transient: float = TRANSIENT_S) -> dict:
     """:func:`run_metrics` of a run of ``system``, with tau of its Controller and the goal it ends
-    with (:func:`goal_schedule`: its g, or the last one an event set with goal_input)."""
+    with (:func:`goal_schedule`: its g, or the last one a goal source or an event set with goal_input)."""
     controller = controller_parameters(system)
     goal = goal_schedule(system)[1][-1]
     return run_metrics(r, goal=goal, tau=float(controller["tau_dmp"]), transient=transient)
