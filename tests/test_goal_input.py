@@ -1,6 +1,6 @@
 """The goal as an input (docs/dmp-library.md: Goal input): the goal filter, its integration, the
 motion when the goal moves, goal_input = false, the built FMU in fmpy, the master's events and
-``dmp-cosim run panda-moving-goal``.
+``dmp-cosim run panda-moving-goal`` (its goal moved by the goal source GoalStep, tests/test_goal_source.py).
 
 The goal filter is tau_a dg_f/dt = alpha_g (g - g_f) (Ijspeert et al. 2013, Sec. 3.2), integrated
 with the DMPs (``fmu_sources.dmp.coupled``).
@@ -31,7 +31,24 @@ P0 = np.array([0.0, -0.2, -0.2])
 G0 = np.array([0.4, 0.2, 0.2])
 TAU = 4.0
 SCENARIO = "panda-moving-goal"
-NEW_GOAL = np.array([0.41, -0.013, 0.468])  # the scenario's event: p0 + 0.6 (g - p0)
+NEW_GOAL = np.array([0.41, -0.013, 0.468])  # the scenario's goal from t = 2 s: p0 + 0.6 (g - p0)
+#: panda-moving-goal written with an [[events]] entry instead of its goal source (the master's events)
+EVENT_FORM = """extends = "system-panda.toml"
+[[events]]
+time = 2.0
+set = { "Controller.g" = [0.41, -0.013, 0.468] }
+[schemes.moving-goal]
+"Controller.goal_input" = true
+[schemes.fixed-goal]
+"Controller.goal_input" = false
+"""
+
+
+def event_form(tmp_path):
+    """The event form of panda-moving-goal, loaded from a file in ``tmp_path``."""
+    path = tmp_path / "moving-goal-by-event.toml"
+    path.write_text(EVENT_FORM)
+    return load_scenario(str(path))
 
 
 @pytest.fixture(scope="module")
@@ -329,7 +346,8 @@ def test_events_are_checked_strictly(tmp_path):
 
 
 def test_the_fixed_goal_scheme_is_the_plain_system_bit_for_bit(fmu_paths):
-    """goal_input = false ignores the event: the run equals system-panda's without it, bit for bit."""
+    """goal_input = false ignores the goal's move: the run equals system-panda's without it, bit for
+    bit (in every column of system-panda; the scenario also records its goal source Goal.g)."""
     scenario = load_scenario(SCENARIO)
     short = dataclasses.replace(scenario.scheme_system("fixed-goal"), stop_time=3.0)
     plain = dataclasses.replace(load_system(scenario_path_of("system-panda")), stop_time=3.0)
@@ -339,8 +357,11 @@ def test_the_fixed_goal_scheme_is_the_plain_system_bit_for_bit(fmu_paths):
         warned = [m for m in controller.instance.messages if "ignored" in m]
     with Master(plain, FMU_DIR) as master:
         reference = master.run()
-    assert fixed.names == reference.names
-    np.testing.assert_array_equal(fixed.data, reference.data)
+    assert set(fixed.names) - set(reference.names) == {f"Goal.g[{i}]" for i in (1, 2, 3)} | {
+        f"Goal.g_o[{i}]" for i in (1, 2, 3, 4)
+    }
+    for name in reference.names:
+        np.testing.assert_array_equal(fixed[name], reference[name], err_msg=name)
     assert len(warned) == 1
 
 
@@ -350,8 +371,8 @@ def scenario_path_of(name: str):
     return scenario_path(name)
 
 
-def test_the_master_applies_the_event_as_the_in_process_runner_does(fmu_paths):
-    system = dataclasses.replace(load_scenario(SCENARIO).scheme_system("moving-goal"), stop_time=3.0)
+def test_the_master_applies_the_event_as_the_in_process_runner_does(fmu_paths, tmp_path):
+    system = dataclasses.replace(event_form(tmp_path).scheme_system("moving-goal"), stop_time=3.0)
     with Master(system, FMU_DIR) as master:
         r = master.run()
     ref = simulate_in_process(system)
@@ -415,8 +436,13 @@ def test_an_exported_goal_reaches_the_fmu_in_an_ssp_host_and_in_the_system_fmu(f
 
 
 def test_a_scenario_with_events_is_not_exported(fmu_paths, tmp_path):
+    """[[events]] stay a feature of ``dmp-cosim run``; SSP and a system FMU need the goal source."""
     from co_sim.cli import main
 
-    assert main(["export-ssp", SCENARIO, "--out", str(tmp_path / "x.ssp")]) == 2
-    assert main(["export-fmu", SCENARIO, "--out", str(tmp_path / "x.fmu")]) == 2
-    assert not list(tmp_path.iterdir())
+    scenario = tmp_path / "events" / "moving-goal-by-event.toml"
+    scenario.parent.mkdir()
+    scenario.write_text(EVENT_FORM)
+    out = tmp_path / "out"
+    assert main(["export-ssp", str(scenario), "--out", str(out / "x.ssp")]) == 2
+    assert main(["export-fmu", str(scenario), "--out", str(out / "x.fmu")]) == 2
+    assert not out.exists() or not list(out.iterdir())
