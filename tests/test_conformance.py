@@ -646,7 +646,7 @@ def test_check_fmu_command_writes_the_table_and_the_json(tmp_path):
         assert case["classification"] in ("ok", *conformance.CLASSES)
 
 
-def test_the_projects_six_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_runs_in_each_host(tmp_path):
+def test_the_projects_default_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_runs_in_each_host(tmp_path):
     """The issue's acceptance run, through the CLI on copies of build/fmus: every FMU, every case family,
     300 seeded random call sequences each, 20 runs in Ecos and 20 in libcosim: 0 crashes, hangs,
     abnormal exits, silent NaNs, illegal calls answered fmi2OK, bad values accepted, mismatches."""
@@ -673,4 +673,5 @@ def test_the_projects_six_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_runs_in
             "Ecos": {"runs": 20, "abnormal_exits": 0},
             "libcosim": {"runs": 20, "abnormal_exits": 0},
         }
-        assert summary["steps_again"] == "yes"
+        no_inputs = entry["model_identifier"] == "GoalStep"  # no input to set to a bad value
+        assert summary["steps_again"] == ("n/a" if no_inputs else "yes")
