@@ -1,6 +1,6 @@
 """A goal that steps once: the goal source of a moving-goal system (robot-independent).
 
-Pure Python, no FMI. Outputs the position goal g[1..3] (m) and the goal orientation g_o[1..4]
+No FMI (numpy only). Outputs the position goal g[1..3] (m) and the goal orientation g_o[1..4]
 (w, x, y, z), each a step at t_switch::
 
     g(t)   = g_start     for t < t_switch,   g_end     for t >= t_switch
@@ -18,6 +18,8 @@ feedthrough): g_end from the first t_k >= t_switch, as the master's events (with
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from fmu_sources import checks
 from fmu_sources.declarations import Variable, real, vector
@@ -95,10 +97,11 @@ class GoalStep:
         self._before = tuple(float(x) for x in p["g_start"]) + g_o_start
         self._after = tuple(float(x) for x in p["g_end"]) + g_o_end
         self._threshold = self.t_switch - TIME_TOLERANCE
+        self._before_y, self._after_y = np.array(self._before), np.array(self._after)  # copied into y
 
     def outputs(self, t: float, u, y) -> None:
         """y[:] = (g(t), g_o(t)); ``u`` is empty (no inputs)."""
-        y[:] = self._after if t >= self._threshold else self._before
+        y[:] = self._after_y if t >= self._threshold else self._before_y
 
     def goal(self, t: float) -> tuple[float, ...]:
         """(g, g_o) at t as one 7-tuple (convenience; what outputs() writes)."""
