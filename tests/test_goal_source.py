@@ -21,7 +21,7 @@ from co_sim.export.ssp import validate_ssp
 from co_sim.simulation.master import Master
 from co_sim.simulation.metrics import goal_schedule
 from co_sim.simulation.scenarios import load_scenario
-from co_sim.simulation.system import Event
+from co_sim.simulation.system import Connection, Event
 from fmu_sources.goal_source import TIME_TOLERANCE, GoalStep
 from tests.fmu_fixtures import FMU_DIR, H, build_all, run_fmu
 
@@ -123,7 +123,9 @@ def test_the_fmu_steps_where_the_core_does(fmu_paths):
 
 
 # ---- panda-moving-goal through the goal source ------------------------------------------------------
-def test_the_scenario_reads_its_goal_from_the_source():
+def test_the_scenario_reads_its_goal_from_the_source(tmp_path):
+    """goal_schedule from the goal source's parameters: as from the former event, and a switch off
+    the grid (2.001 s at 2 ms steps) at the next grid point, one element connected alone."""
     scenario = load_scenario(SCENARIO)
     assert scenario.system.events == ()
     times, goals = goal_schedule(scenario.scheme_system("moving-goal"))
@@ -132,6 +134,18 @@ def test_the_scenario_reads_its_goal_from_the_source():
     times, goals = goal_schedule(scenario.scheme_system("fixed-goal"))
     np.testing.assert_array_equal(times, [0.0])
     np.testing.assert_array_equal(goals, [G_START])
+    path = tmp_path / "event-form.toml"
+    path.write_text(EVENT_FORM)
+    by_event = goal_schedule(load_scenario(str(path)).scheme_system("moving-goal"))
+    np.testing.assert_array_equal(by_event[0], [0.0, 2.0])
+    np.testing.assert_array_equal(by_event[1], [G_START, G_END])
+    system = scenario.scheme_system("moving-goal", {"Goal.t_switch": 2.001, "Goal.g_start": [0.5, 0.0, 0.5]})
+    one = dataclasses.replace(
+        system, connections=(*system.connections[:-1], Connection("Goal.g[3]", "Controller.g[3]"))
+    )
+    times, goals = goal_schedule(one)
+    np.testing.assert_allclose(times, [0.0, 2.002], rtol=0.0, atol=1e-15)
+    np.testing.assert_array_equal(goals, [[*G_START[:2], 0.5], [*G_START[:2], G_END[2]]])
 
 
 @pytest.mark.parametrize("scheme", ["moving-goal", "fixed-goal"])
