@@ -129,7 +129,7 @@ class FmuTarget:
 
 def targets(robots: tuple[str | catalogue.Robot, ...] | None = None) -> list[FmuTarget]:
     """The FMUs for ``robots`` (catalogue names or entries made at run time; default: the catalogue's
-    :data:`~fmu_sources.catalogue.DEFAULT_ROBOTS`): CoupledDmp and Disturbance, and a controller and
+    :data:`~fmu_sources.catalogue.DEFAULT_ROBOTS`): CoupledDmp, Disturbance and GoalStep, and a controller and
     an arm per robot; ValueError on an unknown robot name."""
     given = catalogue.DEFAULT_ROBOTS if robots is None else tuple(robots)
     entries = {r.name: r for r in given if isinstance(r, catalogue.Robot)}

@@ -1,6 +1,6 @@
 """The declared variables of a component's FMU, known in the master process before any FMU runs.
 
-The project's FMUs (by model name, from ``fmu_sources.catalogue``: ``CoupledDmp``, ``Disturbance``,
+The project's FMUs (by model name, from ``fmu_sources.catalogue``: ``CoupledDmp``, ``Disturbance``, ``GoalStep``,
 ``CoupledDmpController_<robot>``, ``Arm_<robot>``) have their cores' declarations
 (``fmu_sources.declarations``): types, sizes, bounds, choices, exactly what the FMU checks. Any other
 FMU given as a ``.fmu`` path has what its modelDescription states (types, sizes, min and max; no
