@@ -68,6 +68,22 @@ INTEGRATORS = ("rk4", "euler")
 _X, _F0, _FMID, _F1, _P, _KG = slice(0, 4), 4, 5, 6, 7, 8
 
 
+def _pair_system(k: float, d: float, k_c: float) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """The powers A0^n (n = 0..4) and the input columns Bc, Bp of the desired + virtual pair (8), (9)
+    on one axis, X = (y_d, y, z_d, z): tau_a dX/dt = A0 X + Bc c + Bp k_c p."""
+    a0 = np.array(
+        [
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [-k, 0.0, -d, 0.0],
+            [0.0, -(k - k_c), 0.0, -d],
+        ]
+    )
+    bc = np.array([0.0, 0.0, 1.0, 1.0])
+    bp = np.array([0.0, 0.0, 0.0, -k_c])
+    return [np.linalg.matrix_power(a0, n) for n in range(5)], bc, bp
+
+
 def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
     """H_n (n = 0..4), each 4 x 9, such that RK4 over one step is X1 = (sum delta^n H_n) S.
 
@@ -79,17 +95,7 @@ def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
                         + Bc c1 + (6I + 3N + N^2 + N^3/4) Bp k_c p],
     so the column of k g is the sum of the three drive columns.
     """
-    a0 = np.array(
-        [
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [-k, 0.0, -d, 0.0],
-            [0.0, -(k - k_c), 0.0, -d],
-        ]
-    )
-    bc = np.array([0.0, 0.0, 1.0, 1.0])
-    bp = np.array([0.0, 0.0, 0.0, -k_c])
-    powers = [np.linalg.matrix_power(a0, n) for n in range(5)]
+    powers, bc, bp = _pair_system(k, d, k_c)
     c0_coef = (1.0, 1.0, 0.5, 0.25)
     cm_coef = (4.0, 2.0, 0.5)
     c1_coef = (1.0,)
@@ -115,17 +121,7 @@ def _rk4_split_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
              + (2I + N + N^2/2) Bc c_2 + (2I + N) Bc c_3 + Bc c_4 + (6I + 3N + N^2 + N^3/4) Bp k_c p]
     (c_2 = c_3 gives the c_mid column of ``_rk4_stage_polynomials``).
     """
-    a0 = np.array(
-        [
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [-k, 0.0, -d, 0.0],
-            [0.0, -(k - k_c), 0.0, -d],
-        ]
-    )
-    bc = np.array([0.0, 0.0, 1.0, 1.0])
-    bp = np.array([0.0, 0.0, 0.0, -k_c])
-    powers = [np.linalg.matrix_power(a0, n) for n in range(5)]
+    powers, bc, bp = _pair_system(k, d, k_c)
     columns = (
         (4, (1.0, 1.0, 0.5, 0.25), bc),
         (5, (2.0, 1.0, 0.5), bc),
