@@ -29,7 +29,14 @@ from fmpy.util import read_csv
 from lxml import etree
 
 from co_sim.cli import main
-from co_sim.conformance.hosts import ecos_executable, read_ecos_csv, run_ecos, run_jacobi, run_libcosim
+from co_sim.conformance.hosts import (
+    ecos_executable,
+    jacobi_divergence,
+    read_ecos_csv,
+    run_ecos,
+    run_jacobi,
+    run_libcosim,
+)
 from co_sim.export.fmu_build import targets
 from co_sim.export.ssp import NS, validate_ssp
 from co_sim.export.system_fmu import fix_connection_types
@@ -147,6 +154,20 @@ def test_export_ssp_names_bad_input(fmu_paths, tmp_path, capsys):
     args = ["export-ssp", SCENARIO, "--set", "Controller.demo_file=demo.csv", "--out", str(tmp_path / "x.ssp")]
     assert main(args) == 2
     assert "Controller.demo_file" in capsys.readouterr().err
+
+
+def test_export_ssp_warns_when_the_system_fails_under_the_jacobi_algorithm_of_the_hosts(fmu_paths, tmp_path, capsys):
+    """experiment-payload at its 2 ms step: stable under the project's Gauss-Seidel master, but the Jacobi
+    hosts' extra step of delay makes the Panda's loop diverge (the arm refuses the step); at 1 ms it runs.
+    paper-bounded runs under Jacobi: no warning."""
+    assert main(["export-ssp", "experiment-payload", "--out", str(tmp_path / "payload.ssp")]) == 0
+    err = capsys.readouterr().err
+    assert "warning: under the Jacobi algorithm of Ecos and libcosim" in err and "step_size = 0.002 s" in err
+    assert "non-finite" in err and (tmp_path / "payload.ssp").is_file()
+    system = load_scenario("experiment-payload").scheme_system("proposed", None)
+    assert jacobi_divergence(dataclasses.replace(system, step_size=0.001), FMU_DIR) == ""
+    assert main(["export-ssp", SCENARIO, "--out", str(tmp_path / "bounded.ssp")]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 # -- 2. two independent hosts ----------------------------------------------------------------------

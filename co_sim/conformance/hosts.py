@@ -20,6 +20,7 @@ Each host runs in a subprocess (a crash cannot take the caller down); results co
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib.util
 import io
 import os
@@ -35,6 +36,7 @@ import numpy as np
 from lxml import etree
 
 from co_sim.export.ssp import NS, SSD_FILE
+from co_sim.simulation.fmu_instance import FmuError
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import System
 
@@ -249,6 +251,24 @@ def run_jacobi(system: System, fmu_dir: str | Path = "build/fmus") -> JacobiRun:
                 node.instance.step(h)
         names = master.column_names
     return JacobiRun(Results(names, after_inputs), Results(names, after_step))
+
+
+#: seconds of a system that :func:`jacobi_divergence` runs under the Jacobi algorithm
+JACOBI_CHECK_S = 1.0
+
+
+def jacobi_divergence(system: System, fmu_dir: str | Path = "build/fmus", seconds: float = JACOBI_CHECK_S) -> str:
+    """Why ``system`` fails under the Jacobi algorithm of Ecos and libcosim in its first ``seconds``
+    (:func:`run_jacobi`; "" when it runs). Jacobi adds a step of delay to every loop, so a loop that is
+    stable under the project's Gauss-Seidel master can diverge in those hosts at the same step size."""
+    short = dataclasses.replace(system, stop_time=min(system.stop_time, seconds))
+    try:
+        run = run_jacobi(short, fmu_dir)
+    except FmuError as err:
+        return str(err)
+    if not np.all(np.isfinite(run.after_step.data)):
+        return "an output became non-finite"
+    return ""
 
 
 def main(argv: list[str] | None = None) -> int:
