@@ -32,6 +32,7 @@ from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import load_scenario
 from co_sim.sweep import plan as plan_module
 from co_sim.sweep.plan import MAX_CASES
+from fmu_sources import catalogue
 from fmu_sources.controller import controller_defaults
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
@@ -299,6 +300,10 @@ def _env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
+#: what ``dmp-cosim build --robot cartesian3`` writes: the robot-independent FMUs and cartesian3's pair
+CARTESIAN3_BUILD = sorted(f"{entry.model_name}.fmu" for entry in catalogue.fmus(["cartesian3"]))
+
+
 def _check_fmus(folder: Path) -> list[str]:
     names = []
     for fmu in sorted(folder.glob("*.fmu")):
@@ -313,9 +318,7 @@ def test_two_forced_builds_into_one_folder_at_once_both_succeed(tmp_path):
     runs = [subprocess.Popen(command, cwd=ROOT, env=_env(), stderr=subprocess.PIPE, text=True) for _ in range(2)]
     results = [(run.wait(timeout=300), run.stderr.read()) for run in runs]
     assert [code for code, _ in results] == [0, 0], results
-    assert _check_fmus(tmp_path) == sorted(
-        ["CoupledDmp.fmu", "Disturbance.fmu", "CoupledDmpController_cartesian3.fmu", "Arm_cartesian3.fmu"]
-    )
+    assert _check_fmus(tmp_path) == CARTESIAN3_BUILD
     assert not list(tmp_path.glob("*.partial")) and not list(tmp_path.glob("*.layer"))
 
 
@@ -329,7 +332,7 @@ def test_a_build_waits_for_the_folder_lock(tmp_path):
         assert run.poll() is None, run.communicate()
         assert not list(tmp_path.glob("*.fmu"))
     assert run.wait(timeout=300) == 0, run.stderr.read()
-    assert len(_check_fmus(tmp_path)) == 4
+    assert _check_fmus(tmp_path) == CARTESIAN3_BUILD
 
 
 def _sweep_spec(folder: Path, scenario: Path, extra: str) -> Path:
