@@ -154,20 +154,15 @@ def _overrides(args) -> dict:
 
 
 def _cmd_export_ssp(args) -> int:
-    from co_sim.conformance.hosts import JACOBI_CHECK_S, jacobi_divergence
-    from co_sim.export.ssp import export_ssp, prepare_export
+    from co_sim.export.ssp import export_ssp
 
-    path = export_ssp(args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args))
+    def warn(message: str) -> None:
+        print(f"warning: {message}", file=sys.stderr)
+
+    path = export_ssp(
+        args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args), jacobi_warning=warn
+    )
     print(f"written: {path} (SSP 1.0, valid against the schemas fmpy ships)")
-    system = prepare_export(args.scenario, args.scheme, args.fmu_dir, _overrides(args))[3]
-    failure = jacobi_divergence(system, args.fmu_dir)
-    if failure:
-        print(
-            f"warning: under the Jacobi algorithm of Ecos and libcosim (one more step of delay in every loop) this "
-            f"system fails within its first {JACOBI_CHECK_S:g} s at step_size = {system.step_size:g} s: {failure}; "
-            "run it in a Gauss-Seidel host (the system FMU: dmp-cosim export-fmu) or with a smaller step",
-            file=sys.stderr,
-        )
     return 0
 
 

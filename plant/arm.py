@@ -428,8 +428,9 @@ class ArmModel:
         A closure over preallocated buffers: no allocation beyond Pinocchio's returned arrays,
         no attribute lookup but the held torque and the input flag, and the J^T (F_ext, M_ext) and
         friction terms skipped when they are zero (J^T (F_ext, M_ext) is in the held torque when J is
-        fixed). The end stops cost one clamp and a count of non-zero penetrations per stage; their
-        torque is computed and added only while a joint is beyond a limit.
+        fixed). The end stops cost one clamp and a count of non-zero penetrations per stage
+        (:meth:`~plant.end_stops.EndStops.penetrating`); their torque is computed and added only while a
+        joint is beyond a limit.
         """
         n = self.n
         model, data, fid = self._model, self._data, self._fid
@@ -437,9 +438,7 @@ class ArmModel:
         tau_buf, tmp, stop_buf = np.zeros(n), np.zeros(n), np.zeros(n)
         b, f_c, inv_vs = self.viscous_friction, self.coulomb_friction, 1.0 / self.coulomb_velocity
         viscous_on, coulomb_on = self._viscous_on, self._coulomb_on
-        stops_on, stop_torque = self._stops_on, self.end_stops.torque
-        e, q_min, q_max = self.end_stops.penetration, self.end_stops.q_min, self.end_stops.q_max
-        maximum, minimum, count_nonzero = np.maximum, np.minimum, np.count_nonzero
+        stops_on, penetrating, stop_torque = self._stops_on, self.end_stops.penetrating, self.end_stops.torque
         aba, jacobian, add, sub, mul, tanh = (
             pin.aba,
             pin.computeFrameJacobian,
@@ -465,12 +464,8 @@ class ArmModel:
                 tanh(tmp, out=tmp)
                 mul(f_c, tmp, out=tmp)
                 tau = sub(tau, tmp, out=tau_buf)
-            if stops_on:  # + tau_stop (plant.end_stops), only beyond a limit: EndStops.penetrating inlined
-                maximum(q, q_min, out=e)
-                minimum(e, q_max, out=e)
-                sub(q, e, out=e)  # e = q - clamp(q, q_min, q_max): exactly 0 inside
-                if count_nonzero(e):
-                    tau = add(tau, stop_torque(qd, stop_buf), out=tau_buf)
+            if stops_on and penetrating(q):  # + tau_stop (plant.end_stops), only beyond a limit
+                tau = add(tau, stop_torque(qd, stop_buf), out=tau_buf)
             out[:n] = qd
             out[n:] = aba(model, data, q, qd, tau)
 

@@ -24,23 +24,13 @@ from co_sim.simulation.scenarios import load_scenario
 from co_sim.simulation.system import Connection, Event
 from fmu_sources.goal_source import TIME_TOLERANCE, GoalStep
 from tests.fmu_fixtures import FMU_DIR, H, build_all, run_fmu
+from tests.test_goal_input import EVENT_FORM  # panda-moving-goal written with an [[events]] entry
 
 SCENARIO = "panda-moving-goal"
 G_START = np.array([0.55, -0.065, 0.56])
 G_END = np.array([0.41, -0.013, 0.468])  # p0 + 0.6 (g_start - p0)
 FMPY = str(Path(sys.executable).parent / "fmpy")
 PARAMS = {"g_start": [0.1, 0.2, 0.3], "g_end": [-0.4, 0.5, 0.6], "g_o_end": [0.6, 0.0, 0.0, 0.8]}
-
-#: the scenario as it was written before the goal source: the goal moved by an [[events]] entry
-EVENT_FORM = """extends = "system-panda.toml"
-[[events]]
-time = 2.0
-set = { "Controller.g" = [0.41, -0.013, 0.468] }
-[schemes.moving-goal]
-"Controller.goal_input" = true
-[schemes.fixed-goal]
-"Controller.goal_input" = false
-"""
 
 
 @pytest.fixture(scope="module")

@@ -57,7 +57,7 @@ def test_the_goal_is_g_o_times_the_start_and_the_moment_acts_about_the_tool_axis
     r = Results.from_csv(run / "conventional.csv")
     robot = load_robot("ur5")
     q_m = hand_orientations(r, robot)
-    g_o = (0.9659258, 0.0331818, -0.0999041, -0.2364589)
+    g_o = controller_parameters(load_scenario(SCENARIO).scheme_system("conventional", None))["g_o"]
     goal = goal_orientation(q_m[0], g_o)
     assert orientation_error_to_goal(r, robot, {"g_o": g_o})[0] == pytest.approx(
         np.radians(30.0), abs=1e-4

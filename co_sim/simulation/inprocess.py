@@ -125,18 +125,19 @@ def simulate_in_process(system: System) -> Results:
     for n in order:
         columns.append((n.y, data[:, col : col + n.y.size]))
         col += n.y.size
-    events = [
-        (event.step_index(h), run.nodes[key.split(".", 1)[0]], key.split(".", 1)[1], value)
-        for event in system.events
-        for key, value in event.values.items()
-    ]
+    events = []  # (k, input array, indices, value): resolved once, as the master does
+    for event in system.events:
+        for key, value in event.values.items():
+            name, variable = key.split(".", 1)
+            node = run.nodes[name]
+            index = [node.input_names.index(n) for n in expand_names(variable, node.input_names, node.name)]
+            events.append((event.step_index(h), node.u, index, value))
     events.sort(key=lambda item: item[0])
     for k in range(steps + 1):
         t = k * h
         while events and events[0][0] <= k:  # the system's events, as the master applies them
-            _, node, variable, value = events.pop(0)
-            index = [node.input_names.index(n) for n in expand_names(variable, node.input_names, node.name)]
-            node.u[index] = value
+            _, u, index, value = events.pop(0)
+            u[index] = value
         run.outputs(t)
         data[k, 0] = t
         for values, target in columns:
