@@ -1,0 +1,127 @@
+"""Compiling the hot cores with numba, once per machine: ``@jit`` and its on-disk cache.
+
+``@jit`` is ``numba.njit`` with a cache that any copy of these sources finds: an FMU's sources are
+unpacked into a new folder at every instantiation, where numba's own cache (``__pycache__`` next to
+the file, or a folder named after the file's path) would never be found again. Here the cache
+folder is named after the *content* of the kernel sources instead:
+
+    <cache root>/<module>-<sha256 of every .py file of fmu_sources/kernels, 16 hex digits>/
+
+so the first ``dmp-cosim build`` (or the first instantiation anywhere) compiles and writes it, and
+every later process on the machine (fmpy, Ecos, libcosim, a Dask worker, the in-process runner)
+loads it. Numba checks each entry itself: its version, the function's bytecode, the signature and
+the CPU; a mismatch (a stale entry) compiles again and rewrites it.
+
+The cache root is ``$DMP_COSIM_CACHE`` if set, else ``$XDG_CACHE_HOME/dmp-cosim/numba`` (default
+``~/.cache``). A root that cannot be written leaves the functions uncached: they compile in each
+process, which costs time but never fails. Without numba (or with ``NUMBA_DISABLE_JIT=1``) the
+functions run as plain Python: the same numbers, much slower.
+
+Kernels compiled here call only other kernels of this package (numba's cache does not follow a
+call into another file; the folder hash above covers this package's files only).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import os
+from collections.abc import Callable
+from functools import cache
+from pathlib import Path
+
+try:
+    import numba
+    from numba.core.caching import CompileResultCacheImpl, FunctionCache, _CacheLocator
+except ImportError:  # pragma: no cover - numba is a dependency; a host without it runs plain Python
+    numba = None
+
+#: the folder whose sources the cache folders are named after
+KERNELS = Path(__file__).resolve().parent
+
+
+def cache_root() -> Path:
+    """$DMP_COSIM_CACHE, else $XDG_CACHE_HOME/dmp-cosim/numba (``~/.cache`` without XDG_CACHE_HOME)."""
+    explicit = os.environ.get("DMP_COSIM_CACHE")
+    if explicit:
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "dmp-cosim" / "numba"
+
+
+@cache
+def sources_digest(folder: Path = KERNELS) -> str:
+    """sha256 of the names and contents of every .py file in ``folder`` (16 hex digits)."""
+    digest = hashlib.sha256()
+    for path in sorted(folder.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+if numba is not None:
+
+    class _ContentLocator(_CacheLocator):
+        """Numba cache locator: the folder of :func:`cache_root` named after the kernels' content."""
+
+        def __init__(self, py_func, py_file: str) -> None:
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            folder = Path(py_file).resolve().parent
+            module = Path(py_file).stem
+            self._path = str(cache_root() / f"{module}-{sources_digest(folder)}")
+
+        def get_cache_path(self) -> str:
+            return self._path
+
+        def get_source_stamp(self) -> str:
+            return sources_digest(Path(self._py_file).resolve().parent)
+
+        def get_disambiguator(self) -> str:
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            self = cls(py_func, py_file)
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            return self
+
+    class _ContentCacheImpl(CompileResultCacheImpl):
+        _locator_classes = [_ContentLocator]
+
+    class _ContentCache(FunctionCache):
+        _impl_class = _ContentCacheImpl
+
+
+def jit(fn: Callable) -> Callable:
+    """``numba.njit`` ``fn`` with the content-named cache of this module (module docstring).
+
+    Compiled lazily at the first call for its argument types (from the cache when it holds them).
+    When no cache folder can be written the function is compiled in every process; without numba
+    it is ``fn`` itself.
+    """
+    if numba is None:
+        return fn
+    dispatcher = numba.njit(fn)
+    if not isinstance(dispatcher, numba.core.registry.CPUDispatcher):  # NUMBA_DISABLE_JIT=1: fn itself
+        return dispatcher
+    try:
+        dispatcher._cache = _ContentCache(dispatcher.py_func)  # what Dispatcher.enable_caching() does
+    except RuntimeError:  # no locator: the cache root cannot be written; compile in this process
+        pass
+    return dispatcher
+
+
+def cache_folder(fn: Callable) -> Path | None:
+    """Where ``fn`` (a :func:`jit` function) is cached, None when uncached."""
+    cache = getattr(fn, "_cache", None)
+    path = getattr(cache, "cache_path", None)
+    return Path(path) if path else None
+
+
+def is_compiled(fn: Callable) -> bool:
+    """Whether ``fn`` runs compiled (numba present and not disabled)."""
+    return numba is not None and hasattr(fn, "py_func") and not inspect.isfunction(fn)
