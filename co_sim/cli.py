@@ -10,6 +10,9 @@ from pathlib import Path
 
 from fmu_sources import catalogue
 
+#: bench fmu's target: an FMU's step within this many us of pythonfmu's floor plus its Pinocchio calls
+FMU_MARGIN_US = 6.0
+
 
 def _cmd_demo(args) -> int:
     from co_sim.paper.demo import run_demo
@@ -21,23 +24,30 @@ def _cmd_demo(args) -> int:
 
 def _cmd_bench(args) -> int:
     from co_sim.bench import benchmarks as bench
+    from fmu_sources.kernels.jit import cache_root
 
     if args.what == "fmu":
-        targets = {"Arm_panda": 60.0, "CoupledDmpController_panda": 40.0}
-        results = bench.bench_fmus(args.fmu_dir, steps=args.steps, progress=lambda m: None)
         print(f"best and median of 10 runs of {args.steps} steps")
+        floors = {kind: bench.bench_call_floor(14, 24, steps=args.steps, kind=kind) for kind in bench.NO_OP_KINDS}
+        floor = floors["pythonfmu"]["best"]
+        results = bench.bench_fmus(args.fmu_dir, steps=args.steps, progress=lambda m: None)
+        print(f"{'':34s} {'us per 1 ms step':>17s} {'median':>7s} {'Pinocchio':>10s} {'over floor + Pinocchio':>23s}")
         for name, us in results.items():
-            target = f"   (target <= {targets[name]:.0f} us)" if name in targets else ""
-            print(f"{name:34s} {us['best']:8.2f} us per 1 ms step (median {us['median']:6.2f}){target}")
+            pin_us = bench.pinocchio_calls(name)["us"] if catalogue.fmu(name).robot else 0.0
+            over = us["best"] - floor - pin_us
+            verdict = "ok" if over <= FMU_MARGIN_US else "over"
+            print(
+                f"{name:34s} {us['best']:17.2f} {us['median']:7.2f} {pin_us:10.2f} {over:16.2f} us"
+                f" (target <= {FMU_MARGIN_US:.0f}: {verdict})"
+            )
         print("no-op FMUs of the controller's sizes (14 inputs, 24 outputs): the FMI layer's own cost")
         for kind, label, what in (
-            ("pythonfmu", "  pythonfmu floor (pythonfmu's binary)", "a plain no-op slave"),
+            ("pythonfmu", "  pythonfmu floor (pythonfmu's binary)", "a plain no-op slave: the floor above"),
             ("layer", "  dmp-cosim layer, plain slave", "the same slave, values copied"),
             ("layer+skin", "  dmp-cosim layer + project skin", "a no-op core: the path every FMU takes"),
         ):
-            floor = bench.bench_call_floor(14, 24, steps=args.steps, kind=kind)
-            target = "   (target < 3 us)" if kind == "layer+skin" else ""
-            print(f"{label:40s} {floor['best']:8.2f} us per 1 ms step (median {floor['median']:6.2f}; {what}){target}")
+            us = floors[kind]
+            print(f"{label:40s} {us['best']:8.2f} us per 1 ms step (median {us['median']:6.2f}; {what})")
         print("where CoupledDmpController_panda's time goes:")
         skin = bench.bench_skin(14, 24, steps=args.steps)
         label = "  project skin (no-op core, no FMI)"
@@ -45,10 +55,20 @@ def _cmd_bench(args) -> int:
         core = bench.bench_controller_core("panda", steps=args.steps)
         label = "  controller core (outputs + step, no FMI)"
         print(f"{label:40s} {core['best']:8.2f} us per 1 ms step (median {core['median']:6.2f})")
+        calls = bench.pinocchio_calls("CoupledDmpController_panda")
+        listed = ", ".join(f"{n:g} {key}" for key, n in calls["per_step"].items())
+        label = "  of which Pinocchio calls"
+        print(f"{label:40s} {calls['us']:8.2f} us per 1 ms step ({listed})")
         print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
+    if args.what == "start":
+        print("seconds from instantiate to the end of the first doStep, plain fmpy host, each in a new process:")
+        print(f"{'':34s} {'first (cores compile)':>22s} {'later (cache loaded)':>21s}")
+        for name, r in bench.bench_instantiation(args.fmu_dir, progress=lambda m: None).items():
+            print(f"{name:34s} {r['first_s']:20.2f} s {r['later_s']:19.2f} s")
+        print(f"compiled cores are cached in {cache_root()} (DMP_COSIM_CACHE to move it)")
     if args.what == "cosim":
         for name, r in bench.bench_cosim(args.fmu_dir, progress=lambda m: None).items():
-            target = 20 if name == "paper-bounded" else 10
+            target = 30 if name == "paper-bounded" else 15
             print(
                 f"{name:20s} {r['simulated_s']:4.0f} s simulated: co-simulation {r['cosim_rtf']:6.1f} x real time"
                 f" (target >= {target}), in-process {r['inprocess_rtf']:6.1f} x,"
@@ -59,7 +79,7 @@ def _cmd_bench(args) -> int:
         r = bench.bench_dmp(steps=args.steps)
         print(
             f"coupled 3-D DMP online step (evaluate + step): {r['online_step_us']:8.2f} us"
-            f" (median {r['online_step_median_us']:.2f})   (target <= 20 us)"
+            f" (median {r['online_step_median_us']:.2f})   (target <= 3 us)"
         )
         print(f"  of which step only:                          {r['step_only_us']:8.2f} us")
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
@@ -254,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_cmd_reproduce)
 
     bench = sub.add_parser("bench", help="print micro-benchmarks")
-    bench.add_argument("what", choices=["dmp", "fmu", "cosim", "sweep"], help="what to benchmark")
+    bench.add_argument("what", choices=["dmp", "fmu", "cosim", "start", "sweep"], help="what to benchmark")
     bench.add_argument("--steps", type=int, default=5000, help="steps per timed repetition (default: 5000)")
     bench.add_argument("--fmu-dir", default="build/fmus", help="where the built FMUs are (bench fmu)")
     bench.set_defaults(func=_cmd_bench)

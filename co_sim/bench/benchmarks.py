@@ -315,3 +315,120 @@ def bench_cosim(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, flo
         }
         progress(f"{name}: done")
     return out
+
+
+def _core_and_ports(name: str):
+    """The core of FMU ``name`` with default parameters, its inputs (those of :func:`_fmu_inputs` where
+    it has them, the declared starts elsewhere) in one array, and its output array."""
+    from co_sim.export.warm_up import default_core
+
+    core, u, y = default_core(catalogue.fmu(name))
+    given = _fmu_inputs(name)
+    if given:
+        values = np.concatenate(list(given.values()))
+        u[: values.size] = values  # the bench's inputs are the leading ones (q, qd; tau, F_ext; p, v)
+    return core, u, y
+
+
+def pinocchio_calls(name: str, steps: int = 200, repeats: int = 5, calls: int = 2000) -> dict:
+    """The Pinocchio calls FMU ``name``'s core makes per 1 ms step (outputs + step at the inputs of
+    ``bench fmu``), and the microseconds they take, called alone from Python with the arguments the core
+    passed (best of ``repeats`` runs of ``calls`` calls).
+
+    The calls are seen by wrapping every function of the ``pinocchio`` module while the core is built
+    and stepped ``steps`` times (so a core that binds ``pin.aba`` once is seen too). Returns
+    {"us": total per step, "per_step": {function: calls per step}}.
+    """
+    import copy
+
+    import pinocchio as pin
+
+    seen: dict[str, list] = {}
+    originals = {key: value for key, value in vars(pin).items() if callable(value) and not isinstance(value, type)}
+
+    def recorder(key, fn):
+        def wrapped(*args, **kwargs):
+            entry = seen.setdefault(key, [0, None])
+            entry[0] += 1
+            if entry[1] is None:
+                entry[1] = (copy.deepcopy(args), kwargs)
+            return fn(*args, **kwargs)
+
+        return wrapped
+
+    for key, fn in originals.items():
+        setattr(pin, key, recorder(key, fn))
+    try:
+        core, u, y = _core_and_ports(name)
+        seen.clear()  # construction's own calls (placement, gravity at home) are not per step
+        for i in range(steps):
+            core.outputs(i * 1e-3, u, y)
+            core.step(i * 1e-3, 1e-3, u)
+    finally:
+        for key, fn in originals.items():
+            setattr(pin, key, fn)
+    total, per_step = 0.0, {}
+    for key, (count, (args, kwargs)) in seen.items():
+
+        def replay(fn=originals[key], args=args, kwargs=kwargs):
+            for _ in range(calls):
+                fn(*args, **kwargs)
+
+        us = _best_of(repeats, replay) / calls * 1e6
+        per_step[key] = count / steps
+        total += per_step[key] * us
+    return {"us": total, "per_step": per_step}
+
+
+_PLAIN_HOST = r"""
+import json, sys, time
+t0 = time.perf_counter()
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName="start")
+t1 = time.perf_counter()
+fmu.instantiate()
+fmu.setupExperiment(startTime=0.0)
+fmu.enterInitializationMode()
+fmu.exitInitializationMode()
+fmu.doStep(0.0, 1e-3)
+t2 = time.perf_counter()
+fmu.terminate()
+fmu.freeInstance()
+print(json.dumps({"load_s": t1 - t0, "start_s": t2 - t1}))
+"""
+
+
+def bench_instantiation(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, float]]:
+    """Seconds from instantiate to the end of the first doStep of each built FMU, in a plain fmpy host
+    (a new Python process that never imports the project), first with an empty compiled-core cache
+    (``DMP_COSIM_CACHE`` a new folder: the cores compile) and then in a second new process with the
+    cache the first one wrote. {model: {"first_s": s, "later_s": s}}."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from co_sim.export.fmu_build import targets
+
+    components = {t.model_name for t in targets()}
+    out = {}
+    for path in sorted(Path(fmu_dir).glob("*.fmu")):
+        if path.stem not in components:
+            continue
+        with tempfile.TemporaryDirectory(prefix="dmpcosim_cache_") as cache:
+            env = {**os.environ, "DMP_COSIM_CACHE": cache}
+            runs = []
+            for _ in range(2):
+                done = subprocess.run(
+                    [sys.executable, "-c", _PLAIN_HOST, str(path)], env=env, capture_output=True, text=True, check=True
+                )
+                runs.append(json.loads(done.stdout.strip().splitlines()[-1])["start_s"])
+        out[path.stem] = {"first_s": runs[0], "later_s": runs[1]}
+        progress(f"{path.stem}: first {runs[0]:.2f} s, later {runs[1]:.2f} s")
+    return out

@@ -49,6 +49,7 @@ from pythonfmu import FmuBuilder
 
 from co_sim.export.crosscheck import write_crosscheck
 from co_sim.export.fmu_docs import write_documentation
+from co_sim.export.warm_up import warm_up
 from fmu_sources import catalogue
 from fmu_sources.slaves.environment import ENVIRONMENT_FILE, builder_environment
 from plant.robots import urdf_path
@@ -101,10 +102,14 @@ class FmuTarget:
     requires: tuple[str, ...] = ("numpy",)
     #: the robot's entry (a catalogue one, or one made at run time), None for a robot-independent FMU
     robot_entry: catalogue.Robot | None = field(default=None, compare=False)
+    #: the catalogue's entry of the FMU (its core class)
+    entry: catalogue.Fmu | None = field(default=None, compare=False)
 
     @classmethod
     def of(cls, entry: catalogue.Fmu, robot_entry: catalogue.Robot | None = None) -> FmuTarget:
-        return cls(entry.model_name, entry.slave_module, entry.slave_name, entry.robot, entry.requires, robot_entry)
+        return cls(
+            entry.model_name, entry.slave_module, entry.slave_name, entry.robot, entry.requires, robot_entry, entry
+        )
 
     @property
     def script_name(self) -> str:
@@ -266,6 +271,7 @@ def _build_locked(out_dir: Path, robots, force: bool, progress) -> dict[str, Pat
     stamps = json.loads(stamps_path.read_text()) if stamps_path.is_file() else {}
     built: dict[str, Path] = {}
     stated: set[str] = set()
+    warm: list = []  # the FMUs built now, whose cores are compiled into the cache at the end
     with tempfile.TemporaryDirectory(prefix="dmpcosim_layer_") as tmp:
         binary = None
         for target in targets(robots):
@@ -286,6 +292,9 @@ def _build_locked(out_dir: Path, robots, force: bool, progress) -> dict[str, Pat
             _write_json_atomic(stamps_path, stamps)
             progress(f"built       {fmu}")
             built[target.model_name] = fmu
+            warm.append((target.entry, target.robot_entry))
+    if warm:
+        warm_up(warm, progress)
     return built
 
 

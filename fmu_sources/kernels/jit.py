@@ -93,7 +93,22 @@ if numba is not None:
         _locator_classes = [_ContentLocator]
 
     class _ContentCache(FunctionCache):
+        """Numba's function cache in the content-named folder; an entry that cannot be read (corrupt,
+        truncated, of another numba) or written (disk full, folder gone) means compiling, never an error."""
+
         _impl_class = _ContentCacheImpl
+
+        def load_overload(self, sig, target_context):
+            try:
+                return super().load_overload(sig, target_context)
+            except Exception:  # whatever a broken cache file raises, compile instead
+                return None
+
+        def save_overload(self, sig, data):
+            try:
+                super().save_overload(sig, data)
+            except Exception:  # the compiled function works without its cache entry
+                pass
 
 
 def jit(fn: Callable) -> Callable:
