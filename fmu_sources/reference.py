@@ -428,34 +428,25 @@ class ReferenceGenerator:
             if self._moved(p, goal):
                 self._place(p, self.goal if goal is None else goal)
             self.latched = True
-        elif goal is not None:
-            if self.dmp.alpha_g is not None:
-                self.dmp.goal_target[:] = goal
-            elif not self._warned and goal.tolist() != self._goal_list:
-                self._warned = True
-                if self.warn is not None:
-                    self.warn(
-                        f"g changed to {goal.tolist()} after the start of the motion: ignored, the goal stays "
-                        f"{self._goal_list} (set goal_input = true to move the goal online)"
-                    )
         if not h > 0.0:
             raise ValueError(f"communication step h must be > 0, got {h!r}")
-        self.dmp.step(p, h)
+        if self.dmp.step(p, h, goal) and not self._warned:  # a fixed goal, and goal differs from it
+            self._warned = True
+            if self.warn is not None:
+                self.warn(
+                    f"g changed to {goal.tolist()} after the start of the motion: ignored, the goal stays "
+                    f"{self._goal_list} (set goal_input = true to move the goal online)"
+                )
 
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y = [y, y_dot, y_ddot, y_d, e, s, tau_a] at time t for the input u = [p, g]."""
-        dmp = self.dmp
         if u is not self._u:  # a host passes the same array every step: slice it once
             self._bind(u)
-        self.evaluate(self._p_in, self._g_in)
-        y[0:3] = dmp.y
-        y[3:6] = dmp.y_dot
-        y[6:9] = dmp.y_ddot
-        y[9:12] = dmp.y_d
-        y[12:15] = dmp.e
-        y[15] = dmp.phase
-        y[16] = dmp.tau_a
+        p = self._p_in
+        if not self.latched and self._moved(p, self._g_in):  # what evaluate() does before the latch
+            self._place(p, self.goal if self._g_in is None else self._g_in)
+        self.dmp.evaluate(p, y)  # writes y in the order of reference_outputs()
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance the DMPs over [t, t + h] with u = [p, g] held."""

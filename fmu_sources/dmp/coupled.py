@@ -15,7 +15,7 @@ start of the step and is held too, so the phase advances exactly. (y_d, y, z_d, 
 linear system with constant coefficients, integrated by classic RK4 with the drive evaluated
 at the stage phases. Because the system is linear, the four RK4 stages collapse into one
 matrix G(delta) = sum_n delta^n H_n, delta = dt / tau_a, applied to the stacked state and
-stage inputs: exactly RK4's numbers at a fraction of its cost (``_rk4_stage_polynomials``).
+stage inputs: exactly RK4's numbers at a fraction of its cost (``rk4_stage_polynomials``).
 
 ``integrator="euler"`` instead takes one explicit Euler step of (3), (8), (9) over dt, every
 right-hand side at the step's start (p and tau_a held as above, the phase by Euler too:
@@ -41,7 +41,7 @@ times g_f - y0): y, y_dot stay
 continuous when g_in jumps, and y_ddot too because g_f is continuous. (G) does not depend on
 (y_d, y, z_d, z), so RK4 of the extended system has g_f's stage values g_1..g_4 in closed form;
 the drive at the four stages (c_1, c_2 and c_3 both at the mid phase, c_4) enters through
-``_rk4_split_polynomials``, exactly RK4 of (3), (8), (9), (G). The Euler path steps (G) with
+``rk4_split_polynomials``, exactly RK4 of (3), (8), (9), (G). The Euler path steps (G) with
 the rest. Without ``alpha_g`` the goal is the model's, fixed (today's code path, unchanged).
 """
 
@@ -52,10 +52,12 @@ import math
 import numpy as np
 
 from fmu_sources import checks
+from fmu_sources.dmp.canonical import LinearClock
 from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
-from fmu_sources.dmp.kernels import KernelEvaluator
+from fmu_sources.dmp.kernels import SAFE_EXPONENT
 from fmu_sources.dmp.model import DmpModel
-from fmu_sources.dmp.phase_stop import adaptive_tau, check_phase_stop
+from fmu_sources.dmp.phase_stop import check_phase_stop
+from fmu_sources.kernels import dmp as kd
 
 #: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
 #: of the drive c(x) = k g + f(x), goal g_f (3; the fixed goal without a goal filter).
@@ -84,7 +86,7 @@ def _pair_system(k: float, d: float, k_c: float) -> tuple[list[np.ndarray], np.n
     return [np.linalg.matrix_power(a0, n) for n in range(5)], bc, bp
 
 
-def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
+def rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
     """H_n (n = 0..4), each 4 x 9, such that RK4 over one step is X1 = (sum delta^n H_n) S.
 
     X = (y_d, y, z_d, z) stacked as rows; S = (X, f0, f_mid, f1, p, k g) with the drive
@@ -112,14 +114,14 @@ def _rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
     return h
 
 
-def _rk4_split_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
+def rk4_split_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
     """H_n (n = 0..4), each 4 x 9, with RK4 over one step X1 = (sum delta^n H_n) S for
     S = (X, c_1, c_2, c_3, c_4, p): the drive at each of the four RK4 stages on its own column.
 
     RK4 of dX/dt = (A0 X + Bc c_j + Bp k_c p) / tau_a at stage j gives, with N = delta A0,
         X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X + delta/6 [(I + N + N^2/2 + N^3/4) Bc c_1
              + (2I + N + N^2/2) Bc c_2 + (2I + N) Bc c_3 + Bc c_4 + (6I + 3N + N^2 + N^3/4) Bp k_c p]
-    (c_2 = c_3 gives the c_mid column of ``_rk4_stage_polynomials``).
+    (c_2 = c_3 gives the c_mid column of ``rk4_stage_polynomials``).
     """
     powers, bc, bp = _pair_system(k, d, k_c)
     columns = (
@@ -145,14 +147,18 @@ class CoupledDmp:
 
     Attributes updated by :meth:`evaluate` (the outputs at the current state and input p):
     ``e`` (p - y), ``error_norm``, ``tau_a``, ``y_dot``, ``y_ddot`` (the reference for the
-    robot). States: ``y_d``, ``y``, ``z_d``, ``z`` (views into the step stack), ``phase``.
-    ``integrator``: "rk4" (default) or "euler" (see the module docstring).
+    robot). States: ``y_d``, ``y``, ``z_d``, ``z``, ``g_f`` (numpy views into one state array),
+    ``phase``. ``integrator``: "rk4" (default) or "euler" (see the module docstring).
     ``alpha_g``: None (default) keeps the model's goal fixed; a number > 0 makes the goal g_f a
     state following ``goal_target`` by the goal filter (G) of the module docstring.
     ``span_weights``: None (the model's weights throughout), or weights per unit span (dims x
     n_kernels) that the goal filter scales by g_f - y0 per axis, weights (g_f - y0) W: the forcing
     term then grows and shrinks with the goal as a motion learned anew for g_f (the synthetic
     minimum-jerk motion of ``fmu_sources.reference``, bio).
+
+    :meth:`evaluate` and :meth:`step` are one compiled call each (``fmu_sources.kernels.dmp``) on
+    the state array and a parameter array built by :meth:`set_model`; the numpy reference they
+    reproduce is ``fmu_sources.dmp.coupled_reference.CoupledDmpReference``.
     """
 
     def __init__(
@@ -169,38 +175,20 @@ class CoupledDmp:
         self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
         self.alpha_g = None if alpha_g is None else checks.positive("alpha_g", alpha_g)
         self.span_weights = None if span_weights is None else np.array(span_weights, dtype=float)
-        self.g_f = np.zeros(3)  # the goal state of (G) (the model's goal when fixed)
-        self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
-        self._goal_stack = np.zeros((9, 3))  # S = (X, c_1..c_4, p) of _rk4_split_polynomials
-        self._goal_x = self._goal_stack[_X]
-        self._goal_c = self._goal_stack[4:8].reshape(-1)
-        self._goal_p = self._goal_stack[8]
-        self._uphi = np.zeros(6)  # u phi(x) at the mid and end phases (goal filter)
         self.integrator = checks.one_of("integrator", integrator, INTEGRATORS)
         self.coupling = bool(coupling)
         self.phase_stop = bool(phase_stop)
-        self._stack = np.zeros((9, 3))
-        s = self._stack
-        self._x_rows = s[_X]
-        self._x_flat = self._x_rows.reshape(-1)  # y_d, y, z_d, z as 12 numbers: a view
-        self.y_d, self.y, self.z_d, self.z = s[0], s[1], s[2], s[3]
-        self._f_now = s[_F0]
-        self._f_next = s[_FMID : _F1 + 1].reshape(-1)  # f(x_mid), f(x1): one flat view
-        self._p_row = s[_P]
-        self._carried = s[_X.start : _F0 + 1]  # X and f(x0): the rows one step product replaces
-        self._next = np.zeros((5, 3))
-        self._x = 0.0
-        self._evaluated = np.zeros(9)  # e, y_dot, y_ddot: one buffer, written by one assignment
-        self.e, self.y_dot, self.y_ddot = self._evaluated[0:3], self._evaluated[3:6], self._evaluated[6:9]
-        self.error_norm = 0.0
+        self._state = s = np.zeros(kd.STATE_LEN)
+        self._x_rows = s[kd.Y_D : kd.Z + 3].reshape(4, 3)  # y_d, y, z_d, z as rows: a view
+        self.y_d, self.y, self.z_d, self.z = self._x_rows
+        self._f_now = s[kd.F : kd.F + 3]
+        self.g_f = s[kd.G : kd.G + 3]  # the goal state of (G) (the model's goal when fixed)
+        self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
+        self.e, self.y_dot, self.y_ddot = s[kd.E : kd.E + 3], s[kd.Y_DOT : kd.Y_DOT + 3], s[kd.Y_DDOT : kd.Y_DDOT + 3]
         #: a second error (m) the phase stop watches besides |e|: tau_a from max(|e|, stop_error); the
         #: pose DMP's weighted orientation error (``fmu_sources.dmp.quaternion``); 0: eq. (8) as it is
         self.stop_error = 0.0
         self.tau_a = model.tau
-        self._p_evaluated: list[float] | None = None  # p of the last evaluate(), None once the state moved
-        self._powers = np.ones(5)
-        self._g_flat = np.zeros(45)
-        self._g = self._g_flat.reshape(5, 9)
         self.set_model(model)
 
     # ---- configuration -------------------------------------------------------------------
@@ -210,100 +198,83 @@ class CoupledDmp:
             raise ValueError(f"CoupledDmp needs a 3-D DMP, got {model.dims} dimensions")
         self.model = model
         self.canonical = model.canonical()
-        self._gating = self.canonical.gating
         self.k_c = model.k if self.coupling else 0.0
-        self._k_minus_kc = model.k - self.k_c
-        h = _rk4_stage_polynomials(model.k, model.d, self.k_c)
-        carry = np.zeros((5, 1, 9))
-        carry[0, 0, _F1] = 1.0  # a fifth row of G(delta): f(x1) becomes the next step's f(x0)
-        self._h_flat = np.concatenate([h, carry], axis=1).reshape(5, 45)
-        if self.alpha_g is not None:
-            self._h_goal_flat = _rk4_split_polynomials(model.k, model.d, self.k_c).reshape(5, 36)
-            self._g_goal_flat = np.zeros(36)
-            self._g_goal = self._g_goal_flat.reshape(4, 9)
-            self._goal_delta = None
+        fixed = rk4_stage_polynomials(model.k, model.d, self.k_c)
+        goal = rk4_split_polynomials(model.k, model.d, self.k_c) if self.alpha_g is not None else np.zeros((5, 4, 9))
+        self._tables = np.concatenate([fixed.reshape(-1), goal.reshape(-1)])
         self.g_f[:] = model.goal
         self.goal_target[:] = model.goal
         self._set_goal_terms()
         self.reset()
 
     def _set_goal_terms(self) -> None:
-        """c(x) = k g + f(x), f(x) = u (a + b phi) = u sum_i psi_i (a + b w_i) / sum_i psi_i."""
+        """The parameter array of ``fmu_sources.kernels.dmp`` for the model (its goal and start):
+        gains, phase stop, integrator, canonical system, goal filter, RK4 tables, kernels with the
+        drive weights a + b w of c(x) = k g + u (a + b phi) and the raw weights of the goal filter."""
         m = self.model
-        self._stack[_KG] = m.k * m.goal
-        self._kg = self._stack[_KG].tolist()
+        n = m.n_kernels
+        par = np.zeros(kd.par_length(n))
+        par[kd.K], par[kd.D], par[kd.K_C], par[kd.K_Y], par[kd.TAU] = m.k, m.d, self.k_c, m.k - self.k_c, m.tau
+        par[kd.A_SIG], par[kd.C_SIG], par[kd.PHASE_STOP] = self.a_sig, self.c_sig, float(self.phase_stop)
+        par[kd.EULER] = float(self.integrator == "euler")
+        if isinstance(self.canonical, LinearClock):
+            par[kd.LINEAR], par[kd.DECAY] = 1.0, self.canonical.gating_decay
+        else:
+            par[kd.ALPHA_S] = self.canonical.alpha_s
+        par[kd.START : kd.START + 3] = m.start
+        par[kd.N] = n
+        par[kd.H : kd.PAR_HEAD] = self._tables
+        c, h = m.centers, m.widths
+        lo, hi = int(np.argmin(c)), int(np.argmax(c))  # as KernelEvaluator
+        par[kd.SAFE_LO] = float(c[lo] - np.sqrt(-SAFE_EXPONENT / h[lo]))
+        par[kd.SAFE_HI] = float(c[hi] + np.sqrt(-SAFE_EXPONENT / h[hi]))
+        at = kd.PAR_HEAD
+        par[at : at + 3 * n] = np.concatenate([-h, 2.0 * h * c, -h * c * c])
+        par[at + 3 * n : at + 4 * n] = c
+        par[at + 4 * n : at + 5 * n] = -h
         a, b = drive_coefficients(m.formulation, m.goal, m.start, m.k)
-        drive_weights = a[:, None] + b[:, None] * m.weights
-        self._evaluator = KernelEvaluator(m.kernels(), drive_weights, 2)
-        self._single = KernelEvaluator(m.kernels(), drive_weights, 1)
-        self._cached_delta = None
-        if self.alpha_g is not None:  # u phi with the learned weights; a(g_f), b(g_f) per step
+        par[at + 5 * n : at + 9 * n] = _with_ones(a[:, None] + b[:, None] * m.weights)
+        if self.alpha_g is not None:
+            par[kd.FILTER], par[kd.ALPHA_G] = 1.0, self.alpha_g
+            par[kd.SPAN] = float(self.span_weights is not None)
+            par[kd.A_G], par[kd.B_0], par[kd.B_G] = goal_coefficients(m.formulation, m.k)
             raw = m.weights if self.span_weights is None else self.span_weights
-            self._raw = KernelEvaluator(m.kernels(), raw, 2)
-            self._raw_single = KernelEvaluator(m.kernels(), raw, 1)
-            self._goal_coef = goal_coefficients(m.formulation, m.k)
-            self._start_list = m.start.tolist()
-            self._kg = (m.k * self.g_f).tolist()
+            par[at + 9 * n : at + 13 * n] = _with_ones(raw)
+        self._par = par
+        self._state[kd.DELTA] = math.nan  # no G(delta) cached for these tables
 
     def set_goal(self, goal) -> None:
         """Move the goal online at once (spatial scaling); the states keep their values.
 
         With the goal filter, g_f and the target jump to ``goal`` together."""
         self.model = self.model.with_goal(goal)
-        if self.alpha_g is not None:
-            self.g_f[:] = self.model.goal
-            self.goal_target[:] = self.model.goal
+        self.g_f[:] = self.model.goal
+        self.goal_target[:] = self.model.goal
         self._set_goal_terms()
-        self._refresh_drive()
+        kd.refresh(self._state, self._par)
 
     def reset(self, start=None) -> None:
         """Back to rest at the model's start (or ``start``), phase at its initial value."""
         if start is not None:
             self.model = self.model.with_start(start)
             self._set_goal_terms()
-        if self.alpha_g is not None:
-            self.g_f[:] = self.model.goal
-            self._kg = (self.model.k * self.g_f).tolist()
+        self.g_f[:] = self.model.goal
         self._x_rows[:] = 0.0
         self.y_d[:] = self.model.start
         self.y[:] = self.model.start
-        self._x = float(self.canonical.start)
-        self._refresh_drive()
+        self._state[kd.X] = float(self.canonical.start)
+        kd.refresh(self._state, self._par)
         self.evaluate(self.y)
-
-    def _refresh_drive(self) -> None:
-        x = self._x
-        if self.alpha_g is None:
-            self._single.evaluate_into((x,), (self._gating(x),), self._f_now)
-            return
-        u = self._gating(x)
-        uphi = self._raw_single.evaluate_into((x,), (u,), self._uphi[:3]).tolist()
-        self._f_now[:] = self._goal_forcing(u, self.g_f.tolist(), uphi)
-
-    def _goal_forcing(self, u: float, g: list[float], uphi: list[float]) -> list[float]:
-        """f = u a(g) + b(g) u phi = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi, per axis; with
-        ``span_weights`` W, phi of the weights (g - y0) W is (g - y0) times the ``uphi`` of W."""
-        a_g, b_0, b_g = self._goal_coef
-        y0 = self._start_list
-        s0, s1, s2 = g[0] - y0[0], g[1] - y0[1], g[2] - y0[2]
-        if self.span_weights is not None:
-            uphi = [uphi[0] * s0, uphi[1] * s1, uphi[2] * s2]
-        return [
-            u * a_g * s0 + (b_0 + b_g * s0) * uphi[0],
-            u * a_g * s1 + (b_0 + b_g * s1) * uphi[1],
-            u * a_g * s2 + (b_0 + b_g * s2) * uphi[2],
-        ]
 
     @property
     def goal(self) -> np.ndarray:
         """The goal the DMPs move to now: g_f of (G) with the goal filter, else the model's (a copy)."""
-        return self.g_f.copy() if self.alpha_g is not None else self.model.goal.copy()
+        return self.g_f.copy()
 
     @property
     def state(self) -> np.ndarray:
         """y_d, y, z_d, z, phase x, forcing part f(x) of the drive, goal (``STATE_SIZE`` numbers, a copy)."""
-        goal = self.g_f if self.alpha_g is not None else self.model.goal
-        return np.concatenate([self._x_rows.reshape(-1), [self._x], self._f_now, goal])
+        return self._state[:STATE_SIZE].copy()
 
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state saved from :attr:`state` (bit-exact rollback); its goal is g_f with the
@@ -311,186 +282,68 @@ class CoupledDmp:
         state = np.asarray(state, dtype=float)
         if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
             raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
-        self._x_rows[:] = state[:12].reshape(4, 3)
-        self._x = float(state[12])
-        self._f_now[:] = state[13:16]
+        self._state[: kd.G] = state[: kd.G]
         if self.alpha_g is not None:
-            self.g_f[:] = state[16:19]
-            self._kg = (self.model.k * self.g_f).tolist()
-        self._p_evaluated = None
+            self.g_f[:] = state[kd.G : STATE_SIZE]
+        self._state[kd.EVALUATED] = 0.0
 
     @property
     def phase(self) -> float:
         """The phase s (exponential canonical system) or clock x (linear)."""
-        return self._x
+        return self._state.item(kd.X)
+
+    @property
+    def error_norm(self) -> float:
+        """|e| of the last :meth:`evaluate`."""
+        return self._state.item(kd.ERROR)
 
     # ---- the two calls a controller makes every cycle ---------------------------------------
-    def evaluate(self, p: np.ndarray) -> None:
+    def evaluate(self, p: np.ndarray, out: np.ndarray | None = None) -> None:
         """Outputs at the current state for the measured position ``p``: e, tau_a, y_dot, y_ddot.
 
         y_dot = z / tau_a and y_ddot = (tau_a dz/dt) / tau_a^2 from eq. (9), i.e.
         (c - (k - k_c) y - d z - k_c p) / tau_a^2 (the rate of tau_a itself is not
-        differentiated, as usual for DMPs with phase stopping).
+        differentiated, as usual for DMPs with phase stopping). ``out`` (optional, 17 floats):
+        also written with y, y_dot, y_ddot, y_d, e, phase, tau_a (``fmu_sources.reference``'s outputs).
         """
-        # 3-vectors in Python floats: cheaper than a numpy call per operation at this size
-        p_list = p.tolist()
-        p0, p1, p2 = p_list
-        y0, y1, y2 = self.y.tolist()
-        z0, z1, z2 = self.z.tolist()
-        f0, f1, f2 = self._f_now.tolist()
-        g0, g1, g2 = self._kg
-        e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
-        self.error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        tau = self.model.tau
-        stop = max(self.error_norm, self.stop_error)
-        tau_a = adaptive_tau(tau, stop, self.a_sig, self.c_sig) if self.phase_stop else tau
+        if out is None:
+            tau_a = kd.evaluate(self._state, self._par, p, self.stop_error)
+        else:
+            tau_a = kd.evaluate_outputs(self._state, self._par, p, self.stop_error, out)
+        if tau_a < 0.0:
+            self._refuse(-int(tau_a), p, out)
         self.tau_a = tau_a
-        self._p_evaluated = p_list
-        inv = 1.0 / tau_a
-        k_y, d, k_c = self._k_minus_kc, self.model.d, self.k_c
-        inv2 = inv * inv
-        self._evaluated[:] = (
-            e0,
-            e1,
-            e2,
-            z0 * inv,
-            z1 * inv,
-            z2 * inv,
-            ((g0 + f0) - (k_y * y0 + d * z0 + k_c * p0)) * inv2,
-            ((g1 + f1) - (k_y * y1 + d * z1 + k_c * p1)) * inv2,
-            ((g2 + f2) - (k_y * y2 + d * z2 + k_c * p2)) * inv2,
-        )
 
     @property
     def y_d_dot(self) -> np.ndarray:
         """Desired velocity z_d / tau_a (eq. 8) at the last evaluated tau_a."""
         return self.z_d / self.tau_a
 
-    def step(self, p: np.ndarray, dt: float) -> None:
+    def step(self, p: np.ndarray, dt: float, target: np.ndarray | None = None) -> bool:
         """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc).
 
         tau_a is that of :meth:`evaluate` when it ran at this p and state (the usual cycle).
+        ``target``: g_in of the goal filter for this step (default ``goal_target``). Returns
+        whether ``target`` was ignored: True when the goal is fixed and ``target`` differs from it.
         """
-        p_list = p.tolist()
-        if p_list == self._p_evaluated:
-            tau_a = self.tau_a
-        else:
-            p0, p1, p2 = p_list
-            y0, y1, y2 = self.y.tolist()
-            e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
-            tau = self.model.tau
-            tau_a = (
-                adaptive_tau(tau, max(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.stop_error), self.a_sig, self.c_sig)
-                if self.phase_stop
-                else tau
-            )
-        self._p_evaluated = None
-        delta = dt / tau_a
-        if self.integrator == "euler":
-            self._euler_step(p_list, delta)
-            return
-        if self.alpha_g is not None:
-            self._goal_rk4_step(p_list, delta)
-            return
-        x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
-        self._evaluator.evaluate_into((x_mid, x_end), (u_mid, u_end), self._f_next)
-        self._p_row[:] = p_list
-        if delta != self._cached_delta:  # tau_a == tau exactly while |e| is well below c_sig
-            pw = self._powers
-            pw[1] = delta
-            pw[2] = delta * delta
-            pw[3] = pw[2] * delta
-            pw[4] = pw[3] * delta
-            pw.dot(self._h_flat, out=self._g_flat)
-            self._cached_delta = delta
-        self._g.dot(self._stack, out=self._next)
-        self._carried[:] = self._next
-        self._x = x_end
+        code = kd.step(self._state, self._par, p, self.goal_target if target is None else target, dt, self.stop_error)
+        if code & (kd.NON_FINITE | kd.BAD_SIZE):
+            self._refuse(code, p, target)
+        return code != 0
 
-    def _euler_step(self, p_list: list[float], delta: float) -> None:
-        """One explicit Euler step of eqs. (8), (9) and the phase over ``delta = dt / tau_a``.
+    def _refuse(self, code: int, p, target) -> None:
+        """The ValueError of a kernel's code: p, the target (or out) of a wrong size, or a non-finite |e|
+        (the message of ``fmu_sources.dmp.phase_stop.adaptive_tau``)."""
+        if code == kd.BAD_SIZE:
+            if np.size(p) != 3:
+                raise ValueError(f"CoupledDmp: p must be 3 numbers, got {p!r}")
+            raise ValueError(f"CoupledDmp: the target (3 numbers) or out (17) has the wrong size: {target!r}")
+        e = np.asarray(p, dtype=float) - self.y
+        stop = max(math.sqrt(float(e @ e)), self.stop_error)
+        raise ValueError(f"tracking error norm |e| must be finite, got {stop!r}")
 
-            y_d += delta z_d,   z_d += delta (c(x) - k y_d - d z_d)                        (8)
-            y   += delta z,     z   += delta (c(x) - k y - d z - k_c (p - y))               (9)
-            x   += delta (-alpha_s x)  (eq. 3),  or  x += delta  (linear clock)
 
-        every right-hand side at the step's start; then f(x) at the new phase for the next step.
-        """
-        yd0, yd1, yd2, y0, y1, y2, zd0, zd1, zd2, z0, z1, z2 = self._x_flat.tolist()
-        f0, f1, f2 = self._f_now.tolist()
-        g0, g1, g2 = self._kg
-        p0, p1, p2 = p_list
-        k, d, k_y, k_c = self.model.k, self.model.d, self._k_minus_kc, self.k_c
-        c0, c1, c2 = g0 + f0, g1 + f1, g2 + f2
-        self._x_flat[:] = (
-            yd0 + delta * zd0,
-            yd1 + delta * zd1,
-            yd2 + delta * zd2,
-            y0 + delta * z0,
-            y1 + delta * z1,
-            y2 + delta * z2,
-            zd0 + delta * (c0 - (k * yd0 + d * zd0)),
-            zd1 + delta * (c1 - (k * yd1 + d * zd1)),
-            zd2 + delta * (c2 - (k * yd2 + d * zd2)),
-            z0 + delta * (c0 - (k_y * y0 + d * z0 + k_c * p0)),
-            z1 + delta * (c1 - (k_y * y1 + d * z1 + k_c * p1)),
-            z2 + delta * (c2 - (k_y * y2 + d * z2 + k_c * p2)),
-        )
-        x_end, u_end = self.canonical.euler_step(self._x, delta)
-        self._x = x_end
-        if self.alpha_g is None:
-            self._single.evaluate_into((x_end,), (u_end,), self._f_now)
-            return
-        a = delta * self.alpha_g  # (G) by Euler: g_f += delta alpha_g (g_in - g_f)
-        g = [gi + a * (ti - gi) for gi, ti in zip(self.g_f.tolist(), self.goal_target.tolist())]
-        self.g_f[:] = g
-        self._kg = [self.model.k * gi for gi in g]
-        uphi = self._raw_single.evaluate_into((x_end,), (u_end,), self._uphi[:3]).tolist()
-        self._f_now[:] = self._goal_forcing(u_end, g, uphi)
-
-    def _goal_rk4_step(self, p_list: list[float], delta: float) -> None:
-        """RK4 of (3), (8), (9) and the goal filter (G) over ``delta = dt / tau_a``.
-
-        (G)'s RK4 stages, with a = alpha_g delta: g_1 = g_f, g_2 = g_1 + a/2 (g_in - g_1),
-        g_3 = g_1 + a/2 (g_in - g_2), g_4 = g_1 + a (g_in - g_3), and
-        g_f += a/6 [(g_in - g_1) + 2 (g_in - g_2) + 2 (g_in - g_3) + (g_in - g_4)];
-        the drive c_j = k g_j + f(x_j, g_j) at the stage phases x_0, x_mid, x_mid, x_end.
-        """
-        x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
-        uphi = self._raw.evaluate_into((x_mid, x_end), (u_mid, u_end), self._uphi).tolist()
-        a = delta * self.alpha_g
-        k = self.model.k
-        g1 = self.g_f.tolist()
-        target = self.goal_target.tolist()
-        g2 = [gi + 0.5 * a * (ti - gi) for gi, ti in zip(g1, target)]
-        g3 = [gi + 0.5 * a * (ti - hi) for gi, ti, hi in zip(g1, target, g2)]
-        g4 = [gi + a * (ti - hi) for gi, ti, hi in zip(g1, target, g3)]
-        g_new = [
-            gi + a / 6.0 * ((ti - gi) + 2.0 * (ti - hi) + 2.0 * (ti - ji) + (ti - li))
-            for gi, ti, hi, ji, li in zip(g1, target, g2, g3, g4)
-        ]
-        f_mid2 = self._goal_forcing(u_mid, g2, uphi[0:3])
-        f_mid3 = self._goal_forcing(u_mid, g3, uphi[0:3])
-        f_end4 = self._goal_forcing(u_end, g4, uphi[3:6])
-        f_now = self._f_now.tolist()
-        self._goal_c[:] = (
-            *(k * gi + fi for gi, fi in zip(g1, f_now)),
-            *(k * gi + fi for gi, fi in zip(g2, f_mid2)),
-            *(k * gi + fi for gi, fi in zip(g3, f_mid3)),
-            *(k * gi + fi for gi, fi in zip(g4, f_end4)),
-        )
-        self._goal_x[:] = self._x_rows
-        self._goal_p[:] = p_list
-        if delta != self._goal_delta:
-            pw = self._powers
-            pw[1] = delta
-            pw[2] = delta * delta
-            pw[3] = pw[2] * delta
-            pw[4] = pw[3] * delta
-            pw.dot(self._h_goal_flat, out=self._g_goal_flat)
-            self._goal_delta = delta
-        self._g_goal.dot(self._goal_stack, out=self._x_rows)
-        self._x = x_end
-        self.g_f[:] = g_new
-        self._kg = [k * gi for gi in g_new]
-        self._f_now[:] = self._goal_forcing(u_end, g_new, uphi[3:6])
+def _with_ones(weights: np.ndarray) -> np.ndarray:
+    """Weights (3 x n) as n rows (w_x, w_y, w_z, 1), flat: one pass sums sum_i w_i psi_i and sum_i psi_i."""
+    weights = np.asarray(weights, dtype=float)
+    return np.hstack([weights.T, np.ones((weights.shape[1], 1))]).reshape(-1)
