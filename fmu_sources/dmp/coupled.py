@@ -338,8 +338,8 @@ class CoupledDmp:
             if np.size(p) != 3:
                 raise ValueError(f"CoupledDmp: p must be 3 numbers, got {p!r}")
             raise ValueError(f"CoupledDmp: the target (3 numbers) or out (17) has the wrong size: {target!r}")
-        e = np.asarray(p, dtype=float) - self.y
-        stop = max(math.sqrt(float(e @ e)), self.stop_error)
+        e0, e1, e2 = (np.asarray(p, dtype=float) - self.y).tolist()
+        stop = max(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.stop_error)
         raise ValueError(f"tracking error norm |e| must be finite, got {stop!r}")
 
 
