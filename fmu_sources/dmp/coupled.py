@@ -54,7 +54,7 @@ import numpy as np
 from fmu_sources import checks
 from fmu_sources.dmp.canonical import LinearClock
 from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
-from fmu_sources.dmp.kernels import SAFE_EXPONENT
+from fmu_sources.dmp.kernels import kernel_table, safe_span, weight_table
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import check_phase_stop
 from fmu_sources.kernels import dmp as kd
@@ -224,22 +224,18 @@ class CoupledDmp:
         par[kd.START : kd.START + 3] = m.start
         par[kd.N] = n
         par[kd.H : kd.PAR_HEAD] = self._tables
-        c, h = m.centers, m.widths
-        lo, hi = int(np.argmin(c)), int(np.argmax(c))  # as KernelEvaluator
-        par[kd.SAFE_LO] = float(c[lo] - np.sqrt(-SAFE_EXPONENT / h[lo]))
-        par[kd.SAFE_HI] = float(c[hi] + np.sqrt(-SAFE_EXPONENT / h[hi]))
+        kernels = m.kernels()
+        par[kd.SAFE_LO], par[kd.SAFE_HI] = safe_span(kernels)
         at = kd.PAR_HEAD
-        par[at : at + 3 * n] = np.concatenate([-h, 2.0 * h * c, -h * c * c])
-        par[at + 3 * n : at + 4 * n] = c
-        par[at + 4 * n : at + 5 * n] = -h
+        par[at : at + 5 * n] = kernel_table(kernels)
         a, b = drive_coefficients(m.formulation, m.goal, m.start, m.k)
-        par[at + 5 * n : at + 9 * n] = _with_ones(a[:, None] + b[:, None] * m.weights)
+        par[at + 5 * n : at + 9 * n] = weight_table(a[:, None] + b[:, None] * m.weights)
         if self.alpha_g is not None:
             par[kd.FILTER], par[kd.ALPHA_G] = 1.0, self.alpha_g
             par[kd.SPAN] = float(self.span_weights is not None)
             par[kd.A_G], par[kd.B_0], par[kd.B_G] = goal_coefficients(m.formulation, m.k)
             raw = m.weights if self.span_weights is None else self.span_weights
-            par[at + 9 * n : at + 13 * n] = _with_ones(raw)
+            par[at + 9 * n : at + 13 * n] = weight_table(raw)
         self._par = par
         self._state[kd.DELTA] = math.nan  # no G(delta) cached for these tables
 
@@ -341,9 +337,3 @@ class CoupledDmp:
         e0, e1, e2 = (np.asarray(p, dtype=float) - self.y).tolist()
         stop = max(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), self.stop_error)
         raise ValueError(f"tracking error norm |e| must be finite, got {stop!r}")
-
-
-def _with_ones(weights: np.ndarray) -> np.ndarray:
-    """Weights (3 x n) as n rows (w_x, w_y, w_z, 1), flat: one pass sums sum_i w_i psi_i and sum_i psi_i."""
-    weights = np.asarray(weights, dtype=float)
-    return np.hstack([weights.T, np.ones((weights.shape[1], 1))]).reshape(-1)

@@ -62,6 +62,29 @@ class GaussianKernels:
 SAFE_EXPONENT = -600.0
 
 
+def safe_span(kernels: GaussianKernels) -> tuple[float, float]:
+    """The phases between which the nearest kernel's exponent stays above SAFE_EXPONENT: c_min -
+    sqrt(600 / h) and c_max + sqrt(600 / h); outside, the kernel sum rescales psi (KernelEvaluator)."""
+    c, h = kernels.centers, kernels.widths
+    lo, hi = int(np.argmin(c)), int(np.argmax(c))
+    return float(c[lo] - np.sqrt(-SAFE_EXPONENT / h[lo])), float(c[hi] + np.sqrt(-SAFE_EXPONENT / h[hi]))
+
+
+def kernel_table(kernels: GaussianKernels) -> np.ndarray:
+    """The coefficients -h_i, 2 h_i c_i, -h_i c_i^2 of x^2, x, 1 in the exponent (as KernelEvaluator),
+    then c_i and -h_i, flat (5 n): the kernels as the compiled sum reads them
+    (``fmu_sources.kernels.dmp.kernel_sum``)."""
+    c, h = kernels.centers, kernels.widths
+    return np.concatenate([-h, 2.0 * h * c, -h * c * c, c, -h])
+
+
+def weight_table(weights: np.ndarray) -> np.ndarray:
+    """Weights (3 x n) as n rows (w_x, w_y, w_z, 1), flat: one pass of the compiled sum gives
+    sum_i w_i psi_i and sum_i psi_i."""
+    weights = np.asarray(weights, dtype=float)
+    return np.hstack([weights.T, np.ones((weights.shape[1], 1))]).reshape(-1)
+
+
 class KernelEvaluator:
     """gain * phi(x) at a fixed, small number of phase values without allocating: the hot path.
 
@@ -86,9 +109,7 @@ class KernelEvaluator:
         self.count = count
         self._coef = np.ascontiguousarray(np.vstack([-h, 2.0 * h * c, -h * c * c]))
         self._weights_aug = np.ascontiguousarray(np.hstack([self.weights.T, np.ones((kernels.size, 1))]))
-        lo, hi = int(np.argmin(c)), int(np.argmax(c))
-        self._safe_lo = float(c[lo] - np.sqrt(-SAFE_EXPONENT / h[lo]))
-        self._safe_hi = float(c[hi] + np.sqrt(-SAFE_EXPONENT / h[hi]))
+        self._safe_lo, self._safe_hi = safe_span(kernels)
         self._centers = c
         self._neg_widths = -h
         self._poly = np.ones((count, 3))

@@ -60,12 +60,12 @@ def par_length(n: int) -> int:
 
 
 @jit
-def phi(par, x, gain, weights, rescale):
-    """gain * phi(x) of eq. (4) for the weights block at ``weights`` (n x 4, a column of ones):
-    (f_x, f_y, f_z). Reference: ``fmu_sources.dmp.kernels.KernelEvaluator.evaluate_into``;
-    ``rescale``: the exponents shifted by their largest (a phase far outside the kernels)."""
-    n = int(par[N])
-    coef = PAR_HEAD
+def kernel_sum(par, base, n, x, gain, weights, rescale):
+    """gain * phi(x) of eq. (4), (f_x, f_y, f_z), for the n kernels whose block starts at ``base``
+    in ``par`` (exponent coefficients -h, 2 h c, -h c^2 (3 x n), centres c, -h) and the weights at
+    ``weights`` (n x 4, a column of ones); ``rescale``: the exponents shifted by their largest (a
+    phase far outside the kernels). Reference: ``fmu_sources.dmp.kernels.KernelEvaluator``."""
+    coef = base
     centres = coef + 3 * n
     neg_widths = centres + n
     peak = 0.0
@@ -94,6 +94,12 @@ def phi(par, x, gain, weights, rescale):
         total += psi
     scale = gain / total
     return s0 * scale, s1 * scale, s2 * scale
+
+
+@jit
+def phi(par, x, gain, weights, rescale):
+    """:func:`kernel_sum` of the DMP's kernels (the block at PAR_HEAD) for the weights at ``weights``."""
+    return kernel_sum(par, PAR_HEAD, int(par[N]), x, gain, weights, rescale)
 
 
 @jit
