@@ -61,7 +61,15 @@ import numpy as np
 
 from fmu_sources import checks
 from fmu_sources.dmp.canonical import CANONICAL_SYSTEMS, make_canonical
-from fmu_sources.dmp.kernels import GaussianKernels, KernelEvaluator, kernel_widths
+from fmu_sources.dmp.kernels import (
+    GaussianKernels,
+    KernelEvaluator,
+    kernel_table,
+    kernel_widths,
+    safe_span,
+    weight_table,
+)
+from fmu_sources.kernels import pose as kq
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 #: Layout of :attr:`CoupledQuaternionDmp.state`: q_d (4), eta_d (3), q_r (4), eta (3), f(x) (3).
@@ -128,7 +136,17 @@ def normalise(q) -> tuple[float, float, float, float]:
 
 
 def from_matrix(R) -> tuple[float, float, float, float]:
-    """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot)."""
+    """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot).
+
+    Compiled (``fmu_sources.kernels.pose.from_matrix``) for a 3 x 3 float64 array, else
+    :func:`from_matrix_reference`."""
+    if type(R) is np.ndarray and R.shape == (3, 3) and R.dtype == np.float64:
+        return kq.from_matrix(R)
+    return from_matrix_reference(R)
+
+
+def from_matrix_reference(R) -> tuple[float, float, float, float]:
+    """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot), in Python."""
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
     trace = m00 + m11 + m22
     if trace >= max(m00, m11, m22):
@@ -148,7 +166,18 @@ def from_matrix(R) -> tuple[float, float, float, float]:
 
 
 def to_matrix(q, out: np.ndarray | None = None) -> np.ndarray:
-    """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given)."""
+    """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given).
+
+    Compiled (``fmu_sources.kernels.pose.to_matrix``) for a tuple and a 3 x 3 float64 ``out``,
+    else :func:`to_matrix_reference`."""
+    if type(q) is tuple and type(out) is np.ndarray and out.shape == (3, 3) and out.dtype == np.float64:
+        kq.to_matrix(q, out)
+        return out
+    return to_matrix_reference(q, out)
+
+
+def to_matrix_reference(q, out: np.ndarray | None = None) -> np.ndarray:
+    """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given), in numpy."""
     w, x, y, z = q
     out = np.empty((3, 3)) if out is None else out
     out.flat[:] = (
@@ -348,8 +377,9 @@ def learn_orientation(
 
 
 # ---- the online desired + virtual pair -------------------------------------------------------------------
-class CoupledQuaternionDmp:
-    """Desired (q_d, eta_d) and virtual (q_r, eta) orientation DMPs, stepped once per cycle (module docstring).
+class CoupledQuaternionDmpReference:
+    """Desired (q_d, eta_d) and virtual (q_r, eta) orientation DMPs, stepped once per cycle (module docstring),
+    in Python: the reference of the compiled :class:`CoupledQuaternionDmp`.
 
     The phase is not kept here: :meth:`step` receives delta = dt / tau_a and the phase at the step's
     end from the position DMP, so one canonical system drives both. A cycle:
@@ -496,6 +526,76 @@ class CoupledQuaternionDmp:
             self.q_r, self.eta = self.q_d, self.eta_d
         self.f = f1
         self.goal = g1
+
+
+class CoupledQuaternionDmp(CoupledQuaternionDmpReference):
+    """Desired (q_d, eta_d) and virtual (q_r, eta) orientation DMPs, stepped once per cycle (module docstring).
+
+    :class:`CoupledQuaternionDmpReference` with its cycle (``measure``, ``rates``, ``step``) and the
+    forcing term compiled (``fmu_sources.kernels.pose``): the same operations on the same tuples,
+    one call each, on a parameter array built by :meth:`set_model`.
+    """
+
+    def set_model(self, model: QuaternionDmpModel) -> None:
+        """Use ``model`` and reset to its start (phase at the canonical system's start)."""
+        kernels = model.kernels()
+        n = kernels.size
+        par = np.zeros(kq.par_length(n))
+        par[kq.K], par[kq.D], par[kq.K_C] = model.k, model.d, model.k if self.coupling else 0.0
+        if self.alpha_g is not None:
+            par[kq.FILTER], par[kq.ALPHA_G] = 1.0, self.alpha_g
+        par[kq.SPAN] = float(self.span_weights is not None)
+        par[kq.START : kq.START + 4] = model.start
+        par[kq.N] = n
+        par[kq.SAFE_LO], par[kq.SAFE_HI] = safe_span(kernels)
+        par[kq.HEAD : kq.HEAD + 5 * n] = kernel_table(kernels)
+        par[kq.HEAD + 5 * n :] = weight_table(model.weights if self.span_weights is None else self.span_weights)
+        self._par = par
+        super().set_model(model)
+
+    def reset(self, start=None) -> None:
+        """Back to rest at the model's start (or ``start``), the forcing at the initial phase."""
+        if start is not None:
+            self.model = self.model.with_start(start)
+        self._par[kq.START : kq.START + 4] = self.model.start
+        super().reset()
+
+    def _forcing(self, x: float, u: float, goal) -> tuple[float, float, float]:
+        return kq.forcing(self._par, float(x), float(u), tuple(goal))
+
+    def measure(self, q_m) -> None:
+        """e_o = 2 log(q_m * q_r^-1) (rad, world axes) and its norm, for the measured orientation ``q_m``."""
+        if type(q_m) is not tuple:
+            q_m = tuple(float(v) for v in q_m)
+        self.q_m = q_m
+        self.e_o = ex, ey, ez = kq.rotation_vector(q_m, self.q_r)
+        self.error_norm = math.sqrt(ex * ex + ey * ey + ez * ez)
+
+    def rates(self, tau_a: float) -> None:
+        """omega_r = eta / tau_a, omega_r_dot = F / tau_a^2 (tau_a held), omega_d = eta_d / tau_a."""
+        self.omega_r, self.omega_d, self.omega_r_dot = kq.rates(
+            self._par, self.q_r, self.eta, self.eta_d, self.f, self.q_m, self.goal, float(tau_a)
+        )
+
+    def step(self, q_m, delta: float, x_end: float, u_end: float) -> None:
+        """Advance both DMPs (and the goal filter) by ``delta = dt / tau_a``, ``q_m`` held; x_end, u_end:
+        phase and gating at the end."""
+        if type(q_m) is not tuple:
+            q_m = tuple(float(v) for v in q_m)
+        self.q_d, self.eta_d, self.q_r, self.eta, self.f, self.goal = kq.step(
+            self._par,
+            self.q_d,
+            self.eta_d,
+            self.q_r,
+            self.eta,
+            self.f,
+            self.goal,
+            self.goal_target,
+            q_m,
+            float(delta),
+            float(x_end),
+            float(u_end),
+        )
 
 
 def rollout_orientation(model: QuaternionDmpModel, dt: float, duration: float | None = None) -> np.ndarray:
