@@ -25,9 +25,8 @@ stable for dt / tau_a < 2 / d (the virtual DMP's eigenvalues in the scaled time 
 with k_c = k): dt < 0.1 s at tau = 4, d = 80.
 
 The drive is kept as its constant part k g plus the forcing part f(x) = u(x)(a + b phi(x)); the
-stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step.
-G has a fifth row that copies f1 (exactly: 1 f1 + 0 elsewhere), so the product also hands the
-drive at the step's end to the next step's f0.
+stack S = (X, f0, f_mid, f1, p, k g) holds both, so one product G(delta) S is the whole step;
+the drive at the step's end, f1, is the next step's f0.
 
 Goal filter (``alpha_g`` given; Ijspeert et al. 2013, Sec. 3.2): the goal of both DMPs is then a
 state g_f that follows a target g_in (``goal_target``, the goal input) by
@@ -43,6 +42,11 @@ continuous when g_in jumps, and y_ddot too because g_f is continuous. (G) does n
 the drive at the four stages (c_1, c_2 and c_3 both at the mid phase, c_4) enters through
 ``rk4_split_polynomials``, exactly RK4 of (3), (8), (9), (G). The Euler path steps (G) with
 the rest. Without ``alpha_g`` the goal is the model's, fixed (today's code path, unchanged).
+
+Compiled: :class:`CoupledDmp` runs :meth:`~CoupledDmp.evaluate` and :meth:`~CoupledDmp.step` as
+one call each of ``fmu_sources.kernels.dmp`` on one state array and one parameter array (G(delta)
+recomputed only when delta changes). The numpy implementation it reproduces is
+``fmu_sources.dmp.coupled_reference.CoupledDmpReference``.
 """
 
 from __future__ import annotations
@@ -181,7 +185,6 @@ class CoupledDmp:
         self._state = s = np.zeros(kd.STATE_LEN)
         self._x_rows = s[kd.Y_D : kd.Z + 3].reshape(4, 3)  # y_d, y, z_d, z as rows: a view
         self.y_d, self.y, self.z_d, self.z = self._x_rows
-        self._f_now = s[kd.F : kd.F + 3]
         self.g_f = s[kd.G : kd.G + 3]  # the goal state of (G) (the model's goal when fixed)
         self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
         self.e, self.y_dot, self.y_ddot = s[kd.E : kd.E + 3], s[kd.Y_DOT : kd.Y_DOT + 3], s[kd.Y_DDOT : kd.Y_DDOT + 3]
