@@ -42,6 +42,7 @@ from fmu_sources import catalogue, checks
 from fmu_sources.declarations import Variable, real, string, vector
 from fmu_sources.dmp import quaternion
 from fmu_sources.impedance import InverseDynamicsImpedance, JacobianTransposePd
+from fmu_sources.kernels import impedance as kernels
 from fmu_sources.orientation_reference import (
     ORIENTATION_DEFAULTS,
     ORIENTATION_STATE_SIZE,
@@ -162,7 +163,7 @@ class ControllerCore:
                 cfg.demo_file,
                 cfg.alpha_g if cfg.goal_input else None,
             )
-        self._held: tuple[np.ndarray | None, tuple] = (None, quaternion.IDENTITY)  # R0 and its quaternion
+        self._p, self._R = self.law.kin.p, self.law.kin.R  # views, refreshed in place by law.update
         self._R_r = np.eye(3)
         self._q_seen: list[float] | None = None  # q of the last outputs() call (exact floats)
         self._u: np.ndarray | None = None  # the input array of the last call and its q, qd, g views
@@ -291,44 +292,27 @@ class ControllerCore:
     # ---- core protocol ---------------------------------------------------------------------------
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y = [tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3)] for u = [q (n), qd (n), g (3),
-        g_o (4)] at time t (u = [q, qd] leaves the goals at the values the core was built with)."""
-        n = self.n
-        law, ref, dmp = self.law, self.reference, self.dmp
+        g_o (4)] at time t (u = [q, qd] leaves the goals at the values the core was built with).
+
+        Pinocchio (``law.update``), the DMPs' evaluation at p, then one compiled kernel: the law's torque
+        and every output (``law.outputs``; under ``hold`` q_r = R0 and e_o = 2 log(q q_r^-1) with
+        ``quaternion.from_matrix``, ``rotation_vector``; the held R0 = R until the start latch).
+        """
         if u is not self._u:  # a host passes the same array every step: slice it once
             self._bind(u)
-        q = self._q
+        law, dmp, q = self.law, self.dmp, self._q
         law.update(q, self._qd)
-        kin = law.kin
         self._q_seen = q.tolist()
         if self.pose is not None:
-            q_r, e_o = self._track(kin.p, kin.R)
-        else:
-            ref.evaluate(kin.p, self._goal)
-            if not ref.latched:
-                law.hold_orientation(kin.R)
-        tau = law.torque(dmp.y, dmp.y_dot, dmp.y_ddot)
-        if self.pose is None:
-            q_r, e_o = self._held_error(kin.R)
-        y[: n + 24] = [
-            *tau.tolist(),
-            *kin.p.tolist(),
-            *kin.v.tolist(),
-            *dmp.y.tolist(),
-            *dmp.y_d.tolist(),
-            *dmp.e.tolist(),
-            dmp.phase,
-            dmp.tau_a,
-            *q_r,
-            *e_o,
-        ]
-
-    def _held_error(self, R: np.ndarray) -> tuple[tuple, tuple]:
-        """(q_r, e_o) under ``hold``: the held R0 as a quaternion and 2 log(q q_r^-1)."""
-        R0 = self.law.R0
-        if R0 is not self._held[0]:  # hold_orientation makes a new array: convert it once
-            self._held = (R0, quaternion.from_matrix(R0))
-        q_r = self._held[1]
-        return q_r, quaternion.rotation_vector(quaternion.from_matrix(R), q_r)
+            q_r, e_o = self._track(self._p, self._R)
+            law.outputs(dmp.y, dmp.y_dot, dmp.y_ddot, dmp.y_d, dmp.e, dmp.phase, dmp.tau_a, kernels.TRACK, y)
+            n = self.n
+            y[n + 17 : n + 24] = [*q_r, *e_o]
+            return
+        ref = self.reference
+        ref.evaluate(self._p, self._goal)
+        mode = kernels.HOLD if ref.latched else kernels.HOLD_HERE
+        law.outputs(dmp.y, dmp.y_dot, dmp.y_ddot, dmp.y_d, dmp.e, dmp.phase, dmp.tau_a, mode, y)
 
     def _track(self, p: np.ndarray, R: np.ndarray) -> tuple[tuple, tuple]:
         """Pose DMP at (p, R): e_o, the shared tau_a of max(|e|, w_o |e_o|), the position reference,
@@ -347,15 +331,15 @@ class ControllerCore:
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance the DMPs over [t, t + h] with p = FK(q(t)) held (q = u[:n])."""
-        ref, kin = self.reference, self.law.kin
+        ref = self.reference
         if u is not self._u:
             self._bind(u)
         q = self._q
         same = q.tolist() == self._q_seen  # the usual case: the q of the last outputs() call
         if same:
-            p, R = kin.p, kin.R
+            p, R = self._p, self._R
         else:
-            p, R = kin.pose(q)
+            p, R = self.law.kin.pose(q)
         if self.pose is not None:
             self._step_pose(p, R, h, same)
             return

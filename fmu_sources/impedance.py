@@ -2,17 +2,25 @@
 
 Each law reads the joint state (q, qd) and a Cartesian reference (y, y_dot, y_ddot) — the
 virtual DMP of eq. (9), or the desired one of eq. (8) in the conventional scheme — and returns
-the joint torque. Pure numpy + Pinocchio, no FMI; one ``pin.Data`` per law, hot path without
-numpy.linalg (its per-call overhead is several times the arithmetic on these sizes).
+the joint torque. ``update(q, qd)`` makes the Pinocchio calls (the frame Jacobian, which places
+the frame too; gravity, or h, M^-1 and Jdot_p qd), ``torque(y, y_dot, y_ddot)`` runs the law
+compiled (``fmu_sources.kernels.impedance``); one ``pin.Data`` per law, no FMI.
+
+* :class:`InverseDynamicsImpedance` — the target impedance (10) by inverse dynamics;
+* :class:`JacobianTransposePd` — the Jacobian-transpose PD + gravity compensation of Sec. V.
+
+Their numpy references, whose docstrings give the equations, stay here:
+:class:`ReferenceInverseDynamicsImpedance`, :class:`ReferenceJacobianTransposePd` (with
+``pin.log3`` and LAPACK ``dposv``); tests/test_compiled_impedance.py compares the two.
 
 Conventions: p is the origin of the robot's end-effector frame (``RobotModel.end_effector_id``),
 its velocity v and the angular velocity w are world-frame (Pinocchio LOCAL_WORLD_ALIGNED), and
 J = [J_p; J_w] (6 x n) maps qd to (v, w). The orientation task exists only on robots with a
 revolute joint (cartesian3 has none: J_w = 0); an arm is redundant when it has more joints than
-task coordinates (6 with orientation, 3 without).
-
-* :class:`InverseDynamicsImpedance` — the target impedance (10) by inverse dynamics;
-* :class:`JacobianTransposePd` — the Jacobian-transpose PD + gravity compensation of Sec. V.
+task coordinates (6 with orientation, 3 without). On an arm of prismatic joints only, J, M and
+g are constant and C(q, qd) = 0 (the joints translate the bodies without turning them), so the
+laws compute them once and update() is forward kinematics alone (exact: Pinocchio returns the
+same bits at every q, qd, which the tests check).
 
 The model is the *nominal* one (no payload unless declared): an unknown payload, friction or a
 model error shows up as the disturbance F_e(t) of eq. (10), which is the point of the paper.
@@ -25,6 +33,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
 from fmu_sources import checks
+from fmu_sources.kernels import impedance as kernels
 from plant.robots import RobotModel
 
 _WORLD = pin.LOCAL_WORLD_ALIGNED
@@ -39,6 +48,20 @@ def _gains(name: str, value, positive: bool = False) -> np.ndarray:
     return arr
 
 
+def _lambda_inverse(Lambda_d) -> tuple[np.ndarray, np.ndarray]:
+    """(Lambda_d as given, Lambda_d^-1 as 3 x 3): diagonal (3 entries or a scalar, > 0) or a full SPD 3 x 3."""
+    lam = np.asarray(Lambda_d, dtype=float)
+    if lam.shape == (3, 3):
+        if not (np.all(np.isfinite(lam)) and np.allclose(lam, lam.T) and np.all(np.linalg.eigvalsh(lam) > 0)):
+            raise ValueError(f"Lambda_d must be symmetric positive definite, got {lam.tolist()!r}")
+        return lam, np.linalg.inv(lam)
+    return lam, np.diag(1.0 / _gains("Lambda_d", lam, positive=True))
+
+
+def _not_positive_definite(info: int) -> ValueError:
+    return ValueError(f"task-space matrix is not positive definite (singular configuration?), Cholesky info {info}")
+
+
 def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """x = a^-1 b for a symmetric positive definite ``a`` (LAPACK dposv, no numpy.linalg overhead).
 
@@ -50,8 +73,256 @@ def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
+# ---- the laws the controller runs: Pinocchio, then one compiled kernel ------------------------------
 class EndEffectorKinematics:
-    """p, R, v, w and J = [J_p; J_w] of the end-effector frame at (q, qd), nominal model."""
+    """p, R, J = [J_p; J_w] of the end-effector frame at q, nominal model; v, w = J qd from the law's kernel.
+
+    ``p`` and ``R`` are views of Pinocchio's frame placement (``data.oMf[frame]``), refreshed in
+    place by :meth:`update` (``computeFrameJacobian`` places the frame as ``updateFramePlacement``
+    does); ``twist`` (v, w) is the law's buffer, written by its torque kernel. ``constant``: an arm
+    of prismatic joints only, J computed once (module docstring).
+    """
+
+    def __init__(self, robot: RobotModel, twist: np.ndarray) -> None:
+        self.model = robot.model
+        self.data = self.model.createData()
+        self._pose_data = self.model.createData()  # pose() leaves p, R alone
+        self.frame = robot.end_effector_id
+        self.nv = self.model.nv
+        self.orientation = not all(robot.prismatic)
+        self.task_dims = 6 if self.orientation else 3
+        self.redundant = self.nv > self.task_dims
+        self.constant = all(robot.prismatic)
+        self._placement = self.data.oMf[self.frame]
+        self.p = self._placement.translation  # views: updated in place
+        self.R = self._placement.rotation
+        self.J = pin.computeFrameJacobian(self.model, self.data, pin.neutral(self.model), self.frame, _WORLD)
+        self.twist = twist
+        self.v = twist[:3]
+        self.w = twist[3:]
+
+    def update(self, q: np.ndarray) -> None:
+        """Frame Jacobian (LOCAL_WORLD_ALIGNED) and placement at q; FK and placement only when ``constant``."""
+        if self.constant:
+            pin.forwardKinematics(self.model, self.data, q)
+            pin.updateFramePlacement(self.model, self.data, self.frame)
+        else:
+            self.J = pin.computeFrameJacobian(self.model, self.data, q, self.frame, _WORLD)
+
+    def pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(p, R) at q by forward kinematics only (no Jacobian); leaves p, R and the cached state alone."""
+        pin.forwardKinematics(self.model, self._pose_data, q)
+        placement = pin.updateFramePlacement(self.model, self._pose_data, self.frame)
+        return placement.translation, placement.rotation
+
+
+class _Law:
+    """Shared parts: the packed buffer (``kernels.buffer_size``), kinematics, the held orientation R0."""
+
+    def __init__(self, robot: RobotModel, K_o: float, D_o: float, D_null: float) -> None:
+        self.robot = robot
+        nv = robot.model.nv
+        self._buf = buf = np.zeros(kernels.buffer_size(nv))
+        self.kin = kin = EndEffectorKinematics(robot, buf[kernels.TWIST : kernels.TWIST + 6])
+        self.K_o = checks.non_negative("K_o", K_o)
+        self.D_o = checks.non_negative("D_o", D_o)
+        self.D_null = checks.non_negative("D_null", D_null)
+        buf[kernels.K_O], buf[kernels.D_O], buf[kernels.D_NULL] = self.K_o, self.D_o, self.D_null
+        buf[kernels.ORIENTATION] = 1.0 if kin.orientation else 0.0
+        self.tau = buf[kernels.TAU : kernels.TAU + nv]
+        self._R0 = buf[kernels.R0 : kernels.R0 + 9].reshape(3, 3)
+        self._w_r = buf[kernels.W_R : kernels.W_R + 3]
+        self._q = self._qd = np.zeros(nv)
+
+    @property
+    def R0(self) -> np.ndarray | None:
+        """The held (or tracked) orientation, a view of the buffer; None before it is set."""
+        return self._R0 if self._buf[kernels.HELD] else None
+
+    def reset(self) -> None:
+        """Forget the held orientation: the next torque call latches R0 = R."""
+        self._buf[kernels.HELD] = 0.0
+
+    def hold_orientation(self, R0: np.ndarray) -> None:
+        """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
+        self._R0[:] = np.asarray(R0, dtype=float).reshape(3, 3)
+        self._w_r[:] = 0.0
+        self._buf[kernels.HELD] = 1.0
+
+    def track_orientation(self, R_r: np.ndarray, w_r) -> None:
+        """Track the orientation reference R_r (world frame) and its angular velocity w_r (rad/s, world axes).
+
+        The moment becomes K_o log3(R_r R^T) - D_o (w - w_r), as in the reference
+        (:meth:`_ReferenceLaw.track_orientation`); w_r_dot is not used.
+        """
+        self._R0[:] = R_r
+        self._w_r[:] = w_r
+        self._buf[kernels.HELD] = 1.0
+
+
+class JacobianTransposePd(_Law):
+    """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V), compiled:
+
+        tau = J_p^T (-K_p (p - y) - D (v - y_dot)) + g_nom(q) + J_w^T (K_o log3(R0 R^T) - D_o (w - w_r))
+              + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
+
+    ``kernels.impedance.jacobian_transpose_torque``; the equations, the orientation latch and the
+    stability limit on tau (keep tau >~ 8 s on the Panda) are those of the numpy reference
+    :class:`ReferenceJacobianTransposePd`. y_ddot is not used. Gains are diagonal (3 entries or a
+    scalar), K_o/D_o/D_null scalars.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        K_p=200.0,
+        D=40.0,
+        K_o: float = 50.0,
+        D_o: float = 5.0,
+        D_null: float = 1.0,
+    ) -> None:
+        super().__init__(robot, K_o, D_o, D_null)
+        self.K_p = _gains("K_p", K_p)
+        self.D = _gains("D", D)
+        buf, kin = self._buf, self.kin
+        buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_p
+        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D
+        buf[kernels.NULL] = 1.0 if kin.redundant and self.D_null > 0.0 else 0.0
+        self._g = pin.computeGeneralizedGravity(kin.model, kin.data, pin.neutral(kin.model))  # constant arms
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Kinematics and nominal gravity g(q) at (q, qd): afterwards ``kin.p``, ``kin.R`` are the measured ones."""
+        kin = self.kin
+        kin.update(q)
+        if not kin.constant:
+            self._g = pin.computeGeneralizedGravity(kin.model, kin.data, q)
+        self._q = q
+        self._qd = qd
+
+    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
+        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
+        kin = self.kin
+        info = kernels.jacobian_transpose_torque(kin.J, kin.R, kin.p, self._qd, self._g, y, y_dot, self._buf)
+        if info:
+            raise _not_positive_definite(info)
+        return self.tau
+
+    def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
+        """The torque of :meth:`torque`, then the controller's outputs into ``out``
+        (``kernels.impedance.jacobian_transpose_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
+        kin = self.kin
+        info = kernels.jacobian_transpose_cycle(
+            kin.J, kin.R, kin.p, self._qd, self._g, y, y_dot, y_d, e, phase, tau_a, mode, self._buf, out
+        )
+        if info:
+            raise _not_positive_definite(info)
+
+
+class InverseDynamicsImpedance(_Law):
+    """Inverse-dynamics impedance realising the target dynamics of paper eq. (10) (Hogan 1984), compiled:
+
+        tau = J_p^T Lambda_p (a - Jdot_p qd - J_p M^-1 tau_0) + tau_0 + h(q, qd),
+        a = y_dd - Lambda_d^-1 (D_d (v - y_dot) + K_d (p - y)),   Lambda_p = (J_p M^-1 J_p^T)^-1
+
+    ``kernels.impedance.inverse_dynamics_torque``; tau_0 (orientation and null-space damping with
+    more than 3 joints) and when eq. (10) holds exactly are as in the numpy reference
+    :class:`ReferenceInverseDynamicsImpedance`. ``Lambda_d`` is diagonal (3 entries or a scalar) or
+    a full symmetric positive definite 3 x 3. ``a``: the commanded acceleration of the last call.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        K_d=100.0,
+        D_d=20.0,
+        Lambda_d=1.0,
+        K_o: float = 50.0,
+        D_o: float = 5.0,
+        D_null: float = 1.0,
+    ) -> None:
+        super().__init__(robot, K_o, D_o, D_null)
+        self.K_d = _gains("K_d", K_d)
+        self.D_d = _gains("D_d", D_d)
+        self.Lambda_d, inverse = _lambda_inverse(Lambda_d)
+        buf, kin = self._buf, self.kin
+        buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_d
+        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D_d
+        buf[kernels.LAMBDA_INV : kernels.LAMBDA_INV + 9] = inverse.reshape(-1)
+        buf[kernels.NULL] = 1.0 if kin.nv > 3 else 0.0  # joints left over by the 3-D position task
+        self.a = buf[kernels.ACCEL : kernels.ACCEL + 3]
+        model, data, nv = kin.model, kin.data, kin.nv
+        self._zero = np.zeros(nv)
+        q0 = pin.neutral(model)
+        pin.forwardKinematics(model, data, q0, self._zero, self._zero)  # constant arms: h, M^-1, bias at rest
+        self._bias = pin.getFrameClassicalAcceleration(model, data, kin.frame, _WORLD).linear
+        self._h = pin.nonLinearEffects(model, data, q0, self._zero)
+        self._m_inv = pin.computeMinverse(model, data, q0)
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Kinematics, the bias acceleration Jdot_p qd (classical, world frame), h = C qd + g and M^-1 at (q, qd)."""
+        kin = self.kin
+        if kin.constant:
+            kin.update(q)
+        else:
+            model, data = kin.model, kin.data
+            pin.forwardKinematics(model, data, q, qd, self._zero)
+            self._bias = pin.getFrameClassicalAcceleration(model, data, kin.frame, _WORLD).linear
+            kin.update(q)
+            self._h = pin.nonLinearEffects(model, data, q, qd)
+            self._m_inv = pin.computeMinverse(model, data, q)
+        self._q = q
+        self._qd = qd
+
+    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
+        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
+        kin = self.kin
+        info = kernels.inverse_dynamics_torque(
+            kin.J, kin.R, kin.p, self._qd, self._h, self._m_inv, self._bias, y, y_dot, y_ddot, self._buf
+        )
+        if info:
+            raise _not_positive_definite(info)
+        return self.tau
+
+    def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
+        """The torque of :meth:`torque`, then the controller's outputs into ``out``
+        (``kernels.impedance.inverse_dynamics_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
+        kin = self.kin
+        info = kernels.inverse_dynamics_cycle(
+            kin.J,
+            kin.R,
+            kin.p,
+            self._qd,
+            self._h,
+            self._m_inv,
+            self._bias,
+            y,
+            y_dot,
+            y_ddot,
+            y_d,
+            e,
+            phase,
+            tau_a,
+            mode,
+            self._buf,
+            out,
+        )
+        if info:
+            raise _not_positive_definite(info)
+
+
+def operational_inertia(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Lambda_p(q) = (J_p M^-1 J_p^T)^-1 of the nominal model (paper eq. 6), for analysis and tests."""
+    model = robot.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    J_p = pin.getFrameJacobian(model, data, robot.end_effector_id, _WORLD)[:3]
+    m_inv = pin.computeMinverse(model, data, q)
+    return np.linalg.inv(J_p @ m_inv @ J_p.T)
+
+
+# ---- the numpy references (the equations; compared with the compiled laws by the tests) ------------
+class ReferenceKinematics:
+    """p, R, v, w and J = [J_p; J_w] of the end-effector frame at (q, qd), nominal model (numpy reference)."""
 
     def __init__(self, robot: RobotModel) -> None:
         self.model = robot.model
@@ -84,12 +355,12 @@ class EndEffectorKinematics:
         return placement.translation, placement.rotation
 
 
-class _Law:
-    """Shared parts: kinematics, the held orientation R0, the torque buffer."""
+class _ReferenceLaw:
+    """Shared parts of the numpy references: kinematics, the held orientation R0, the torque buffer."""
 
     def __init__(self, robot: RobotModel, K_o: float, D_o: float, D_null: float) -> None:
         self.robot = robot
-        self.kin = EndEffectorKinematics(robot)
+        self.kin = ReferenceKinematics(robot)
         self.K_o = checks.non_negative("K_o", K_o)
         self.D_o = checks.non_negative("D_o", D_o)
         self.D_null = checks.non_negative("D_null", D_null)
@@ -146,7 +417,7 @@ class _Law:
         return [-k * dx - d * (wx - rx), -k * dy - d * (wy - ry), -k * dz - d * (wz - rz)]
 
 
-class JacobianTransposePd(_Law):
+class ReferenceJacobianTransposePd(_ReferenceLaw):
     """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V):
 
         tau = J_p^T (-K_p (p - y) - D (v - y_dot)) + g_nom(q)
@@ -220,7 +491,7 @@ class JacobianTransposePd(_Law):
         return self.tau
 
 
-class InverseDynamicsImpedance(_Law):
+class ReferenceInverseDynamicsImpedance(_ReferenceLaw):
     """Inverse-dynamics impedance realising the target dynamics of paper eq. (10) (Hogan 1984):
 
         Lambda_d (p_dd - y_dd) + D_d (v - y_dot) + K_d (p - y) = F_ext                      (10)
@@ -253,14 +524,7 @@ class InverseDynamicsImpedance(_Law):
         super().__init__(robot, K_o, D_o, D_null)
         self.K_d = _gains("K_d", K_d)
         self.D_d = _gains("D_d", D_d)
-        lam = np.asarray(Lambda_d, dtype=float)
-        if lam.shape == (3, 3):
-            if not (np.all(np.isfinite(lam)) and np.allclose(lam, lam.T) and np.all(np.linalg.eigvalsh(lam) > 0)):
-                raise ValueError(f"Lambda_d must be symmetric positive definite, got {lam.tolist()!r}")
-            inv = np.linalg.inv(lam)
-        else:
-            inv = np.diag(1.0 / _gains("Lambda_d", lam, positive=True))
-        self.Lambda_d = lam
+        self.Lambda_d, inv = _lambda_inverse(Lambda_d)
         self._lambda_inv = inv.tolist()
         self._kd = self.K_d.tolist()
         self._dd = self.D_d.tolist()
@@ -318,13 +582,3 @@ class InverseDynamicsImpedance(_Law):
         x.dot(J_p, out=self.tau)
         self.tau += h
         return self.tau
-
-
-def operational_inertia(robot: RobotModel, q: np.ndarray) -> np.ndarray:
-    """Lambda_p(q) = (J_p M^-1 J_p^T)^-1 of the nominal model (paper eq. 6), for analysis and tests."""
-    model = robot.model
-    data = model.createData()
-    pin.computeJointJacobians(model, data, q)
-    J_p = pin.getFrameJacobian(model, data, robot.end_effector_id, _WORLD)[:3]
-    m_inv = pin.computeMinverse(model, data, q)
-    return np.linalg.inv(J_p @ m_inv @ J_p.T)

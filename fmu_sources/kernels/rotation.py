@@ -1,0 +1,169 @@
+"""Compiled rotation helpers: the log of a rotation matrix and the unit quaternion of one.
+
+* :func:`log3` — the rotation vector of a rotation matrix, Pinocchio's ``log3`` (its generic
+  ``log3_impl``, the same operations in the same order: the matrix renormalised, the angle by
+  ``acos`` with expansions within eps^(1/3) of 0 and pi, the axis from the largest diagonal entry
+  near pi); reference: ``pinocchio.log3``.
+* :func:`quaternion_from_matrix`, :func:`rotation_vector` — twins of
+  ``fmu_sources.dmp.quaternion.from_matrix`` (Shepperd 1978) and ``rotation_vector``
+  (2 log(a * b^-1)), operation for operation, so the results are bit-equal.
+
+The inner functions take and return tuples of floats (free inside compiled code); the ``*_into``
+functions write into an output array and are the ones to call from Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fmu_sources.kernels.jit import jit
+
+_EPS = float(np.finfo(np.float64).eps)
+#: Pinocchio's TaylorSeriesExpansion<double>::precision<2>(): eps^(1/3)
+_PREC = _EPS ** (1.0 / 3.0)
+_PI = math.pi
+
+
+@jit
+def _theta_axis(i0: int, val: float, r: tuple) -> tuple[float, float, float, float]:
+    """(angle, unit axis) near pi from the diagonal entry i0 (Pinocchio's internal::compute_theta_axis).
+
+    ``r`` is the renormalised matrix, 9 floats row-major.
+    """
+    i1 = (i0 + 1) % 3
+    i2 = (i0 + 2) % 3
+    sign = 1.0 if r[3 * i2 + i1] >= r[3 * i1 + i2] else -1.0
+    s = math.sqrt(val + _EPS + _EPS * _EPS) * sign
+    a0 = s / 2.0
+    a1 = 1.0 / (2.0 * s) * (r[3 * i1 + i0] + r[3 * i0 + i1])
+    a2 = 1.0 / (2.0 * s) * (r[3 * i2 + i0] + r[3 * i0 + i2])
+    w = 1.0 / (2.0 * s) * (r[3 * i2 + i1] - r[3 * i1 + i2])
+    if i0 == 0:
+        x, y, z = a0, a1, a2
+    elif i0 == 1:
+        x, y, z = a2, a0, a1
+    else:
+        x, y, z = a1, a2, a0
+    norm = math.sqrt(x * x + y * y + z * z)
+    angle = 2.0 * math.atan2(norm, w)
+    return angle, x / norm, y / norm, z / norm
+
+
+@jit
+def log3(m: tuple) -> tuple[float, float, float]:
+    """The rotation vector theta * axis of a rotation matrix, 9 floats row-major (reference: ``pinocchio.log3``).
+
+    The matrix is first renormalised (columns 0 and 1 normalised, then c2 = c0 x c1, c0 = c1 x c2);
+    with t its trace and cos = (t - 1) / 2: theta = acos(cos), sqrt(2 (1 - cos) + eps^2) above
+    t = 3 - p and pi minus that below t = -1 + p (p = eps^(1/3)); the vector is theta / sin(theta)
+    times the axial vector of (R - R^T) / 2 (the series 1 + n^2/6 + 3 n^4/40 of it below theta = p),
+    or, for cos < -1 + p, theta times the axis from the largest of 2 R_ii - t + 1.
+    """
+    n0 = math.sqrt(m[0] * m[0] + m[3] * m[3] + m[6] * m[6])
+    n1 = math.sqrt(m[1] * m[1] + m[4] * m[4] + m[7] * m[7])
+    b0, b1, b2 = m[1] / n1, m[4] / n1, m[7] / n1
+    a0, a1, a2 = m[0] / n0, m[3] / n0, m[6] / n0
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    a0, a1, a2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0
+    r = (a0, b0, c0, a1, b1, c1, a2, b2, c2)
+    tr = (b1 + c2) + a0  # the order of Eigen's trace() in Pinocchio's build (bit-equal)
+    cos_value = (tr - 1.0) / 2.0
+    if not cos_value >= -1.0 + _PREC:  # near pi: the axis from the largest diagonal entry
+        v0 = 2.0 * a0 - tr + 1.0
+        v1 = 2.0 * b1 - tr + 1.0
+        v2 = 2.0 * c2 - tr + 1.0
+        if v0 >= v1:
+            i0, val = (0, v0) if v0 >= v2 else (2, v2)
+        else:
+            i0, val = (1, v1) if v1 >= v2 else (2, v2)
+        theta, x, y, z = _theta_axis(i0, val, r)
+        return theta * x, theta * y, theta * z
+    acos_expansion = math.sqrt(2.0 * (1.0 - cos_value) + _EPS * _EPS)
+    if tr <= 3.0 - _PREC:
+        theta = math.acos(cos_value) if tr >= -1.0 + _PREC else _PI - acos_expansion
+    else:
+        theta = acos_expansion
+    x = 0.5 * (b2 - c1)
+    y = 0.5 * (c0 - a2)
+    z = 0.5 * (a1 - b0)
+    if theta >= _PREC:
+        t = theta / math.sin(theta)
+    else:
+        n2 = x * x + y * y + z * z
+        t = 1.0 + n2 / 6.0 + n2 * n2 * 3.0 / 40.0
+    return t * x, t * y, t * z
+
+
+@jit
+def log3_into(R: np.ndarray, out: np.ndarray) -> None:
+    """out[:3] = :func:`log3` of the 3 x 3 array R (reference: ``pinocchio.log3``)."""
+    out[0], out[1], out[2] = log3((R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]))
+
+
+@jit
+def _normalise(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """q / |q| (twin of ``quaternion.normalise``)."""
+    inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    return w * inv, x * inv, y * inv, z * inv
+
+
+@jit
+def quaternion_from_matrix(m: tuple) -> tuple[float, float, float, float]:
+    """The unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (9 floats, row-major), by the
+    largest pivot (Shepperd 1978). Twin of ``fmu_sources.dmp.quaternion.from_matrix``.
+    """
+    m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
+    trace = m00 + m11 + m22
+    if trace >= max(m00, m11, m22):
+        s = 2.0 * math.sqrt(1.0 + trace)
+        w, x, y, z = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 >= m11 and m00 >= m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w, x, y, z = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 >= m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w, x, y, z = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w, x, y, z = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    w, x, y, z = _normalise(w, x, y, z)
+    if w >= 0.0:
+        return w, x, y, z
+    return -w, -x, -y, -z
+
+
+@jit
+def rotation_vector(
+    aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float, bz: float
+) -> tuple[float, float, float]:
+    """2 log(a * b^-1), the shortest rotation (rad, world axes) that takes b to a.
+
+    Twin of ``fmu_sources.dmp.quaternion.rotation_vector`` (the Hamilton product with the conjugate,
+    then log on the hemisphere w >= 0: atan2(|v|, w) v / |v|).
+    """
+    bx, by, bz = -bx, -by, -bz
+    w = aw * bw - ax * bx - ay * by - az * bz
+    x = aw * bx + ax * bw + ay * bz - az * by
+    y = aw * by - ax * bz + ay * bw + az * bx
+    z = aw * bz + ax * by - ay * bx + az * bw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    n = math.sqrt(x * x + y * y + z * z)
+    scale = math.atan2(n, w) / n if n > 1e-300 else 1.0
+    return 2.0 * (scale * x), 2.0 * (scale * y), 2.0 * (scale * z)
+
+
+@jit
+def quaternion_from_matrix_into(R: np.ndarray, out: np.ndarray) -> None:
+    """out[:4] = :func:`quaternion_from_matrix` of the 3 x 3 array R (reference: ``quaternion.from_matrix``)."""
+    out[0], out[1], out[2], out[3] = quaternion_from_matrix(
+        (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2])
+    )
+
+
+@jit
+def rotation_vector_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out[:3] = :func:`rotation_vector` of the quaternions a, b (reference: ``quaternion.rotation_vector``)."""
+    out[0], out[1], out[2] = rotation_vector(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
