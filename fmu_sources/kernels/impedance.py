@@ -108,9 +108,11 @@ def orientation_moment(R: np.ndarray, buf: np.ndarray) -> tuple[float, float, fl
 def spd_solve(buf: np.ndarray, n: int, rhs: int) -> int:
     """x = A^-1 b for the symmetric positive definite n x n A (n <= 6) by Cholesky, A = L L^T.
 
-    A is buf[MATRIX:] (row-major, n x n; its lower triangle is overwritten by L), b is
-    buf[rhs:rhs + n], x goes to buf[SOLUTION:]. Returns 0, or j + 1 when the leading minor of
-    order j + 1 is not positive definite (LAPACK's ``info``); replaces the reference's ``dposv``.
+    A is buf[MATRIX:] (row-major, n x n), of which only the upper triangle is read (as ``dposv``
+    does by default); its strict lower triangle is overwritten by L, its diagonal by 1 / L_jj (LAPACK
+    scales by the reciprocal too). b is buf[rhs:rhs + n], x goes to buf[SOLUTION:]. Returns 0, or
+    j + 1 when the leading minor of order j + 1 is not positive definite (LAPACK's ``info``);
+    replaces the reference's ``dposv``.
     """
     for j in range(n):
         s = buf[MATRIX + n * j + j]
@@ -118,23 +120,23 @@ def spd_solve(buf: np.ndarray, n: int, rhs: int) -> int:
             s -= buf[MATRIX + n * j + k] * buf[MATRIX + n * j + k]
         if not s > 0.0:
             return j + 1
-        ljj = math.sqrt(s)
-        buf[MATRIX + n * j + j] = ljj
+        inv = 1.0 / math.sqrt(s)
+        buf[MATRIX + n * j + j] = inv
         for i in range(j + 1, n):
-            s = buf[MATRIX + n * i + j]
+            s = buf[MATRIX + n * j + i]  # A[i, j] = A[j, i], from the upper triangle
             for k in range(j):
                 s -= buf[MATRIX + n * i + k] * buf[MATRIX + n * j + k]
-            buf[MATRIX + n * i + j] = s / ljj
+            buf[MATRIX + n * i + j] = s * inv
     for i in range(n):  # L z = b
         s = buf[rhs + i]
         for k in range(i):
             s -= buf[MATRIX + n * i + k] * buf[SOLUTION + k]
-        buf[SOLUTION + i] = s / buf[MATRIX + n * i + i]
+        buf[SOLUTION + i] = s * buf[MATRIX + n * i + i]
     for i in range(n - 1, -1, -1):  # L^T x = z
         s = buf[SOLUTION + i]
         for k in range(i + 1, n):
             s -= buf[MATRIX + n * k + i] * buf[SOLUTION + k]
-        buf[SOLUTION + i] = s / buf[MATRIX + n * i + i]
+        buf[SOLUTION + i] = s * buf[MATRIX + n * i + i]
     return 0
 
 
@@ -167,7 +169,7 @@ def jacobian_transpose_torque(
     null = buf[NULL] != 0.0
     if null:  # (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd: one J^T product
         for i in range(dims):
-            for k in range(dims):
+            for k in range(i, dims):  # the upper triangle of J J^T: what spd_solve reads
                 s = 0.0
                 for j in range(nv):
                     s += J[i, j] * J[k, j]
@@ -240,7 +242,7 @@ def inverse_dynamics_torque(
                 s += buf[jm + nv * i + j] * buf[tau0 + j]
             buf[WRENCH + i] -= s
     for i in range(3):
-        for k in range(3):
+        for k in range(i, 3):  # the upper triangle of J_p M^-1 J_p^T: what spd_solve reads
             s = 0.0
             for j in range(nv):
                 s += buf[jm + nv * i + j] * J[k, j]
