@@ -2,14 +2,14 @@
 
 * :func:`log3` — the rotation vector of a rotation matrix, Pinocchio's ``log3`` (its generic
   ``log3_impl``, the same operations in the same order: the matrix renormalised, the angle by
-  ``acos`` with expansions within eps^(1/3) of 0 and pi, the axis from the largest diagonal entry
-  near pi); reference: ``pinocchio.log3``.
+  ``acos`` with an expansion within eps^(1/3) of 0, the axis from the largest diagonal entry
+  within eps^(1/3) of pi); reference: ``pinocchio.log3``, which it equals bit for bit here.
 * :func:`quaternion_from_matrix`, :func:`rotation_vector` — twins of
   ``fmu_sources.dmp.quaternion.from_matrix`` (Shepperd 1978) and ``rotation_vector``
   (2 log(a * b^-1)), operation for operation, so the results are bit-equal.
 
-The inner functions take and return tuples of floats (free inside compiled code); the ``*_into``
-functions write into an output array and are the ones to call from Python.
+The inner functions take matrices as 9 floats row-major and return tuples (free inside compiled
+code); the ``*_into`` functions write into an output array and are the ones to call from Python.
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from fmu_sources.kernels.jit import jit
 _EPS = float(np.finfo(np.float64).eps)
 #: Pinocchio's TaylorSeriesExpansion<double>::precision<2>(): eps^(1/3)
 _PREC = _EPS ** (1.0 / 3.0)
-_PI = math.pi
 
 
 @jit
@@ -56,10 +55,10 @@ def log3(m: tuple) -> tuple[float, float, float]:
     """The rotation vector theta * axis of a rotation matrix, 9 floats row-major (reference: ``pinocchio.log3``).
 
     The matrix is first renormalised (columns 0 and 1 normalised, then c2 = c0 x c1, c0 = c1 x c2);
-    with t its trace and cos = (t - 1) / 2: theta = acos(cos), sqrt(2 (1 - cos) + eps^2) above
-    t = 3 - p and pi minus that below t = -1 + p (p = eps^(1/3)); the vector is theta / sin(theta)
-    times the axial vector of (R - R^T) / 2 (the series 1 + n^2/6 + 3 n^4/40 of it below theta = p),
-    or, for cos < -1 + p, theta times the axis from the largest of 2 R_ii - t + 1.
+    with t its trace and cos = (t - 1) / 2 (p = eps^(1/3)): for cos < -1 + p, theta times the axis
+    from the largest of 2 R_ii - t + 1; otherwise theta / sin(theta) times the axial vector of
+    (R - R^T) / 2 (the series 1 + n^2/6 + 3 n^4/40 of it below theta = p), theta = acos(cos), or
+    sqrt(2 (1 - cos) + eps^2) above t = 3 - p.
     """
     n0 = math.sqrt(m[0] * m[0] + m[3] * m[3] + m[6] * m[6])
     n1 = math.sqrt(m[1] * m[1] + m[4] * m[4] + m[7] * m[7])
@@ -68,7 +67,7 @@ def log3(m: tuple) -> tuple[float, float, float]:
     c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
     a0, a1, a2 = b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0
     r = (a0, b0, c0, a1, b1, c1, a2, b2, c2)
-    tr = (b1 + c2) + a0  # the order of Eigen's trace() in Pinocchio's build (bit-equal)
+    tr = (b1 + c2) + a0  # the order in which Pinocchio's build sums the trace: bit-equal to pin.log3
     cos_value = (tr - 1.0) / 2.0
     if not cos_value >= -1.0 + _PREC:  # near pi: the axis from the largest diagonal entry
         v0 = 2.0 * a0 - tr + 1.0
@@ -80,11 +79,11 @@ def log3(m: tuple) -> tuple[float, float, float]:
             i0, val = (1, v1) if v1 >= v2 else (2, v2)
         theta, x, y, z = _theta_axis(i0, val, r)
         return theta * x, theta * y, theta * z
-    acos_expansion = math.sqrt(2.0 * (1.0 - cos_value) + _EPS * _EPS)
+    # here t >= -1 + 2p, so Pinocchio's theta = pi - sqrt(2 (1 - cos) + eps^2) for t < -1 + p is never the result
     if tr <= 3.0 - _PREC:
-        theta = math.acos(cos_value) if tr >= -1.0 + _PREC else _PI - acos_expansion
+        theta = math.acos(cos_value)
     else:
-        theta = acos_expansion
+        theta = math.sqrt(2.0 * (1.0 - cos_value) + _EPS * _EPS)
     x = 0.5 * (b2 - c1)
     y = 0.5 * (c0 - a2)
     z = 0.5 * (a1 - b0)
