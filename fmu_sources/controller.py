@@ -42,7 +42,7 @@ from fmu_sources import catalogue, checks
 from fmu_sources.declarations import Variable, real, string, vector
 from fmu_sources.dmp import quaternion
 from fmu_sources.impedance import InverseDynamicsImpedance, JacobianTransposePd
-from fmu_sources.kernels import impedance as kernels
+from fmu_sources.kernels.impedance import HOLD, HOLD_HERE, TRACK
 from fmu_sources.orientation_reference import (
     ORIENTATION_DEFAULTS,
     ORIENTATION_STATE_SIZE,
@@ -305,13 +305,13 @@ class ControllerCore:
         self._q_seen = q.tolist()
         if self.pose is not None:
             q_r, e_o = self._track(self._p, self._R)
-            law.outputs(dmp.y, dmp.y_dot, dmp.y_ddot, dmp.y_d, dmp.e, dmp.phase, dmp.tau_a, kernels.TRACK, y)
+            law.outputs(dmp.y, dmp.y_dot, dmp.y_ddot, dmp.y_d, dmp.e, dmp.phase, dmp.tau_a, TRACK, y)
             n = self.n
             y[n + 17 : n + 24] = [*q_r, *e_o]
             return
         ref = self.reference
         ref.evaluate(self._p, self._goal)
-        mode = kernels.HOLD if ref.latched else kernels.HOLD_HERE
+        mode = HOLD if ref.latched else HOLD_HERE
         law.outputs(dmp.y, dmp.y_dot, dmp.y_ddot, dmp.y_d, dmp.e, dmp.phase, dmp.tau_a, mode, y)
 
     def _track(self, p: np.ndarray, R: np.ndarray) -> tuple[tuple, tuple]:

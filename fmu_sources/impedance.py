@@ -132,7 +132,10 @@ class _Law:
         self.tau = buf[kernels.TAU : kernels.TAU + nv]
         self._R0 = buf[kernels.R0 : kernels.R0 + 9].reshape(3, 3)
         self._w_r = buf[kernels.W_R : kernels.W_R + 3]
-        self._q = self._qd = np.zeros(nv)
+        self._qd = np.zeros(nv)
+        # bound once for the hot path: p and R are views refreshed in place
+        self._model, self._data, self._frame, self._constant = kin.model, kin.data, kin.frame, kin.constant
+        self._p, self._R = kin.p, kin.R
 
     @property
     def R0(self) -> np.ndarray | None:
@@ -192,17 +195,16 @@ class JacobianTransposePd(_Law):
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Kinematics and nominal gravity g(q) at (q, qd): afterwards ``kin.p``, ``kin.R`` are the measured ones."""
-        kin = self.kin
-        kin.update(q)
-        if not kin.constant:
-            self._g = pin.computeGeneralizedGravity(kin.model, kin.data, q)
-        self._q = q
+        if self._constant:
+            self.kin.update(q)
+        else:  # kin.update inlined: the frame Jacobian places the frame too
+            self.kin.J = pin.computeFrameJacobian(self._model, self._data, q, self._frame, _WORLD)
+            self._g = pin.computeGeneralizedGravity(self._model, self._data, q)
         self._qd = qd
 
     def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
         """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
-        kin = self.kin
-        info = kernels.jacobian_transpose_torque(kin.J, kin.R, kin.p, self._qd, self._g, y, y_dot, self._buf)
+        info = kernels.jacobian_transpose_torque(self.kin.J, self._R, self._p, self._qd, self._g, y, y_dot, self._buf)
         if info:
             raise _not_positive_definite(info)
         return self.tau
@@ -210,9 +212,8 @@ class JacobianTransposePd(_Law):
     def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
         """The torque of :meth:`torque`, then the controller's outputs into ``out``
         (``kernels.impedance.jacobian_transpose_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
-        kin = self.kin
         info = kernels.jacobian_transpose_cycle(
-            kin.J, kin.R, kin.p, self._qd, self._g, y, y_dot, y_d, e, phase, tau_a, mode, self._buf, out
+            self.kin.J, self._R, self._p, self._qd, self._g, y, y_dot, y_d, e, phase, tau_a, mode, self._buf, out
         )
         if info:
             raise _not_positive_definite(info)
@@ -260,24 +261,21 @@ class InverseDynamicsImpedance(_Law):
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Kinematics, the bias acceleration Jdot_p qd (classical, world frame), h = C qd + g and M^-1 at (q, qd)."""
-        kin = self.kin
-        if kin.constant:
-            kin.update(q)
+        if self._constant:
+            self.kin.update(q)
         else:
-            model, data = kin.model, kin.data
+            model, data = self._model, self._data
             pin.forwardKinematics(model, data, q, qd, self._zero)
-            self._bias = pin.getFrameClassicalAcceleration(model, data, kin.frame, _WORLD).linear
-            kin.update(q)
+            self._bias = pin.getFrameClassicalAcceleration(model, data, self._frame, _WORLD).linear
+            self.kin.J = pin.computeFrameJacobian(model, data, q, self._frame, _WORLD)  # places the frame too
             self._h = pin.nonLinearEffects(model, data, q, qd)
             self._m_inv = pin.computeMinverse(model, data, q)
-        self._q = q
         self._qd = qd
 
     def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
         """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
-        kin = self.kin
         info = kernels.inverse_dynamics_torque(
-            kin.J, kin.R, kin.p, self._qd, self._h, self._m_inv, self._bias, y, y_dot, y_ddot, self._buf
+            self.kin.J, self._R, self._p, self._qd, self._h, self._m_inv, self._bias, y, y_dot, y_ddot, self._buf
         )
         if info:
             raise _not_positive_definite(info)
@@ -286,11 +284,10 @@ class InverseDynamicsImpedance(_Law):
     def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
         """The torque of :meth:`torque`, then the controller's outputs into ``out``
         (``kernels.impedance.inverse_dynamics_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
-        kin = self.kin
         info = kernels.inverse_dynamics_cycle(
-            kin.J,
-            kin.R,
-            kin.p,
+            self.kin.J,
+            self._R,
+            self._p,
             self._qd,
             self._h,
             self._m_inv,
