@@ -19,8 +19,8 @@ J = [J_p; J_w] (6 x n) maps qd to (v, w). The orientation task exists only on ro
 revolute joint (cartesian3 has none: J_w = 0); an arm is redundant when it has more joints than
 task coordinates (6 with orientation, 3 without). On an arm of prismatic joints only, J, M and
 g are constant and C(q, qd) = 0 (the joints translate the bodies without turning them), so the
-laws compute them once and update() is forward kinematics alone (exact: Pinocchio returns the
-same bits at every q, qd, which the tests check).
+laws compute them once and update() is forward kinematics alone (on cartesian3 Pinocchio returns
+the same bits at every q, qd, which the tests check: the results do not move).
 
 The model is the *nominal* one (no payload unless declared): an unknown payload, friction or a
 model error shows up as the disturbance F_e(t) of eq. (10), which is the point of the paper.
