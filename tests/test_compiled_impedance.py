@@ -25,6 +25,7 @@ from fmu_sources.impedance import (
     ReferenceJacobianTransposePd,
 )
 from fmu_sources.kernels import impedance as kernels
+from fmu_sources.kernels import quaternion as compiled_quaternion
 from fmu_sources.kernels import rotation
 from plant.robots import load_robot
 
@@ -79,15 +80,12 @@ def test_log3_equals_pinocchio_log3_including_near_0_and_pi():
 
 def test_quaternion_twins_are_bit_equal_to_the_quaternion_module():
     rng = np.random.default_rng(12)
-    q4, r3 = np.zeros(4), np.zeros(3)
     for R in log3_cases():  # every pivot of Shepperd's method (near pi about x, y, z)
-        rotation.quaternion_from_matrix_into(R, q4)
-        np.testing.assert_array_equal(q4, quaternion.from_matrix(R))
+        np.testing.assert_array_equal(compiled_quaternion.from_matrix(R), quaternion.from_matrix_reference(R))
     for k in range(200):
         a = quaternion.normalise(tuple(rng.standard_normal(4)))
         b = a if k % 10 == 0 else quaternion.normalise(tuple(rng.standard_normal(4)))
-        rotation.rotation_vector_into(np.array(a), np.array(b), r3)
-        np.testing.assert_array_equal(r3, quaternion.rotation_vector(a, b))
+        np.testing.assert_array_equal(compiled_quaternion.rotation_vector(a, b), quaternion.rotation_vector(a, b))
 
 
 # ---- the Cholesky solve ---------------------------------------------------------------------------

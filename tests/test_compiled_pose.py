@@ -17,6 +17,7 @@ from fmu_sources.dmp import quaternion as quat
 from fmu_sources.dmp.canonical import make_canonical
 from fmu_sources.dmp.kernels import kernel_widths
 from fmu_sources.kernels import pose as kq
+from fmu_sources.kernels import quaternion as compiled_quaternion
 from fmu_sources.kernels.jit import is_compiled
 
 TOL = 1e-12
@@ -79,7 +80,7 @@ def assert_same(ours, ref, where, tau_a: float) -> None:
 
 
 def test_the_kernels_run_compiled():
-    assert is_compiled(kq.step) and is_compiled(kq.rates) and is_compiled(kq.from_matrix)
+    assert is_compiled(kq.step) and is_compiled(kq.rates) and is_compiled(compiled_quaternion.from_matrix)
 
 
 @pytest.mark.parametrize("case", range(24))

@@ -457,8 +457,8 @@ def test_unknown_robot_is_refused_by_the_build(tmp_path, capsys):
 
 
 def test_bench_fmu_prints_every_fmu_the_floor_skin_core_and_calibration(fmu_paths, capsys):
-    """`dmp-cosim bench fmu`: a number per FMU; below the controller's, pythonfmu's own cost (a no-op FMU),
-    the skin's (a no-op core) and the core's alone."""
+    """`dmp-cosim bench fmu`: per FMU its time, its Pinocchio calls' time and its margin over pythonfmu's
+    floor (a no-op FMU) plus them; below, the layers' own cost, the skin's (a no-op core) and the core's alone."""
     import re
 
     from co_sim.cli import main
@@ -466,13 +466,30 @@ def test_bench_fmu_prints_every_fmu_the_floor_skin_core_and_calibration(fmu_path
 
     assert main(["bench", "fmu", "--steps", "300", "--fmu-dir", str(FMU_DIR)]) == 0
     out = capsys.readouterr().out
-    per_fmu = {m[1]: float(m[2]) for m in re.finditer(r"^(\w+)\s+([0-9.]+) us per 1 ms step", out, re.M)}
+    rows = re.finditer(
+        r"^(\w+)\s+([0-9.]+)\s+([0-9.]+)\s+([0-9.]+)\s+(-?[0-9.]+) us \(target <= 6: (ok|over)\)", out, re.M
+    )
+    per_fmu = {m[1]: [float(m[2]), float(m[4]), float(m[5])] for m in rows}
     assert set(per_fmu) == set(ALL_FMUS)
     floor = float(re.search(r"pythonfmu floor.*?([0-9.]+) us per 1 ms step", out)[1])
-    assert 0.0 < floor < min(per_fmu["CoupledDmpController_panda"], per_fmu["Arm_panda"])
+    for name, (us, pin_us, over) in per_fmu.items():
+        assert over == pytest.approx(us - floor - pin_us, abs=0.011), name  # the margin is what it says
+        assert (pin_us > 0.0) == (name == "Arm_panda" or name.startswith("CoupledDmpController")), name
     for layer in ("dmp-cosim layer, plain slave", "dmp-cosim layer \\+ project skin"):
         assert float(re.search(layer + r".*?([0-9.]+) us per 1 ms step", out)[1]) > 0.0
     skin = float(re.search(r"project skin.*?([0-9.]+) us per 1 ms step", out)[1])
     core = float(re.search(r"controller core.*?([0-9.]+) us per 1 ms step", out)[1])
     assert skin > 0.0 and core > 0.0
     assert re.search(r"machine calibration: .* [0-9.]+ us", out)
+
+
+def test_bench_counts_the_pinocchio_calls_of_a_step():
+    """Arm_panda: one ABA per RK4 stage, four per 1 ms step at h_max = 1 ms; the prismatic cartesian3
+    arm needs none (constant M, g, J); the panda controller one frame Jacobian and one gravity."""
+    from co_sim.bench.benchmarks import pinocchio_calls
+
+    arm = pinocchio_calls("Arm_panda", steps=20, calls=10)
+    assert arm["per_step"]["aba"] == 4.0 and arm["us"] > 0.0
+    assert pinocchio_calls("Arm_cartesian3", steps=20, calls=10) == {"us": 0.0, "per_step": {}}
+    controller = pinocchio_calls("CoupledDmpController_panda", steps=20, calls=10)["per_step"]
+    assert controller["computeFrameJacobian"] == 1.0 and controller["computeGeneralizedGravity"] == 1.0

@@ -70,6 +70,7 @@ from fmu_sources.dmp.kernels import (
     weight_table,
 )
 from fmu_sources.kernels import pose as kq
+from fmu_sources.kernels import quaternion as compiled_quaternion
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 #: Layout of :attr:`CoupledQuaternionDmp.state`: q_d (4), eta_d (3), q_r (4), eta (3), f(x) (3).
@@ -138,10 +139,10 @@ def normalise(q) -> tuple[float, float, float, float]:
 def from_matrix(R) -> tuple[float, float, float, float]:
     """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot).
 
-    Compiled (``fmu_sources.kernels.pose.from_matrix``) for a 3 x 3 float64 array, else
+    Compiled (``fmu_sources.kernels.quaternion.from_matrix``) for a 3 x 3 float64 array, else
     :func:`from_matrix_reference`."""
     if type(R) is np.ndarray and R.shape == (3, 3) and R.dtype == np.float64:
-        return kq.from_matrix(R)
+        return compiled_quaternion.from_matrix(R)
     return from_matrix_reference(R)
 
 
@@ -168,10 +169,10 @@ def from_matrix_reference(R) -> tuple[float, float, float, float]:
 def to_matrix(q, out: np.ndarray | None = None) -> np.ndarray:
     """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given).
 
-    Compiled (``fmu_sources.kernels.pose.to_matrix``) for a tuple and a 3 x 3 float64 ``out``,
+    Compiled (``fmu_sources.kernels.quaternion.to_matrix``) for a tuple and a 3 x 3 float64 ``out``,
     else :func:`to_matrix_reference`."""
     if type(q) is tuple and type(out) is np.ndarray and out.shape == (3, 3) and out.dtype == np.float64:
-        kq.to_matrix(q, out)
+        compiled_quaternion.to_matrix(q, out)
         return out
     return to_matrix_reference(q, out)
 
@@ -568,7 +569,7 @@ class CoupledQuaternionDmp(CoupledQuaternionDmpReference):
         if type(q_m) is not tuple:
             q_m = tuple(float(v) for v in q_m)
         self.q_m = q_m
-        self.e_o = ex, ey, ez = kq.rotation_vector(q_m, self.q_r)
+        self.e_o = ex, ey, ez = compiled_quaternion.rotation_vector(q_m, self.q_r)
         self.error_norm = math.sqrt(ex * ex + ey * ey + ez * ez)
 
     def rates(self, tau_a: float) -> None:

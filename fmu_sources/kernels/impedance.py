@@ -18,7 +18,8 @@ import math
 import numpy as np
 
 from fmu_sources.kernels.jit import jit
-from fmu_sources.kernels.rotation import log3, quaternion_from_matrix, rotation_vector
+from fmu_sources.kernels.quaternion import from_elements, from_matrix, rotation_vector
+from fmu_sources.kernels.rotation import log3
 
 # ---- the buffer of a law -------------------------------------------------------------------------
 STIFFNESS = 0  # 3: K_p (jacobian transpose) or K_d (inverse dynamics), diagonal
@@ -290,14 +291,9 @@ def _write_outputs(
     if mode == TRACK:
         return
     held = buf[R0 : R0 + 9]
-    rw, rx, ry, rz = quaternion_from_matrix(
-        (held[0], held[1], held[2], held[3], held[4], held[5], held[6], held[7], held[8])
-    )
-    mw, mx, my, mz = quaternion_from_matrix(
-        (R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2])
-    )
-    out[n + 17], out[n + 18], out[n + 19], out[n + 20] = rw, rx, ry, rz
-    out[n + 21], out[n + 22], out[n + 23] = rotation_vector(mw, mx, my, mz, rw, rx, ry, rz)
+    q_r = from_elements((held[0], held[1], held[2], held[3], held[4], held[5], held[6], held[7], held[8]))
+    out[n + 17], out[n + 18], out[n + 19], out[n + 20] = q_r
+    out[n + 21], out[n + 22], out[n + 23] = rotation_vector(from_matrix(R), q_r)
 
 
 @jit
