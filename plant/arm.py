@@ -30,6 +30,20 @@ import pinocchio as pin
 
 from fmu_sources import checks
 from fmu_sources.declarations import Variable, boolean, real, vector
+from fmu_sources.kernels.arm import (
+    arm_finish,
+    arm_outputs,
+    arm_stage,
+    arm_stage_state,
+    arm_stage_torque_wrench,
+    copy_outputs,
+    load_inputs,
+    params_layout,
+    prismatic_outputs,
+    prismatic_step,
+    set_tableau,
+    work_layout,
+)
 from plant.end_stops import EndStops, default_stop_gains
 from plant.integrator import FixedStepRK4
 from plant.robots import RobotModel, add_payload, load_robot
@@ -224,7 +238,9 @@ class ArmModel:
         ]
 
     # ---- construction ----------------------------------------------------------------------
-    def __init__(self, robot: RobotModel | str, params: Mapping[str, object] | None = None) -> None:
+    def __init__(
+        self, robot: RobotModel | str, params: Mapping[str, object] | None = None, *, compiled: bool = True
+    ) -> None:
         robot = _robot(robot)
         model = robot.model
         if model.nq != model.nv:
@@ -257,11 +273,18 @@ class ArmModel:
         self._data = true_model.createData()
         self._fid = robot.end_effector_id
 
-        # state and views
-        self._x = np.concatenate([q0, qd0])
-        self._x_prev = self._x.copy()
+        # state and views: in the compiled path's work array (fmu_sources.kernels.arm.work_layout)
+        x_at, x_prev_at, stage_at, _, _, _, tau_stage_at, _, _, work_size = work_layout(n)
+        self._work = np.zeros(work_size)
+        self._x = self._work[x_at : x_at + 2 * n]
+        self._x[:n] = q0
+        self._x[n:] = qd0
+        self._x_prev = self._work[x_prev_at : x_prev_at + 2 * n]
         self._q = self._x[:n]
         self._qd = self._x[n:]
+        self._q_stage = self._work[stage_at : stage_at + n]
+        self._qd_stage = self._work[stage_at + n : stage_at + 2 * n]
+        self._tau_stage = self._work[tau_stage_at : tau_stage_at + n]
 
         # inputs held over a step (u copied once per step), derivative scratch
         self._u = np.zeros(n + 6)
@@ -289,7 +312,21 @@ class ArmModel:
         self._y_stop = self._y[2 * n + 7 :]  # limit_torque
         self._y_stop_zero = True
 
+        #: the reference solver: FixedStepRK4 over the derivative closure (numpy and Pinocchio)
         self.integrator = FixedStepRK4(self._derivative, 2 * n, self.h_max)
+
+        #: prismatic chain: constant M, g and J, the whole step and the outputs in one kernel call each
+        self.prismatic_chain = self._fixed_jp is not None
+        self._params = self._packed_params()
+        self._qdd_none = np.zeros(n)  # stands for the ABA result before stage 1 (not read)
+        self._dt = math.nan  # sub-step length of the tableau in the work array
+        self.compiled = bool(compiled)
+        if not self.compiled:
+            self._step_now, self._outputs_now = self._reference_step, self._reference_outputs
+        elif self.prismatic_chain:
+            self._step_now, self._outputs_now = self._prismatic_step, self._prismatic_outputs
+        else:
+            self._step_now, self._outputs_now = self._aba_step, self._aba_outputs
 
     @property
     def q(self) -> np.ndarray:
@@ -311,47 +348,31 @@ class ArmModel:
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y = (q, qd, p, v, at_limit, limit_torque) from the current state (no direct feedthrough:
         u is not read); a shorter y gets the leading outputs."""
-        if not self._y_valid:
-            n, c = self.n, self._y
-            q, qd = self._q, self._qd
-            c[:n] = q
-            c[n : 2 * n] = qd
-            m, d, fid = self._model, self._data, self._fid
-            pin.forwardKinematics(m, d, q, qd)
-            c[2 * n : 2 * n + 3] = pin.updateFramePlacement(m, d, fid).translation
-            c[2 * n + 3 : 2 * n + 6] = pin.getFrameVelocity(m, d, fid, _LWA).linear
-            stops = self.end_stops
-            at_limit = stops.at_limit(q)
-            c[2 * n + 6] = 1.0 if at_limit else 0.0
-            if at_limit and self._stops_on and stops.penetrating(q):
-                stops.torque(qd, self._y_stop)
-                self._y_stop_zero = False
-            elif not self._y_stop_zero:
-                self._y_stop[:] = 0.0
-                self._y_stop_zero = True
-            self._y_valid = True
-        c = self._y
-        if y.shape[0] == c.shape[0]:
-            y[:] = c
+        if self._y_valid:
+            copy_outputs(self._y, y)
         else:
-            y[:] = c[: y.shape[0]]
+            self._outputs_now(y)
+            self._y_valid = True
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance (q, qd) over [t, t + h] with u held: RK4 in ceil(h / h_max) equal sub-steps.
 
-        A step that makes the state non-finite is undone and raises ValueError naming the inputs.
+        The compiled path (default) and the reference (``compiled=False``, or when a caller has
+        replaced ``integrator.der`` to watch the stages) take the same sub-steps. A step that makes
+        the state non-finite is undone and raises ValueError naming the inputs.
         """
         if not (h > 0.0 and math.isfinite(h)):
             if h == 0.0:
                 return
             raise ValueError(f"step size h must be a finite number >= 0, got {h!r}")
-        x = self._x
-        self._load_inputs(u)
-        self._x_prev[:] = x
-        self.integrator.integrate(x, u, t, h)
+        if self.integrator.der is self._derivative:
+            finite = self._step_now(t, h, u)
+        else:
+            finite = self._reference_step(t, h, u)
         self._y_valid = False
-        if not math.isfinite(x.dot(x)):
-            np.copyto(x, self._x_prev)
+        if not finite:
+            self._load_inputs(u)
+            np.copyto(self._x, self._x_prev)
             raise ValueError(
                 f"arm state became non-finite over [{t!r}, {t + h!r}] with tau = {self._tau_in.tolist()!r}, "
                 f"F_ext = {self._F.tolist()!r}, M_ext = {self._M.tolist()!r}; state left at t = {t!r}"
@@ -392,6 +413,135 @@ class ArmModel:
         """J_w(q): angular rows of the end-effector frame Jacobian, LOCAL_WORLD_ALIGNED (3 x n)."""
         q = self._q if q is None else checks.finite_vector("q", q, self.n)
         return pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[3:].copy()
+
+    # ---- the reference path: numpy and Pinocchio, FixedStepRK4 over the derivative closure -------
+    def _reference_step(self, t: float, h: float, u: np.ndarray) -> bool:
+        """The reference step (FixedStepRK4 over :meth:`_make_derivative`'s closure); whether x is finite."""
+        x = self._x
+        self._load_inputs(u)
+        self._x_prev[:] = x
+        self.integrator.integrate(x, u, t, h)
+        return math.isfinite(x.dot(x))
+
+    def _reference_outputs(self, y: np.ndarray) -> None:
+        """The reference outputs: Pinocchio's forward kinematics, numpy end stops."""
+        n, c = self.n, self._y
+        q, qd = self._q, self._qd
+        c[:n] = q
+        c[n : 2 * n] = qd
+        m, d, fid = self._model, self._data, self._fid
+        pin.forwardKinematics(m, d, q, qd)
+        c[2 * n : 2 * n + 3] = pin.updateFramePlacement(m, d, fid).translation
+        c[2 * n + 3 : 2 * n + 6] = pin.getFrameVelocity(m, d, fid, _LWA).linear
+        stops = self.end_stops
+        at_limit = stops.at_limit(q)
+        c[2 * n + 6] = 1.0 if at_limit else 0.0
+        if at_limit and self._stops_on and stops.penetrating(q):
+            stops.torque(qd, self._y_stop)
+            self._y_stop_zero = False
+        elif not self._y_stop_zero:
+            self._y_stop[:] = 0.0
+            self._y_stop_zero = True
+        if y.shape[0] == c.shape[0]:
+            y[:] = c
+        else:
+            y[:] = c[: y.shape[0]]
+
+    # ---- the compiled path (fmu_sources.kernels.arm) -------------------------------------------------
+    def _packed_params(self) -> np.ndarray:
+        """The parameters in the layout of :func:`fmu_sources.kernels.arm.params_layout`.
+
+        For a prismatic chain also M^-1, g, J = (J_p; J_w), p(q_ref) and q_ref = q0. Every link of such
+        a chain keeps its orientation, so the kinetic energy 1/2 sum_i m_i |v_ci|^2 has v_ci = sum_j a_j qd_j
+        with constant world axes a_j: M(q) is constant, the Coriolis and centrifugal terms (from dM/dq)
+        are zero, and the potential sum_i m_i g0 . p_ci is linear in q, so g(q) is constant. Hence
+        ABA(q, qd, tau) = M^-1 (tau - g) exactly (to rounding), and the frame position p(q) =
+        p(q_ref) + J_p (q - q_ref) and its velocity v = J_p qd are exact (Featherstone 2008, ch. 7, for
+        the dynamics; Siciliano et al. 2009, ch. 3, for the Jacobian of a prismatic joint: its axis).
+        """
+        n = self.n
+        (viscous, coulomb, inv_vs, q_min, q_max, stiffness, damping, flags, m_inv, gravity, jacobian, p_ref, q_ref,
+         size) = params_layout(n)  # fmt: skip
+        p = np.zeros(size)
+        p[viscous : viscous + n] = self.viscous_friction
+        p[coulomb : coulomb + n] = self.coulomb_friction
+        p[inv_vs : inv_vs + n] = 1.0 / self.coulomb_velocity
+        p[q_min : q_min + n] = self.q_min
+        p[q_max : q_max + n] = self.q_max
+        p[stiffness : stiffness + n] = self.limit_stiffness
+        p[damping : damping + n] = self.limit_damping
+        p[flags : flags + 3] = (float(self._viscous_on), float(self._coulomb_on), float(self._stops_on))
+        if self.prismatic_chain:
+            model, data, q0 = self._model, self._model.createData(), self.q0
+            upper = pin.computeMinverse(model, data, q0)  # fills the upper triangle
+            inverse = np.triu(upper) + np.triu(upper, 1).T
+            p[m_inv : m_inv + n * n] = inverse.reshape(-1)
+            p[gravity : gravity + n] = pin.computeGeneralizedGravity(model, data, q0)
+            p[jacobian : jacobian + 6 * n] = np.vstack([self._fixed_jp, self._fixed_jw]).reshape(-1)
+            pin.framesForwardKinematics(model, data, q0)
+            p[p_ref : p_ref + 3] = data.oMf[self._fid].translation
+            p[q_ref : q_ref + n] = q0
+        return p
+
+    def _checked_input(self, u) -> np.ndarray:
+        """u as a float array of n + 6 or n + 3 entries (the two layouts), else ValueError."""
+        if u.__class__ is not np.ndarray:
+            u = np.asarray(u, dtype=float)
+        size = u.shape[0]
+        if size != self.n + 6 and size != self.n + 3:
+            raise ValueError(f"arm input u must have {self.n + 6} entries (tau, F_ext, M_ext), got {size}")
+        return u
+
+    def _prismatic_step(self, t: float, h: float, u: np.ndarray) -> bool:
+        """The whole step in one kernel (:func:`fmu_sources.kernels.arm.prismatic_step`); whether x is finite."""
+        u = self._checked_input(u)
+        substeps = self.integrator.substeps(h)
+        return prismatic_step(self.n, substeps, h / substeps, self._work, self._params, u)
+
+    def _prismatic_outputs(self, y: np.ndarray) -> None:
+        prismatic_outputs(self._work, self._params, self._y, y)
+
+    def _aba_step(self, t: float, h: float, u: np.ndarray) -> bool:
+        """Compiled RK4 stages around four Pinocchio ABA calls per sub-step (and four Jacobians with a
+        wrench): the reference's arithmetic, bit for bit but Coulomb friction's tanh (the platform's
+        libm instead of numpy's own); whether x is finite."""
+        u = self._checked_input(u)
+        substeps = self.integrator.substeps(h)
+        dt = h / substeps
+        work, params, n = self._work, self._params, self.n
+        if dt != self._dt:
+            set_tableau(work, n, dt)
+            self._dt = dt
+        model, data, aba = self._model, self._data, pin.aba
+        q, qd, tau = self._q_stage, self._qd_stage, self._tau_stage
+        qdd = self._qdd_none
+        finite = True
+        if load_inputs(work, n, u):  # a wrench: J(q)^T (F_ext, M_ext) at every stage
+            jacobian, fid = pin.computeFrameJacobian, self._fid
+            for _ in range(substeps):
+                for stage in (1, 2, 3, 4):
+                    arm_stage_state(stage, work, qdd)
+                    arm_stage_torque_wrench(work, params, jacobian(model, data, q, fid, _LWA))
+                    qdd = aba(model, data, q, qd, tau)
+                finite = arm_finish(work, qdd)
+        else:
+            for _ in range(substeps):
+                arm_stage(1, work, params, qdd)
+                qdd = aba(model, data, q, qd, tau)
+                arm_stage(2, work, params, qdd)
+                qdd = aba(model, data, q, qd, tau)
+                arm_stage(3, work, params, qdd)
+                qdd = aba(model, data, q, qd, tau)
+                arm_stage(4, work, params, qdd)
+                qdd = aba(model, data, q, qd, tau)
+                finite = arm_finish(work, qdd)
+        return finite
+
+    def _aba_outputs(self, y: np.ndarray) -> None:
+        m, d, fid = self._model, self._data, self._fid
+        pin.forwardKinematics(m, d, self._q, self._qd)
+        position = pin.updateFramePlacement(m, d, fid).translation
+        arm_outputs(self._work, self._params, position, pin.getFrameVelocity(m, d, fid, _LWA).linear, self._y, y)
 
     # ---- hot path ------------------------------------------------------------------------------
     def _load_inputs(self, u: np.ndarray) -> None:
