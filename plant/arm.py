@@ -31,13 +31,13 @@ import pinocchio as pin
 from fmu_sources import checks
 from fmu_sources.declarations import Variable, boolean, real, vector
 from fmu_sources.kernels.arm import (
+    arm_begin,
     arm_finish,
     arm_outputs,
     arm_stage,
     arm_stage_state,
     arm_stage_torque_wrench,
     copy_outputs,
-    load_inputs,
     params_layout,
     prismatic_outputs,
     prismatic_step,
@@ -274,7 +274,7 @@ class ArmModel:
         self._fid = robot.end_effector_id
 
         # state and views: in the compiled path's work array (fmu_sources.kernels.arm.work_layout)
-        x_at, x_prev_at, stage_at, _, _, _, tau_stage_at, _, _, work_size = work_layout(n)
+        x_at, x_prev_at, stage_at, _, _, _, tau_stage_at, _, _, y_at, work_size = work_layout(n)
         self._work = np.zeros(work_size)
         self._x = self._work[x_at : x_at + 2 * n]
         self._x[:n] = q0
@@ -307,7 +307,7 @@ class ArmModel:
         self._derivative = self._make_derivative()
 
         # outputs cache (valid until the state changes)
-        self._y = np.zeros(3 * n + 7)
+        self._y = self._work[y_at : y_at + 3 * n + 7]
         self._y_valid = False
         self._y_stop = self._y[2 * n + 7 :]  # limit_torque
         self._y_stop_zero = True
@@ -318,7 +318,6 @@ class ArmModel:
         #: prismatic chain: constant M, g and J, the whole step and the outputs in one kernel call each
         self.prismatic_chain = self._fixed_jp is not None
         self._params = self._packed_params()
-        self._qdd_none = np.zeros(n)  # stands for the ABA result before stage 1 (not read)
         self._dt = math.nan  # sub-step length of the tableau in the work array
         self.compiled = bool(compiled)
         if not self.compiled:
@@ -499,7 +498,7 @@ class ArmModel:
         return prismatic_step(self.n, substeps, h / substeps, self._work, self._params, u)
 
     def _prismatic_outputs(self, y: np.ndarray) -> None:
-        prismatic_outputs(self._work, self._params, self._y, y)
+        prismatic_outputs(self.n, self._work, self._params, y)
 
     def _aba_step(self, t: float, h: float, u: np.ndarray) -> bool:
         """Compiled RK4 stages around four Pinocchio ABA calls per sub-step (and four Jacobians with a
@@ -514,19 +513,20 @@ class ArmModel:
             self._dt = dt
         model, data, aba = self._model, self._data, pin.aba
         q, qd, tau = self._q_stage, self._qd_stage, self._tau_stage
-        qdd = self._qdd_none
         finite = True
-        if load_inputs(work, n, u):  # a wrench: J(q)^T (F_ext, M_ext) at every stage
+        last = substeps - 1
+        if arm_begin(n, work, params, u):  # a wrench: J(q)^T (F_ext, M_ext) at every stage
             jacobian, fid = pin.computeFrameJacobian, self._fid
-            for _ in range(substeps):
-                for stage in (1, 2, 3, 4):
+            for i in range(substeps):
+                arm_stage_torque_wrench(work, params, jacobian(model, data, q, fid, _LWA))
+                qdd = aba(model, data, q, qd, tau)
+                for stage in (2, 3, 4):
                     arm_stage_state(stage, work, qdd)
                     arm_stage_torque_wrench(work, params, jacobian(model, data, q, fid, _LWA))
                     qdd = aba(model, data, q, qd, tau)
-                finite = arm_finish(work, qdd)
+                finite = arm_finish(work, params, qdd, i < last)
         else:
-            for _ in range(substeps):
-                arm_stage(1, work, params, qdd)
+            for i in range(substeps):
                 qdd = aba(model, data, q, qd, tau)
                 arm_stage(2, work, params, qdd)
                 qdd = aba(model, data, q, qd, tau)
@@ -534,14 +534,15 @@ class ArmModel:
                 qdd = aba(model, data, q, qd, tau)
                 arm_stage(4, work, params, qdd)
                 qdd = aba(model, data, q, qd, tau)
-                finite = arm_finish(work, qdd)
+                finite = arm_finish(work, params, qdd, i < last)
         return finite
 
     def _aba_outputs(self, y: np.ndarray) -> None:
         m, d, fid = self._model, self._data, self._fid
         pin.forwardKinematics(m, d, self._q, self._qd)
         position = pin.updateFramePlacement(m, d, fid).translation
-        arm_outputs(self._work, self._params, position, pin.getFrameVelocity(m, d, fid, _LWA).linear, self._y, y)
+        velocity = pin.getFrameVelocity(m, d, fid, _LWA).linear
+        arm_outputs(self.n, self._work, self._params, position, velocity, y)
 
     # ---- hot path ------------------------------------------------------------------------------
     def _load_inputs(self, u: np.ndarray) -> None:
