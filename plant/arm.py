@@ -15,9 +15,17 @@ LOCAL_WORLD_ALIGNED Jacobian. tau_stop is the joints' end stops at q_min / q_max
 limits by default; :mod:`plant.end_stops`): zero inside the limits, so a motion that stays inside
 is the same as without them, bit for bit. qdd comes from Pinocchio's
 articulated-body algorithm (ABA; Featherstone, *Rigid Body Dynamics Algorithms*, 2008, ch. 7) on a
-private copy of the robot model that carries the payload; the solver is
-:class:`plant.integrator.FixedStepRK4`. No FMI import: a skin maps FMI variables onto this core
+private copy of the robot model that carries the payload; the solver is classic RK4 in sub-steps
+(:class:`plant.integrator.FixedStepRK4`). No FMI import: a skin maps FMI variables onto this core
 (the core protocol of :mod:`fmu_sources.declarations`).
+
+Two implementations of the same step and outputs: the reference (``compiled=False``: numpy,
+:class:`~plant.integrator.FixedStepRK4` over the derivative closure, :class:`~plant.end_stops.EndStops`)
+and the default compiled path (:mod:`fmu_sources.kernels.arm`): the RK4 stages, friction and end
+stops compiled around the Pinocchio calls, with the reference's arithmetic (bit for bit but the
+ulps of tanh in Coulomb friction). For a chain of prismatic joints (cartesian3) the compiled path
+needs no Pinocchio call at all: M, g and J are constant there (``ArmModel._packed_params`` says why),
+so qdd = M^-1 (tau - g) and the whole step is one kernel call.
 """
 
 from __future__ import annotations
@@ -97,6 +105,10 @@ class ArmModel:
     ``at_limit`` is 1.0 while any joint is at or beyond one of them, whether or not the stops are on
     (a Real 0/1 flag: the co-simulation reads and records Real outputs), and ``limit_torque`` is
     tau_stop at the current state (0 with the stops off).
+
+    ``compiled`` (default True) takes the compiled path of :mod:`fmu_sources.kernels.arm`; False the
+    numpy reference (module docstring). ``der`` is always the reference derivative, and a caller that
+    replaces ``integrator.der`` (to watch the stages) gets the reference step.
     """
 
     # ---- declarations ----------------------------------------------------------------------

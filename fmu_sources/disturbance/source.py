@@ -3,7 +3,8 @@
 Inputs p[1..3] (m) and v[1..3] (m/s) of the end effector, outputs F[1..3] (N) and M[1..3] (N.m),
 the force and the moment on the end effector in world axes. F depends directly on p and v (direct
 feedthrough) and on t, M on t only; the only internal state is the holding hand's latched grab
-point.
+point. The outputs are computed by one compiled kernel (:mod:`fmu_sources.kernels.disturbance`)
+whose reference is the terms' own ``add`` (``compiled=False``): the same numbers.
 """
 
 from __future__ import annotations
@@ -20,6 +21,18 @@ from fmu_sources.disturbance.terms import (
     SwitchedMoment,
     SwitchedWeight,
     Wall,
+)
+from fmu_sources.kernels.disturbance import (
+    HAND,
+    MOMENT,
+    PULSE,
+    SINUSOID,
+    STATE_SIZE,
+    TABLE,
+    WALL,
+    WEIGHT,
+    disturbance_outputs,
+    hand_observe,
 )
 
 #: A time far beyond any simulation: the default release time of the hand (s).
@@ -40,7 +53,8 @@ class DisturbanceSource:
     """F = F_sinusoid + F_pulse + F_weight + F_hand + F_wall + F_table, M = M_switched (each off unless set).
 
     Follows the core protocol of ``fmu_sources.declarations``; u = (p, v), y = (F, M). For callers of
-    the layout before M, y may be F alone.
+    the layout before M, y may be F alone. ``compiled`` (default True): the outputs by the compiled
+    kernel; False: by the terms' ``add`` methods (the reference).
     """
 
     #: Which inputs each output depends on (for the FMU's ModelStructure).
@@ -191,7 +205,7 @@ class DisturbanceSource:
         """The declared start values of every parameter: all terms off."""
         return default_params(cls.declarations())
 
-    def __init__(self, params: dict | None = None) -> None:
+    def __init__(self, params: dict | None = None, *, compiled: bool = True) -> None:
         p = checks.checked_parameters(self.declarations(), params or {})
         self.params = p
         self.sinusoid = Sinusoid(p["F0"], p["A"], p["omega"], p["phi"])
@@ -208,6 +222,28 @@ class DisturbanceSource:
         self._hand_on = self.hand.enabled
         self._f = [0.0, 0.0, 0.0]
         self._m = [0.0, 0.0, 0.0]
+        self.compiled = bool(compiled)
+        #: [hand latched, p_grab (3), table segment hint, the terms' constants] for the compiled kernel
+        self._work = self._packed()
+        self._hand_t_on = self.hand.on
+
+    def _packed(self) -> np.ndarray:
+        """The state (zero) then every term's ``packed()`` at its offset of
+        :mod:`fmu_sources.kernels.disturbance` (no table: off)."""
+        table = self.table.packed() if self.table is not None else [0.0, 0.0]
+        packed = np.zeros(TABLE + len(table))
+        for offset, term in (
+            (SINUSOID, self.sinusoid),
+            (PULSE, self.pulse),
+            (WEIGHT, self.weight),
+            (HAND, self.hand),
+            (WALL, self.wall),
+            (MOMENT, self.moment),
+        ):
+            values = term.packed()
+            packed[offset : offset + len(values)] = values
+        packed[TABLE:] = table
+        return packed
 
     @property
     def enabled_terms(self) -> list[str]:
@@ -218,6 +254,25 @@ class DisturbanceSource:
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone); latches the hand's grab
         point at its first t >= hand_on."""
+        if self.compiled:
+            if u.__class__ is not np.ndarray or u.shape[0] != 6 or y.shape[0] < 3:
+                u = self._checked_input(u)
+                if y.shape[0] < 3:
+                    raise ValueError(f"disturbance output y must have 3 (F) or 6 (F, M) entries, got {y.shape[0]}")
+            disturbance_outputs(t, self._work, u, y)
+        else:
+            self._reference_outputs(t, u, y)
+
+    @staticmethod
+    def _checked_input(u) -> np.ndarray:
+        """u as a float array of 6 entries (p, v), else ValueError."""
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if u.shape[0] != 6:
+            raise ValueError(f"disturbance input u must have 6 entries (p, v), got {u.shape[0]}")
+        return u
+
+    def _reference_outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """The reference: the enabled terms' ``add`` on Python floats."""
         pv = u.tolist()
         f = self._f
         f[0] = f[1] = f[2] = 0.0
@@ -238,7 +293,14 @@ class DisturbanceSource:
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Nothing to integrate; an evaluation at (t, u) for the hand latch, as outputs() does."""
         if self._hand_on:
-            self.hand.observe(t, u.tolist())
+            if self.compiled:
+                latched = self._work[0] != 0.0
+                if (not latched) if t >= self._hand_t_on else latched:  # the latch changes
+                    if u.__class__ is not np.ndarray or u.shape[0] != 6:
+                        u = self._checked_input(u)
+                    hand_observe(t, self._work, u)
+            else:
+                self.hand.observe(t, u.tolist())
 
     def force(self, t: float, p, v=(0.0, 0.0, 0.0)) -> np.ndarray:
         """F at (t, p, v) as a new array (convenience; an evaluation like outputs())."""
@@ -255,11 +317,13 @@ class DisturbanceSource:
 
     def get_state(self) -> list[float]:
         """[hand latched (0/1), p_grab x, y, z]."""
-        return self.hand.get_state()
+        return self._work[:4].tolist() if self.compiled else self.hand.get_state()
 
     def set_state(self, state: list[float]) -> None:
-        self.hand.set_state(state)
+        self.hand.set_state(state)  # checks it
+        self._work[:4] = self.hand.get_state()
 
     def reset(self) -> None:
         """Back to the state before any evaluation (the hand not yet grabbed)."""
         self.hand.reset()
+        self._work[:STATE_SIZE] = 0.0

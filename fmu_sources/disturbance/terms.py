@@ -7,7 +7,9 @@ Parameters come checked against their declarations (``DisturbanceSource`` builds
 ``fmu_sources.checks.checked_parameters``); what is not a bound of one parameter (hand_off > hand_on,
 a non-zero wall normal, M_off > M_on) is checked here, and everything is precomputed in
 ``__init__``; ``enabled`` says whether the term contributes at all (zero amplitude / stiffness /
-mass / moment or no table: off), so the source can skip it. ``add`` allocates nothing.
+mass / moment or no table: off), so the source can skip it. ``add`` allocates nothing. ``packed()``
+gives a term's constants in the layout of the compiled source (:mod:`fmu_sources.kernels.disturbance`),
+for which these classes are the reference.
 """
 
 from __future__ import annotations
@@ -49,6 +51,10 @@ class Sinusoid:
             f[1] += f0[1]
             f[2] += f0[2]
 
+    def packed(self) -> list[float]:
+        """[on, oscillates, F0 (3), A (3), omega, phi]."""
+        return [float(self.enabled), float(self._oscillates), *self._f0, *self._a, self.omega, self.phi]
+
 
 class HalfSinePulse:
     """F = F_peak sin(pi (t - t0) / T) for t0 <= t < t0 + T, else 0 (paper Figs. 6 and 13)."""
@@ -70,6 +76,10 @@ class HalfSinePulse:
             f[1] += peak[1] * s
             f[2] += peak[2] * s
 
+    def packed(self) -> list[float]:
+        """[on, t0, t0 + T, pi / T, F (3)]."""
+        return [float(self.enabled), self.start, self._end, self._rate, *self._peak]
+
 
 class SwitchedWeight:
     """F = (0, 0, -m g) for t >= t_on, else 0: "the weight is put on at 8 s" (paper Fig. 11).
@@ -88,6 +98,10 @@ class SwitchedWeight:
     def add(self, t: float, pv: list[float], f: list[float]) -> None:
         if t >= self.on:
             f[2] += self._fz
+
+    def packed(self) -> list[float]:
+        """[on, t_on, -m g]."""
+        return [float(self.enabled), self.on, self._fz]
 
 
 class SwitchedMoment:
@@ -112,6 +126,10 @@ class SwitchedMoment:
             m[0] += m0[0]
             m[1] += m0[1]
             m[2] += m0[2]
+
+    def packed(self) -> list[float]:
+        """[on, t_on, t_off, M0 (3)]."""
+        return [float(self.enabled), self.on, self.off, *self._m0]
 
 
 class HoldingHand:
@@ -171,6 +189,10 @@ class HoldingHand:
         self.latched = state[0] == 1.0
         self.grab[:] = state[1:]
 
+    def packed(self) -> list[float]:
+        """[on, K, D, t_on, t_off]."""
+        return [float(self.enabled), self.stiffness, self.damping, self.on, self.off]
+
 
 class Wall:
     """Unilateral spring-damper wall: with d = -(p - p_w).n > 0, F = max(K d - D v.n, 0) n, else 0.
@@ -203,6 +225,10 @@ class Wall:
                 f[0] += push * n0
                 f[1] += push * n1
                 f[2] += push * n2
+
+    def packed(self) -> list[float]:
+        """[on, K, D, n (3), p_w . n]."""
+        return [float(self.enabled), self.stiffness, self.damping, *self._n, self._pn]
 
 
 def load_force_table(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
@@ -297,3 +323,7 @@ class ForceTable:
             f[0] += fx[i] + w * (fx[i + 1] - fx[i])
             f[1] += fy[i] + w * (fy[i + 1] - fy[i])
             f[2] += fz[i] + w * (fz[i + 1] - fz[i])
+
+    def packed(self) -> list[float]:
+        """[on, m, t (m), Fx (m), Fy (m), Fz (m), 1 / (t_i+1 - t_i) (m - 1)]."""
+        return [1.0, float(len(self._t)), *self._t, *self._fx, *self._fy, *self._fz, *self._inv_dt]
