@@ -297,6 +297,7 @@ class ArmModel:
         self._q_stage = self._work[stage_at : stage_at + n]
         self._qd_stage = self._work[stage_at + n : stage_at + 2 * n]
         self._tau_stage = self._work[tau_stage_at : tau_stage_at + n]
+        self._u_sizes = (n + 6, n + 3)
 
         # inputs held over a step (u copied once per step), derivative scratch
         self._u = np.zeros(n + 6)
@@ -331,6 +332,8 @@ class ArmModel:
         self.prismatic_chain = self._fixed_jp is not None
         self._params = self._packed_params()
         self._dt = math.nan  # sub-step length of the tableau in the work array
+        #: the arguments of every ABA call: the stage state and torque, views into the work array
+        self._aba_args = (self._model, self._data, self._q_stage, self._qd_stage, self._tau_stage)
         self.compiled = bool(compiled)
         if not self.compiled:
             self._step_now, self._outputs_now = self._reference_step, self._reference_outputs
@@ -496,11 +499,10 @@ class ArmModel:
 
     def _checked_input(self, u) -> np.ndarray:
         """u as a float array of n + 6 or n + 3 entries (the two layouts), else ValueError."""
-        if u.__class__ is not np.ndarray:
+        if u.__class__ is not np.ndarray or u.shape[0] not in self._u_sizes:
             u = np.asarray(u, dtype=float)
-        size = u.shape[0]
-        if size != self.n + 6 and size != self.n + 3:
-            raise ValueError(f"arm input u must have {self.n + 6} entries (tau, F_ext, M_ext), got {size}")
+            if u.shape[0] not in self._u_sizes:
+                raise ValueError(f"arm input u must have {self.n + 6} entries (tau, F_ext, M_ext), got {u.shape[0]}")
         return u
 
     def _prismatic_step(self, t: float, h: float, u: np.ndarray) -> bool:
@@ -516,15 +518,16 @@ class ArmModel:
         """Compiled RK4 stages around four Pinocchio ABA calls per sub-step (and four Jacobians with a
         wrench): the reference's arithmetic, bit for bit but Coulomb friction's tanh (the platform's
         libm instead of numpy's own); whether x is finite."""
-        u = self._checked_input(u)
+        if u.__class__ is not np.ndarray or u.shape[0] not in self._u_sizes:
+            u = self._checked_input(u)
         substeps = self.integrator.substeps(h)
         dt = h / substeps
         work, params, n = self._work, self._params, self.n
         if dt != self._dt:
             set_tableau(work, n, dt)
             self._dt = dt
-        model, data, aba = self._model, self._data, pin.aba
-        q, qd, tau = self._q_stage, self._qd_stage, self._tau_stage
+        model, data, q, qd, tau = self._aba_args
+        aba = pin.aba
         finite = True
         last = substeps - 1
         if arm_begin(n, work, params, u):  # a wrench: J(q)^T (F_ext, M_ext) at every stage
