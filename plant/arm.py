@@ -474,8 +474,8 @@ class ArmModel:
         the dynamics; Siciliano et al. 2009, ch. 3, for the Jacobian of a prismatic joint: its axis).
         """
         n = self.n
-        (viscous, coulomb, inv_vs, q_min, q_max, stiffness, damping, flags, m_inv, gravity, jacobian, p_ref, q_ref,
-         size) = params_layout(n)  # fmt: skip
+        viscous, coulomb, inv_vs, q_min, q_max, stiffness, damping, flags = params_layout(n)[:8]
+        m_inv, gravity, jacobian, p_ref, q_ref, size = params_layout(n)[8:]
         p = np.zeros(size)
         p[viscous : viscous + n] = self.viscous_friction
         p[coulomb : coulomb + n] = self.coulomb_friction

@@ -246,3 +246,10 @@ def test_non_finite_step_is_undone_and_reported_on_both_compiled_paths(robots, n
     with pytest.raises(ValueError, match="sub-steps"):
         arm.step(1e-3, 10.0, np.zeros(n + 6))
     assert arm.get_state() == before
+
+
+def test_an_output_array_longer_than_the_outputs_is_refused(robots):
+    for name in ("panda", "cartesian3"):
+        arm = ArmModel(robots[name])
+        with pytest.raises(ValueError, match="more entries than the arm's outputs"):
+            arm.outputs(0.0, np.zeros(arm.n + 6), np.zeros(3 * arm.n + 8))

@@ -301,7 +301,9 @@ def limit_outputs(work: np.ndarray, params: np.ndarray, n: int) -> None:
 
 @jit
 def copy_outputs(cache: np.ndarray, y: np.ndarray) -> None:
-    """y = the leading y.size entries of the output cache."""
+    """y = the leading y.size entries of the output cache (ValueError for a y longer than it)."""
+    if y.shape[0] > cache.shape[0]:
+        raise ValueError("arm output y has more entries than the arm's outputs (3 n + 7)")
     for i in range(y.shape[0]):
         y[i] = cache[i]
 
