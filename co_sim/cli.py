@@ -67,13 +67,19 @@ def _cmd_bench(args) -> int:
             print(f"{name:34s} {r['first_s']:20.2f} s {r['later_s']:19.2f} s")
         print(f"compiled cores are cached in {cache_root()} (DMP_COSIM_CACHE to move it)")
     if args.what == "cosim":
-        for name, r in bench.bench_cosim(args.fmu_dir, progress=lambda m: None).items():
+        runs = bench.bench_cosim(args.fmu_dir, progress=lambda m: None)
+        for name, r in runs.items():
             target = 30 if name == "paper-bounded" else 15
             print(
                 f"{name:20s} {r['simulated_s']:4.0f} s simulated: co-simulation {r['cosim_rtf']:6.1f} x real time"
                 f" (target >= {target}), in-process {r['inprocess_rtf']:6.1f} x,"
-                f" co-sim / in-process time {r['cosim_over_inprocess']:.2f} (target <= 1.5)"
+                f" co-sim / in-process time {r['cosim_over_inprocess']:.2f}"
             )
+        print(
+            "(the second run of each; the first run of a process also loaded the compiled cores: "
+            + ", ".join(f"{name} +{r['first_run_extra_s']:.2f} s" for name, r in runs.items())
+            + ")"
+        )
         print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
     if args.what == "dmp":
         r = bench.bench_dmp(steps=args.steps)

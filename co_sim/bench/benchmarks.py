@@ -289,7 +289,9 @@ def bench_cosim(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, flo
     """Real-time factors of paper-bounded (cartesian3) and experiment-payload (panda), proposed scheme:
     co-simulated through the FMUs on fmpy, and the same loop stepped in-process on the core objects.
 
-    Wall time of the stepping loop only (instantiation and initialization excluded).
+    Wall time of the stepping loop of a second run (instantiation and initialization excluded): the
+    first run of a process also loads the compiled cores (their first calls), which is one-off and
+    reported apart as ``first_run_extra_s``, the first run's time less the second's.
     """
     from co_sim.simulation.inprocess import simulate_in_process
     from co_sim.simulation.master import Master
@@ -299,12 +301,18 @@ def bench_cosim(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, flo
     for name in ("paper-bounded", "experiment-payload"):
         system = load_scenario(name).scheme_system("proposed")
         with Master(system, fmu_dir) as master:
+            runs = []
+            for _ in range(2):
+                t0 = time.perf_counter()
+                master.run()
+                runs.append(time.perf_counter() - t0)
+        cosim = runs[1]
+        inproc_runs = []
+        for _ in range(2):
             t0 = time.perf_counter()
-            master.run()
-            cosim = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        simulate_in_process(system)
-        inproc = time.perf_counter() - t0
+            simulate_in_process(system)
+            inproc_runs.append(time.perf_counter() - t0)
+        inproc = inproc_runs[1]
         out[name] = {
             "simulated_s": system.stop_time,
             "cosim_wall_s": cosim,
@@ -312,6 +320,7 @@ def bench_cosim(fmu_dir="build/fmus", progress=print) -> dict[str, dict[str, flo
             "cosim_rtf": system.stop_time / cosim,
             "inprocess_rtf": system.stop_time / inproc,
             "cosim_over_inprocess": cosim / inproc,
+            "first_run_extra_s": runs[0] - runs[1],
         }
         progress(f"{name}: done")
     return out
