@@ -63,6 +63,10 @@ class Robot:
         return self.spec.name
 
 
+#: what every FMU's core imports: numpy, and numba (the compiled kernels) with the scipy it loads for its BLAS
+COMPILED_CORE_PACKAGES = ("numpy", "scipy", "numba")
+
+
 @dataclass(frozen=True)
 class Fmu:
     """One FMU: its model name, its pythonfmu slave class, the core the slave wraps, its robot."""
@@ -71,8 +75,9 @@ class Fmu:
     slave: str  # "module:Class" of the slave base class (fmu_sources.slaves)
     core: str  # "module:Class" of the core: ``Core(params)``, or ``Core(robot, params)`` with a robot
     robot: str = ""  # catalogue robot, "" for a robot-independent FMU
-    #: Python packages the FMU imports beyond the standard library (checked at instantiation)
-    requires: tuple[str, ...] = ("numpy",)
+    #: Python packages the FMU imports beyond the standard library (checked at instantiation); numba, for the
+    #: compiled cores (fmu_sources.kernels), imports scipy (its BLAS)
+    requires: tuple[str, ...] = COMPILED_CORE_PACKAGES
 
     @property
     def slave_module(self) -> str:
@@ -98,7 +103,7 @@ class RobotFamily:
     prefix: str
     slave: str
     core: str
-    requires: tuple[str, ...] = ("numpy",)
+    requires: tuple[str, ...] = COMPILED_CORE_PACKAGES
 
     def for_robot(self, robot: str) -> Fmu:
         return Fmu(f"{self.prefix}_{robot}", self.slave, self.core, robot, self.requires)
@@ -117,9 +122,9 @@ ROBOT_FAMILIES: tuple[RobotFamily, ...] = (
         "CoupledDmpController",
         "fmu_sources.slaves.controller:ControllerSlave",
         "fmu_sources.controller:ControllerCore",
-        ("numpy", "scipy", "pinocchio"),
+        (*COMPILED_CORE_PACKAGES, "pinocchio"),
     ),
-    RobotFamily("Arm", "fmu_sources.slaves.arm:ArmSlave", "plant.arm:ArmModel", ("numpy", "pinocchio")),
+    RobotFamily("Arm", "fmu_sources.slaves.arm:ArmSlave", "plant.arm:ArmModel", (*COMPILED_CORE_PACKAGES, "pinocchio")),
 )
 
 #: Sec. V of the paper: Panda goal = p0 + (0.35, -0.13, 0.23) m, the paper's displacement, from

@@ -354,7 +354,7 @@ def test_a_missing_package_is_named_in_a_python_host(fmu_paths, tmp_path):
 
 def test_the_required_packages_cover_what_each_fmu_imports():
     """The packages each FMU checks at instantiation are the ones its slave module really imports."""
-    watched = {"numpy", "scipy", "pinocchio"}
+    watched = {"numpy", "scipy", "pinocchio", "numba"}
     for target in targets():
         code = (
             "import sys; before = set(sys.modules); import " + target.module + "; "
