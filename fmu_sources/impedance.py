@@ -69,7 +69,7 @@ def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """
     x, info = dposv(a, b, overwrite_a=1)[1:]
     if info != 0:
-        raise ValueError(f"task-space matrix is not positive definite (singular configuration?), dposv info {info}")
+        raise _not_positive_definite(info)
     return x
 
 

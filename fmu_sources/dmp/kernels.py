@@ -107,8 +107,8 @@ class KernelEvaluator:
             raise ValueError(f"KernelEvaluator weights must be 3 x {kernels.size}, got {self.weights.shape}")
         self.dims = dims
         self.count = count
-        self._coef = np.ascontiguousarray(np.vstack([-h, 2.0 * h * c, -h * c * c]))
-        self._weights_aug = np.ascontiguousarray(np.hstack([self.weights.T, np.ones((kernels.size, 1))]))
+        self._coef = kernel_table(kernels)[: 3 * kernels.size].reshape(3, kernels.size)
+        self._weights_aug = weight_table(self.weights).reshape(kernels.size, dims + 1)
         self._safe_lo, self._safe_hi = safe_span(kernels)
         self._centers = c
         self._neg_widths = -h

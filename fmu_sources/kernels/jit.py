@@ -130,13 +130,6 @@ def jit(fn: Callable) -> Callable:
     return dispatcher
 
 
-def cache_folder(fn: Callable) -> Path | None:
-    """Where ``fn`` (a :func:`jit` function) is cached, None when uncached."""
-    cache = getattr(fn, "_cache", None)
-    path = getattr(cache, "cache_path", None)
-    return Path(path) if path else None
-
-
 def is_compiled(fn: Callable) -> bool:
     """Whether ``fn`` runs compiled (numba present and not disabled)."""
     return numba is not None and hasattr(fn, "py_func") and not inspect.isfunction(fn)
