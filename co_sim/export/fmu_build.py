@@ -10,7 +10,8 @@ URDF, :func:`plant.robots.robot_from_urdf`, runs where nothing registered it), a
 the FMI cross-check files ``documentation/crosscheck/<model>_in.csv``, ``_ref.csv``, ``_ref.opt``
 (:mod:`co_sim.export.crosscheck`; also unpacked beside the FMUs in ``crosscheck/<model>/``).
 pythonfmu writes the modelDescription (completed by the skin: units, structure); its binary is then
-replaced by the project's FMI 2.0 layer (``co_sim/export/fmi_layer/fmi2_export.c``, compiled here once
+replaced by the project's FMI 2.0 layer (``co_sim/export/fmi_layer/fmi2_layer.c`` with the Python backend
+``backend_python.c``, compiled here once
 per build with the C compiler found: ``cc``, ``gcc`` or ``clang``), and the build writes what that
 layer reads at fmi2Instantiate, ``resources/dmpcosim_fmi.txt``: the GUID, the slave's module and
 class, the variable table (value reference, type, causality, variability, initial, name) and the Python
@@ -285,7 +286,7 @@ def _build_locked(out_dir: Path, robots, force: bool, progress) -> dict[str, Pat
             if target.robot_entry and target.robot not in stated:
                 stated.add(target.robot)
                 progress(robot_statement(target.robot_entry))
-            binary = binary or compile_export_layer(Path(tmp) / "fmi2_export.so")
+            binary = binary or compile_export_layer(Path(tmp) / "fmi2_python.so")
             _build_one(target, fmu, binary)
             _unpack_crosscheck(fmu, out_dir / CROSSCHECK / target.model_name)
             stamps[target.model_name] = stamp
@@ -378,11 +379,12 @@ def export_sources() -> list[Path]:
 
 
 def compile_export_layer(out: Path) -> Path:
-    """Compile ``co_sim/export/fmi_layer/fmi2_export.c`` into the shared library ``out`` (Linux x86-64)."""
-    source = EXPORT_SOURCES / "fmi2_export.c"
+    """Compile the FMI layer with its Python backend (``co_sim/export/fmi_layer/fmi2_layer.c``,
+    ``backend_python.c``) into the shared library ``out`` (Linux x86-64)."""
+    sources = [str(EXPORT_SOURCES / name) for name in ("fmi2_layer.c", "backend_python.c")]
     command = [
         c_compiler(), "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c11", "-Wall", "-Wextra",
-        "-Wno-format-truncation", "-o", str(out), str(source), "-ldl", "-lpthread", "-lm",
+        "-Wno-format-truncation", "-o", str(out), *sources, "-ldl", "-lpthread", "-lm",
     ]  # fmt: skip
     done = subprocess.run(command, capture_output=True, text=True)
     if done.returncode != 0:

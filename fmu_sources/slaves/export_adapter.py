@@ -1,4 +1,4 @@
-"""The Python side of dmp-cosim's FMI export layer (``co_sim/export/fmi_layer/fmi2_export.c``).
+"""The Python side of dmp-cosim's FMI export layer (``co_sim/export/fmi_layer/fmi2_layer.c, backend_python.c``).
 
 The C layer keeps the FMI 2.0 state machine and checks every value reference; it calls into
 Python only through one :class:`Adapter` per instance, made by :func:`instantiate`. The adapter

@@ -1,109 +1,40 @@
-/* dmp-cosim's FMI 2.0 Co-Simulation export layer: the binary of every dmp-cosim FMU.
- *
- * It replaces pythonfmu's binary under the same Python slave classes. What it adds:
+/* dmp-cosim's FMI 2.0 Co-Simulation layer, the part that faces FMI: the binary of every dmp-cosim FMU
+ * is this file and one backend (fmi2_layer.h): the Python slave (backend_python.c, the pythonfmu
+ * flavour) or the native C model (backend_native.c, the standalone flavour). Both flavours therefore
+ * pass through the same checked entry points. What this part does:
  *
  * - the FMI 2.0 state machine (spec sec. 4.2.4): a call that is illegal in the instance's state
  *   returns fmi2Error and logs "fmi2X: not allowed in state S"; fmi2Error moves the instance to
  *   the error state, fmi2Fatal to the fatal state (every later call fmi2Fatal, no memory touched);
- * - value references and types checked against the variable table written at build time
- *   (resources/dmpcosim_fmi.txt), the GUID and the resource location checked at instantiate,
- *   fixed parameters refused after initialization, outputs never settable;
- * - Real inputs written straight into the slave's value array (no Python call per setReal), one
- *   Python call per doStep and, with direct feedthrough, one per getReal after new inputs;
- * - a Python exception becomes fmi2Error (fmi2Discard in doStep) with its message logged;
+ * - value references and types checked against the variable table (backend_read_config), the GUID
+ *   and the resource location checked at instantiate, fixed parameters refused after
+ *   initialization, outputs never settable, Booleans 0 or 1;
+ * - Real inputs written straight into the model's value array (no backend call per setReal), one
+ *   backend call per doStep and, with direct feedthrough, one per getReal after new inputs;
+ * - never a NaN for the host: non-finite inputs refuse the step, non-finite outputs are replaced
+ *   by the last finite ones and answered fmi2Discard;
  * - FMU states serialized with a header (magic, version, GUID, size, checksum), foreign or
- *   corrupt states refused;
- * - the embedded interpreter: in a process without Python, libpython (the path recorded at
- *   build time) is loaded with RTLD_GLOBAL and initialised once, never finalised, so a host that
- *   exits with or without fmi2FreeInstance exits cleanly; this library has no exit-time code.
+ *   corrupt states refused.
  *
  * Error messages (status >= fmi2Error) reach the logger even when logging is off.
- * No Python headers are needed: the few CPython functions used are looked up with dlsym.
+ * No exit-time code: a host that exits, with or without fmi2FreeInstance, exits cleanly.
  */
+#ifndef _WIN32
 #define _GNU_SOURCE
-#include <dlfcn.h>
+#endif
 #include <math.h>
-#include <pthread.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <wchar.h>
 
-#include "fmi2_types.h"
+#include "fmi2_layer.h"
+#include "platform.h"
 
-#define CONFIG_FILE "dmpcosim_fmi.txt"
 #define STATE_MAGIC "DMPCOSIM"
 #define STATE_VERSION 1u
-#define GUID_CHARS 64
-#define MESSAGE_CHARS 2048
 
-/* ---- the CPython functions used (stable ABI, looked up at run time) ------------------------- */
-typedef struct _object PyObject;
-typedef long Py_ssize_t_;
-
-static struct {
-    int ready;
-    int (*IsInitialized)(void);
-    void (*InitializeEx)(int);
-    void (*SetPythonHome)(const wchar_t *);
-    wchar_t *(*DecodeLocale)(const char *, size_t *);
-    void *(*EvalSaveThread)(void);
-    int (*GILEnsure)(void);
-    void (*GILRelease)(int);
-    int (*IsFinalizing)(void);
-    PyObject *(*ImportModule)(const char *);
-    PyObject *(*GetAttrString)(PyObject *, const char *);
-    PyObject *(*CallFunction)(PyObject *, const char *, ...);
-    PyObject *(*CallMethod)(PyObject *, const char *, const char *, ...);
-    long (*LongAsLong)(PyObject *);
-    long long (*LongAsLongLong)(PyObject *);
-    PyObject *(*ErrOccurred)(void);
-    void (*ErrFetch)(PyObject **, PyObject **, PyObject **);
-    void (*ErrClear)(void);
-    void (*DecRef)(PyObject *);
-    PyObject *(*ObjectStr)(PyObject *);
-    const char *(*UnicodeAsUTF8)(PyObject *);
-    PyObject *(*BytesFromStringAndSize)(const char *, Py_ssize_t_);
-    int (*BytesAsStringAndSize)(PyObject *, char **, Py_ssize_t_ *);
-    Py_ssize_t_ (*ListSize)(PyObject *);
-    PyObject *(*ListGetItem)(PyObject *, Py_ssize_t_);
-    PyObject *(*TupleGetItem)(PyObject *, Py_ssize_t_);
-    PyObject *(*ListNew)(Py_ssize_t_);
-    int (*ListSetItem)(PyObject *, Py_ssize_t_, PyObject *);
-    PyObject *(*LongFromLong)(long);
-    PyObject *(*FloatFromDouble)(double);
-    PyObject *(*UnicodeFromString)(const char *);
-    const char *(*GetVersion)(void);
-    PyObject *(*SysGetObject)(const char *);
-    int (*ListInsert)(PyObject *, Py_ssize_t_, PyObject *);
-    int (*SequenceContains)(PyObject *, PyObject *);
-} py;
-
-static pthread_mutex_t py_lock = PTHREAD_MUTEX_INITIALIZER;
-static int py_unusable; /* the interpreter cannot be used any more: every instance is fatal */
-
-/* ---- the variable table ------------------------------------------------------------------- */
-typedef struct {
-    char type;        /* R I B S, 0 = no variable with this value reference */
-    char causality;   /* p parameter, c calculatedParameter, i input, o output, l local, n independent */
-    char variability; /* k constant, f fixed, t tunable, d discrete, c continuous */
-    char initial;     /* e exact, a approx, c calculated, n none */
-    char *name;
-} VarInfo;
-
-typedef struct {
-    char guid[GUID_CHARS];
-    char module[256], class_name[256];
-    char libpython[1024], python_home[1024], python_version[16];
-    unsigned n_vars;
-    VarInfo *vars;
-} Config;
-
-/* ---- the instance -------------------------------------------------------------------------- */
-typedef enum { S_INSTANTIATED, S_INIT, S_STEP_COMPLETE, S_STEP_FAILED, S_TERMINATED, S_ERROR, S_FATAL } State;
 static const char *STATE_NAMES[] = {"instantiated",  "initializationMode", "stepComplete", "stepFailed",
                                     "terminated",    "error",              "fatal"};
 #define IN(s) (1u << (s))
@@ -111,38 +42,12 @@ static const char *STATE_NAMES[] = {"instantiated",  "initializationMode", "step
 #define GETTABLE (IN(S_INIT) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
 #define SETTABLE (IN(S_INSTANTIATED) | IN(S_INIT) | IN(S_STEP_COMPLETE))
 
-/* codes returned by the Python adapter (fmu_sources/slaves/export_adapter.py) */
-enum { A_OK = 0, A_WARNING = 1, A_DISCARD = 2, A_ERROR = 3, A_FATAL = 4, A_STEP_FAILED = 6, A_MESSAGES = 0x100 };
-
-typedef struct Instance {
-    uint64_t magic;
-    struct Instance *next; /* the registry of live instances */
-    State state;
-    char *name;
-    fmi2CallbackFunctions callbacks;
-    int logging_on;
-    unsigned categories; /* bit per log category enabled by fmi2SetDebugLogging */
-    Config config;
-    double time;
-    int outputs_stale;
-    int inputs_changed;
-    int feedthrough;
-    PyObject *adapter, *m_do_step, *m_refresh;
-    double *values; /* the slave's float64 array of Real values, indexed by value reference */
-    unsigned *inputs, n_inputs;   /* value references of the Real inputs */
-    unsigned *outputs, n_outputs; /* value references of the Real outputs */
-    double *last_outputs;         /* the last finite outputs, put back when new ones are not */
-    char **strings; /* fmi2GetString results, valid until the next call */
-    size_t n_strings;
-    struct SavedState *states; /* FMU states this instance made and has not freed */
-} Instance;
-
 #define INSTANCE_MAGIC 0x444d50434f53494dULL /* "DMPCOSIM" */
 
 typedef struct SavedState {
     struct SavedState *next;
     size_t size;
-    unsigned char *bytes; /* the serialized form: header + adapter state */
+    unsigned char *bytes; /* the serialized form: header + backend state */
 } SavedState;
 
 typedef struct {
@@ -153,12 +58,19 @@ typedef struct {
     uint64_t payload_size, checksum;
 } StateHeader;
 
-static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static layer_mutex registry_lock = LAYER_MUTEX_INIT;
 static Instance *registry;
 
 static const char *CATEGORIES[] = {"logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal",
                                    "logAll"};
 #define N_CATEGORIES 5
+
+static char *copy_text(const char *s) {
+    size_t n = strlen(s) + 1;
+    char *out = malloc(n);
+    if (out) memcpy(out, s, n);
+    return out;
+}
 
 /* ---- logging ------------------------------------------------------------------------------- */
 static void emit(Instance *c, fmi2Status status, const char *category, const char *text) {
@@ -181,6 +93,10 @@ static void emit(Instance *c, fmi2Status status, const char *category, const cha
     c->callbacks.logger(c->callbacks.componentEnvironment, c->name ? c->name : "", status, category, escaped);
 }
 
+void layer_emit(Instance *c, fmi2Status status, const char *category, const char *text) {
+    emit(c, status, category, text);
+}
+
 static const char *category_of(fmi2Status status) {
     switch (status) {
     case fmi2Warning: return "logStatusWarning";
@@ -197,7 +113,7 @@ static void vlog(Instance *c, fmi2Status status, char *text, const char *fmt, va
     emit(c, status, category_of(status), text);
 }
 
-static void logf_(Instance *c, fmi2Status status, const char *fmt, ...) {
+void layer_log(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[MESSAGE_CHARS];
     va_list ap;
     va_start(ap, fmt);
@@ -229,14 +145,27 @@ static fmi2Status fail(Instance *c, fmi2Status status, const char *fmt, ...) {
     return status;
 }
 
+int layer_keep_strings(Instance *c, const char *const *strings, size_t n, fmi2String *out) {
+    for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
+    free(c->strings);
+    c->strings = calloc(n ? n : 1, sizeof(char *));
+    c->n_strings = c->strings ? n : 0;
+    if (!c->strings) return 0;
+    for (size_t i = 0; i < n; i++) {
+        c->strings[i] = copy_text(strings[i] ? strings[i] : "");
+        out[i] = c->strings[i] ? c->strings[i] : "";
+    }
+    return 1;
+}
+
 /* ---- the registry: a call on a pointer that is not a live instance touches nothing -------- */
 static Instance *live(fmi2Component component) {
     Instance *found = NULL;
     if (!component) return NULL;
-    pthread_mutex_lock(&registry_lock);
+    layer_lock(&registry_lock);
     for (Instance *i = registry; i; i = i->next)
         if (i == component) { found = i; break; }
-    pthread_mutex_unlock(&registry_lock);
+    layer_unlock(&registry_lock);
     return (found && found->magic == INSTANCE_MAGIC) ? found : NULL;
 }
 
@@ -246,8 +175,7 @@ static int begin(fmi2Component component, const char *function, unsigned allowed
     Instance *c = live(component);
     *out = c;
     if (!c) { *status = fmi2Error; return 0; }
-    if (!py_unusable && py.IsFinalizing && py.IsFinalizing()) py_unusable = 1; /* the host's Python is exiting */
-    if (c->state == S_FATAL || py_unusable) {
+    if (c->state == S_FATAL || !backend_usable()) {
         c->state = S_FATAL;
         *status = fmi2Fatal;
         return 0;
@@ -267,70 +195,28 @@ static int begin(fmi2Component component, const char *function, unsigned allowed
 #define NOT_NULL(F, P)                                                                         \
     if (!(P)) return fail(c, fmi2Error, "%s: argument %s must not be NULL", F, #P);
 
-/* ---- the configuration written by dmp-cosim build ------------------------------------------ */
-static const char TYPE_CODES[] = "RIBS";
-
-static void free_config(Config *cfg) {
+void layer_free_config(Config *cfg) {
     if (cfg->vars)
         for (unsigned i = 0; i < cfg->n_vars; i++) free(cfg->vars[i].name);
     free(cfg->vars);
     cfg->vars = NULL;
+    backend_free_config(cfg);
 }
 
-static int read_config(const char *resources, Config *cfg, char *why, size_t why_size) {
-    char path[2048];
-    snprintf(path, sizeof path, "%s/%s", resources, CONFIG_FILE);
-    FILE *f = fopen(path, "r");
-    if (!f) { snprintf(why, why_size, "cannot read %s", path); return 0; }
-    char line[2048], key[64], value[1800];
-    unsigned vars_read = 0;
-    memset(cfg, 0, sizeof *cfg);
-    while (fgets(line, sizeof line, f)) {
-        line[strcspn(line, "\r\n")] = 0;
-        if (cfg->vars && vars_read < cfg->n_vars) {
-            unsigned vr;
-            char t, ca, va, in, name[512];
-            if (sscanf(line, "%u %c %c %c %c %511[^\n]", &vr, &t, &ca, &va, &in, name) != 6 || vr >= cfg->n_vars ||
-                !strchr(TYPE_CODES, t) || cfg->vars[vr].type) {
-                snprintf(why, why_size, "%s: bad variable line '%s'", path, line);
-                fclose(f);
-                free_config(cfg);
-                return 0;
-            }
-            cfg->vars[vr] = (VarInfo){t, ca, va, in, strdup(name)};
-            vars_read++;
-            continue;
-        }
-        value[0] = 0;
-        if (sscanf(line, "%63s %1799[^\n]", key, value) < 1) continue;
-        if (!strcmp(key, "guid")) snprintf(cfg->guid, sizeof cfg->guid, "%s", value);
-        else if (!strcmp(key, "module")) snprintf(cfg->module, sizeof cfg->module, "%s", value);
-        else if (!strcmp(key, "class")) snprintf(cfg->class_name, sizeof cfg->class_name, "%s", value);
-        else if (!strcmp(key, "libpython")) snprintf(cfg->libpython, sizeof cfg->libpython, "%s", value);
-        else if (!strcmp(key, "python_home")) snprintf(cfg->python_home, sizeof cfg->python_home, "%s", value);
-        else if (!strcmp(key, "python_version"))
-            snprintf(cfg->python_version, sizeof cfg->python_version, "%s", value);
-        else if (!strcmp(key, "variables")) {
-            cfg->n_vars = (unsigned)strtoul(value, NULL, 10);
-            cfg->vars = calloc(cfg->n_vars ? cfg->n_vars : 1, sizeof(VarInfo));
-        }
-    }
-    fclose(f);
-    if (!cfg->guid[0] || !cfg->module[0] || !cfg->class_name[0] || !cfg->vars || vars_read != cfg->n_vars) {
-        snprintf(why, why_size, "%s is incomplete", path);
-        free_config(cfg);
-        return 0;
-    }
-    return 1;
-}
-
-/* file:///a/b, file:/a/b, file://localhost/a/b (percent-decoded), or a plain absolute path */
+/* file:///a/b, file:/a/b, file://localhost/a/b (percent-decoded), or a plain absolute path;
+ * on Windows file:///C:/a/b and C:/a/b or C:\a\b too. */
 static int resource_folder(const char *uri, char *out, size_t size) {
     const char *p = uri;
     if (!strncmp(p, "file://localhost/", 17)) p += 16;
     else if (!strncmp(p, "file:///", 8)) p += 7;
     else if (!strncmp(p, "file:/", 6)) p += 5;
-    else if (p[0] != '/') return 0;
+#ifdef _WIN32
+    if (p[0] == '/' && p[1] && p[2] == ':') p++; /* /C:/... */
+    int absolute = p[0] == '/' || p[0] == '\\' || (p[0] && p[1] == ':');
+#else
+    int absolute = p[0] == '/';
+#endif
+    if (!absolute) return 0;
     size_t j = 0;
     for (; *p && j + 1 < size; p++) {
         if (p[0] == '%' && p[1] && p[2]) {
@@ -343,167 +229,11 @@ static int resource_folder(const char *uri, char *out, size_t size) {
         } else out[j++] = *p;
     }
     out[j] = 0;
-    while (j > 1 && out[j - 1] == '/') out[--j] = 0;
-    struct stat st;
-    return stat(out, &st) == 0 && S_ISDIR(st.st_mode);
+    while (j > 1 && (out[j - 1] == '/' || out[j - 1] == '\\')) out[--j] = 0;
+    return is_folder(out);
 }
 
-/* ---- the interpreter ----------------------------------------------------------------------- */
-#define LOOKUP(field, symbol, required)                                                        \
-    do {                                                                                       \
-        *(void **)(&py.field) = dlsym(lib, symbol);                                            \
-        if (!py.field && required) { snprintf(why, why_size, "libpython lacks %s", symbol); return 0; } \
-    } while (0)
-
-static int bind_python(void *lib, char *why, size_t why_size) {
-    LOOKUP(IsInitialized, "Py_IsInitialized", 1);
-    LOOKUP(InitializeEx, "Py_InitializeEx", 1);
-    LOOKUP(SetPythonHome, "Py_SetPythonHome", 0);
-    LOOKUP(DecodeLocale, "Py_DecodeLocale", 0);
-    LOOKUP(EvalSaveThread, "PyEval_SaveThread", 1);
-    LOOKUP(GILEnsure, "PyGILState_Ensure", 1);
-    LOOKUP(GILRelease, "PyGILState_Release", 1);
-    LOOKUP(IsFinalizing, "Py_IsFinalizing", 0);
-    if (!py.IsFinalizing) LOOKUP(IsFinalizing, "_Py_IsFinalizing", 0);
-    LOOKUP(ImportModule, "PyImport_ImportModule", 1);
-    LOOKUP(GetAttrString, "PyObject_GetAttrString", 1);
-    LOOKUP(CallFunction, "PyObject_CallFunction", 1);
-    LOOKUP(CallMethod, "PyObject_CallMethod", 1);
-    LOOKUP(LongAsLong, "PyLong_AsLong", 1);
-    LOOKUP(LongAsLongLong, "PyLong_AsLongLong", 1);
-    LOOKUP(ErrOccurred, "PyErr_Occurred", 1);
-    LOOKUP(ErrFetch, "PyErr_Fetch", 1);
-    LOOKUP(ErrClear, "PyErr_Clear", 1);
-    LOOKUP(DecRef, "Py_DecRef", 1);
-    LOOKUP(ObjectStr, "PyObject_Str", 1);
-    LOOKUP(UnicodeAsUTF8, "PyUnicode_AsUTF8", 1);
-    LOOKUP(BytesFromStringAndSize, "PyBytes_FromStringAndSize", 1);
-    LOOKUP(BytesAsStringAndSize, "PyBytes_AsStringAndSize", 1);
-    LOOKUP(ListSize, "PyList_Size", 1);
-    LOOKUP(ListGetItem, "PyList_GetItem", 1);
-    LOOKUP(TupleGetItem, "PyTuple_GetItem", 1);
-    LOOKUP(ListNew, "PyList_New", 1);
-    LOOKUP(ListSetItem, "PyList_SetItem", 1);
-    LOOKUP(LongFromLong, "PyLong_FromLong", 1);
-    LOOKUP(FloatFromDouble, "PyFloat_FromDouble", 1);
-    LOOKUP(UnicodeFromString, "PyUnicode_FromString", 1);
-    LOOKUP(GetVersion, "Py_GetVersion", 1);
-    LOOKUP(SysGetObject, "PySys_GetObject", 1);
-    LOOKUP(ListInsert, "PyList_Insert", 1);
-    LOOKUP(SequenceContains, "PySequence_Contains", 1);
-    return 1;
-}
-
-/* The process's Python (a Python host), else the recorded libpython, initialised once. */
-static int ensure_python(const Config *cfg, char *why, size_t why_size) {
-    int ok = 1;
-    pthread_mutex_lock(&py_lock);
-    if (py.ready) goto done;
-    void *lib = dlopen(NULL, RTLD_NOW);
-    if (!lib || !dlsym(lib, "Py_IsInitialized") || !dlsym(lib, "PyGILState_Ensure")) {
-        if (!cfg->libpython[0]) {
-            snprintf(why, why_size, "no Python in this process and no libpython recorded in %s", CONFIG_FILE);
-            ok = 0;
-            goto done;
-        }
-        lib = dlopen(cfg->libpython, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
-        if (!lib) {
-            snprintf(why, why_size, "cannot load %s: %s", cfg->libpython, dlerror());
-            ok = 0;
-            goto done;
-        }
-    }
-    if (!bind_python(lib, why, why_size)) { ok = 0; goto done; }
-    if (!py.IsInitialized()) {
-        char os_py[1200];
-        snprintf(os_py, sizeof os_py, "%s/lib/python%s/os.py", cfg->python_home, cfg->python_version);
-        struct stat st;
-        if (!cfg->python_home[0] || stat(os_py, &st) != 0) {
-            snprintf(why, why_size, "the Python standard library is not at %s (python_home in %s)", os_py,
-                     CONFIG_FILE);
-            ok = 0;
-            goto done;
-        }
-        if (py.SetPythonHome && py.DecodeLocale) {
-            static wchar_t *home; /* must outlive the interpreter */
-            home = py.DecodeLocale(cfg->python_home, NULL);
-            if (home) py.SetPythonHome(home);
-        }
-        py.InitializeEx(0);      /* no signal handlers: the host keeps its own */
-        (void)py.EvalSaveThread(); /* release the GIL: every call takes it with PyGILState_Ensure */
-    }
-    if (cfg->python_version[0]) {
-        const char *running = py.GetVersion();
-        size_t n = strlen(cfg->python_version);
-        if (strncmp(running, cfg->python_version, n) != 0 || (running[n] != '.' && running[n] != ' ')) {
-            snprintf(why, why_size, "the FMU was built for Python %s, this process runs Python %s",
-                     cfg->python_version, running);
-            ok = 0;
-            goto done;
-        }
-    }
-    py.ready = 1;
-done:
-    pthread_mutex_unlock(&py_lock);
-    return ok;
-}
-
-static int gil(void) { return py.GILEnsure(); }
-static void ungil(int g) { py.GILRelease(g); }
-
-/* The pending Python exception as text (cleared). */
-static void exception_text(char *out, size_t size) {
-    PyObject *type = NULL, *value = NULL, *tb = NULL;
-    py.ErrFetch(&type, &value, &tb);
-    snprintf(out, size, "unknown Python error");
-    PyObject *text = value ? py.ObjectStr(value) : (type ? py.ObjectStr(type) : NULL);
-    if (text) {
-        const char *s = py.UnicodeAsUTF8(text);
-        if (s) snprintf(out, size, "%s", s);
-        py.DecRef(text);
-    }
-    py.ErrClear();
-    if (type) py.DecRef(type);
-    if (value) py.DecRef(value);
-    if (tb) py.DecRef(tb);
-}
-
-/* Forward the slave's queued log messages: [(status, category, text), ...]. */
-static void forward_messages(Instance *c) {
-    if (!c->adapter) return;
-    PyObject *list = py.CallMethod(c->adapter, "take_messages", NULL);
-    if (!list) { py.ErrClear(); return; }
-    Py_ssize_t_ n = py.ListSize(list);
-    for (Py_ssize_t_ i = 0; i < n; i++) {
-        PyObject *item = py.ListGetItem(list, i);
-        long status = py.LongAsLong(py.TupleGetItem(item, 0));
-        const char *category = py.UnicodeAsUTF8(py.TupleGetItem(item, 1));
-        const char *text = py.UnicodeAsUTF8(py.TupleGetItem(item, 2));
-        if (py.ErrOccurred()) { py.ErrClear(); continue; }
-        emit(c, (fmi2Status)status, category ? category : "logAll", text ? text : "");
-    }
-    py.DecRef(list);
-}
-
-/* The result of an adapter call as an adapter code; a Python exception is logged, A_ERROR. */
-static int code_of(Instance *c, const char *function, PyObject *result) {
-    if (!result) {
-        char text[MESSAGE_CHARS];
-        exception_text(text, sizeof text);
-        logf_(c, fmi2Error, "%s: %s", function, text);
-        return A_ERROR;
-    }
-    long code = py.LongAsLong(result);
-    py.DecRef(result);
-    if (code == -1 && py.ErrOccurred()) {
-        py.ErrClear();
-        logf_(c, fmi2Error, "%s: the slave answered no status", function);
-        return A_ERROR;
-    }
-    if (code & A_MESSAGES) forward_messages(c);
-    return (int)(code & 0xff);
-}
-
+/* Adapter code to FMI status, and its effect on the state machine. */
 static fmi2Status status_of(int code) {
     switch (code) {
     case A_OK: return fmi2OK;
@@ -514,7 +244,6 @@ static fmi2Status status_of(int code) {
     }
 }
 
-/* Apply an adapter code to the state machine and answer with its FMI status. */
 static fmi2Status settle(Instance *c, int code) {
     fmi2Status status = status_of(code);
     if (status == fmi2Error) c->state = S_ERROR;
@@ -523,27 +252,11 @@ static fmi2Status settle(Instance *c, int code) {
     return status;
 }
 
-/* After the adapter made a new slave (instantiate, reset) or restored one: its value array. */
-static int attach(Instance *c, const char *function) {
-    PyObject *address = py.GetAttrString(c->adapter, "address");
-    PyObject *feed = py.GetAttrString(c->adapter, "feedthrough");
-    if (!address || !feed) {
-        char text[MESSAGE_CHARS];
-        exception_text(text, sizeof text);
-        logf_(c, fmi2Error, "%s: the adapter has no value array: %s", function, text);
-        if (address) py.DecRef(address);
-        if (feed) py.DecRef(feed);
-        return 0;
-    }
-    c->values = (double *)(uintptr_t)py.LongAsLongLong(address);
-    c->feedthrough = (int)py.LongAsLong(feed);
-    py.DecRef(address);
-    py.DecRef(feed);
+/* After the backend made a new model (instantiate, reset) or restored one. */
+static void attached(Instance *c) {
     c->outputs_stale = 1;
     c->inputs_changed = 0;
-    if (!c->values) return 0;
     for (unsigned i = 0; i < c->n_outputs; i++) c->last_outputs[i] = c->values[c->outputs[i]];
-    return 1;
 }
 
 /* The value references of the Real inputs and outputs, from the variable table. */
@@ -588,20 +301,6 @@ static const char *var_name(const Instance *c, unsigned vr) {
     return c->config.vars[vr].name ? c->config.vars[vr].name : "?";
 }
 
-static void drop_methods(Instance *c) {
-    if (c->m_do_step) py.DecRef(c->m_do_step);
-    if (c->m_refresh) py.DecRef(c->m_refresh);
-    c->m_do_step = c->m_refresh = NULL;
-}
-
-static int bind_methods(Instance *c) {
-    drop_methods(c);
-    c->m_do_step = py.GetAttrString(c->adapter, "do_step");
-    c->m_refresh = py.GetAttrString(c->adapter, "refresh");
-    if (!c->m_do_step || !c->m_refresh) { py.ErrClear(); return 0; }
-    return 1;
-}
-
 /* ---- instantiate / free -------------------------------------------------------------------- */
 static void release(Instance *c) {
     for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
@@ -611,7 +310,7 @@ static void release(Instance *c) {
         free(s->bytes);
         free(s);
     }
-    free_config(&c->config);
+    layer_free_config(&c->config);
     free(c->inputs);
     free(c->outputs);
     free(c->last_outputs);
@@ -650,97 +349,51 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         return NULL;
     }
     Config cfg;
-    if (!read_config(folder, &cfg, why, sizeof why)) {
+    memset(&cfg, 0, sizeof cfg);
+    if (!backend_read_config(folder, &cfg, why, sizeof why)) {
         instantiate_failed(&probe, "%s: %s (resource location '%s')", F, why, fmuResourceLocation);
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, cfg.guid) != 0) {
         instantiate_failed(&probe, "%s: GUID '%s' is not this FMU's '%s'", F, fmuGUID ? fmuGUID : "(NULL)", cfg.guid);
-        free_config(&cfg);
-        return NULL;
-    }
-    if (py_unusable || !ensure_python(&cfg, why, sizeof why)) {
-        instantiate_failed(&probe, "%s: %s", F, py_unusable ? "the Python interpreter is no longer usable" : why);
-        free_config(&cfg);
+        layer_free_config(&cfg);
         return NULL;
     }
     Instance *c = functions->allocateMemory(1, sizeof(Instance));
-    if (!c) { free_config(&cfg); return NULL; }
+    if (!c) { layer_free_config(&cfg); return NULL; }
     memset(c, 0, sizeof *c);
     memcpy((void *)&c->callbacks, functions, sizeof c->callbacks);
-    c->name = strdup(instanceName);
+    c->name = copy_text(instanceName);
     c->config = cfg;
     c->logging_on = loggingOn != 0;
     c->state = S_INSTANTIATED;
-    if (!index_ports(c)) {
-        logf_(c, fmi2Error, "%s: out of memory", F);
+    if (!c->name || !index_ports(c)) {
+        instantiate_failed(&probe, "%s: out of memory", F);
         release(c);
         return NULL;
     }
-
-    int g = gil();
-    int ok = 0;
-    if (py.IsFinalizing && py.IsFinalizing()) {
-        logf_(c, fmi2Error, "%s: the Python interpreter is shutting down", F);
-    } else {
-        /* the FMU's own resources first on sys.path: its bundled packages, adapter included */
-        PyObject *path = py.SysGetObject("path"), *entry = py.UnicodeFromString(folder);
-        if (path && entry && py.SequenceContains(path, entry) == 0) py.ListInsert(path, 0, entry);
-        if (entry) py.DecRef(entry);
-        py.ErrClear();
-        PyObject *adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
-        PyObject *factory = adapter_module ? py.GetAttrString(adapter_module, "instantiate") : NULL;
-        if (factory)
-            c->adapter = py.CallFunction(factory, "ssssi", folder, c->config.module, c->config.class_name,
-                                         instanceName, visible != 0);
-        if (!c->adapter) {
-            exception_text(why, sizeof why);
-            instantiate_failed(c, "%s: the Python slave %s.%s could not be made: %s", F, c->config.module,
-                               c->config.class_name, why);
-        } else {
-            forward_messages(c);
-            ok = attach(c, F) && bind_methods(c);
-        }
-        if (factory) py.DecRef(factory);
-        if (adapter_module) py.DecRef(adapter_module);
-    }
-    if (!ok && c->adapter) {
-        drop_methods(c);
-        py.DecRef(c->adapter);
-        c->adapter = NULL;
-    }
-    ungil(g);
-    if (!ok) {
-        c->magic = 0;
-        free(c->name);
-        free_config(&c->config);
-        functions->freeMemory(c);
+    if (!backend_instantiate(c, folder, visible != 0, why, sizeof why)) {
+        instantiate_failed(c, "%s: %s", F, why);
+        release(c);
         return NULL;
     }
+    attached(c);
     c->magic = INSTANCE_MAGIC;
-    pthread_mutex_lock(&registry_lock);
+    layer_lock(&registry_lock);
     c->next = registry;
     registry = c;
-    pthread_mutex_unlock(&registry_lock);
+    layer_unlock(&registry_lock);
     return c;
 }
 
 FMI2_EXPORT void fmi2FreeInstance(fmi2Component component) {
     Instance *c = live(component);
     if (!c) return;
-    pthread_mutex_lock(&registry_lock);
+    layer_lock(&registry_lock);
     for (Instance **p = &registry; *p; p = &(*p)->next)
         if (*p == c) { *p = c->next; break; }
-    pthread_mutex_unlock(&registry_lock);
-    if (c->adapter && !py_unusable && !(py.IsFinalizing && py.IsFinalizing())) {
-        int g = gil();
-        PyObject *r = py.CallMethod(c->adapter, "free", NULL);
-        if (r) py.DecRef(r);
-        else py.ErrClear();
-        drop_methods(c);
-        py.DecRef(c->adapter);
-        ungil(g);
-    }
+    layer_unlock(&registry_lock);
+    backend_free(c);
     release(c);
 }
 
@@ -766,63 +419,53 @@ FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean 
 static int refresh(Instance *c, const char *function);
 
 /* ---- the life cycle ------------------------------------------------------------------------ */
-/* A life-cycle call of the adapter with no arguments (or setup_experiment's three doubles). */
-static fmi2Status call_adapter(Instance *c, const char *function, const char *method, int with_times, double a,
-                               double b, double d) {
-    int g = gil();
-    PyObject *result = with_times ? py.CallMethod(c->adapter, method, "ddd", a, b, d)
-                                  : py.CallMethod(c->adapter, method, NULL);
-    int code = code_of(c, function, result);
-    ungil(g);
-    c->outputs_stale = 1;
-    return settle(c, code);
-}
-
 FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                            fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
     BEGIN("fmi2SetupExperiment", IN(S_INSTANTIATED));
     if (!isfinite(startTime)) return fail(c, fmi2Error, "fmi2SetupExperiment: startTime %g is not finite", startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
         return fail(c, fmi2Error, "fmi2SetupExperiment: stopTime %g is before startTime %g", stopTime, startTime);
-    double nan_ = NAN;
-    fmi2Status s = call_adapter(c, "fmi2SetupExperiment", "setup_experiment", 1, startTime,
-                                stopTimeDefined ? stopTime : nan_, toleranceDefined ? tolerance : nan_);
+    int code = backend_setup_experiment(c, startTime, stopTimeDefined ? stopTime : NAN, toleranceDefined ? tolerance : NAN);
+    c->outputs_stale = 1;
+    fmi2Status s = settle(c, code);
     if (s <= fmi2Warning) c->time = startTime;
     return s;
 }
 
 FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
     BEGIN("fmi2EnterInitializationMode", IN(S_INSTANTIATED));
-    fmi2Status s = call_adapter(c, "fmi2EnterInitializationMode", "enter_initialization_mode", 0, 0.0, 0.0, 0.0);
+    int code = backend_enter_initialization(c);
+    c->outputs_stale = 1;
+    fmi2Status s = settle(c, code);
     if (s <= fmi2Warning) c->state = S_INIT;
     return s;
 }
 
 FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     BEGIN("fmi2ExitInitializationMode", IN(S_INIT));
-    fmi2Status s = call_adapter(c, "fmi2ExitInitializationMode", "exit_initialization_mode", 0, 0.0, 0.0, 0.0);
+    int code = backend_exit_initialization(c);
+    c->outputs_stale = 1;
+    fmi2Status s = settle(c, code);
     if (s == fmi2Discard) c->state = S_ERROR, s = fmi2Error;
     if (s > fmi2Warning) return s;
     c->state = S_STEP_COMPLETE;
     /* the outputs of the initial state at once (a discard, e.g. for a non-finite input, leaves them
      * to the next fmi2GetReal, which says so) */
-    int code = refresh(c, "fmi2ExitInitializationMode");
+    code = refresh(c, "fmi2ExitInitializationMode");
     return (code == A_OK || code == A_WARNING || code == A_DISCARD) ? s : settle(c, code);
 }
 
 FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component component) {
     BEGIN("fmi2Terminate", IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED));
-    fmi2Status s = call_adapter(c, "fmi2Terminate", "terminate", 0, 0.0, 0.0, 0.0);
+    fmi2Status s = settle(c, backend_terminate(c));
     if (s <= fmi2Warning) c->state = S_TERMINATED;
     return s;
 }
 
 FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component component) {
     BEGIN("fmi2Reset", ANY_BUT_FATAL);
-    int g = gil();
-    int code = code_of(c, "fmi2Reset", py.CallMethod(c->adapter, "reset", NULL));
-    if (code <= A_WARNING && !(attach(c, "fmi2Reset") && bind_methods(c))) code = A_ERROR;
-    ungil(g);
+    int code = backend_reset(c);
+    if (code <= A_WARNING) attached(c);
     fmi2Status s = settle(c, code);
     if (s <= fmi2Warning) {
         c->state = S_INSTANTIATED;
@@ -832,6 +475,7 @@ FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component component) {
 }
 
 /* ---- values -------------------------------------------------------------------------------- */
+static const char TYPE_CODES[] = "RIBS";
 static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
 
 static int type_index(char t) { return (int)(strchr(TYPE_CODES, t) - TYPE_CODES); }
@@ -896,18 +540,16 @@ static int refresh(Instance *c, const char *function) {
     int bad = first_bad_input(c);
     if (bad >= 0) {
         unsigned vr = c->inputs[bad];
-        logf_(c, fmi2Discard, "%s: outputs kept from before: input %s = %g is not finite", function, var_name(c, vr),
+        layer_log(c, fmi2Discard, "%s: outputs kept from before: input %s = %g is not finite", function, var_name(c, vr),
               c->values[vr]);
         return A_DISCARD;
     }
-    int g = gil();
-    int code = code_of(c, function, py.CallFunction(c->m_refresh, "i", c->inputs_changed));
-    ungil(g);
+    int code = backend_refresh(c, c->inputs_changed);
     if (code <= A_WARNING) {
         double v;
         int k = keep_outputs_finite(c, &v);
         if (k >= 0) {
-            logf_(c, fmi2Discard, "%s: outputs kept from before: output %s would be %g at t = %g", function,
+            layer_log(c, fmi2Discard, "%s: outputs kept from before: output %s would be %g at t = %g", function,
                   var_name(c, c->outputs[k]), v, c->time);
             return A_DISCARD;
         }
@@ -942,74 +584,26 @@ FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueRefer
     if (!check_vrs(c, "fmi2SetReal", vr, nvr, 'R', &status)) return status;
     if (nvr > 0 && !value) return fail(c, fmi2Error, "fmi2SetReal: argument value must not be NULL");
     if (!check_settable(c, "fmi2SetReal", vr, nvr, &all_inputs, &status)) return status;
-    if (all_inputs) { /* the hot path: straight into the slave's value array */
+    if (all_inputs) { /* the hot path: straight into the model's value array */
         double *values = c->values;
         for (size_t i = 0; i < nvr; i++) values[vr[i]] = value[i];
         c->inputs_changed = 1;
         if (c->feedthrough || c->state != S_STEP_COMPLETE) c->outputs_stale = 1;
         return fmi2OK;
     }
-    int g = gil();
-    PyObject *vrs = py.ListNew((Py_ssize_t_)nvr), *vals = py.ListNew((Py_ssize_t_)nvr);
-    for (size_t i = 0; i < nvr; i++) {
-        py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
-        py.ListSetItem(vals, (Py_ssize_t_)i, py.FloatFromDouble(value[i]));
-    }
-    int code = code_of(c, "fmi2SetReal",
-                       py.CallMethod(c->adapter, "set_values", "COO", 'R', vrs, vals));
-    py.DecRef(vrs);
-    py.DecRef(vals);
-    ungil(g);
+    int code = backend_set_values(c, 'R', vr, nvr, value);
     c->outputs_stale = 1;
     return settle(c, code);
 }
 
-/* Integer, Boolean and String values go through the slave (parameters: not on the hot path). */
+/* Integer, Boolean and String values go through the backend (parameters: not on the hot path). */
 static fmi2Status get_other(Instance *c, const char *function, char type, const fmi2ValueReference vr[], size_t nvr,
                             void *out) {
     fmi2Status status = fmi2OK;
     if (!check_vrs(c, function, vr, nvr, type, &status)) return status;
     if (nvr > 0 && !out) return fail(c, fmi2Error, "%s: argument value must not be NULL", function);
     if (nvr == 0) return fmi2OK;
-    int g = gil();
-    PyObject *vrs = py.ListNew((Py_ssize_t_)nvr);
-    for (size_t i = 0; i < nvr; i++) py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
-    PyObject *list = py.CallMethod(c->adapter, "get_values", "CO", type, vrs);
-    py.DecRef(vrs);
-    char text[MESSAGE_CHARS];
-    if (!list || py.ListSize(list) != (Py_ssize_t_)nvr) {
-        if (!list) exception_text(text, sizeof text);
-        else snprintf(text, sizeof text, "the slave answered the wrong number of values");
-        if (list) py.DecRef(list);
-        ungil(g);
-        return fail(c, fmi2Error, "%s: %s", function, text);
-    }
-    if (type == 'S') {
-        for (size_t i = 0; i < c->n_strings; i++) free(c->strings[i]);
-        free(c->strings);
-        c->strings = calloc(nvr, sizeof(char *));
-        c->n_strings = c->strings ? nvr : 0;
-    }
-    for (size_t i = 0; i < nvr; i++) {
-        PyObject *item = py.ListGetItem(list, (Py_ssize_t_)i);
-        if (type == 'S') {
-            const char *s = py.UnicodeAsUTF8(item);
-            if (c->strings) c->strings[i] = strdup(s ? s : "");
-            ((fmi2String *)out)[i] = (c->strings && c->strings[i]) ? c->strings[i] : "";
-        } else {
-            long v = py.LongAsLong(item);
-            ((int *)out)[i] = (type == 'B') ? (v != 0) : (int)v;
-        }
-    }
-    if (py.ErrOccurred()) {
-        exception_text(text, sizeof text);
-        py.DecRef(list);
-        ungil(g);
-        return fail(c, fmi2Error, "%s: %s", function, text);
-    }
-    py.DecRef(list);
-    ungil(g);
-    return fmi2OK;
+    return settle(c, backend_get_values(c, type, vr, nvr, out));
 }
 
 static fmi2Status set_other(Instance *c, const char *function, char type, const fmi2ValueReference vr[], size_t nvr,
@@ -1027,19 +621,7 @@ static fmi2Status set_other(Instance *c, const char *function, char type, const 
                         function, ((const int *)in)[i], vr[i]);
     }
     if (nvr == 0) return fmi2OK;
-    int g = gil();
-    PyObject *vrs = py.ListNew((Py_ssize_t_)nvr), *vals = py.ListNew((Py_ssize_t_)nvr);
-    for (size_t i = 0; i < nvr; i++) {
-        py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
-        PyObject *v = type == 'S' ? py.UnicodeFromString(((const fmi2String *)in)[i])
-                                  : py.LongFromLong((long)((const int *)in)[i]);
-        if (!v) { py.ErrClear(); v = py.UnicodeFromString("?"); } /* not UTF-8: refused by the slave */
-        py.ListSetItem(vals, (Py_ssize_t_)i, v);
-    }
-    int code = code_of(c, function, py.CallMethod(c->adapter, "set_values", "COO", type, vrs, vals));
-    py.DecRef(vrs);
-    py.DecRef(vals);
-    ungil(g);
+    int code = backend_set_values(c, type, vr, nvr, in);
     c->outputs_stale = 1;
     return settle(c, code);
 }
@@ -1090,27 +672,25 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommu
     int bad = first_bad_input(c);
     if (bad >= 0) {
         unsigned vr = c->inputs[bad];
-        logf_(c, fmi2Error, "fmi2DoStep at t = %g refused: input %s = %g is not finite", t, var_name(c, vr),
+        layer_log(c, fmi2Error, "fmi2DoStep at t = %g refused: input %s = %g is not finite", t, var_name(c, vr),
               c->values[vr]);
         return fmi2Discard;
     }
     if (c->feedthrough && c->outputs_stale) { /* the outputs the step holds, for these inputs */
         int code = refresh(c, "fmi2DoStep");
         if (code == A_DISCARD) {
-            logf_(c, fmi2Error, "fmi2DoStep at t = %g refused: the outputs cannot be computed for these inputs", t);
+            layer_log(c, fmi2Error, "fmi2DoStep at t = %g refused: the outputs cannot be computed for these inputs", t);
             return fmi2Discard;
         }
         if (code > A_WARNING) return settle(c, code);
     }
-    int g = gil();
-    int code = code_of(c, "fmi2DoStep", py.CallFunction(c->m_do_step, "ddi", t, h, c->inputs_changed));
-    ungil(g);
-    if (code == A_ERROR) code = A_STEP_FAILED; /* an exception in doStep: fmi2Discard, stepFailed */
-    if (code <= A_WARNING && !c->feedthrough) {   /* the slave computed the new outputs */
+    int code = backend_do_step(c, t, h, c->inputs_changed);
+    if (code == A_ERROR) code = A_STEP_FAILED; /* an error in doStep: fmi2Discard, stepFailed */
+    if (code <= A_WARNING && !c->feedthrough) {   /* the model computed the new outputs */
         double v;
         int k = keep_outputs_finite(c, &v);
         if (k >= 0) {
-            logf_(c, fmi2Error, "fmi2DoStep at t = %g failed: output %s would be %g", t, var_name(c, c->outputs[k]), v);
+            layer_log(c, fmi2Error, "fmi2DoStep at t = %g failed: output %s would be %g", t, var_name(c, c->outputs[k]), v);
             code = A_STEP_FAILED;
         }
     }
@@ -1238,20 +818,16 @@ FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FM
         target = own_state(c, *FMUstate);
         if (!target) return fail(c, fmi2Error, "fmi2GetFMUstate: *FMUstate is not a state of this instance");
     }
-    int g = gil();
-    PyObject *payload = py.CallMethod(c->adapter, "get_state", NULL);
-    char *data = NULL;
-    Py_ssize_t_ n = 0;
-    char text[MESSAGE_CHARS];
-    if (!payload || py.BytesAsStringAndSize(payload, &data, &n) != 0) {
-        exception_text(text, sizeof text);
-        if (payload) py.DecRef(payload);
-        ungil(g);
-        return fail(c, fmi2Error, "fmi2GetFMUstate: %s", text);
+    unsigned char *payload = NULL;
+    size_t n = 0;
+    int code = backend_get_state(c, &payload, &n);
+    if (code > A_WARNING) {
+        free(payload);
+        return settle(c, code);
     }
-    size_t size = sizeof(StateHeader) + (size_t)n;
+    size_t size = sizeof(StateHeader) + n;
     unsigned char *bytes = malloc(size);
-    if (!bytes) { py.DecRef(payload); ungil(g); return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory"); }
+    if (!bytes) { free(payload); return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory"); }
     StateHeader h;
     memset(&h, 0, sizeof h);
     memcpy(h.magic, STATE_MAGIC, 8);
@@ -1260,11 +836,10 @@ FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FM
     snprintf(h.guid, GUID_CHARS, "%s", c->config.guid);
     h.time = c->time;
     h.payload_size = (uint64_t)n;
-    memcpy(bytes + sizeof h, data, (size_t)n);
-    h.checksum = fnv1a(bytes + sizeof h, (size_t)n);
+    if (n) memcpy(bytes + sizeof h, payload, n);
+    free(payload);
+    h.checksum = fnv1a(bytes + sizeof h, n);
     memcpy(bytes, &h, sizeof h);
-    py.DecRef(payload);
-    ungil(g);
     return keep_state(c, "fmi2GetFMUstate", target, bytes, size, FMUstate);
 }
 
@@ -1273,14 +848,9 @@ static fmi2Status restore(Instance *c, const char *function, const unsigned char
     if (why) return fail(c, fmi2Error, "%s: refused: %s", function, why);
     StateHeader h;
     memcpy(&h, bytes, sizeof h);
-    int g = gil();
-    PyObject *payload = py.BytesFromStringAndSize((const char *)bytes + sizeof h, (Py_ssize_t_)h.payload_size);
-    int code = payload ? code_of(c, function, py.CallMethod(c->adapter, "set_state", "O", payload))
-                       : A_ERROR;
-    if (payload) py.DecRef(payload);
-    if (code <= A_WARNING && !attach(c, function)) code = A_ERROR;
-    ungil(g);
+    int code = backend_set_state(c, bytes + sizeof h, (size_t)h.payload_size);
     if (code <= A_WARNING) {
+        attached(c);
         c->state = (State)h.state;
         c->time = h.time;
         c->outputs_stale = 1;

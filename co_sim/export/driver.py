@@ -1,0 +1,182 @@
+"""Running an FMU's binary from a plain C host (``co_sim/export/fmi_layer/fmi2_driver.c``).
+
+The driver knows nothing of dmp-cosim or Python: it loads one binary, sets start values and inputs,
+steps and writes the outputs. It runs the standalone FMUs where no Python is: the linux64 binary
+(glibc 2.17) natively, the win64 binary under wine (Debian's ``wine64``), both cross-compiled with
+zig; and it times a step called from C (``dmp-cosim bench``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from co_sim.export.crosscheck import crosscheck_files, read_options, read_table
+
+SOURCE = Path(__file__).resolve().parent / "fmi_layer" / "fmi2_driver.c"
+#: where Debian's wine64 puts its loader (outside PATH)
+WINE_CANDIDATES = ("/usr/lib/wine/wine64", "/usr/bin/wine64", "/usr/bin/wine")
+ZIG_TARGETS = {"linux64": "x86_64-linux-gnu.2.17", "win64": "x86_64-windows-gnu"}
+SUFFIX = {"linux64": ".so", "win64": ".dll"}
+
+
+def cache_folder() -> Path:
+    root = os.environ.get("DMP_COSIM_CACHE")
+    return Path(root) if root else Path.home() / ".cache" / "dmp-cosim"
+
+
+def wine() -> str:
+    """The wine64 loader; ValueError naming the Debian package when there is none."""
+    for candidate in WINE_CANDIDATES:
+        if Path(candidate).is_file():
+            return candidate
+    raise ValueError("running win64 binaries here needs wine: apt-get install wine64")
+
+
+def compile_driver(platform: str) -> Path:
+    """The driver for ``platform`` (cross-compiled with zig), cached by the hash of its source."""
+    from co_sim.export.standalone import zig_command
+
+    digest = hashlib.sha256(SOURCE.read_bytes() + (SOURCE.parent / "fmi2_types.h").read_bytes()).hexdigest()[:16]
+    exe = cache_folder() / "driver" / f"fmi2_driver-{platform}-{digest}{'.exe' if platform == 'win64' else ''}"
+    if exe.is_file():
+        return exe
+    exe.parent.mkdir(parents=True, exist_ok=True)
+    partial = exe.with_name(exe.name + f".{os.getpid()}.partial")
+    with tempfile.TemporaryDirectory(prefix="dmpcosim_driver_") as tmp:
+        out = Path(tmp) / exe.name
+        command = [*zig_command(), "cc", "-target", ZIG_TARGETS[platform], "-O2", "-std=c99", "-o", str(out), str(SOURCE)]
+        if platform != "win64":
+            command.append("-ldl")
+        done = subprocess.run(command, capture_output=True, text=True, cwd=tmp)
+        if done.returncode != 0:
+            raise RuntimeError(f"compiling the FMI driver for {platform} failed:\n{done.stderr}")
+        shutil.copy2(out, partial)
+    os.replace(partial, exe)
+    return exe
+
+
+def _host_path(path: Path, platform: str) -> str:
+    """A path as the driver's process sees it (wine maps / to drive Z:)."""
+    path = Path(path).resolve()
+    return "Z:" + str(path).replace("/", "\\") if platform == "win64" else str(path)
+
+
+def _resource_uri(path: Path, platform: str) -> str:
+    path = Path(path).resolve()
+    return f"file:///Z:{path.as_posix()}" if platform == "win64" else path.as_uri()
+
+
+def write_plan(
+    unzipdir: Path,
+    platform: str,
+    inputs: list[str],
+    table: np.ndarray | None,
+    outputs: list[str],
+    steps: int,
+    h: float,
+    start_values: dict[str, object] | None = None,
+) -> str:
+    """The driver's plan for the FMU unpacked in ``unzipdir``: names resolved to value references.
+
+    ``table``: rows (t, inputs...) from which the inputs hold; ``start_values``: {name: value}.
+    """
+    from fmpy import read_model_description
+
+    md = read_model_description(str(unzipdir))
+    variables = {v.name: v for v in md.modelVariables}
+    lines = [
+        f"guid {md.guid}",
+        f"resources {_resource_uri(Path(unzipdir) / 'resources', platform)}",
+        "instance driver",
+        f"step {h!r}",
+        f"steps {steps}",
+    ]
+    for name, value in (start_values or {}).items():
+        v = variables[name]
+        if v.type == "Real":
+            lines.append(f"start R {v.valueReference} {float(value)!r}")
+        elif v.type in ("Integer", "Boolean"):
+            lines.append(f"start {v.type[0]} {v.valueReference} {int(value)}")
+        else:
+            lines.append(f"start S {v.valueReference} {value}")
+    lines.append(f"inputs {len(inputs)} " + " ".join(str(variables[n].valueReference) for n in inputs))
+    lines.append(f"outputs {len(outputs)} " + " ".join(str(variables[n].valueReference) for n in outputs))
+    if table is not None and inputs:
+        lines += ["row " + " ".join(map(repr, row)) for row in np.asarray(table, dtype=float).tolist()]
+    return "\n".join(lines) + "\n"
+
+
+def run(
+    fmu: Path,
+    platform: str,
+    inputs: list[str],
+    table: np.ndarray | None,
+    outputs: list[str],
+    steps: int,
+    h: float,
+    start_values: dict[str, object] | None = None,
+    repeat: int = 1,
+    timeout: float = 600.0,
+) -> tuple[np.ndarray, float | None]:
+    """Run the ``platform`` binary of ``fmu`` in the C driver: (time and outputs per communication point,
+    ns per step of the best of ``repeat`` runs when repeat > 1). RuntimeError with the driver's stderr."""
+    model = Path(fmu).stem
+    with tempfile.TemporaryDirectory(prefix="dmpcosim_drive_") as tmp:
+        unzipdir = Path(tmp) / "fmu"
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(unzipdir)
+        binary = unzipdir / "binaries" / platform / f"{model}{SUFFIX[platform]}"
+        if not binary.is_file():
+            raise ValueError(f"{fmu} has no {platform} binary")
+        plan = Path(tmp) / "plan.txt"
+        plan.write_text(write_plan(unzipdir, platform, inputs, table, outputs, steps, h, start_values))
+        out = Path(tmp) / "out.csv"
+        command = [str(compile_driver(platform)), _host_path(binary, platform), _host_path(plan, platform),
+                   _host_path(out, platform), str(repeat)]  # fmt: skip
+        env = {"PATH": "/usr/bin:/bin", "HOME": str(Path.home())}
+        if platform == "win64":
+            command.insert(0, wine())
+            prefix = cache_folder() / "wine"
+            prefix.mkdir(parents=True, exist_ok=True)
+            env |= {"WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
+        done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout, cwd=tmp)
+        if done.returncode != 0 or not out.is_file():
+            raise RuntimeError(f"the {platform} driver exited with {done.returncode}: {done.stderr[-3000:]}")
+        data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
+    step_ns = None
+    for line in done.stdout.splitlines():
+        if line.startswith("step_ns "):
+            step_ns = float(line.split()[1])
+    return data, step_ns
+
+
+def run_crosscheck(fmu: Path, platform: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """The FMU's cross-check inputs (``documentation/crosscheck``) through the ``platform`` binary:
+    (output names, the driver's table, the shipped reference ``_ref.csv``)."""
+    model = Path(fmu).stem
+    with tempfile.TemporaryDirectory(prefix="dmpcosim_xc_") as tmp:
+        with zipfile.ZipFile(fmu) as z:
+            for name in z.namelist():
+                if name.startswith("documentation/crosscheck/"):
+                    (Path(tmp) / Path(name).name).write_bytes(z.read(name))
+        files = crosscheck_files(model, Path(tmp))
+        in_names, u = read_table(files["in"])
+        names, ref = read_table(files["ref"])
+        opt = read_options(files["opt"])
+    steps = len(u) - 1
+    table, _ = run(fmu, platform, in_names[1:], u, names[1:], steps, opt["StepSize"])
+    return names[1:], table, ref
+
+
+if __name__ == "__main__":  # python -m co_sim.export.driver FMU PLATFORM: the cross-check's worst deviation
+    names, table, ref = run_crosscheck(Path(sys.argv[1]), sys.argv[2])
+    print(float((np.abs(table[:, 1:] - ref[:, 1:]) / np.maximum(np.abs(ref[:, 1:]), 1.0)).max()))
