@@ -91,6 +91,15 @@ def _cmd_bench(args) -> int:
         print(f"learning a 1000-sample demo, 30 kernels, LS:   {r['learn_1000_samples_ms']:8.3f} ms")
         print(f"learning a 1000-sample demo, 30 kernels, LWR:  {r['learn_1000_samples_lwr_ms']:8.3f} ms")
         print(f"machine calibration: one small numpy call      {r['numpy_call_us']:8.2f} us (np.add of two 3-vectors)")
+    if args.what == "standalone":
+        print("the plain C FMI driver over each model's cross-check inputs (1000 steps of 1 ms), linux64:")
+        print(f"{'':34s} {'standalone':>11s} {'Python':>9s} {'ratio':>6s} (target <= 0.20)   start: standalone  Python")
+        for name, r in bench.bench_standalone(args.fmu_dir, args.standalone_dir, progress=lambda m: None).items():
+            print(
+                f"{name:34s} {r['standalone_step_us']:8.2f} us {r['python_step_us']:6.2f} us {r['ratio']:6.3f}"
+                f"{'':21s}{r['standalone_start_ms']:8.2f} ms {r['python_start_ms']:7.0f} ms (target <= 10 ms)"
+            )
+        print("(a step: fmi2SetReal of the inputs, fmi2DoStep, fmi2GetReal of the outputs; best of 5 runs)")
     if args.what == "sweep":
         from co_sim.sweep import bench_lines, bench_sweep
 
@@ -104,8 +113,32 @@ def _cmd_build(args) -> int:
     if args.list:
         print(robot_listing())
         return 0
-    build_fmus(args.out, robots=build_robots(args.robot, args.ee_frame, args.name), force=args.force)
+    robots = build_robots(args.robot, args.ee_frame, args.name)
+    if args.standalone:
+        from co_sim.export.standalone import DEFAULT_OUT, build_standalone
+
+        platforms = tuple(args.platform) if args.platform else None
+        build_standalone(args.out or DEFAULT_OUT, robots=robots, force=args.force, platforms=platforms)
+        return 0
+    build_fmus(args.out or "build/fmus", robots=robots, force=args.force)
     return 0
+
+
+def _fmu_dir(args) -> str:
+    """--fmu-dir, else the flavour's folder: build/standalone with --standalone, build/fmus without."""
+    from co_sim.export.flavour import default_dir
+
+    return args.fmu_dir or str(default_dir(args.standalone))
+
+
+def _add_flavour(parser: argparse.ArgumentParser) -> None:
+    """--fmu-dir and --standalone, for the commands that run or export the FMUs."""
+    parser.add_argument(
+        "--fmu-dir", default=None, help="where the FMUs are built (default: build/fmus; build/standalone)"
+    )
+    parser.add_argument(
+        "--standalone", action="store_true", help="with the standalone FMUs (plain C, built into build/standalone)"
+    )
 
 
 def _cmd_run(args) -> int:
@@ -113,7 +146,9 @@ def _cmd_run(args) -> int:
     from co_sim.simulation.system import parse_assignment
 
     overrides = dict(parse_assignment(text) for text in args.set or [])
-    result = run_scenario(args.scenario, args.out, overrides, fmu_dir=args.fmu_dir, plots=not args.no_plots)
+    result = run_scenario(
+        args.scenario, args.out, overrides, fmu_dir=_fmu_dir(args), plots=not args.no_plots, standalone=args.standalone
+    )
     shown = {k: result[k] for k in ("scenario", "out", "files", "schemes")}
     print(json.dumps(shown, indent=2))
     return 0
@@ -122,7 +157,7 @@ def _cmd_run(args) -> int:
 def _cmd_reproduce(args) -> int:
     from co_sim.paper.reproduce import reproduce, where_outputs_went
 
-    result = reproduce(args.out, fmu_dir=args.fmu_dir, ablation=args.ablate)
+    result = reproduce(args.out, fmu_dir=_fmu_dir(args), ablation=args.ablate, standalone=args.standalone)
     print(Path(result["summary"]).read_text())
     print(where_outputs_went(result))
     return 0 if result["accepted"] else 1
@@ -186,7 +221,13 @@ def _cmd_export_ssp(args) -> int:
         print(f"warning: {message}", file=sys.stderr)
 
     path = export_ssp(
-        args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args), jacobi_warning=warn
+        args.scenario,
+        args.scheme,
+        args.out,
+        fmu_dir=_fmu_dir(args),
+        overrides=_overrides(args),
+        jacobi_warning=warn,
+        standalone=args.standalone,
     )
     print(f"written: {path} (SSP 1.0, valid against the schemas fmpy ships)")
     return 0
@@ -195,7 +236,14 @@ def _cmd_export_ssp(args) -> int:
 def _cmd_export_fmu(args) -> int:
     from co_sim.export.system_fmu import export_fmu
 
-    path = export_fmu(args.scenario, args.scheme, args.out, fmu_dir=args.fmu_dir, overrides=_overrides(args))
+    path = export_fmu(
+        args.scenario,
+        args.scheme,
+        args.out,
+        fmu_dir=_fmu_dir(args),
+        overrides=_overrides(args),
+        standalone=args.standalone,
+    )
     print(f"written: {path} (run it: fmpy simulate {path} --output-interval 0.001)")
     return 0
 
@@ -240,7 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(func=_cmd_demo)
 
     build = sub.add_parser("build", help="build the FMUs with pythonfmu into build/fmus (skips what is up to date)")
-    build.add_argument("--out", default="build/fmus", help="output folder (default: build/fmus)")
+    build.add_argument(
+        "--out", default=None, help="output folder (default: build/fmus; build/standalone with --standalone)"
+    )
     robots = ", ".join(catalogue.robot_names())
     defaults = ", ".join(catalogue.DEFAULT_ROBOTS)
     build.add_argument(
@@ -254,6 +304,17 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument("--name", default=None, help="the URDF robot's name (default: the file's stem)")
     build.add_argument("--list", action="store_true", help="list the robots that can be built and the FMUs")
     build.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    build.add_argument(
+        "--standalone",
+        action="store_true",
+        help="build the standalone flavour: the same FMUs in plain C, no Python at run time (linux64 and win64)",
+    )
+    build.add_argument(
+        "--platform",
+        action="append",
+        choices=("linux64", "win64"),
+        help="with --standalone: the platforms to compile for (repeatable; default: both)",
+    )
     build.set_defaults(func=_cmd_build)
 
     run = sub.add_parser("run", help="co-simulate a scenario (every scheme): CSV results, metrics JSON, figures")
@@ -262,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--out", default=None, help="output folder (default: results/SCENARIO; with --set: results/SCENARIO-set-HASH)"
     )
-    run.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+    _add_flavour(run)
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.set_defaults(func=_cmd_run)
 
@@ -276,13 +337,18 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="remove a mechanism from every scheme (the rows about it must then fail)",
     )
-    rep.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+    _add_flavour(rep)
     rep.set_defaults(func=_cmd_reproduce)
 
     bench = sub.add_parser("bench", help="print micro-benchmarks")
-    bench.add_argument("what", choices=["dmp", "fmu", "cosim", "start", "sweep"], help="what to benchmark")
+    bench.add_argument(
+        "what", choices=["dmp", "fmu", "cosim", "start", "sweep", "standalone"], help="what to benchmark"
+    )
     bench.add_argument("--steps", type=int, default=5000, help="steps per timed repetition (default: 5000)")
     bench.add_argument("--fmu-dir", default="build/fmus", help="where the built FMUs are (bench fmu)")
+    bench.add_argument(
+        "--standalone-dir", default="build/standalone", help="where the standalone FMUs are (bench standalone)"
+    )
     bench.set_defaults(func=_cmd_bench)
 
     sweep = sub.add_parser("sweep", help="a parameter sweep on dask: a LocalCluster, or --scheduler ADDRESS")
@@ -314,7 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
         export.add_argument("--scheme", default=None, help="the scheme to export (default: proposed, else the first)")
         export.add_argument("--set", action="append", metavar="Component.param=value", help="override a parameter")
         export.add_argument("--out", default=None, help=f"output file (default: {default}, SCENARIO-SCHEME for others)")
-        export.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
+        _add_flavour(export)
         export.set_defaults(func=_cmd_export_ssp if name == "export-ssp" else _cmd_export_fmu)
 
     check = sub.add_parser("check-fmu", help="dynamic conformance check of FMI 2.0 Co-Simulation FMUs (any FMU)")

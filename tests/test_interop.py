@@ -39,7 +39,7 @@ from co_sim.conformance.hosts import (
 )
 from co_sim.export.fmu_build import targets
 from co_sim.export.ssp import NS, validate_ssp
-from co_sim.export.system_fmu import fix_connection_types
+from co_sim.export.system_fmu import fix_connection_types, platforms_of
 from co_sim.simulation.fmu_instance import FmuInstance
 from co_sim.simulation.master import Master
 from co_sim.simulation.results import Results
@@ -212,6 +212,11 @@ def system_fmu(fmu_paths):
         mp.chdir(ROOT)
         assert main(["export-fmu", SCENARIO]) == 0
     return SYSTEM_FMU
+
+
+def test_the_system_fmu_lists_only_the_platforms_of_all_its_parts(system_fmu, fmu_paths):
+    parts = set.intersection(*(platforms_of(path) for path in fmu_paths.values()))
+    assert platforms_of(system_fmu) == parts == {"linux64"}  # fmpy's container also ships win64, darwin64
 
 
 def test_fmpy_simulate_of_the_system_fmu_reproduces_the_scenario(system_fmu, master, tmp_path):

@@ -240,8 +240,10 @@ def vec(values) -> DP:
     return pointer(arr(values))
 
 
-def ref(struct) -> C.c_void_p:
-    return C.cast(C.byref(struct), C.c_void_p)
+def ref(struct):
+    """A ``void *`` argument to ``struct``: a ``byref``, which holds the struct for the call (a
+    ``cast`` of it to c_void_p holds nothing, so a temporary struct was freed before the C wrote it)."""
+    return C.byref(struct)
 
 
 def why_buffer():
@@ -780,8 +782,9 @@ def test_far_phases_reset_set_model_goals_and_state(case):
     py.approach_goal(target, alpha_g, dt)
     assert LIB.quat_dmp_approach_goal(ref(ours.s), vec(target), alpha_g, dt, None, 0) == 0
     assert ours.start == py.model.start and ours.goal == py.goal
+    q_m = random_quaternion(rng)  # one draw for both
     for dmp in (ours, py):
-        dmp.measure(random_quaternion(rng))
+        dmp.measure(q_m)
         dmp.step(dmp.q_m, 1e-3, 0.5, 0.5)
         dmp.rates(tau)
     assert_same_dmp(ours, py, "goals", tau)

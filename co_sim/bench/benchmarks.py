@@ -441,3 +441,32 @@ def bench_instantiation(fmu_dir="build/fmus", progress=print) -> dict[str, dict[
         out[path.stem] = {"first_s": runs[0], "later_s": runs[1]}
         progress(f"{path.stem}: first {runs[0]:.2f} s, later {runs[1]:.2f} s")
     return out
+
+
+def bench_standalone(fmu_dir="build/fmus", standalone_dir="build/standalone", repeats: int = 5, progress=print) -> dict:
+    """Each model that has both flavours, run by the plain C driver (``co_sim.export.driver``) over its
+    cross-check inputs (1000 steps of 1 ms): {model: {"standalone_step_us", "python_step_us", "ratio",
+    "standalone_start_ms", "python_start_ms"}}. A step is setReal + doStep + getReal, best of ``repeats``
+    runs in one process; start is fmi2Instantiate to the end of the first doStep, the first run."""
+    import os
+
+    from co_sim.export import driver
+    from co_sim.export.fmu_build import build_fmus
+    from co_sim.export.standalone import build_standalone
+
+    python = build_fmus(fmu_dir, progress=progress)
+    standalone = build_standalone(standalone_dir, progress=progress)
+    results = {}
+    for model, fmu in standalone.items():
+        if model not in python:
+            continue
+        _, _, _, ours = driver.time_crosscheck(fmu, "linux64", repeat=repeats)
+        _, _, _, theirs = driver.time_crosscheck(python[model], "linux64", repeat=repeats, env=dict(os.environ))
+        results[model] = {
+            "standalone_step_us": ours["step_ns"] / 1e3,
+            "python_step_us": theirs["step_ns"] / 1e3,
+            "ratio": ours["step_ns"] / theirs["step_ns"],
+            "standalone_start_ms": ours["start_ns"] / 1e6,
+            "python_start_ms": theirs["start_ns"] / 1e6,
+        }
+    return results

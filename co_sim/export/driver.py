@@ -53,7 +53,17 @@ def compile_driver(platform: str) -> Path:
     partial = exe.with_name(exe.name + f".{os.getpid()}.partial")
     with tempfile.TemporaryDirectory(prefix="dmpcosim_driver_") as tmp:
         out = Path(tmp) / exe.name
-        command = [*zig_command(), "cc", "-target", ZIG_TARGETS[platform], "-O2", "-std=c99", "-o", str(out), str(SOURCE)]
+        command = [
+            *zig_command(),
+            "cc",
+            "-target",
+            ZIG_TARGETS[platform],
+            "-O2",
+            "-std=c99",
+            "-o",
+            str(out),
+            str(SOURCE),
+        ]
         if platform != "win64":
             command.append("-ldl")
         done = subprocess.run(command, capture_output=True, text=True, cwd=tmp)
@@ -129,6 +139,25 @@ def run(
 ) -> tuple[np.ndarray, float | None]:
     """Run the ``platform`` binary of ``fmu`` in the C driver: (time and outputs per communication point,
     ns per step of the best of ``repeat`` runs when repeat > 1). RuntimeError with the driver's stderr."""
+    data, timing = run_timed(fmu, platform, inputs, table, outputs, steps, h, start_values, repeat, timeout)
+    return data, timing.get("step_ns")
+
+
+def run_timed(
+    fmu: Path,
+    platform: str,
+    inputs: list[str],
+    table: np.ndarray | None,
+    outputs: list[str],
+    steps: int,
+    h: float,
+    start_values: dict[str, object] | None = None,
+    repeat: int = 1,
+    timeout: float = 600.0,
+    env: dict[str, str] | None = None,
+) -> tuple[np.ndarray, dict[str, float]]:
+    """:func:`run`, with the driver's timings: (the table, {"start_ns": fmi2Instantiate to the end of the
+    first doStep, "step_ns": the best run's ns per step when repeat > 1})."""
     model = Path(fmu).stem
     with tempfile.TemporaryDirectory(prefix="dmpcosim_drive_") as tmp:
         unzipdir = Path(tmp) / "fmu"
@@ -142,7 +171,7 @@ def run(
         out = Path(tmp) / "out.csv"
         command = [str(compile_driver(platform)), _host_path(binary, platform), _host_path(plan, platform),
                    _host_path(out, platform), str(repeat)]  # fmt: skip
-        env = {"PATH": "/usr/bin:/bin", "HOME": str(Path.home())}
+        env = dict(env) if env is not None else {"PATH": "/usr/bin:/bin", "HOME": str(Path.home())}
         if platform == "win64":
             command.insert(0, wine())
             prefix = cache_folder() / "wine"
@@ -152,16 +181,25 @@ def run(
         if done.returncode != 0 or not out.is_file():
             raise RuntimeError(f"the {platform} driver exited with {done.returncode}: {done.stderr[-3000:]}")
         data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
-    step_ns = None
+    timing = {}
     for line in done.stdout.splitlines():
-        if line.startswith("step_ns "):
-            step_ns = float(line.split()[1])
-    return data, step_ns
+        key, _, value = line.partition(" ")
+        if key in ("step_ns", "start_ns"):
+            timing[key] = float(value)
+    return data, timing
 
 
 def run_crosscheck(fmu: Path, platform: str) -> tuple[list[str], np.ndarray, np.ndarray]:
     """The FMU's cross-check inputs (``documentation/crosscheck``) through the ``platform`` binary:
     (output names, the driver's table, the shipped reference ``_ref.csv``)."""
+    names, table, ref, _ = time_crosscheck(fmu, platform)
+    return names, table, ref
+
+
+def time_crosscheck(
+    fmu: Path, platform: str, repeat: int = 1, env: dict[str, str] | None = None
+) -> tuple[list[str], np.ndarray, np.ndarray, dict[str, float]]:
+    """:func:`run_crosscheck` with the driver's timings (``repeat`` runs; :func:`run_timed`)."""
     model = Path(fmu).stem
     with tempfile.TemporaryDirectory(prefix="dmpcosim_xc_") as tmp:
         with zipfile.ZipFile(fmu) as z:
@@ -173,8 +211,8 @@ def run_crosscheck(fmu: Path, platform: str) -> tuple[list[str], np.ndarray, np.
         names, ref = read_table(files["ref"])
         opt = read_options(files["opt"])
     steps = len(u) - 1
-    table, _ = run(fmu, platform, in_names[1:], u, names[1:], steps, opt["StepSize"])
-    return names[1:], table, ref
+    table, timing = run_timed(fmu, platform, in_names[1:], u, names[1:], steps, opt["StepSize"], None, repeat, env=env)
+    return names[1:], table, ref, timing
 
 
 if __name__ == "__main__":  # python -m co_sim.export.driver FMU PLATFORM: the cross-check's worst deviation

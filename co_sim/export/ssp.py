@@ -235,15 +235,20 @@ def default_scheme(schemes) -> str:
 
 
 def prepare_export(
-    scenario_name: str, scheme: str | None, fmu_dir: str | Path, overrides: dict[str, object] | None
+    scenario_name: str,
+    scheme: str | None,
+    fmu_dir: str | Path,
+    overrides: dict[str, object] | None,
+    standalone: bool = False,
 ) -> tuple[str, str, str, System]:
     """What an export (SSP package, system FMU) starts from: the scenario's system for ``scheme``
-    (default: :func:`default_scheme`) with the FMUs it needs built into ``fmu_dir``.
+    (default: :func:`default_scheme`) with the FMUs it needs built into ``fmu_dir`` (of the standalone
+    flavour with ``standalone``).
 
     Returns (scenario name, scheme, stem, system); the stem names the export: ``<scenario>``, or
     ``<scenario>-<scheme>`` for a scheme other than the default one.
     """
-    from co_sim.export.fmu_build import build_fmus
+    from co_sim.export import flavour
     from co_sim.simulation.run import robots_of
     from co_sim.simulation.scenarios import load_scenario
 
@@ -256,7 +261,7 @@ def prepare_export(
             f"scenario {scenario.name!r} has [[events]] (inputs set during the run): an SSP package or a "
             "system FMU cannot carry them; run it with `dmp-cosim run`"
         )
-    build_fmus(fmu_dir, robots=robots_of(scenario), progress=lambda message: None)
+    flavour.build(fmu_dir, robots=robots_of(scenario), standalone=standalone, progress=lambda message: None)
     stem = scenario.name if scheme == default else f"{scenario.name}-{scheme}"
     return scenario.name, scheme, stem, system
 
@@ -268,6 +273,7 @@ def export_ssp(
     fmu_dir: str | Path = "build/fmus",
     overrides: dict[str, object] | None = None,
     jacobi_warning: Callable[[str], None] | None = None,
+    standalone: bool = False,
 ) -> Path:
     """Build what is missing, then write ``build/ssp/<scenario>.ssp`` (``<scenario>-<scheme>.ssp``
     for a scheme other than the default one) and validate it; returns its path.
@@ -276,7 +282,7 @@ def export_ssp(
     and libcosim (:func:`co_sim.conformance.hosts.jacobi_divergence`); when that fails,
     ``jacobi_warning`` gets a one-line message (the package is written all the same, for a
     Gauss-Seidel host)."""
-    name, scheme, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides)
+    name, scheme, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides, standalone)
     out = DEFAULT_OUT / f"{stem}.ssp" if out is None else out
     path = write_ssp(system, out, name, scheme, fmu_dir)
     problems = validate_ssp(path)

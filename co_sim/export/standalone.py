@@ -62,6 +62,16 @@ COMMON_NATIVE = ("native.c", "native.h", "model.h", "model_table.h")
 #: or plant/native for "plant/native/..."); a robot's kinds also get its generated dynamics
 KIND_SOURCES: dict[str, tuple[str, ...]] = {
     "GoalStepSlave": ("fmu_goal_step.c", "goal_step.c", "goal_step.h", "rotation.c", "rotation.h", "kernels.c", "kernels.h"),
+    "ArmSlave": (
+        "plant/native/fmu_arm.c", "plant/native/arm.c", "plant/native/arm.h", "plant/native/end_stops.c",
+        "plant/native/end_stops.h", "plant/native/friction.c", "plant/native/friction.h", "plant/native/dynamics.h",
+    ),  # fmt: skip
+    "DisturbanceSlave": ("fmu_disturbance.c", "disturbance.c", "disturbance.h"),
+    "CoupledDmpSlave": (
+        "fmu_coupled_dmp.c", "reference_io.c", "reference_io.h", "reference_generator.c", "reference_generator.h",
+        "coupled_dmp.c", "coupled_dmp.h", "dmp_learning.c", "dmp_learning.h", "demonstration.c", "demonstration.h",
+        "kernels.c", "kernels.h", "canonical.c", "canonical.h",
+    ),  # fmt: skip
 }
 
 
@@ -384,37 +394,55 @@ def build_standalone(
     out_dir: str | Path = DEFAULT_OUT,
     robots=None,
     force: bool = False,
-    platforms: tuple[str, ...] = tuple(PLATFORMS),
+    platforms: tuple[str, ...] | None = None,
     models: list[str] | None = None,
     progress=print,
 ) -> dict[str, Path]:
-    """Build the standalone FMUs for ``robots`` (as ``co_sim.export.fmu_build.build_fmus``) into ``out_dir``,
-    skipping those whose stamp is current (``models``: only these model names). Returns {model name: FMU path}."""
-    from co_sim.export.fmu_build import targets
+    """Build the standalone FMUs for ``robots`` (as ``co_sim.export.fmu_build.build_fmus``: catalogue names or
+    entries, default the catalogue's default robots) into ``out_dir`` for ``platforms`` (default: all of
+    :data:`PLATFORMS`), skipping those whose stamp is current; ``models``: only these model names.
 
+    Returns {model name: FMU path}. Like ``build_fmus`` it holds the folder's lock while it builds, and each
+    FMU is written to a temporary name and moved into place when complete. A kind with no C model yet is
+    skipped with a line saying so.
+    """
+    import fcntl
+
+    from co_sim.export.fmu_build import LOCK_FILE, targets
+
+    platforms = tuple(platforms or PLATFORMS)
+    unknown = [p for p in platforms if p not in PLATFORMS]
+    if unknown:
+        raise ValueError(f"unknown platform {unknown[0]!r}: the standalone FMUs build for {', '.join(PLATFORMS)}")
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    stamps_path = out_dir / STAMP_FILE
-    stamps = json.loads(stamps_path.read_text()) if stamps_path.is_file() else {}
-    built: dict[str, Path] = {}
-    for target in targets(robots):
-        if models is not None and target.model_name not in models:
-            continue
-        if kind_of(target) not in KIND_SOURCES:
-            progress(f"skipped     {target.model_name}: no standalone (C) model of {kind_of(target)} yet")
-            continue
-        fmu = out_dir / f"{target.model_name}.fmu"
-        stamp = _stamp(target) + ",".join(platforms)
-        if not force and fmu.is_file() and stamps.get(target.model_name) == stamp:
-            progress(f"up to date  {fmu}")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        lock = (out_dir / LOCK_FILE).open("a")
+    except OSError as err:
+        raise ValueError(f"FMU folder {out_dir} is not writable: {err.strerror or err}") from None
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        stamps_path = out_dir / STAMP_FILE
+        stamps = json.loads(stamps_path.read_text()) if stamps_path.is_file() else {}
+        built: dict[str, Path] = {}
+        for target in targets(robots):
+            if models is not None and target.model_name not in models:
+                continue
+            if kind_of(target) not in KIND_SOURCES:
+                progress(f"skipped     {target.model_name}: no standalone (C) model of {kind_of(target)} yet")
+                continue
+            fmu = out_dir / f"{target.model_name}.fmu"
+            stamp = _stamp(target) + ",".join(platforms)
+            if not force and fmu.is_file() and stamps.get(target.model_name) == stamp:
+                progress(f"up to date  {fmu}")
+                built[target.model_name] = fmu
+                continue
+            progress(f"building    {fmu} (standalone: {', '.join(platforms)})")
+            build_standalone_fmu(target, fmu, platforms)
+            stamps[target.model_name] = stamp
+            tmp = stamps_path.with_name(stamps_path.name + ".tmp")
+            tmp.write_text(json.dumps(stamps, indent=2, sort_keys=True))
+            os.replace(tmp, stamps_path)
+            progress(f"built       {fmu}")
             built[target.model_name] = fmu
-            continue
-        progress(f"building    {fmu} (standalone: {', '.join(platforms)})")
-        build_standalone_fmu(target, fmu, platforms)
-        stamps[target.model_name] = stamp
-        tmp = stamps_path.with_name(stamps_path.name + ".tmp")
-        tmp.write_text(json.dumps(stamps, indent=2, sort_keys=True))
-        os.replace(tmp, stamps_path)
-        progress(f"built       {fmu}")
-        built[target.model_name] = fmu
     return built

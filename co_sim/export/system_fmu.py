@@ -205,8 +205,36 @@ def container_configuration(system: System, fmus: dict[str, Path], model_name: s
     )
 
 
+def platforms_of(fmu: str | Path) -> set[str]:
+    """The platform folders of an FMU's ``binaries/`` (``linux64``, ``win64``, ...)."""
+    with zipfile.ZipFile(fmu) as z:
+        return {name.split("/")[1] for name in z.namelist() if name.startswith("binaries/") and name.count("/") >= 2}
+
+
+def keep_platforms(fmu: str | Path, platforms: set[str]) -> list[str]:
+    """Drop from a container FMU (in place) the binaries of every platform not in ``platforms``: fmpy's
+    container ships its binary for win64, linux64 and darwin64, but the system runs only where all of
+    its parts do. Returns the platforms dropped."""
+    fmu = Path(fmu)
+    dropped = sorted(platforms_of(fmu) - platforms)
+    if not dropped:
+        return []
+    with zipfile.ZipFile(fmu) as z:
+        entries = [(info, z.read(info.filename)) for info in z.infolist()]
+    partial = fmu.with_name(fmu.name + ".partial")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info, data in entries:
+            parts = info.filename.split("/")
+            if parts[0] == "binaries" and len(parts) > 2 and parts[1] in dropped:
+                continue
+            dst.writestr(info, data)
+    os.replace(partial, fmu)
+    return dropped
+
+
 def write_system_fmu(system: System, out: str | Path, model_name: str, fmu_dir: str | Path = "build/fmus") -> Path:
-    """Write ``system`` as a container FMU at ``out`` (atomically), connection types fixed."""
+    """Write ``system`` as a container FMU at ``out`` (atomically), connection types fixed, with the binaries
+    of only the platforms that every component FMU has."""
     from co_sim.simulation.master import resolve_fmu
 
     out = Path(out)
@@ -219,6 +247,7 @@ def write_system_fmu(system: System, out: str | Path, model_name: str, fmu_dir: 
         produced = Path(tmp) / "system.fmu"
         create_container_fmu(config, unzipdir, produced)
         fix_connection_types(produced)
+        keep_platforms(produced, set.intersection(*(platforms_of(path) for path in fmus.values())))
         partial = out.with_name(out.name + ".partial")
         shutil.copyfile(produced, partial)
         os.replace(partial, out)
@@ -231,9 +260,10 @@ def export_fmu(
     out: str | Path | None = None,
     fmu_dir: str | Path = "build/fmus",
     overrides: dict[str, object] | None = None,
+    standalone: bool = False,
 ) -> Path:
     """Build what is missing, then write ``build/system/<scenario>.fmu`` (``<scenario>-<scheme>.fmu``
     for a scheme other than the default one); returns its path."""
-    _, _, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides)
+    _, _, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides, standalone)
     out = DEFAULT_OUT / f"{stem}.fmu" if out is None else out
     return write_system_fmu(system, out, stem, fmu_dir)

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from co_sim.export.fmu_build import build_fmus
+from co_sim.export import flavour
 from co_sim.paper import figures
 from co_sim.simulation.master import check_system
 from co_sim.simulation.metrics import controller_parameters, goal_schedule, json_metrics, system_metrics
@@ -43,8 +43,11 @@ def run_scenario(
     fmu_dir: str | Path = "build/fmus",
     progress: bool = True,
     plots: bool = True,
+    standalone: bool = False,
 ) -> dict:
     """Run every scheme of scenario ``name``; write ``<scheme>.csv``, ``metrics.json`` and the figures.
+
+    ``standalone``: with the standalone (plain C) FMUs built into ``fmu_dir`` instead of the Python flavour.
 
     Checked before any work: every scheme's system, the output folder's writability and, once the
     FMUs the scenario needs are built (when missing or out of date; said on stderr when
@@ -64,7 +67,7 @@ def run_scenario(
     systems = {scheme: scenario.scheme_system(scheme, overrides) for scheme in scenario.schemes}
     controllers = {scheme: controller_parameters(system) for scheme, system in systems.items()}
     with OutputSet(out) as outputs:
-        build_fmus(fmu_dir, robots=robots, progress=build_notice if progress else _quiet)
+        flavour.build(fmu_dir, robots=robots, standalone=standalone, progress=build_notice if progress else _quiet)
         for scheme, system in systems.items():
             check_system(system, fmu_dir, where=f"scenario {scenario.name!r}, scheme {scheme!r}")
         runs: dict[str, Results] = {}

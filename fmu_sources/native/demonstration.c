@@ -413,8 +413,8 @@ static int numeric_row(const char *b, const char *e) {
 }
 
 /* The body of from_csv once the text is in memory; frees nothing of the caller's. */
-static NativeStatus parse_csv(const char *where, const char *text, size_t size, DmpDemonstration *demo, char *why,
-                              size_t why_size) {
+static NativeStatus parse_csv(const char *where, const char *text, size_t size, DmpDemonstration *demo, double **q_out,
+                              char *why, size_t why_size) {
     char r1[256], r2[256];
     size_t capacity = 16, count = 0;
     Line *rows = malloc(sizeof(Line) * capacity);
@@ -594,6 +594,15 @@ static NativeStatus parse_csv(const char *where, const char *text, size_t size, 
         status = dmp_demo_from_arrays(n, t, y, at[4] >= 0 ? yd : NULL, at[7] >= 0 ? ydd : NULL, at[10] >= 0 ? q : NULL,
                                       demo, inner, sizeof inner);
         if (status != NATIVE_OK) native_refuse(why, why_size, status, "%s: %s", where, inner);
+        if (status == NATIVE_OK && q_out && at[10] >= 0) { /* the orientation rows, as read */
+            *q_out = malloc(sizeof(double) * 4 * (size_t)n);
+            if (*q_out) {
+                memcpy(*q_out, q, sizeof(double) * 4 * (size_t)n);
+            } else {
+                dmp_demo_free(demo);
+                status = native_refuse(why, why_size, NATIVE_FAILED, "%s: out of memory", where);
+            }
+        }
         free(block);
     }
 out:
@@ -602,8 +611,8 @@ out:
     return status;
 }
 
-/* from_csv: read the file (it must be a regular file, UTF-8), then parse it. */
-NativeStatus dmp_demo_from_csv(const char *path, DmpDemonstration *demo, char *why, size_t why_size) {
+/* from_csv: read the file (it must be a regular file, UTF-8), then parse it (q_out: NULL, or the orientation rows). */
+static NativeStatus read_csv(const char *path, DmpDemonstration *demo, double **q_out, char *why, size_t why_size) {
     char shown[1024], quoted[2100], where[2200];
     demo->n = 0;
     demo->t = NULL;
@@ -629,8 +638,18 @@ NativeStatus dmp_demo_from_csv(const char *path, DmpDemonstration *demo, char *w
     if (utf8_error((const unsigned char *)text, size, message, sizeof message)) {
         status = native_refuse(why, why_size, NATIVE_REFUSED, "%s", message); /* a UnicodeDecodeError */
     } else {
-        status = parse_csv(where, text, size, demo, why, why_size);
+        status = parse_csv(where, text, size, demo, q_out, why, why_size);
     }
     free(text);
     return status;
+}
+
+NativeStatus dmp_demo_from_csv(const char *path, DmpDemonstration *demo, char *why, size_t why_size) {
+    return read_csv(path, demo, NULL, why, why_size);
+}
+
+NativeStatus dmp_demo_from_csv_orientation(const char *path, DmpDemonstration *demo, double **q, char *why,
+                                           size_t why_size) {
+    *q = NULL;
+    return read_csv(path, demo, q, why, why_size);
 }

@@ -32,6 +32,11 @@ NativeStatus dmp_demo_from_arrays(int n, const double *t, const double *y, const
  * column, as the Python's ValueError. */
 NativeStatus dmp_demo_from_csv(const char *path, DmpDemonstration *demo, char *why, size_t why_size);
 
+/* from_csv(path) as dmp_demo_from_csv, and *q its orientation group qw, qx, qy, qz as read (n x 4,
+ * row-major, malloc'd: the caller frees it), or NULL when the file has none (Demonstration.q). */
+NativeStatus dmp_demo_from_csv_orientation(const char *path, DmpDemonstration *demo, double **q, char *why,
+                                           size_t why_size);
+
 /* minimum_jerk(start, goal, duration, samples): y = y0 + (g - y0)(10 r^3 - 15 r^4 + 6 r^5),
  * r = t / T, exact derivatives (Flash & Hogan 1985). */
 NativeStatus dmp_minimum_jerk(const double start[3], const double goal[3], double duration, int samples,

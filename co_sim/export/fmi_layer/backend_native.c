@@ -260,23 +260,26 @@ int backend_do_step(Instance *c, double t, double h, int inputs_changed) {
     Native *n = native(c);
     Values *v = n->v;
     char why[MESSAGE_CHARS / 2], at[64];
-    repr_double(t, at, sizeof at);
     if (!v->built || v->failed[0]) {
+        repr_double(t, at, sizeof at);
         layer_log(c, fmi2Error, "doStep at t = %s refused: %s", at, v->failed[0] ? v->failed : "not initialized");
         return A_DISCARD;
     }
     NativeStatus status = model_step(&n->io, t, h, why, sizeof why);
     if (status == NATIVE_REFUSED) {
+        repr_double(t, at, sizeof at);
         layer_log(c, fmi2Error, "doStep at t = %s refused: %s", at, why);
         return A_DISCARD;
     }
     if (status != NATIVE_OK) {
+        repr_double(t, at, sizeof at); /* only on the way out: the shortest repr costs about a microsecond */
         snprintf(v->failed, sizeof v->failed, "doStep at t = %s failed: %s", at, why);
         layer_log(c, fmi2Error, "%s", v->failed);
         return A_STEP_FAILED;
     }
     v->time = t + h;
     if (!MODEL_FEEDTHROUGH && model_outputs(&n->io, v->time, why, sizeof why) != NATIVE_OK) {
+        repr_double(t, at, sizeof at);
         snprintf(v->failed, sizeof v->failed, "outputs after the doStep at t = %s: %s", at, why);
         layer_log(c, fmi2Error, "%s", v->failed);
         return A_STEP_FAILED;

@@ -13,7 +13,8 @@
  * Usage: fmi2_driver BINARY PLAN OUT.csv [REPEAT]. OUT.csv gets "time,<vr>..." and one line per
  * communication point (%.17g): the outputs at t_0, then after each doStep(t_k, h) with the inputs
  * of t_k set before it, the outputs at t_k+1 (as co_sim/export/crosscheck.py's hosts sample). REPEAT > 1 runs the loop that often (timing) and prints
- * "step_ns <best ns per doStep with its set and get>". Exit status 0 on success, 1 on any call that
+ * "step_ns <best ns per doStep with its set and get>". It prints "start_ns <ns from fmi2Instantiate to the
+ * end of the first fmi2DoStep>" of the first run. Exit status 0 on success, 1 on any call that
  * answered worse than fmi2Warning (printed with its status), 2 on bad usage.
  */
 #ifndef _WIN32
@@ -202,8 +203,9 @@ int main(int argc, char **argv) {
         return 2;
     }
     double *y = calloc(plan.n_out + 1, sizeof(double));
-    double best = -1.0;
+    double best = -1.0, first_step_ns = -1.0;
     for (int run = 0; run < (repeat > 0 ? repeat : 1); run++) {
+        double instantiated = now_ns();
         void *c = instantiate(plan.instance, fmi2CoSimulation, plan.guid, plan.resources, &callbacks, fmi2False, fmi2False);
         if (!c) {
             fprintf(stderr, "fmi2_driver: fmi2Instantiate answered NULL\n");
@@ -248,6 +250,7 @@ int main(int argc, char **argv) {
             u = inputs_at(&plan, t, &cursor);
             if (u) CHECK(set_real(c, plan.in, plan.n_in, u), "fmi2SetReal");
             CHECK(do_step(c, t, plan.h, fmi2True), "fmi2DoStep");
+            if (run == 0 && k == 0) first_step_ns = now_ns() - instantiated;
             CHECK(get_real(c, plan.out, plan.n_out, y), "fmi2GetReal");
             if (write) {
                 fprintf(out, "%.17g", (k + 1) * plan.h);
@@ -262,5 +265,6 @@ int main(int argc, char **argv) {
     }
     fclose(out);
     if (repeat > 1) printf("step_ns %.1f\n", best / (double)plan.steps);
+    if (first_step_ns >= 0) printf("start_ns %.1f\n", first_step_ns);
     return 0;
 }
