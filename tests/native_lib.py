@@ -21,7 +21,9 @@ FLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-
 _CACHE = Path(tempfile.gettempdir()) / "dmpcosim_native_tests"
 
 
-def compile_library(sources: list[Path], includes: list[Path] = (), defines: dict[str, str] | None = None) -> ctypes.CDLL:
+def compile_library(
+    sources: list[Path], includes: list[Path] = (), defines: dict[str, str] | None = None
+) -> ctypes.CDLL:
     """``sources`` (plus fmu_sources/native/native.c) built into a shared library and loaded.
 
     The library is cached under the temporary folder by the hash of its sources and flags.
@@ -39,7 +41,9 @@ def compile_library(sources: list[Path], includes: list[Path] = (), defines: dic
     out = _CACHE / f"{digest.hexdigest()[:20]}.so"
     if not out.is_file():
         partial = out.with_suffix(".partial")
-        done = subprocess.run([compiler, *flags, "-o", str(partial), *map(str, sources), "-lm"], capture_output=True, text=True)
+        done = subprocess.run(
+            [compiler, *flags, "-o", str(partial), *map(str, sources), "-lm"], capture_output=True, text=True
+        )
         if done.returncode != 0:
             raise RuntimeError(f"compiling {[s.name for s in sources]} failed:\n{done.stderr}")
         partial.replace(out)

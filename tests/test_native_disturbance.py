@@ -567,9 +567,11 @@ GOOD_FILES = {
     "comments and blanks": "# a table\n\n  \t\nt,Fx,Fy,Fz\n  # indented\n0,1,2,3\n,,,\n , , , \n1,4,5,6\n",
     "crlf": "t,Fx,Fy,Fz\r\n0,1,2,3\r\n1,4,5,6\r\n",
     "cr": "t,Fx,Fy,Fz\r0,1,2,3\r1,4,5,6",
-    "other breaks": "0,1,2,3\x0b1,4,5,6\x0c2,0,0,0\x1c3,1,1,1\x1d4,0,0,0\x1e5,1,1,1\u20286,0,0,0\u20297,1,1,1\x858,0,0,0",
+    "other breaks": "0,1,2,3\x0b1,4,5,6\x0c2,0,0,0\x1c3,1,1,1\x1d4,0,0,0\x1e5,1,1,1"
+    "\u20286,0,0,0\u20297,1,1,1\x858,0,0,0",
     "no final newline": "0,1,2,3\n1,4,5,6",
-    "python floats": "-1e-3,1_000.5,+.5,5.\n0.1, 2 ,\t3\t,4 \n0.2,1E+2,-0.0,1e-320\n0.3,1e308,2.2250738585072014e-308,0_0\n",
+    "python floats": "-1e-3,1_000.5,+.5,5.\n0.1, 2 ,\t3\t,4 \n0.2,1E+2,-0.0,1e-320\n"
+    "0.3,1e308,2.2250738585072014e-308,0_0\n",
     "unicode spaces": "0,\xa01\u2000,\u30002,3\u205f\n",
     "long digits": "0,0.1000000000000000055511151231257827021181583404541015625,2,3\n1,1" + "0" * 300 + ",0,0\n",
     "quoted": 't,Fx,Fy,Fz\n"0","1",2,"3"\n1,"4"5,6,7\n2,"1e1",0,0\n',
@@ -609,8 +611,8 @@ BAD_FILES = {
     "hex": "0,0,0,0\n1,0x10,0,0\n",
     "double underscore": "0,0,0,0\n1,1__0,0,0\n",
     "second header": "t,Fx,Fy,Fz\nt,Fx,Fy,Fz\n",
-    "quotes in message": "0,0,0,0\n1,\"it's\",0,0\n",
-    "both quotes": "0,0,0,0\n1,\"a'\"\"b\",0,0\n",
+    "quotes in message": '0,0,0,0\n1,"it\'s",0,0\n',
+    "both quotes": '0,0,0,0\n1,"a\'""b",0,0\n',
     "escapes in message": "0,0,0,0\n1,a\\b\tc\x01\x7f,0,0\n",
     "non-printables in message": "0,0,0,0\n1,\xa0x\u200b\ufeff\u00e9\u2603,0,0\n",
     "multi-line quoted field": '0,0,0,0\n1,"a\nb",0\n2,x,0,0\n',  # one record of two lines: numbers shift
@@ -661,7 +663,7 @@ def test_missing_files_and_folders_are_refused_alike(native, tmp_path):
     try:
         os.chdir(tmp_path)
         for path in ["nope.csv", str(tmp_path / "sub"), "f.csv/x.csv", "./sub//", "sub/../nope.csv", "//nope"]:
-            assert assert_same_table(native, path) == (1, numpy_refusal(lambda: load_force_table(path))), path
+            assert assert_same_table(native, path) == (1, numpy_refusal(lambda path=path: load_force_table(path))), path
         for path in ["./f.csv", "sub/../f.csv", "f.csv/", ".//f.csv", str(tmp_path) + "//f.csv"]:
             assert assert_same_table(native, path)[0] == 0, path
             assert NativeSource(native, {"force_table": path}).status == 0
@@ -686,24 +688,82 @@ def test_the_table_limits_are_refused_naming_them(small, tmp_path):
     assert assert_same_table(small, path)[0] == 0
     write_table(path, rows)
     status, why, _ = load(small, path)
-    assert (status, why) == (1, f"force_table {str(path)!r}: more than 8 data rows, the most a standalone FMU holds"
-                             " (DISTURBANCE_TABLE_MAX_ROWS)")
+    assert (status, why) == (
+        1,
+        f"force_table {str(path)!r}: more than 8 data rows, the most a standalone FMU holds"
+        " (DISTURBANCE_TABLE_MAX_ROWS)",
+    )
     path.write_text(path.read_text() + "8,0,0,0\n")  # time 8 again: numpy's refusal wins
     assert assert_same_table(small, path)[0] == 1
     path.write_text("# padding\n" * 500 + "0,1,2,3\n")
     status, why, _ = load(small, path)
-    assert (status, why) == (1, f"force_table {str(path)!r}: larger than 4096 bytes, the most a standalone FMU reads"
-                             " (DISTURBANCE_TABLE_MAX_BYTES)")
+    assert (status, why) == (
+        1,
+        f"force_table {str(path)!r}: larger than 4096 bytes, the most a standalone FMU reads"
+        " (DISTURBANCE_TABLE_MAX_BYTES)",
+    )
     assert NativeSource(small, {"force_table": str(path)}).why == why
 
 
 FLOAT_SYNTAX = [
-    "1", "-2.5", "+3.", ".5", "5.", ".", "-", "+", "e5", "1e", "1e+", "1E-2", "1e1_0", "1_0", "_1", "1_", "1__0",
-    "1_.5", "1._5", "1.5_0", "0_0.0_1e-0_1", "1.5e-3_0", "inf", "-InF", "+infinity", "INFINITY", "Infinit", "in",
-    "nan", "-NaN", "nan(1)", "0x10", "1e999", "-1e-999", " 1 ", "\t1 \t", "1 2", "", "  ", "\xa01\u3000", "\x1f1",
-    "\x1c1", "1\x00", "\ufeff1", "\u0661", "1,5", "1.0.0", "--1", "+-1", "1e++1", "4.9e-324", "2.4703282292062328e-324",
-    "1.7976931348623157e308", "1.7976931348623159e308", "0.30000000000000004", "9007199254740993",
-    "123456789012345678901234567890e-30", "0." + "0" * 300 + "1",
+    "1",
+    "-2.5",
+    "+3.",
+    ".5",
+    "5.",
+    ".",
+    "-",
+    "+",
+    "e5",
+    "1e",
+    "1e+",
+    "1E-2",
+    "1e1_0",
+    "1_0",
+    "_1",
+    "1_",
+    "1__0",
+    "1_.5",
+    "1._5",
+    "1.5_0",
+    "0_0.0_1e-0_1",
+    "1.5e-3_0",
+    "inf",
+    "-InF",
+    "+infinity",
+    "INFINITY",
+    "Infinit",
+    "in",
+    "nan",
+    "-NaN",
+    "nan(1)",
+    "0x10",
+    "1e999",
+    "-1e-999",
+    " 1 ",
+    "\t1 \t",
+    "1 2",
+    "",
+    "  ",
+    "\xa01\u3000",
+    "\x1f1",
+    "\x1c1",
+    "1\x00",
+    "\ufeff1",
+    "\u0661",
+    "1,5",
+    "1.0.0",
+    "--1",
+    "+-1",
+    "1e++1",
+    "4.9e-324",
+    "2.4703282292062328e-324",
+    "1.7976931348623157e308",
+    "1.7976931348623159e308",
+    "0.30000000000000004",
+    "9007199254740993",
+    "123456789012345678901234567890e-30",
+    "0." + "0" * 300 + "1",
 ]
 
 
@@ -725,7 +785,25 @@ def test_numbers_read_as_python_floats(native, tmp_path, text):
     assert status == 0 or not python or not math.isfinite(float(text))
 
 
-TOKENS = ["0", "1.5", "-2", "1e-3", "3_0", " 4 ", ".5", "x", "", "nan", '"7"', '"1,2"', '"a""b"', '"', "#", "\t", "\xa0"]
+TOKENS = [
+    "0",
+    "1.5",
+    "-2",
+    "1e-3",
+    "3_0",
+    " 4 ",
+    ".5",
+    "x",
+    "",
+    "nan",
+    '"7"',
+    '"1,2"',
+    '"a""b"',
+    '"',
+    "#",
+    "\t",
+    "\xa0",
+]
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -882,4 +960,4 @@ def test_goal_step_has_no_state(native):
     assert native.lib.goal_step_set_state(doubles([]), 0, why, len(why)) == 0
     for state in ([1.0], [0.5, -2.0, 1e-05]):
         status = native.lib.goal_step_set_state(doubles(state), len(state), why, len(why))
-        assert (status, why.value.decode()) == (1, numpy_refusal(lambda: GoalStep().set_state(state)))
+        assert (status, why.value.decode()) == (1, numpy_refusal(lambda state=state: GoalStep().set_state(state)))

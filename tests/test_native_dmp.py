@@ -13,14 +13,14 @@ tests/test_native_learning.py.
 
 from __future__ import annotations
 
-import ctypes as C
+import ctypes
 import math
 
 import numpy as np
 import pytest
 
 from fmu_sources.dmp.canonical import ExponentialPhase, LinearClock
-from fmu_sources.dmp.coupled import CoupledDmp, rk4_split_polynomials, rk4_stage_polynomials
+from fmu_sources.dmp.coupled import rk4_split_polynomials, rk4_stage_polynomials
 from fmu_sources.dmp.coupled_reference import CoupledDmpReference
 from fmu_sources.dmp.kernels import GaussianKernels, KernelEvaluator, kernel_widths, safe_span
 from fmu_sources.dmp.model import DmpModel
@@ -32,14 +32,14 @@ MAXK = 1000
 #: weights of the size learning gives (a minimum-jerk motion of 0.4 m: bio ~0.5 m, classic ~3000)
 WEIGHT_SCALE = {"bio": 0.5, "classic": 3000.0}
 SOURCES = ["kernels.c", "canonical.c", "demonstration.c", "dmp_learning.c", "coupled_dmp.c", "reference_generator.c"]
-D = C.c_double
-DP = C.POINTER(C.c_double)
+D = ctypes.c_double
+DP = ctypes.POINTER(ctypes.c_double)
 
 
 # ---- the C structs, as ctypes mirrors ------------------------------------------------------------------
-class Kernels(C.Structure):
+class Kernels(ctypes.Structure):
     _fields_ = [
-        ("n", C.c_int),
+        ("n", ctypes.c_int),
         ("centers", D * MAXK),
         ("widths", D * MAXK),
         ("coef", (D * MAXK) * 3),
@@ -48,17 +48,17 @@ class Kernels(C.Structure):
     ]
 
 
-class Canonical(C.Structure):
-    _fields_ = [("clock", C.c_int), ("alpha_s", D), ("gating_decay", D)]
+class Canonical(ctypes.Structure):
+    _fields_ = [("clock", ctypes.c_int), ("alpha_s", D), ("gating_decay", D)]
 
 
-class Demo(C.Structure):
-    _fields_ = [("n", C.c_int), ("t", DP), ("y", DP), ("yd", DP), ("ydd", DP)]
+class Demo(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("t", DP), ("y", DP), ("yd", DP), ("ydd", DP)]
 
 
-class Model(C.Structure):
+class Model(ctypes.Structure):
     _fields_ = [
-        ("formulation", C.c_int),
+        ("formulation", ctypes.c_int),
         ("canonical", Canonical),
         ("tau", D),
         ("k", D),
@@ -71,30 +71,30 @@ class Model(C.Structure):
     ]
 
 
-class LearnOptions(C.Structure):
+class LearnOptions(ctypes.Structure):
     _fields_ = [
-        ("n_kernels", C.c_int),
-        ("formulation", C.c_int),
-        ("clock", C.c_int),
+        ("n_kernels", ctypes.c_int),
+        ("formulation", ctypes.c_int),
+        ("clock", ctypes.c_int),
         ("k", D),
         ("d", D),
         ("alpha_s", D),
         ("tau", DP),
-        ("regression", C.c_int),
+        ("regression", ctypes.c_int),
         ("goal", DP),
     ]
 
 
-class Coupled(C.Structure):
+class Coupled(ctypes.Structure):
     _fields_ = [
         ("a_sig", D),
         ("c_sig", D),
-        ("coupling", C.c_int),
-        ("phase_stop", C.c_int),
-        ("integrator", C.c_int),
-        ("goal_filter", C.c_int),
+        ("coupling", ctypes.c_int),
+        ("phase_stop", ctypes.c_int),
+        ("integrator", ctypes.c_int),
+        ("goal_filter", ctypes.c_int),
         ("alpha_g", D),
-        ("span", C.c_int),
+        ("span", ctypes.c_int),
         ("stop_error", D),
         ("model", Model),
         ("span_weights", D * (3 * MAXK)),
@@ -116,15 +116,15 @@ class Coupled(C.Structure):
         ("tau_a", D),
         ("error_norm", D),
         ("p_eval", D * 3),
-        ("evaluated", C.c_int),
+        ("evaluated", ctypes.c_int),
         ("delta", D),
         ("gmat", D * 36),
     ]
 
 
-class ReferenceParams(C.Structure):
+class ReferenceParams(ctypes.Structure):
     _fields_ = [
-        ("coupling", C.c_int),
+        ("coupling", ctypes.c_int),
         ("tau_dmp", D),
         ("k", D),
         ("d", D),
@@ -132,24 +132,24 @@ class ReferenceParams(C.Structure):
         ("a_sig", D),
         ("c_sig", D),
         ("g", D * 3),
-        ("demo_file", C.c_char_p),
-        ("n_kernels", C.c_int),
-        ("formulation", C.c_char_p),
-        ("canonical_clock", C.c_char_p),
-        ("regression", C.c_char_p),
-        ("integrator", C.c_char_p),
-        ("goal_input", C.c_int),
+        ("demo_file", ctypes.c_char_p),
+        ("n_kernels", ctypes.c_int),
+        ("formulation", ctypes.c_char_p),
+        ("canonical_clock", ctypes.c_char_p),
+        ("regression", ctypes.c_char_p),
+        ("integrator", ctypes.c_char_p),
+        ("goal_input", ctypes.c_int),
         ("alpha_g", D),
     ]
 
 
-class ReferenceState(C.Structure):
+class ReferenceState(ctypes.Structure):
     _fields_ = [
         ("dmp", Coupled),
         ("base", Model),
-        ("synthetic", C.c_int),
-        ("latched", C.c_int),
-        ("warned", C.c_int),
+        ("synthetic", ctypes.c_int),
+        ("latched", ctypes.c_int),
+        ("warned", ctypes.c_int),
         ("start", D * 3),
         ("goal", D * 3),
     ]
@@ -159,29 +159,58 @@ def load():
     """The C library with argtypes for the functions that take doubles."""
     lib = compile_library([NATIVE / s for s in SOURCES])
     sig = {
-        "dmp_kernel_widths": [DP, C.c_int, D, DP],
-        "dmp_kernels_outside": [C.c_void_p, D, D],
-        "dmp_kernel_sum": [C.c_void_p, DP, D, D, C.c_int, DP],
-        "dmp_kernel_activations": [C.c_void_p, D, DP],
-        "dmp_canonical_init": [C.c_void_p, C.c_int, D, C.c_char_p, C.c_size_t],
-        "dmp_canonical_advance": [C.c_void_p, D, D],
-        "dmp_canonical_stage_phases": [C.c_void_p, D, D, DP],
-        "dmp_canonical_euler_step": [C.c_void_p, D, D, DP, DP],
-        "dmp_canonical_at": [C.c_void_p, D],
-        "dmp_canonical_gating": [C.c_void_p, D],
-        "dmp_canonical_start": [C.c_void_p],
-        "dmp_repr": [D, C.c_char_p, C.c_size_t],
-        "dmp_minimum_jerk": [DP, DP, D, C.c_int, C.c_void_p, C.c_char_p, C.c_size_t],
-        "coupled_dmp_init": [C.c_void_p, C.c_void_p, D, D, C.c_int, C.c_int, C.c_int, DP, DP, C.c_char_p, C.c_size_t],
-        "coupled_dmp_step": [C.c_void_p, DP, D, DP, C.POINTER(C.c_int), C.c_char_p, C.c_size_t],
-        "reference_outputs": [C.c_void_p, D, DP, C.c_int, DP, C.c_char_p, C.c_size_t],
-        "reference_step": [C.c_void_p, D, D, DP, C.c_int, C.POINTER(C.c_int), C.c_char_p, C.c_size_t],
+        "dmp_kernel_widths": [DP, ctypes.c_int, D, DP],
+        "dmp_kernels_outside": [ctypes.c_void_p, D, D],
+        "dmp_kernel_sum": [ctypes.c_void_p, DP, D, D, ctypes.c_int, DP],
+        "dmp_kernel_activations": [ctypes.c_void_p, D, DP],
+        "dmp_canonical_init": [ctypes.c_void_p, ctypes.c_int, D, ctypes.c_char_p, ctypes.c_size_t],
+        "dmp_canonical_advance": [ctypes.c_void_p, D, D],
+        "dmp_canonical_stage_phases": [ctypes.c_void_p, D, D, DP],
+        "dmp_canonical_euler_step": [ctypes.c_void_p, D, D, DP, DP],
+        "dmp_canonical_at": [ctypes.c_void_p, D],
+        "dmp_canonical_gating": [ctypes.c_void_p, D],
+        "dmp_canonical_start": [ctypes.c_void_p],
+        "dmp_repr": [D, ctypes.c_char_p, ctypes.c_size_t],
+        "dmp_minimum_jerk": [DP, DP, D, ctypes.c_int, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_size_t],
+        "coupled_dmp_init": [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            D,
+            D,
+            ctypes.c_int,
+            ctypes.c_int,
+            ctypes.c_int,
+            DP,
+            DP,
+            ctypes.c_char_p,
+            ctypes.c_size_t,
+        ],
+        "coupled_dmp_step": [
+            ctypes.c_void_p,
+            DP,
+            D,
+            DP,
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.c_char_p,
+            ctypes.c_size_t,
+        ],
+        "reference_outputs": [ctypes.c_void_p, D, DP, ctypes.c_int, DP, ctypes.c_char_p, ctypes.c_size_t],
+        "reference_step": [
+            ctypes.c_void_p,
+            D,
+            D,
+            DP,
+            ctypes.c_int,
+            ctypes.POINTER(ctypes.c_int),
+            ctypes.c_char_p,
+            ctypes.c_size_t,
+        ],
     }
     for name, args in sig.items():
         getattr(lib, name).argtypes = args
     for name in ("dmp_canonical_advance", "dmp_canonical_at", "dmp_canonical_gating", "dmp_canonical_start"):
         getattr(lib, name).restype = D
-    lib.dmp_repr.restype = C.c_char_p
+    lib.dmp_repr.restype = ctypes.c_char_p
     return lib
 
 
@@ -191,7 +220,7 @@ def lib():
 
 
 def why_buffer():
-    return C.create_string_buffer(2048)
+    return ctypes.create_string_buffer(2048)
 
 
 def rel_err(c, ref) -> float:
@@ -254,13 +283,13 @@ def c_model(lib, model: DmpModel) -> Model:
     why = why_buffer()
     m.formulation = 0 if model.formulation == "bio" else 1
     clock = 0 if model.canonical_clock == "exponential" else 1
-    assert lib.dmp_canonical_init(C.byref(m.canonical), clock, model.alpha_s, why, len(why)) == 0, why.value
+    assert lib.dmp_canonical_init(ctypes.byref(m.canonical), clock, model.alpha_s, why, len(why)) == 0, why.value
     m.tau, m.k, m.d, m.alpha_s = model.tau, model.k, model.d, model.alpha_s
     m.start[:] = model.start.tolist()
     m.goal[:] = model.goal.tolist()
     n = model.n_kernels
     c, h = vec(model.centers), vec(model.widths)
-    assert lib.dmp_kernels_init(C.byref(m.kernels), pointer(c), pointer(h), n, why, len(why)) == 0, why.value
+    assert lib.dmp_kernels_init(ctypes.byref(m.kernels), pointer(c), pointer(h), n, why, len(why)) == 0, why.value
     m.weights[: 3 * n] = model.weights.T.reshape(-1).tolist()
     return m
 
@@ -287,7 +316,7 @@ def test_kernel_sum(lib, clock, n):
     assert rel_err(out, kernel_widths(kernels.centers, overlap)) <= TOL
     k = Kernels()
     why = why_buffer()
-    assert lib.dmp_kernels_init(C.byref(k), pointer(centers), pointer(widths), n, why, len(why)) == 0
+    assert lib.dmp_kernels_init(ctypes.byref(k), pointer(centers), pointer(widths), n, why, len(why)) == 0
     assert (k.safe_lo, k.safe_hi) == pytest.approx(safe_span(kernels), rel=TOL)
     weights = rng.normal(0.0, rng.uniform(0.1, 1000.0), (3, n))
     w = vec(weights.T.reshape(-1))
@@ -299,11 +328,11 @@ def test_kernel_sum(lib, clock, n):
     for x in xs:
         gain = rng.uniform(-2.0, 2.0)
         evaluator.evaluate_into((x,), (gain,), ref)
-        rescale = lib.dmp_kernels_outside(C.byref(k), x, x)
+        rescale = lib.dmp_kernels_outside(ctypes.byref(k), x, x)
         assert bool(rescale) == (x < lo or x > hi)
-        lib.dmp_kernel_sum(C.byref(k), pointer(w), x, gain, rescale, pointer(got))
+        lib.dmp_kernel_sum(ctypes.byref(k), pointer(w), x, gain, rescale, pointer(got))
         worst = max(worst, rel_err(got, ref))
-        lib.dmp_kernel_activations(C.byref(k), x, pointer(psi))
+        lib.dmp_kernel_activations(ctypes.byref(k), x, pointer(psi))
         assert rel_err(psi, kernels.activations([x])[0]) <= TOL
     assert worst <= TOL
 
@@ -313,14 +342,14 @@ def test_kernel_refusals(lib):
     k = Kernels()
     why = why_buffer()
     c, h = vec([0.0, 0.5, 1.0]), vec([1.0, 0.0, 1.0])
-    assert lib.dmp_kernels_init(C.byref(k), pointer(c), pointer(h), 1, why, len(why)) == 1
+    assert lib.dmp_kernels_init(ctypes.byref(k), pointer(c), pointer(h), 1, why, len(why)) == 1
     with pytest.raises(ValueError) as err:
         GaussianKernels(c[:1], h[:1])
     assert why.value.decode() == str(err.value)
-    assert lib.dmp_kernels_init(C.byref(k), pointer(c), pointer(h), 3, why, len(why)) == 1
+    assert lib.dmp_kernels_init(ctypes.byref(k), pointer(c), pointer(h), 3, why, len(why)) == 1
     assert why.value.decode().startswith("kernel widths must be 3 numbers > 0, got ")
     big = vec(np.linspace(0, 1, 1001))
-    assert lib.dmp_kernels_init(C.byref(k), pointer(big), pointer(big), 1001, why, len(why)) == 1
+    assert lib.dmp_kernels_init(ctypes.byref(k), pointer(big), pointer(big), 1001, why, len(why)) == 1
     assert why.value.decode() == "n_kernels must be an integer from 2 to 1000, got 1001"
 
 
@@ -335,22 +364,22 @@ def test_canonical(lib, clock):
         alpha_s = rng.uniform(0.5, 10.0)
         ref = ExponentialPhase(alpha_s) if clock == "exponential" else LinearClock()
         c = Canonical()
-        assert lib.dmp_canonical_init(C.byref(c), 0 if clock == "exponential" else 1, alpha_s, why, len(why)) == 0
-        assert lib.dmp_canonical_start(C.byref(c)) == ref.start
+        assert lib.dmp_canonical_init(ctypes.byref(c), 0 if clock == "exponential" else 1, alpha_s, why, len(why)) == 0
+        assert lib.dmp_canonical_start(ctypes.byref(c)) == ref.start
         for _ in range(20):
             x, delta = rng.uniform(-2.0, 3.0), rng.uniform(0.0, 0.1)
-            assert rel_err(lib.dmp_canonical_advance(C.byref(c), x, delta), ref.advance(x, delta)) <= TOL
+            assert rel_err(lib.dmp_canonical_advance(ctypes.byref(c), x, delta), ref.advance(x, delta)) <= TOL
             out = np.zeros(4)
-            lib.dmp_canonical_stage_phases(C.byref(c), x, delta, pointer(out))
+            lib.dmp_canonical_stage_phases(ctypes.byref(c), x, delta, pointer(out))
             assert rel_err(out, ref.stage_phases(x, delta)) <= TOL
             x_end, u_end = D(), D()
-            lib.dmp_canonical_euler_step(C.byref(c), x, delta, C.byref(x_end), C.byref(u_end))
+            lib.dmp_canonical_euler_step(ctypes.byref(c), x, delta, ctypes.byref(x_end), ctypes.byref(u_end))
             assert rel_err([x_end.value, u_end.value], ref.euler_step(x, delta)) <= TOL
-            assert rel_err(lib.dmp_canonical_at(C.byref(c), x), ref.at(np.array([x]))[0]) <= TOL
-            assert rel_err(lib.dmp_canonical_gating(C.byref(c), x), ref.gating(x)) <= TOL
+            assert rel_err(lib.dmp_canonical_at(ctypes.byref(c), x), ref.at(np.array([x]))[0]) <= TOL
+            assert rel_err(lib.dmp_canonical_gating(ctypes.byref(c), x), ref.gating(x)) <= TOL
         for n in (2, 3, 7, 30, 1000):
             centers = np.zeros(n)
-            lib.dmp_canonical_kernel_centers(C.byref(c), n, pointer(centers))
+            lib.dmp_canonical_kernel_centers(ctypes.byref(c), n, pointer(centers))
             assert rel_err(centers, ref.kernel_centers(n)) <= TOL
 
 
@@ -359,17 +388,17 @@ def test_canonical_refusal(lib):
     c = Canonical()
     why = why_buffer()
     for bad in (0.0, -1.0, math.nan, math.inf):
-        assert lib.dmp_canonical_init(C.byref(c), 0, bad, why, len(why)) == 1
+        assert lib.dmp_canonical_init(ctypes.byref(c), 0, bad, why, len(why)) == 1
         with pytest.raises(ValueError) as err:
             ExponentialPhase(bad)
         assert why.value.decode() == str(err.value)
-        assert lib.dmp_canonical_init(C.byref(c), 1, bad, why, len(why)) == 0
+        assert lib.dmp_canonical_init(ctypes.byref(c), 1, bad, why, len(why)) == 0
 
 
 def test_repr(lib):
     """dmp_repr gives Python's repr of a float (the numbers in the messages)."""
     rng = np.random.default_rng(5)
-    buf = C.create_string_buffer(64)
+    buf = ctypes.create_string_buffer(64)
     values = [0.0, -0.0, 1.0, 0.1, 1e-5, 1e-4, 1e15, 1e16, 123456789012345678.0, 5e-324, 1.7976931348623157e308]
     values += [math.nan, math.inf, -math.inf, 2.0 / 3.0, 0.13, 300.0]
     values += list(rng.normal(size=200) * 10.0 ** rng.integers(-30, 30, 200))
@@ -419,15 +448,24 @@ def make_pair(lib, model, coupling, phase_stop, integrator, goal, rng):
     alpha_g = rng.uniform(1.0, 80.0) if goal != "fixed" else None
     span = rng.normal(0.0, 1.0, (3, model.n_kernels)) if goal == "span" else None
     ref = CoupledDmpReference(model, a_sig, c_sig, coupling, phase_stop, integrator, alpha_g, span)
-    buf = C.create_string_buffer(C.sizeof(Coupled) + 4096)
+    buf = ctypes.create_string_buffer(ctypes.sizeof(Coupled) + 4096)
     dmp = Coupled.from_buffer(buf)
     why = why_buffer()
     m = c_model(lib, model)
-    ag = None if alpha_g is None else C.byref(D(alpha_g))
+    ag = None if alpha_g is None else ctypes.byref(D(alpha_g))
     sw = None if span is None else pointer(vec(span.T.reshape(-1)))
     status = lib.coupled_dmp_init(
-        C.byref(dmp), C.byref(m), a_sig, c_sig, int(coupling), int(phase_stop), 0 if integrator == "rk4" else 1, ag, sw,
-        why, len(why)
+        ctypes.byref(dmp),
+        ctypes.byref(m),
+        a_sig,
+        c_sig,
+        int(coupling),
+        int(phase_stop),
+        0 if integrator == "rk4" else 1,
+        ag,
+        sw,
+        why,
+        len(why),
     )
     assert status == 0, why.value
     return ref, dmp, buf
@@ -435,13 +473,13 @@ def make_pair(lib, model, coupling, phase_stop, integrator, goal, rng):
 
 def c_evaluate(lib, dmp, p):
     out, why = np.zeros(17), why_buffer()
-    status = lib.coupled_dmp_outputs(C.byref(dmp), pointer(vec(p)), pointer(out), why, len(why))
+    status = lib.coupled_dmp_outputs(ctypes.byref(dmp), pointer(vec(p)), pointer(out), why, len(why))
     return status, out, why.value.decode()
 
 
 def c_state(lib, dmp):
     s = np.zeros(19)
-    lib.coupled_dmp_get_state(C.byref(dmp), pointer(s))
+    lib.coupled_dmp_get_state(ctypes.byref(dmp), pointer(s))
     return s
 
 
@@ -455,7 +493,12 @@ OPTIONS = [
     for phase_stop in (True, False)
     for integrator in ("rk4", "euler")
     for goal in ("fixed", "filter", "span")
-    for formulation, clock in (("bio", "exponential"), ("classic", "linear"), ("bio", "linear"), ("classic", "exponential"))
+    for formulation, clock in (
+        ("bio", "exponential"),
+        ("classic", "linear"),
+        ("bio", "linear"),
+        ("classic", "exponential"),
+    )
 ]
 
 
@@ -471,7 +514,8 @@ def test_coupled_single_steps(lib, coupling, phase_stop, integrator, goal, formu
     for trial in range(6):
         model = random_model(rng, formulation, clock)
         ref, dmp, _buf = make_pair(lib, model, coupling, phase_stop, integrator, goal, rng)
-        def check(out=None):
+
+        def check(out=None, dmp=dmp, ref=ref):
             errors = [state_error(c_state(lib, dmp), ref.state, ref)]
             if out is not None:
                 errors.append(output_error(out, ref_outputs(ref), ref))
@@ -493,7 +537,7 @@ def test_coupled_single_steps(lib, coupling, phase_stop, integrator, goal, formu
             )
             ref.set_state(state)
             why = why_buffer()
-            assert lib.coupled_dmp_set_state(C.byref(dmp), pointer(vec(state)), why, len(why)) == 0
+            assert lib.coupled_dmp_set_state(ctypes.byref(dmp), pointer(vec(state)), why, len(why)) == 0
             scale = rng.choice([0.001, 0.1, 1.0, 30.0])  # |e| below, at and far above c_sig
             p = ref.y + rng.normal(0.0, scale, 3)
             target = rng.uniform(-1.0, 1.0, 3)
@@ -506,8 +550,10 @@ def test_coupled_single_steps(lib, coupling, phase_stop, integrator, goal, formu
                 assert status == 0
                 worst = max(worst, check(out))
                 assert dmp.error_norm == pytest.approx(ref.error_norm, rel=TOL, abs=TOL)
-            ignored = C.c_int(-1)
-            status = lib.coupled_dmp_step(C.byref(dmp), pointer(vec(p)), dt, pointer(vec(target)), C.byref(ignored), why, len(why))
+            ignored = ctypes.c_int(-1)
+            status = lib.coupled_dmp_step(
+                ctypes.byref(dmp), pointer(vec(p)), dt, pointer(vec(target)), ctypes.byref(ignored), why, len(why)
+            )
             ref.step(p, dt)
             assert status == 0
             assert ignored.value == (goal == "fixed")
@@ -517,7 +563,7 @@ def test_coupled_single_steps(lib, coupling, phase_stop, integrator, goal, formu
             ref.evaluate(p2)
             worst = max(worst, check(out))
             # a second step: the G(delta) cache and the carried f
-            lib.coupled_dmp_step(C.byref(dmp), pointer(vec(p2)), dt, pointer(vec(target)), None, why, len(why))
+            lib.coupled_dmp_step(ctypes.byref(dmp), pointer(vec(p2)), dt, pointer(vec(target)), None, why, len(why))
             ref.step(p2, dt)
             worst = max(worst, check())
     assert worst <= TOL
@@ -533,28 +579,28 @@ def test_coupled_goal_and_start(lib):
         why = why_buffer()
         p = model.start + 0.01
         for _ in range(20):
-            lib.coupled_dmp_step(C.byref(dmp), pointer(vec(p)), 0.01, None, None, why, len(why))
+            lib.coupled_dmp_step(ctypes.byref(dmp), pointer(vec(p)), 0.01, None, None, why, len(why))
             ref.step(p, 0.01)
         goal = rng.uniform(-1.0, 1.0, 3)
-        assert lib.coupled_dmp_set_goal(C.byref(dmp), pointer(vec(goal)), why, len(why)) == 0
+        assert lib.coupled_dmp_set_goal(ctypes.byref(dmp), pointer(vec(goal)), why, len(why)) == 0
         ref.set_goal(goal)
         assert state_error(c_state(lib, dmp), ref.state, ref) <= TOL
         for _ in range(20):
-            lib.coupled_dmp_step(C.byref(dmp), pointer(vec(p)), 0.01, None, None, why, len(why))
+            lib.coupled_dmp_step(ctypes.byref(dmp), pointer(vec(p)), 0.01, None, None, why, len(why))
             ref.step(p, 0.01)
         assert state_error(c_state(lib, dmp), ref.state, ref) <= TOL
         start = rng.uniform(-1.0, 1.0, 3)
-        assert lib.coupled_dmp_reset(C.byref(dmp), pointer(vec(start)), why, len(why)) == 0
+        assert lib.coupled_dmp_reset(ctypes.byref(dmp), pointer(vec(start)), why, len(why)) == 0
         ref.reset(start)
         status, out, _ = c_evaluate(lib, dmp, start)
         ref.evaluate(start)
         assert output_error(out, ref_outputs(ref), ref) <= TOL
         for _ in range(20):
-            lib.coupled_dmp_step(C.byref(dmp), pointer(vec(p)), 0.01, None, None, why, len(why))
+            lib.coupled_dmp_step(ctypes.byref(dmp), pointer(vec(p)), 0.01, None, None, why, len(why))
             ref.step(p, 0.01)
         assert state_error(c_state(lib, dmp), ref.state, ref) <= TOL
         bad = vec([0.0, math.nan, 0.0])
-        assert lib.coupled_dmp_set_goal(C.byref(dmp), pointer(bad), why, len(why)) == 1
+        assert lib.coupled_dmp_set_goal(ctypes.byref(dmp), pointer(bad), why, len(why)) == 1
         with pytest.raises(ValueError) as err:
             ref.set_goal(bad)
         assert why.value.decode() == str(err.value)
@@ -574,7 +620,7 @@ def test_coupled_refusals(lib):
         with pytest.raises(ValueError) as err:
             ref.evaluate(np.array(bad))
         assert status == 1 and message == str(err.value)
-        status = lib.coupled_dmp_step(C.byref(dmp), pointer(vec(bad)), 0.01, None, None, why, len(why))
+        status = lib.coupled_dmp_step(ctypes.byref(dmp), pointer(vec(bad)), 0.01, None, None, why, len(why))
         assert status == 1 and why.value.decode() == str(err.value)
         assert np.array_equal(c_state(lib, dmp), before)
     ref, dmp, _buf = make_pair(lib, model, True, False, "rk4", "fixed", rng)  # no phase stop: no check
@@ -582,10 +628,10 @@ def test_coupled_refusals(lib):
     ref.evaluate(np.array([math.nan, 0.0, 0.0]))
     assert status == 0 and np.isnan(out[12]) and np.isnan(ref.e[0])
     m = c_model(lib, model)
-    buf = C.create_string_buffer(C.sizeof(Coupled) + 4096)
+    buf = ctypes.create_string_buffer(ctypes.sizeof(Coupled) + 4096)
     for a_sig, c_sig, alpha_g in ((-1.0, 0.1, None), (1.0, 0.0, None), (1.0, math.nan, None), (1.0, 0.1, 0.0)):
-        ag = None if alpha_g is None else C.byref(D(alpha_g))
-        assert lib.coupled_dmp_init(buf, C.byref(m), a_sig, c_sig, 1, 1, 0, ag, None, why, len(why)) == 1
+        ag = None if alpha_g is None else ctypes.byref(D(alpha_g))
+        assert lib.coupled_dmp_init(buf, ctypes.byref(m), a_sig, c_sig, 1, 1, 0, ag, None, why, len(why)) == 1
         with pytest.raises(ValueError) as err:
             CoupledDmpReference(model, a_sig, c_sig, alpha_g=alpha_g)
         assert why.value.decode() == str(err.value)
@@ -642,10 +688,10 @@ def c_reference(lib, params: dict):
     """(status, ReferenceState, its buffer, message) of reference_init."""
     keep: list = []
     p = c_params(params, keep)
-    buf = C.create_string_buffer(C.sizeof(ReferenceState) + 4096)
+    buf = ctypes.create_string_buffer(ctypes.sizeof(ReferenceState) + 4096)
     state = ReferenceState.from_buffer(buf)
     why = why_buffer()
-    status = lib.reference_init(C.byref(state), C.byref(p), why, len(why))
+    status = lib.reference_init(ctypes.byref(state), ctypes.byref(p), why, len(why))
     return status, state, buf, why.value.decode()
 
 
@@ -708,7 +754,7 @@ def test_reference_rollout(lib, tmp_path, case):
         g = g + rng.normal(0.0, 0.01, 3)
         u = vec(np.concatenate([p, g]))
         ref.outputs(0.0, u, y_ref)
-        assert lib.reference_outputs(C.byref(state), 0.0, pointer(u), 6, pointer(y_c), why, len(why)) == 0
+        assert lib.reference_outputs(ctypes.byref(state), 0.0, pointer(u), 6, pointer(y_c), why, len(why)) == 0
         worst = max(worst, output_error(y_c, y_ref, ref.dmp))
     warnings = 0
     steps = 1500
@@ -718,11 +764,11 @@ def test_reference_rollout(lib, tmp_path, case):
             g = g + np.array([0.05, -0.03, 0.02])  # a goal change after the latch
         u = vec(np.concatenate([p, g]))
         ref.outputs(t, u, y_ref)
-        assert lib.reference_outputs(C.byref(state), t, pointer(u), 6, pointer(y_c), why, len(why)) == 0, why.value
+        assert lib.reference_outputs(ctypes.byref(state), t, pointer(u), 6, pointer(y_c), why, len(why)) == 0, why.value
         worst = max(worst, output_error(y_c, y_ref, ref.dmp))
         ref.step(t, h, u)
-        warning = C.c_int(-1)
-        assert lib.reference_step(C.byref(state), t, h, pointer(u), 6, C.byref(warning), why, len(why)) == 0
+        warning = ctypes.c_int(-1)
+        assert lib.reference_step(ctypes.byref(state), t, h, pointer(u), 6, ctypes.byref(warning), why, len(why)) == 0
         if warning.value:
             warnings += 1
             assert why.value.decode() == messages[-1]
@@ -746,11 +792,14 @@ def test_reference_no_goal_input(lib):
     for i in range(300):
         u = vec(p)
         ref.outputs(i * 0.01, u, y_ref)
-        lib.reference_outputs(C.byref(state), i * 0.01, pointer(u), 3, pointer(y_c), why, len(why))
+        lib.reference_outputs(ctypes.byref(state), i * 0.01, pointer(u), 3, pointer(y_c), why, len(why))
         assert output_error(y_c, y_ref, ref.dmp) <= TOL
         ref.step(i * 0.01, 0.01, u)
-        warning = C.c_int(-1)
-        assert lib.reference_step(C.byref(state), i * 0.01, 0.01, pointer(u), 3, C.byref(warning), why, len(why)) == 0
+        warning = ctypes.c_int(-1)
+        assert (
+            lib.reference_step(ctypes.byref(state), i * 0.01, 0.01, pointer(u), 3, ctypes.byref(warning), why, len(why))
+            == 0
+        )
         assert warning.value == 0
         p = p + 0.01 * y_ref[3:6]
 
@@ -766,15 +815,15 @@ def test_reference_state_copy(lib):
         p = np.array(start)
         for i in range(steps):
             u = vec(np.concatenate([p, [0.4, 0.2, 0.2 + 0.001 * i]]))
-            lib.reference_outputs(C.byref(s), 0.0, pointer(u), 6, pointer(out), why, len(why))
-            lib.reference_step(C.byref(s), 0.0, 0.01, pointer(u), 6, None, why, len(why))
+            lib.reference_outputs(ctypes.byref(s), 0.0, pointer(u), 6, pointer(out), why, len(why))
+            lib.reference_step(ctypes.byref(s), 0.0, 0.01, pointer(u), 6, None, why, len(why))
             p = p + 0.01 * out[3:6]
         return out.copy()
 
     run(state, 50, [0.0, 0.0, 0.0])
-    saved = C.create_string_buffer(buf.raw, len(buf))
+    saved = ctypes.create_string_buffer(buf.raw, len(buf))
     first = run(state, 100, [0.1, 0.0, 0.0])
-    C.memmove(buf, saved, len(buf))
+    ctypes.memmove(buf, saved, len(buf))
     assert np.array_equal(run(state, 100, [0.1, 0.0, 0.0]), first)
 
 
@@ -796,22 +845,22 @@ def test_reference_refusals(lib, tmp_path):
     for call, u, h in cases:
         u = vec(u)
         if call == "outputs":
-            code = lib.reference_outputs(C.byref(state), 0.0, pointer(u), 6, pointer(y), why, len(why))
+            code = lib.reference_outputs(ctypes.byref(state), 0.0, pointer(u), 6, pointer(y), why, len(why))
         else:
-            code = lib.reference_step(C.byref(state), 0.0, h, pointer(u), 6, None, why, len(why))
+            code = lib.reference_step(ctypes.byref(state), 0.0, h, pointer(u), 6, None, why, len(why))
         with pytest.raises(ValueError) as err:
             ref.outputs(0.0, u, y) if call == "outputs" else ref.step(0.0, h, u)
         assert code == 1 and why.value.decode() == str(err.value)
         assert state.latched == 0
     u = vec([0.0, 0.0, 0.0, 0.4, 0.2, 0.2])
-    assert lib.reference_step(C.byref(state), 0.0, 0.01, pointer(u), 6, None, why, len(why)) == 0
+    assert lib.reference_step(ctypes.byref(state), 0.0, 0.01, pointer(u), 6, None, why, len(why)) == 0
     ref.step(0.0, 0.01, u)
     bad = vec([math.nan, 0.0, 0.0, 0.4, 0.2, 0.2])
     for call in ("outputs", "step"):
         if call == "outputs":
-            code = lib.reference_outputs(C.byref(state), 0.0, pointer(bad), 6, pointer(y), why, len(why))
+            code = lib.reference_outputs(ctypes.byref(state), 0.0, pointer(bad), 6, pointer(y), why, len(why))
         else:
-            code = lib.reference_step(C.byref(state), 0.0, 0.01, pointer(bad), 6, None, why, len(why))
+            code = lib.reference_step(ctypes.byref(state), 0.0, 0.01, pointer(bad), 6, None, why, len(why))
         with pytest.raises(ValueError) as err:
             ref.outputs(0.0, bad, y) if call == "outputs" else ref.step(0.0, 0.01, bad)
         assert code == 1 and why.value.decode() == str(err.value)

@@ -11,7 +11,7 @@ of max |w|, least squares (numpy: an SVD, lstsq; the C: Householder QR with colu
 
 from __future__ import annotations
 
-import ctypes as C
+import ctypes
 import math
 
 import numpy as np
@@ -45,9 +45,9 @@ def arrays(demo: Demo):
 def c_csv(lib, path):
     """(status, arrays or None, message) of dmp_demo_from_csv."""
     demo, why = Demo(), why_buffer()
-    status = lib.dmp_demo_from_csv(str(path).encode(), C.byref(demo), why, len(why))
+    status = lib.dmp_demo_from_csv(str(path).encode(), ctypes.byref(demo), why, len(why))
     result = arrays(demo) if status == 0 else None
-    lib.dmp_demo_free(C.byref(demo))
+    lib.dmp_demo_free(ctypes.byref(demo))
     return status, result, why.value.decode()
 
 
@@ -113,7 +113,9 @@ def test_csv_format_details(lib, tmp_path):
     q = rng.normal(size=(20, 4))
     lines = ["# a demonstration", "", "  # indented comment", " qw, t ,x,y,z,qx,qy,qz "]
     for i in range(20):
-        lines.append(",".join(repr(float(v)) for v in (q[i, 0], t[i], y[i, 0], y[i, 1], y[i, 2], q[i, 1], q[i, 2], q[i, 3])))
+        lines.append(
+            ",".join(repr(float(v)) for v in (q[i, 0], t[i], y[i, 0], y[i, 1], y[i, 2], q[i, 1], q[i, 2], q[i, 3]))
+        )
         if i == 5:
             lines += ["   ", "#x"]
     path = tmp_path / "odd.csv"
@@ -157,7 +159,7 @@ BAD_FILES = {
     "row too long": "0,0,0,0\n1,1,1,1,1\n",
     "not a number": "t,x,y,z\n0,0,0,0\n1,1,abc ,1\n",
     "quoted": "t,x,y,z\n0,0,0,0\n1,1,'1',1\n",
-    "double quoted": "t,x,y,z\n0,0,0,0\n1,1,\"it's\",1\n",
+    "double quoted": 't,x,y,z\n0,0,0,0\n1,1,"it\'s",1\n',
     "empty field": "t,x,y,z\n0,0,0,0\n1,1,,1\n",
     "hex": "t,x,y,z\n0,0,0,0\n1,1,0x1p3,1\n",
     "double underscore": "t,x,y,z\n0,0,0,0\n1,1,1__0,1\n",
@@ -212,13 +214,23 @@ def test_from_arrays(lib):
         for uniform in (True, False):
             t, y = sample_motion(rng, n, uniform)
             demo = Demo()
-            assert lib.dmp_demo_from_arrays(n, pointer(vec(t)), pointer(vec(y)), None, None, None, C.byref(demo), why, len(why)) == 0
+            assert (
+                lib.dmp_demo_from_arrays(
+                    n, pointer(vec(t)), pointer(vec(y)), None, None, None, ctypes.byref(demo), why, len(why)
+                )
+                == 0
+            )
             assert_same_demo(arrays(demo), from_arrays(t, y))
-            lib.dmp_demo_free(C.byref(demo))
+            lib.dmp_demo_free(ctypes.byref(demo))
             yd = rng.normal(size=(n, 3))
-            assert lib.dmp_demo_from_arrays(n, pointer(vec(t)), pointer(vec(y)), pointer(vec(yd)), None, None, C.byref(demo), why, len(why)) == 0
+            assert (
+                lib.dmp_demo_from_arrays(
+                    n, pointer(vec(t)), pointer(vec(y)), pointer(vec(yd)), None, None, ctypes.byref(demo), why, len(why)
+                )
+                == 0
+            )
             assert_same_demo(arrays(demo), from_arrays(t, y, yd))
-            lib.dmp_demo_free(C.byref(demo))
+            lib.dmp_demo_free(ctypes.byref(demo))
     t, y = sample_motion(rng, 5, True)
     for bad_t, bad_y in (
         (t[:1], y[:1]),
@@ -228,7 +240,12 @@ def test_from_arrays(lib):
     ):
         demo = Demo()
         n = bad_t.size
-        assert lib.dmp_demo_from_arrays(n, pointer(vec(bad_t)), pointer(vec(bad_y)), None, None, None, C.byref(demo), why, len(why)) == 1
+        assert (
+            lib.dmp_demo_from_arrays(
+                n, pointer(vec(bad_t)), pointer(vec(bad_y)), None, None, None, ctypes.byref(demo), why, len(why)
+            )
+            == 1
+        )
         with pytest.raises(ValueError) as err:
             from_arrays(bad_t, bad_y)
         assert why.value.decode() == str(err.value)
@@ -236,7 +253,9 @@ def test_from_arrays(lib):
 
 def c_minimum_jerk(lib, start, goal, duration, samples):
     demo, why = Demo(), why_buffer()
-    status = lib.dmp_minimum_jerk(pointer(vec(start)), pointer(vec(goal)), duration, samples, C.byref(demo), why, len(why))
+    status = lib.dmp_minimum_jerk(
+        pointer(vec(start)), pointer(vec(goal)), duration, samples, ctypes.byref(demo), why, len(why)
+    )
     return status, demo, why.value.decode()
 
 
@@ -250,7 +269,7 @@ def test_minimum_jerk(lib):
         status, demo, _ = c_minimum_jerk(lib, start, goal, duration, samples)
         assert status == 0
         assert_same_demo(arrays(demo), minimum_jerk(start, goal, duration, samples))
-        lib.dmp_demo_free(C.byref(demo))
+        lib.dmp_demo_free(ctypes.byref(demo))
     for start, goal, duration, samples in (
         ([math.nan, 0, 0], [1, 1, 1], 1.0, 10),
         ([0, 0, 0], [1, math.inf, 1], 1.0, 10),
@@ -265,8 +284,19 @@ def test_minimum_jerk(lib):
 
 
 # ---- learning ------------------------------------------------------------------------------------
-def c_learn(lib, demo: Demo, n_kernels=30, formulation="bio", canonical_clock="exponential", k=1600.0, d=80.0,
-            alpha_s=4.0, tau=None, regression="least_squares", goal=None):
+def c_learn(
+    lib,
+    demo: Demo,
+    n_kernels=30,
+    formulation="bio",
+    canonical_clock="exponential",
+    k=1600.0,
+    d=80.0,
+    alpha_s=4.0,
+    tau=None,
+    regression="least_squares",
+    goal=None,
+):
     options = LearnOptions(
         n_kernels,
         {"bio": 0, "classic": 1}.get(formulation, 7),
@@ -274,12 +304,12 @@ def c_learn(lib, demo: Demo, n_kernels=30, formulation="bio", canonical_clock="e
         k,
         d,
         alpha_s,
-        None if tau is None else C.pointer(C.c_double(tau)),
+        None if tau is None else ctypes.pointer(ctypes.c_double(tau)),
         {"least_squares": 0, "lwr": 1}.get(regression, 7),
         None if goal is None else pointer(vec(goal)),
     )
     model, why = Model(), why_buffer()
-    status = lib.dmp_learn(C.byref(demo), C.byref(options), C.byref(model), why, len(why))
+    status = lib.dmp_learn(ctypes.byref(demo), ctypes.byref(options), ctypes.byref(model), why, len(why))
     return status, model, why.value.decode()
 
 
@@ -318,13 +348,21 @@ def test_learn_minimum_jerk(lib, formulation, clock, regression, n):
     ):
         status, demo, _ = c_minimum_jerk(lib, start, goal, duration, samples)
         k = float(rng.uniform(100.0, 3000.0))
-        options = dict(n_kernels=n, formulation=formulation, canonical_clock=clock, regression=regression, k=k,
-                       d=2 * math.sqrt(k), alpha_s=float(rng.uniform(1.0, 8.0)), tau=duration)
+        options = dict(
+            n_kernels=n,
+            formulation=formulation,
+            canonical_clock=clock,
+            regression=regression,
+            k=k,
+            d=2 * math.sqrt(k),
+            alpha_s=float(rng.uniform(1.0, 8.0)),
+            tau=duration,
+        )
         ref = learn(minimum_jerk(start, goal, duration, samples), **options)
         status, model, message = c_learn(lib, demo, **options)
         assert status == 0, message
         compare_models(model, ref, tol)
-        lib.dmp_demo_free(C.byref(demo))
+        lib.dmp_demo_free(ctypes.byref(demo))
 
 
 @pytest.mark.parametrize("regression", ["least_squares", "lwr"])
@@ -340,7 +378,7 @@ def test_learn_csv_demo(lib, tmp_path, regression, formulation):
     write(path, None, np.column_stack([t, y]))
     demo = Demo()
     why = why_buffer()
-    assert lib.dmp_demo_from_csv(str(path).encode(), C.byref(demo), why, len(why)) == 0
+    assert lib.dmp_demo_from_csv(str(path).encode(), ctypes.byref(demo), why, len(why)) == 0
     for tau, goal in ((None, None), (2.5, None), (None, [0.1, 0.2, 0.3])):
         for clock in ("exponential", "linear"):
             options = dict(formulation=formulation, canonical_clock=clock, regression=regression, tau=tau, goal=goal)
@@ -355,7 +393,7 @@ def test_learn_csv_demo(lib, tmp_path, regression, formulation):
             ref = learn(from_csv(path), **options)
             assert status == 0, message
             compare_models(model, ref, tol)
-    lib.dmp_demo_free(C.byref(demo))
+    lib.dmp_demo_free(ctypes.byref(demo))
 
 
 def test_learn_underdetermined(lib):
@@ -367,7 +405,7 @@ def test_learn_underdetermined(lib):
         status, model, message = c_learn(lib, demo, n_kernels=n)
         assert status == 0, message
         compare_models(model, ref, LSQ_TOL)
-        lib.dmp_demo_free(C.byref(demo))
+        lib.dmp_demo_free(ctypes.byref(demo))
 
 
 def test_learn_refusals(lib):
@@ -395,4 +433,4 @@ def test_learn_refusals(lib):
             assert message.startswith("regression must be one of least_squares, lwr")
             continue
         assert message == str(err.value)
-    lib.dmp_demo_free(C.byref(demo))
+    lib.dmp_demo_free(ctypes.byref(demo))

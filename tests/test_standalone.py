@@ -89,6 +89,15 @@ def test_the_interface_is_the_python_flavours_with_its_own_guid(standalone, pyth
         (o.variable.name, [d.name for d in o.dependencies]) for o in theirs.outputs
     ]
     assert ours.guid != theirs.guid
+    assert "Standalone flavour: plain C99, no Python at run time" in ours.description
+    python = f"CPython {sys.version_info.major}.{sys.version_info.minor}"
+    assert python in theirs.description and "numpy==" in theirs.description
+    if any(t.robot for t in targets() if t.model_name == model):
+        assert " pin==" in theirs.description  # Pinocchio under its pip name
+    with zipfile.ZipFile(standalone[model]) as z:
+        assert "no Python at run time" in z.read("documentation/index.html").decode()
+    with zipfile.ZipFile(python_flavour[model]) as z:
+        assert python in z.read("documentation/index.html").decode()
     assert ours.coSimulation.needsExecutionTool is False
     assert ours.coSimulation.canGetAndSetFMUstate and ours.coSimulation.canSerializeFMUstate
     assert validate_fmu(str(standalone[model])) == []

@@ -12,7 +12,6 @@ linux64.
 from __future__ import annotations
 
 import ctypes
-import math
 from pathlib import Path
 
 import numpy as np
@@ -297,6 +296,55 @@ def test_demo_file_options(unzipped, demos, extra):
     compare(unzipped, {"demo_file": str(demos["velocities.csv"]), **extra}, g_moves=extra.get("goal_input", False))
 
 
+@pytest.mark.parametrize("goal_input", [False, True])
+def test_demo_file_other_goal(unzipped, demos, goal_input):
+    """The g input set before initialization to a goal other than its start (the core is built with the
+    declared start, as the Python flavour's, and placed with the input at the first outputs)."""
+    compare(unzipped, {"demo_file": str(demos["full.csv"]), "goal_input": goal_input}, g0=(0.55, -0.065, 0.56))
+
+
+@pytest.mark.parametrize(
+    "params", [{}, {"demo_file": "velocities.csv", "formulation": "classic"}], ids=["synthetic", "demo"]
+)
+def test_initialization_mode_outputs(unzipped, demos, monkeypatch, params):
+    """In Initialization Mode the outputs come from a provisional model for the inputs set so far (the
+    motion at rest at p), as the Python core gives them before its first step."""
+    monkeypatch.chdir(demos["velocities.csv"].parent)
+    table = inputs_table((0.3, 0.1, 0.4), 3, 1e-3, 4.0)
+    inst = Instance(unzipped)
+    try:
+        inst.f.setupExperiment(startTime=0.0)
+        inst.set_parameters(params)
+        inst.f.enterInitializationMode()
+        for row in table:
+            inst.f.setReal(inst.in_vrs, row.tolist())
+            got = np.array(inst.f.getReal(inst.out_vrs))
+            core = ReferenceGenerator(params)
+            ref = np.zeros(17)
+            core.outputs(0.0, row.copy(), ref)
+            assert_close(got, ref)
+        inst.f.exitInitializationMode()
+        assert [m for s, m in inst.messages if s >= FMI_WARNING] == []
+    finally:
+        inst.free()
+
+
+def test_initialization_mode_bad_parameter_silent(unzipped):
+    """A bad parameter makes no provisional model and no message until exitInitializationMode."""
+    inst = Instance(unzipped)
+    try:
+        inst.f.setupExperiment(startTime=0.0)
+        inst.set_parameters({"demo_file": "/no/such/demo.csv"})
+        inst.f.enterInitializationMode()
+        inst.f.getReal(inst.out_vrs)
+        assert [m for s, m in inst.messages if s >= FMI_WARNING] == []
+        with pytest.raises(FMICallException):
+            inst.f.exitInitializationMode()
+        assert (FMI_ERROR, python_message({"demo_file": "/no/such/demo.csv"})) in inst.messages
+    finally:
+        inst.free()
+
+
 def test_demo_file_relative_to_working_directory(unzipped, demos, monkeypatch):
     """The Python flavour opens demo_file with pathlib: a relative name is relative to the host's working
     directory (not the FMU's resources); so does the standalone FMU."""
@@ -491,19 +539,24 @@ def test_win64_equals_linux64(both_platforms, demos):
     _, linux, _ = driver.run_crosscheck(both_platforms, "linux64")
     assert_close(win[:, 1:], linux[:, 1:])
     assert float((np.abs(win[:, 1:] - ref[:, 1:]) / np.maximum(np.abs(ref[:, 1:]), 1.0)).max()) <= 1e-9
-    # a learned demonstration, the goal followed online and the phase stop, in both binaries
+    # a learned demonstration, the goal followed online and the phase stop, in both binaries and in the core
+    # sampled as the driver samples (the outputs at t_k+1 for the inputs u_k held)
     h, tau = 2e-3, 4.0
     table = inputs_table(REFERENCE_DEFAULTS["g"], 2000, h, tau, g_moves=True)
+    params = {"demo_file": str(demos["full.csv"]), "regression": "lwr", "goal_input": True}
+    core = ReferenceGenerator(params)
+    u, y = table[0].copy(), np.zeros(17)
+    core.outputs(0.0, u, y)
+    held = [y.copy()]
+    for k in range(len(table) - 1):
+        u[:] = table[k]
+        core.step(k * h, h, u)
+        core.outputs((k + 1) * h, u, y)
+        held.append(y.copy())
     runs = {}
     for platform in ("linux64", "win64"):
-        starts = {
-            "demo_file": driver._host_path(demos["full.csv"], platform),
-            "regression": "lwr",
-            "goal_input": True,
-            **dict(zip(INPUTS, table[0])),
-        }
-        runs[platform], _ = driver.run(both_platforms, platform, INPUTS, np.column_stack([np.arange(len(table)) * h,
-                                       table]), OUTPUTS, len(table) - 1, h, starts)  # fmt: skip
-    assert runs["win64"].shape == runs["linux64"].shape
+        starts = {**params, "demo_file": driver._host_path(demos["full.csv"], platform), **dict(zip(INPUTS, table[0]))}
+        rows = np.column_stack([np.arange(len(table)) * h, table])
+        runs[platform], _ = driver.run(both_platforms, platform, INPUTS, rows, OUTPUTS, len(table) - 1, h, starts)
+    assert_close(runs["linux64"][:, 1:], np.array(held))
     assert_close(runs["win64"][:, 1:], runs["linux64"][:, 1:])
-    assert math.isfinite(float(runs["linux64"][-1, -1]))

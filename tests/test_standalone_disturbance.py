@@ -107,6 +107,7 @@ def case_params(case: str, folder: Path) -> dict:
             "wall_normal": [1.0, 0.2, 0.0],
         },
         "table": {"force_table": write_table(folder / "table.csv", table)},
+        "blank_table": {"force_table": " \t ", "F0": [0.0, 1.5, 0.0]},  # blank: off (str(table).strip())
         "table_one_row": {"force_table": write_table(folder / "one.csv", [[0.5, 1.0, 2.0, 3.0]], header=False)},
         "moment": {"M0": [0.5, -0.2, 1.5], "M_on": 300 * k, "M_off": 0.6},
         "everything": {
@@ -150,6 +151,7 @@ CASES = [
     "wall_never_pulls",
     "table",
     "table_one_row",
+    "blank_table",
     "moment",
     "everything",
 ]
@@ -360,6 +362,24 @@ def test_a_table_larger_than_the_standalone_limit_is_refused_naming_it(fmu, fold
     )
 
 
+def test_a_force_table_path_longer_than_the_string_limit_is_refused(fmu):
+    """The standalone FMU holds a String in STRING_CHARS (model.h) bytes: a longer path is refused at
+    setString, naming the limit (the Python flavour has none)."""
+    limit = int(re.search(r"#define STRING_CHARS (\d+)", (DISTURBANCE_H.parent / "model.h").read_text()).group(1))
+    inst = FmuInstance(fmu, "long", logging=True)
+    try:
+        inst.enter_initialization()
+        inst.set("force_table", "/" + "a" * (limit - 2))  # the longest that fits
+        with pytest.raises(Exception, match="fmi2SetString"):
+            inst.set("force_table", "/" + "a" * (limit - 1))
+        errors = [m for m in inst.messages if m.startswith("[error]")]
+        assert errors == [
+            f"[error] long: fmi2SetString: the value of force_table is longer than {limit - 1} characters"
+        ]
+    finally:
+        inst.free()
+
+
 # ---- FMU state --------------------------------------------------------------------------------------
 
 
@@ -475,13 +495,14 @@ def retune_run(fmu: Path, params: dict, change: dict, at: int) -> tuple[np.ndarr
         {"wall_normal[2]": 1.0, "wall_normal[3]": -0.2},
         {"force_table": "OTHER"},  # another file read
         {"force_table": "", "M_off": 0.8},  # the table off
-        {"hand_on": 0.9, "hand_off": 0.95},  # the hand released (an evaluation before hand_on)
+        {"hand_off": 0.95, "hand_on": 0.9},  # the hand released (an evaluation before hand_on)
     ],
 )
 def test_retune_mid_run_equals_the_python_flavour(fmu, folder, change):
     params = case_params("everything", folder)
     if change.get("force_table") == "OTHER":
-        change = {"force_table": case_params("table", folder)["force_table"]}
+        rows = [[0.3, -4.0, 1.0, 2.0], [0.55, 6.0, -2.0, 0.5], [0.9, 0.0, 3.0, -8.0]]
+        change = {"force_table": write_table(folder / "other.csv", rows)}
     out, ref = retune_run(fmu, params, change, 500)
     assert_close(out, ref)
     unchanged = python_reference(params)[1:, 1:]

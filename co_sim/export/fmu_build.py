@@ -49,7 +49,7 @@ import pythonfmu
 from pythonfmu import FmuBuilder
 
 from co_sim.export.crosscheck import write_crosscheck
-from co_sim.export.fmu_docs import write_documentation
+from co_sim.export.fmu_docs import python_runtime, write_documentation
 from co_sim.export.warm_up import warm_up
 from fmu_sources import catalogue
 from fmu_sources.slaves.environment import ENVIRONMENT_FILE, builder_environment
@@ -318,10 +318,11 @@ def _build_one(target: FmuTarget, fmu: Path, binary: Path) -> None:
         docs = tmp / "documentation"
         entry = target.robot_entry
         robot = f"{robot_statement(entry)}. {entry.spec.description}." if entry else ""
-        write_documentation(target, script, docs, resources=tmp, robot=robot)
+        runtime = python_runtime(target.requires)
+        write_documentation(target, script, docs, resources=tmp, robot=robot, runtime=runtime)
         write_crosscheck(target.model_name, docs / CROSSCHECK, target)  # documentation/crosscheck/<model>_*
         partial = fmu.with_name(fmu.name + ".partial")
-        package_fmu(script, target.model_name, project, partial, binary, documentation=docs)
+        package_fmu(script, target.model_name, project, partial, binary, documentation=docs, runtime=runtime)
         os.replace(partial, fmu)
 
 
@@ -332,9 +333,11 @@ def package_fmu(
     dest: Path,
     binary: Path,
     documentation: Path | None = None,
+    runtime: str = "",
 ) -> Path:
     """pythonfmu packs the slave script ``script`` (class ``model_name``) with ``project_files`` and
-    writes its modelDescription; the FMI layer ``binary`` then replaces pythonfmu's binaries."""
+    writes its modelDescription; the FMI layer ``binary`` then replaces pythonfmu's binaries (``runtime``:
+    what the FMU needs at run time, added to the modelDescription's description)."""
     with tempfile.TemporaryDirectory(prefix="dmpcosim_package_") as tmp:
         try:
             FmuBuilder.build_FMU(
@@ -349,7 +352,7 @@ def package_fmu(
             if str(script.parent) in sys.path:
                 sys.path.remove(str(script.parent))
         shutil.copy2(Path(tmp) / f"{model_name}.fmu", dest)
-    install_export_layer(dest, model_name, script.stem, binary)
+    install_export_layer(dest, model_name, script.stem, binary, runtime)
     return dest
 
 
@@ -430,8 +433,22 @@ def _default_initial(causality: str, variability: str) -> str:
     return ""  # input, independent: no initial
 
 
-def install_export_layer(fmu: Path, model_name: str, module: str, binary: Path) -> None:
-    """Put the FMI layer in place of pythonfmu's binaries and write its configuration into the FMU."""
+def append_description(model_description: bytes, text: str) -> bytes:
+    """The modelDescription with ``text`` appended to the fmiModelDescription's description attribute."""
+    from xml.sax.saxutils import quoteattr
+
+    head, sep, rest = model_description.partition(b' description="')
+    if not sep or head.rfind(b"<fmiModelDescription") < 0:
+        return model_description.replace(b"<fmiModelDescription ", b"<fmiModelDescription description=" +
+                                         quoteattr(text).encode() + b" ", 1)  # fmt: skip
+    value, _, tail = rest.partition(b'"')
+    joined = quoteattr(text).encode()[1:-1]
+    return head + sep + value + (b" " if value else b"") + joined + b'"' + tail
+
+
+def install_export_layer(fmu: Path, model_name: str, module: str, binary: Path, runtime: str = "") -> None:
+    """Put the FMI layer in place of pythonfmu's binaries and write its configuration into the FMU; ``runtime``
+    is appended to the modelDescription's description."""
     member = f"binaries/linux64/{model_name}.so"
     with zipfile.ZipFile(fmu) as z:
         entries = [
@@ -443,6 +460,8 @@ def install_export_layer(fmu: Path, model_name: str, module: str, binary: Path) 
     description = description.replace(
         b'generationTool="PythonFMU', b'generationTool="dmp-cosim FMI layer over the slave API of PythonFMU', 1
     )
+    if runtime:
+        description = append_description(description, runtime)
     rewritten = fmu.with_name(fmu.name + ".layer")
     with zipfile.ZipFile(rewritten, "w", zipfile.ZIP_DEFLATED) as z:
         for info, data in entries:

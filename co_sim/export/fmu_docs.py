@@ -15,6 +15,7 @@ import html
 import importlib
 import importlib.util
 import inspect
+import sys
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -116,8 +117,43 @@ def _slave(cls: type, resources: Path | None):
     return cls(instance_name="documentation", resources=str(resources) if resources else None)
 
 
-def html_page(cls: type, model_name: str, resources: Path | None = None, robot: str = "") -> str:
-    """``documentation/index.html`` of the FMU of slave class ``cls``; ``robot``: a paragraph on its robot."""
+#: import name -> pip name of the packages an FMU of the Python flavour may import
+PIP_NAMES = {"numpy": "numpy", "scipy": "scipy", "numba": "numba", "pinocchio": "pin"}
+
+
+def python_runtime(requires: tuple[str, ...]) -> str:
+    """What an FMU of the Python flavour needs at run time: this Python's version and ``requires``
+    (import names) under their pip names, with the versions it was built with."""
+    from importlib import metadata
+
+    packages = []
+    for name in requires:
+        pip = PIP_NAMES.get(name, name)
+        try:
+            packages.append(f"{pip}=={metadata.version(pip)}")
+        except metadata.PackageNotFoundError:
+            packages.append(pip)
+    python = f"{sys.version_info.major}.{sys.version_info.minor}"
+    return (
+        f"Python flavour (pythonfmu): runs in CPython {python} (the Python it was built with), linux64, with the"
+        f" pip packages {' '.join(packages)} installed in the environment it was built in; the standalone"
+        " flavour of the same model (dmp-cosim build --standalone) needs no Python."
+    )
+
+
+def standalone_runtime(platforms: tuple[str, ...]) -> str:
+    """What an FMU of the standalone flavour needs at run time: nothing but the C runtime."""
+    where = {"linux64": "linux64 (glibc 2.17 or later)", "win64": "win64"}
+    return (
+        f"Standalone flavour: plain C99, no Python at run time; binaries for {', '.join(where[p] for p in platforms)},"
+        " linking only the C runtime and libm; sources/ rebuilds it with any C99 compiler (CMakeLists.txt,"
+        " buildDescription.xml)."
+    )
+
+
+def html_page(cls: type, model_name: str, resources: Path | None = None, robot: str = "", runtime: str = "") -> str:
+    """``documentation/index.html`` of the FMU of slave class ``cls``; ``robot``: a paragraph on its robot;
+    ``runtime``: what it needs at run time (:func:`python_runtime`, :func:`standalone_runtime`)."""
     title, body = _title_body(cls, model_name)
     columns, rows = variable_rows(_slave(cls, resources).declarations(), elements=True)
     head = "".join(f"<th>{c}</th>" for c in columns)
@@ -138,7 +174,8 @@ table{{border-collapse:collapse}} pre{{background:#f6f6f6;padding:1em}}</style><
 </table>
 <h2>Reference</h2>
 <p>{html.escape(PAPER)}</p>
-<p>Built with pythonfmu; needs a Python 3 environment with numpy, scipy and pin (Pinocchio).</p>
+<h2>Run time</h2>
+<p>{html.escape(runtime)}</p>
 </body></html>
 """
 
@@ -209,9 +246,12 @@ def write_markdown_pages(out_dir: str | Path, targets) -> list[Path]:
     return written
 
 
-def write_documentation(target, script: Path, folder: Path, resources: Path, robot: str = "") -> Path:
-    """Write ``folder/index.html`` for FMU ``target`` built from ``script`` (``robot``: a paragraph on its robot)."""
-    page = html_page(load_slave_class(script, target.model_name), target.model_name, resources, robot)
+def write_documentation(
+    target, script: Path, folder: Path, resources: Path, robot: str = "", runtime: str = ""
+) -> Path:
+    """Write ``folder/index.html`` for FMU ``target`` built from ``script`` (``robot``: a paragraph on its robot;
+    ``runtime``: what it needs at run time)."""
+    page = html_page(load_slave_class(script, target.model_name), target.model_name, resources, robot, runtime)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "index.html").write_text(page)
     return folder / "index.html"

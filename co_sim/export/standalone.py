@@ -72,6 +72,13 @@ KIND_SOURCES: dict[str, tuple[str, ...]] = {
         "coupled_dmp.c", "coupled_dmp.h", "dmp_learning.c", "dmp_learning.h", "demonstration.c", "demonstration.h",
         "kernels.c", "kernels.h", "canonical.c", "canonical.h",
     ),  # fmt: skip
+    "ControllerSlave": (
+        "fmu_controller.c", "controller.c", "controller.h", "reference_io.c", "reference_io.h",
+        "reference_generator.c", "reference_generator.h", "coupled_dmp.c", "coupled_dmp.h", "dmp_learning.c",
+        "dmp_learning.h", "demonstration.c", "demonstration.h", "kernels.c", "kernels.h", "canonical.c", "canonical.h",
+        "orientation_reference.c", "orientation_reference.h", "pose_dmp.c", "pose_dmp.h", "rotation.c", "rotation.h",
+        "impedance.c", "impedance.h", "plant/native/dynamics.h",
+    ),  # fmt: skip
 }
 
 
@@ -211,11 +218,13 @@ def make_slave(target, resources: Path):
     return cls(instance_name="standalone", resources=str(resources))
 
 
-def model_description(slave, guid: str, sources: list[str]) -> bytes:
+def model_description(slave, guid: str, sources: list[str], runtime: str = "") -> bytes:
     """The slave's modelDescription (the Python flavour's interface) for the standalone binary: its own
-    GUID, ``needsExecutionTool="false"``, the C sources listed."""
+    GUID, ``needsExecutionTool="false"``, the C sources listed, ``runtime`` appended to the description."""
     root = slave.to_xml({"needsExecutionTool": False, "canGetAndSetFMUstate": True, "canSerializeFMUstate": True})
     root.set("guid", guid)
+    if runtime:
+        root.set("description", " ".join(filter(None, [root.get("description", ""), runtime])))
     root.set("generationTool", "dmp-cosim standalone (C99 over the dmp-cosim FMI layer; no Python at run time)")
     cosim = root.find("CoSimulation")
     cosim.set("needsExecutionTool", "false")
@@ -277,7 +286,7 @@ def c_sources(target, generated: Path) -> list[Path]:
     return files
 
 
-def generate(target, folder: Path, guid: str) -> tuple[list[Path], bytes]:
+def generate(target, folder: Path, guid: str, runtime: str = "") -> tuple[list[Path], bytes]:
     """The generated C of ``target`` into ``folder`` and its modelDescription: (every source, the XML)."""
     with tempfile.TemporaryDirectory(prefix="dmpcosim_standalone_") as tmp:
         slave = make_slave(target, Path(tmp))
@@ -290,7 +299,7 @@ def generate(target, folder: Path, guid: str) -> tuple[list[Path], bytes]:
 
             generate_dynamics(load_robot(target.robot_entry), folder)
         sources = c_sources(target, folder)
-        description = model_description(slave, guid, [p.name for p in sources])
+        description = model_description(slave, guid, [p.name for p in sources], runtime)
     return sources, description
 
 
@@ -349,15 +358,16 @@ def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(P
     Written to a temporary name and moved into place when complete.
     """
     from co_sim.export.crosscheck import write_crosscheck
-    from co_sim.export.fmu_docs import write_documentation
     from co_sim.export.fmu_build import CROSSCHECK, robot_statement
+    from co_sim.export.fmu_docs import standalone_runtime, write_documentation
 
     guid = str(uuid.uuid4())
     with tempfile.TemporaryDirectory(prefix="dmpcosim_standalone_") as tmp:
         tmp = Path(tmp)
         generated = tmp / "generated"
         generated.mkdir()
-        sources, description = generate(target, generated, guid)
+        runtime = standalone_runtime(platforms)
+        sources, description = generate(target, generated, guid, runtime)
         binaries = tmp / "binaries"
         binaries.mkdir()
         built = {}
@@ -370,7 +380,7 @@ def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(P
         script = tmp / "src" / target.script_name
         script.parent.mkdir()
         script.write_text(target.script())
-        write_documentation(target, script, docs, resources=tmp, robot=robot)
+        write_documentation(target, script, docs, resources=tmp, robot=robot, runtime=runtime)
         write_crosscheck(target.model_name, docs / CROSSCHECK, target)
         partial = fmu.with_name(fmu.name + ".partial")
         names = [p.name for p in sources]
