@@ -4,8 +4,10 @@ Per FMU: the same interface as the Python flavour; ``fmpy validate`` clean; a bi
 and libm only (win64: KERNEL32 and the C runtime), under 2 MB; the shipped cross-check reproduced in
 fmpy, Ecos and libcosim and in the project's plain C driver; the win64 binary under wine equal to the
 linux64 one; ``sources/`` rebuilt with CMake giving the same outputs; runs with no Python of the
-builder (a Python 3.12 venv with only fmpy; Ecos under ``env -i`` on a copy). The kinds' own
-parameters are tested in tests/test_standalone_<kind>.py.
+builder (a Python 3.12 venv with fmpy and nothing of the project; the C driver with an empty
+environment; Ecos under ``env -i`` on a copy). The kinds' own parameters are tested in
+tests/test_standalone_<kind>.py, whole systems (SSP, system FMU, the paper's table) in
+tests/test_standalone_systems.py.
 """
 
 from __future__ import annotations
@@ -134,6 +136,13 @@ def test_the_crosscheck_passes_in_every_host(standalone, model, host, tmp_path):
     assert report["passed"], report
 
 
+def _default_limit_stiffness(model: str) -> np.ndarray:
+    """The Arm's default end-stop stiffness per joint (ArmModel's, for the robot of ``model``)."""
+    from plant.arm import ArmModel
+
+    return np.asarray(ArmModel(model.removeprefix("Arm_")).limit_stiffness, dtype=float)
+
+
 @pytest.fixture(scope="session")
 def linux_tables(standalone) -> dict[str, tuple]:
     return {model: driver.run_crosscheck(standalone[model], "linux64") for model in MODELS}
@@ -149,10 +158,16 @@ def test_the_linux64_binary_in_a_plain_c_host_reproduces_the_reference(linux_tab
 @pytest.mark.skipif(not HAS_WINE, reason="needs wine64 (apt-get install wine64)")
 @pytest.mark.parametrize("model", MODELS)
 def test_the_win64_binary_under_wine_equals_the_linux64_one(standalone, linux_tables, model):
-    _, linux, _ = linux_tables[model]
+    names, linux, _ = linux_tables[model]
     _, windows, _ = driver.run_crosscheck(standalone[model], "win64")
     assert windows.shape == linux.shape
-    assert _worst(windows, linux) <= 1e-12
+    # glibc's and the Windows CRT's sin/cos (the generated dynamics call them) differ by an ulp now and then;
+    # an end stop's stiffness k turns an ulp of q into k ulps of limit_torque, so that is compared as k q
+    scale = np.ones(len(names) + 1)
+    stops = [j + 1 for j, name in enumerate(names) if name.startswith("limit_torque[")]
+    if stops:
+        scale[stops] = _default_limit_stiffness(model)
+    assert _worst(windows / scale, linux / scale) <= 1e-12
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="needs cmake")
@@ -224,23 +239,7 @@ print(json.dumps({"python": sys.version.split()[0], "worst": worst}))
 """
 
 
-@pytest.fixture(scope="session")
-def other_python(tmp_path_factory) -> Path:
-    """A venv of Python 3.12 (not the builder's 3.11) with fmpy and nothing of the project."""
-    candidates = [Path("/usr/bin/python3.12"), *sorted(Path.home().glob(".pyenv/versions/3.12*/bin/python3.12"))]
-    found = [str(p) for p in candidates if p.is_file()]
-    if not found:
-        pytest.skip("needs a Python 3.12 on the machine (/usr/bin or pyenv)")
-    python312 = found[0]
-    venv = tmp_path_factory.mktemp("py312") / "venv"
-    subprocess.run([python312, "-m", "venv", str(venv)], check=True, timeout=300)
-    pip = subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", "fmpy>=0.3.32,<0.4"],
-                         capture_output=True, text=True, timeout=900)  # fmt: skip
-    assert pip.returncode == 0, pip.stderr[-2000:]
-    return venv / "bin" / "python"
-
-
-def test_every_standalone_fmu_runs_in_one_process_of_another_python_with_only_fmpy(standalone, other_python, tmp_path):
+def test_every_standalone_fmu_runs_in_one_process_of_another_python(standalone, other_python, tmp_path):
     copies = []
     for model in MODELS:  # copies in a folder of their own: nothing of the build is reachable
         copies.append(tmp_path / f"{model}.fmu")
@@ -260,6 +259,8 @@ def test_ecos_runs_a_copy_under_env_i(standalone, model, tmp_path):
     copy = tmp_path / f"{model}.fmu"
     shutil.copy2(standalone[model], copy)
     folder = _crosscheck_folder(copy, tmp_path)
+    if len(read_table(crosscheck_files(model, folder)["in"])[0]) > 1:
+        pytest.skip("Ecos's command line cannot feed an FMU's inputs: tests/test_standalone_systems.py runs it on SSPs")
     _, ref = read_table(crosscheck_files(model, folder)["ref"])
     opt = read_options(crosscheck_files(model, folder)["opt"])
     ecos = shutil.copy2(ecos_executable(), tmp_path / "ecos")  # out of the venv, too
