@@ -1,4 +1,5 @@
-"""The project's FMI 2.0 layer (co_sim/export/fmi_layer/fmi2_layer.c, backend_python.c) on the built FMUs: what a host can rely on.
+"""The project's FMI 2.0 layer (co_sim/export/fmi_layer/fmi2_layer.c, backend_python.c) on the built FMUs:
+what a host can rely on.
 
 Raw FMI calls through ctypes (no fmpy wrapper that raises), so each answer is seen as the host sees it.
 The dynamic conformance checker (``dmp-cosim check-fmu``, tests/test_conformance.py) runs the same kind

@@ -30,6 +30,8 @@ from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario
 from tests.fmu_fixtures import FMU_DIR, build_all
 
+pytestmark = pytest.mark.slow  # the paper's table, with each ablation
+
 #: the rows each ablation must fail, by (scenario, start of the claim): written out here so that a
 #: change of a row's mechanism column shows up as a test failure, not as a silently weaker test
 MUST_FAIL = {

@@ -1,7 +1,7 @@
 """The standalone FMUs as users get them (``dmp-cosim build --standalone``): what every kind must do.
 
-Per FMU: the same interface as the Python flavour; ``fmpy validate`` clean; a binary that links libc
-and libm only (win64: KERNEL32 and the C runtime), under 2 MB; the shipped cross-check reproduced in
+Per FMU: the same interface as the Python flavour; ``fmpy validate`` and ``check-fmu --fuzz 300 --hosts``
+clean; a binary that links libc and libm only (win64: KERNEL32 and the C runtime), under 2 MB; the shipped cross-check reproduced in
 fmpy, Ecos and libcosim and in the project's plain C driver; the win64 binary under wine equal to the
 linux64 one; ``sources/`` rebuilt with CMake giving the same outputs; runs with no Python of the
 builder (a Python 3.12 venv with fmpy and nothing of the project; the C driver with an empty
@@ -25,6 +25,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from co_sim import conformance
 from co_sim.conformance.hosts import ecos_executable, read_ecos_csv
 from co_sim.export import driver
 from co_sim.export.crosscheck import crosscheck_files, read_options, read_table, run_crosscheck
@@ -32,6 +33,7 @@ from co_sim.export.fmu_build import targets
 from co_sim.export.standalone import KIND_SOURCES, build_standalone, kind_of
 from tests.fmu_fixtures import ROOT, build_all
 
+pytestmark = pytest.mark.slow  # builds the standalone FMUs
 OUT = ROOT / "build" / "standalone"
 MODELS = [t.model_name for t in targets() if kind_of(t) in KIND_SOURCES]
 MAX_BYTES = 2 * 1024 * 1024
@@ -198,6 +200,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+
 def table(z, name):
     rows = list(csv.reader(io.TextIOWrapper(z.open(name))))
     return [h.strip() for h in rows[0]], np.array(rows[1:], dtype=float)
@@ -291,3 +294,26 @@ def test_the_cli_builds_the_standalone_flavour(tmp_path):
     assert again.returncode == 0 and again.stdout.count("up to date") == len(built)
     bad = subprocess.run([str(exe), "build", "--standalone", "--platform", "darwin64"], capture_output=True, text=True)
     assert bad.returncode != 0 and "darwin64" in bad.stderr
+
+
+def test_check_fmu_with_300_fuzz_cases_and_both_hosts_is_clean_on_every_standalone_fmu(standalone, tmp_path):
+    """``dmp-cosim check-fmu --fuzz 300 --hosts``: no crash, hang, abnormal exit, silent NaN, illegal call
+    answered fmi2OK, bad value accepted or mismatch; 20 runs in each of Ecos and libcosim, on copies."""
+    copies = []
+    for model in MODELS:
+        copies.append(tmp_path / f"{model}.fmu")
+        shutil.copy2(standalone[model], copies[-1])
+    out = tmp_path / "check.json"
+    command = [str(Path(sys.executable).with_name("dmp-cosim")), "check-fmu", "--fuzz", "300", "--hosts"]
+    done = subprocess.run([*command, *map(str, copies), "--json", str(out)], capture_output=True, text=True,
+                          timeout=2400)  # fmt: skip
+    assert done.returncode == 0, done.stdout[-4000:]
+    report = json.loads(out.read_text())
+    assert report["passed"] and [entry["model_identifier"] for entry in report["fmus"]] == MODELS
+    for entry in report["fmus"]:
+        summary = entry["summary"]
+        assert all(summary[c] == 0 for c in conformance.CLASSES), (entry["model_identifier"], summary)
+        assert summary["hosts"] == {
+            "Ecos": {"runs": 20, "abnormal_exits": 0},
+            "libcosim": {"runs": 20, "abnormal_exits": 0},
+        }

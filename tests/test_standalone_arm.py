@@ -29,6 +29,7 @@ from co_sim.export.standalone import build_standalone
 from plant.arm import MIN_H_MAX, ArmModel
 from plant.integrator import MAX_SUBSTEPS
 
+pytestmark = pytest.mark.slow  # builds the standalone FMUs
 ROBOTS = ("cartesian3", "panda")
 MODELS = [f"Arm_{r}" for r in ROBOTS]
 HAS_WINE = any(Path(p).is_file() for p in driver.WINE_CANDIDATES)

@@ -29,6 +29,7 @@ from co_sim.export.standalone import build_standalone
 from fmu_sources.controller import ControllerCore, controller_defaults, nominal_model
 from plant.robots import load_robot
 
+pytestmark = pytest.mark.slow  # builds the standalone FMUs
 ROBOTS = ("cartesian3", "panda")
 MODELS = [f"CoupledDmpController_{r}" for r in ROBOTS]
 HAS_WINE = any(Path(p).is_file() for p in driver.WINE_CANDIDATES)
@@ -199,7 +200,11 @@ CASES = {
             None,
             None,
         ),
-        "inverse_dynamics gains": ({"K_d": [150.0, 90.0, 60.0], "D_d": [25.0, 25.0, 30.0], "Lambda_d": [1.0, 2.0, 0.5]}, None, None),
+        "inverse_dynamics gains": (
+            {"K_d": [150.0, 90.0, 60.0], "D_d": [25.0, 25.0, 30.0], "Lambda_d": [1.0, 2.0, 0.5]},
+            None,
+            None,
+        ),
     },
     "panda": {
         "defaults (jacobian_transpose, hold), goal input before the latch": (

@@ -27,6 +27,7 @@ from co_sim.simulation.scenarios import SCENARIO_DIR, load_scenario
 from fmu_sources.controller import controller_defaults
 from fmu_sources.reference import REFERENCE_DEFAULTS, ReferenceGenerator
 
+pytestmark = pytest.mark.slow  # builds the standalone FMUs
 MODEL = "CoupledDmp"
 HAS_WINE = any(Path(p).is_file() for p in driver.WINE_CANDIDATES)
 OUTPUTS = [f"{name}[{i}]" for name in ("y", "y_dot", "y_ddot", "y_d", "e") for i in (1, 2, 3)] + ["s", "tau_a"]

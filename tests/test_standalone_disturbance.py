@@ -29,6 +29,7 @@ from co_sim.simulation.fmu_instance import FmuError, FmuInstance
 from fmu_sources.disturbance import DisturbanceSource
 from fmu_sources.slaves.disturbance import DisturbanceSlave
 
+pytestmark = pytest.mark.slow  # builds the standalone FMUs
 H = 1e-3
 STEPS = 1000  # 1 s
 RTOL = 1e-12

@@ -28,6 +28,7 @@ from co_sim.paper.reproduce import PAPER_SCENARIOS
 from co_sim.simulation.scenarios import load_scenario, run_scheme
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
+pytestmark = pytest.mark.slow  # builds the standalone FMUs
 STANDALONE_DIR = ROOT / "build" / "standalone"
 # the Panda's scenarios step at 2 ms, where the Jacobi algorithm of Ecos and libcosim diverges (export-ssp warns)
 SSP_SCENARIOS = ("paper-bounded",)
@@ -131,6 +132,7 @@ import csv, sys
 from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimObserver import CosimObserver
+
 
 ssp, out, step, steps = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4])
 step_ns = int(round(step * 1e9))

@@ -255,13 +255,10 @@ def variables_source(model_name: str, rows: list[VariableRow], guid: str) -> str
 
 
 # ---- the interface: the slave of the Python flavour --------------------------------------------------
-def make_slave(target, resources: Path):
-    """The Python flavour's slave of FMU ``target`` (an ``FmuTarget``), made as pythonfmu's builder makes it.
-
-    ``resources`` gets the robot's files (``robots/<robot>.json``, ``.urdf``), as in the Python FMU.
-    """
-    from co_sim.export.fmu_build import project_metadata, robot_json
-    from co_sim.export.fmu_docs import target_slave_class
+def write_robot_resources(target, resources: Path) -> None:
+    """The robot's files of FMU ``target`` into ``resources`` (``robots/<robot>.json``, ``.urdf``), as the
+    Python FMU carries them: the slave finds a robot made from a URDF (not in the catalogue) there."""
+    from co_sim.export.fmu_build import robot_json
     from plant.robots import urdf_path
 
     if target.robot_entry:
@@ -269,6 +266,17 @@ def make_slave(target, resources: Path):
         robots.mkdir(parents=True, exist_ok=True)
         shutil.copy2(urdf_path(target.robot_entry), robots / f"{target.robot}.urdf")
         (robots / f"{target.robot}.json").write_text(robot_json(target.robot_entry))
+
+
+def make_slave(target, resources: Path):
+    """The Python flavour's slave of FMU ``target`` (an ``FmuTarget``), made as pythonfmu's builder makes it.
+
+    ``resources`` gets the robot's files (``robots/<robot>.json``, ``.urdf``), as in the Python FMU.
+    """
+    from co_sim.export.fmu_build import project_metadata
+    from co_sim.export.fmu_docs import target_slave_class
+
+    write_robot_resources(target, resources)
     cls = target_slave_class(target)
     for key, value in project_metadata().items():
         setattr(cls, key, value)
@@ -447,7 +455,9 @@ def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(P
         script = tmp / "src" / target.script_name
         script.parent.mkdir()
         script.write_text(target.script())
-        write_documentation(target, script, docs, resources=tmp, robot=robot, runtime=runtime)
+        resources = tmp / "robot_files"  # for the documentation's slave only: the binary needs no files
+        write_robot_resources(target, resources)
+        write_documentation(target, script, docs, resources=resources, robot=robot, runtime=runtime)
         write_crosscheck(target.model_name, docs / CROSSCHECK, target)
         partial = fmu.with_name(fmu.name + ".partial")
         names = [p.name for p in sources]
