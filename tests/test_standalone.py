@@ -1,13 +1,13 @@
 """The standalone FMUs as users get them (``dmp-cosim build --standalone``): what every kind must do.
 
-Per FMU: the same interface as the Python flavour; ``fmpy validate`` and ``check-fmu --fuzz 300 --hosts``
-clean; a binary that links libc and libm only (win64: KERNEL32 and the C runtime), under 2 MB; the shipped cross-check reproduced in
-fmpy, Ecos and libcosim and in the project's plain C driver; the win64 binary under wine equal to the
-linux64 one; ``sources/`` rebuilt with CMake giving the same outputs; runs with no Python of the
-builder (a Python 3.12 venv with fmpy and nothing of the project; the C driver with an empty
-environment; Ecos under ``env -i`` on a copy). The kinds' own parameters are tested in
-tests/test_standalone_<kind>.py, whole systems (SSP, system FMU, the paper's table) in
-tests/test_standalone_systems.py.
+Per FMU: the same interface as the Python flavour; ``fmpy validate`` and ``check-fmu --fuzz 300
+--hosts`` clean; a binary that links libc and libm only (win64: KERNEL32 and the C runtime), under
+2 MB; the shipped cross-check reproduced in fmpy, Ecos and libcosim and in the project's plain C
+driver; the win64 binary under wine equal to the linux64 one; ``sources/`` rebuilt with CMake giving
+the same outputs; runs with no Python of the builder (a Python 3.12 venv with fmpy and nothing of the
+project; the C driver with an empty environment, and with the build venv and the project hidden; Ecos
+under ``env -i`` on a copy). The kinds' own parameters are tested in tests/test_standalone_<kind>.py,
+whole systems (SSP, system FMU, the paper's table) in tests/test_standalone_systems.py.
 """
 
 from __future__ import annotations
@@ -255,6 +255,27 @@ def test_every_standalone_fmu_runs_in_one_process_of_another_python(standalone, 
     assert result["python"].startswith("3.12")
     assert set(result["worst"]) == set(MODELS)
     assert max(result["worst"].values()) <= 1e-9, result
+
+
+#: runs a command with tmpfs mounted over its first two arguments (in a mount namespace of its own)
+HIDE_TWO_FOLDERS = 'mount -t tmpfs none "$0" && mount -t tmpfs none "$1" && shift && exec "$@"'
+
+
+@pytest.mark.skipif(
+    os.geteuid() != 0 or shutil.which("unshare") is None, reason="hiding folders needs root and unshare (util-linux)"
+)
+def test_a_copy_runs_with_the_build_venv_and_the_project_hidden(standalone, linux_tables, tmp_path):
+    """As if the build venv had been moved away: the venv and the project's folder (with build/) are
+    replaced by empty ones for the C driver, which runs a copy of each FMU."""
+    launcher = ("unshare", "--mount", "sh", "-c", HIDE_TWO_FOLDERS, sys.prefix, str(ROOT))
+    hidden = 'test -z "$(ls -A "$0")" && test ! -e "$1"'  # the project's folder empty, the venv's Python gone
+    probe = subprocess.run([*launcher, "sh", "-c", hidden, str(ROOT), sys.executable], capture_output=True, text=True)
+    assert probe.returncode == 0, probe
+    for model in MODELS:
+        copy = shutil.copy2(standalone[model], tmp_path / f"{model}.fmu")
+        _, table, ref, _ = driver.time_crosscheck(copy, "linux64", launcher=launcher)
+        assert table.shape == ref.shape
+        assert _worst(table, linux_tables[model][1]) == 0.0, model
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -155,9 +155,11 @@ def run_timed(
     repeat: int = 1,
     timeout: float = 600.0,
     env: dict[str, str] | None = None,
+    launcher: tuple[str, ...] = (),
 ) -> tuple[np.ndarray, dict[str, float]]:
     """:func:`run`, with the driver's timings: (the table, {"start_ns": fmi2Instantiate to the end of the
-    first doStep, "step_ns": the best run's ns per step when repeat > 1})."""
+    first doStep, "step_ns": the best run's ns per step when repeat > 1}). ``launcher``: a command that
+    runs the driver's command line (e.g. in a namespace where the build's folders are hidden)."""
     model = Path(fmu).stem
     with tempfile.TemporaryDirectory(prefix="dmpcosim_drive_") as tmp:
         unzipdir = Path(tmp) / "fmu"
@@ -177,7 +179,7 @@ def run_timed(
             prefix = cache_folder() / "wine"
             prefix.mkdir(parents=True, exist_ok=True)
             env |= {"WINEPREFIX": str(prefix), "WINEDEBUG": "-all", "WINEDLLOVERRIDES": "mscoree,mshtml="}
-        done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=timeout, cwd=tmp)
+        done = subprocess.run([*launcher, *command], capture_output=True, text=True, env=env, timeout=timeout, cwd=tmp)
         if done.returncode != 0 or not out.is_file():
             raise RuntimeError(f"the {platform} driver exited with {done.returncode}: {done.stderr[-3000:]}")
         data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
@@ -197,9 +199,9 @@ def run_crosscheck(fmu: Path, platform: str) -> tuple[list[str], np.ndarray, np.
 
 
 def time_crosscheck(
-    fmu: Path, platform: str, repeat: int = 1, env: dict[str, str] | None = None
+    fmu: Path, platform: str, repeat: int = 1, env: dict[str, str] | None = None, launcher: tuple[str, ...] = ()
 ) -> tuple[list[str], np.ndarray, np.ndarray, dict[str, float]]:
-    """:func:`run_crosscheck` with the driver's timings (``repeat`` runs; :func:`run_timed`)."""
+    """:func:`run_crosscheck` with the driver's timings (``repeat`` runs; ``env``, ``launcher``: :func:`run_timed`)."""
     model = Path(fmu).stem
     with tempfile.TemporaryDirectory(prefix="dmpcosim_xc_") as tmp:
         with zipfile.ZipFile(fmu) as z:
@@ -211,7 +213,9 @@ def time_crosscheck(
         names, ref = read_table(files["ref"])
         opt = read_options(files["opt"])
     steps = len(u) - 1
-    table, timing = run_timed(fmu, platform, in_names[1:], u, names[1:], steps, opt["StepSize"], None, repeat, env=env)
+    table, timing = run_timed(
+        fmu, platform, in_names[1:], u, names[1:], steps, opt["StepSize"], None, repeat, env=env, launcher=launcher
+    )
     return names[1:], table, ref, timing
 
 
