@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from co_sim.export.crosscheck import arm_signal
+from co_sim.export.crosscheck import open_loop_arm_signal
 from co_sim.simulation.master import Master
 from co_sim.simulation.system import Component, Connection, System
 from fmu_sources import catalogue
@@ -131,7 +131,7 @@ def test_every_arms_default_stops_are_stable_on_its_lightest_joint_and_hold_an_o
         for x in columns:  # the linear one-step map of RK4, column by column
             rk4.integrate(x, np.zeros(0), 0.0, H)
         assert max(abs(np.linalg.eigvals(np.column_stack(columns)))) < 1.0
-    arm, signal = ArmModel(robot), arm_signal(name)
+    arm, signal = ArmModel(robot), open_loop_arm_signal(name)
     for k_step in range(5000):
         arm.step(k_step * H, H, signal(k_step * H))
     assert np.all(np.isfinite(arm.get_state()))

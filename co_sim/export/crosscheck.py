@@ -97,8 +97,36 @@ def q_signal(robot_name):
 
 
 def arm_signal(robot_name) -> Signal:
+    """The arm's cross-check inputs: F_ext = (2 sin t, 0, -1) N and M_ext = (0, 0, 0.2 cos t) N.m on the
+    end effector, and the torques that make the rigid body follow q_d(t) = q_home + 0.1 (1 - cos w_j t),
+    w_j = 2 + 0.5 j (from rest at home, the arm's start) against them, tau = RNEA(q_d, qd_d, qdd_d) - J_v(q_d)^T F_ext - J_w(q_d)^T M_ext (the frame's Jacobian,
+    world axes). Open loop, the arm stays near q_d (off its end stops): an arm left to fall under a held
+    torque hits its stops again and again, where an ulp of q becomes thousands of ulps of the stop torque,
+    and no second implementation could reproduce the run to 1e-9."""
+    import pinocchio as pin
+
+    from plant.robots import load_robot
+
+    model = load_robot(robot_name)
+    data = model.model.createData()
+    n, fid = model.nq, model.end_effector_id
+    w = 2.0 + 0.5 * np.arange(n)
+    world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def signal(t):
+        q = model.q_home + 0.1 * (1.0 - np.cos(w * t))
+        qd, qdd = 0.1 * w * np.sin(w * t), 0.1 * w**2 * np.cos(w * t)
+        wrench = np.array([2.0 * np.sin(t), 0.0, -1.0, 0.0, 0.0, 0.2 * np.cos(t)])
+        jacobian = pin.computeFrameJacobian(model.model, data, q, fid, world)
+        tau = pin.rnea(model.model, data, q, qd, qdd) - jacobian.T @ wrench
+        return np.r_[tau, wrench]
+
+    return signal
+
+
+def open_loop_arm_signal(robot_name) -> Signal:
     """tau = g(q_home) + 0.5 sin(2 t + j) (the gravity torque at home plus a sine), F_ext = (2 sin t, 0, -1),
-    M_ext = (0, 0, 0.2 cos t)."""
+    M_ext = (0, 0, 0.2 cos t): the arm falls, into its end stops (tests/test_joint_limits.py)."""
     import pinocchio as pin
 
     from plant.robots import load_robot
