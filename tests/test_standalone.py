@@ -138,13 +138,6 @@ def test_the_crosscheck_passes_in_every_host(standalone, model, host, tmp_path):
     assert report["passed"], report
 
 
-def _default_limit_stiffness(model: str) -> np.ndarray:
-    """The Arm's default end-stop stiffness per joint (ArmModel's, for the robot of ``model``)."""
-    from plant.arm import ArmModel
-
-    return np.asarray(ArmModel(model.removeprefix("Arm_")).limit_stiffness, dtype=float)
-
-
 @pytest.fixture(scope="session")
 def linux_tables(standalone) -> dict[str, tuple]:
     return {model: driver.run_crosscheck(standalone[model], "linux64") for model in MODELS}
@@ -160,16 +153,10 @@ def test_the_linux64_binary_in_a_plain_c_host_reproduces_the_reference(linux_tab
 @pytest.mark.skipif(not HAS_WINE, reason="needs wine64 (apt-get install wine64)")
 @pytest.mark.parametrize("model", MODELS)
 def test_the_win64_binary_under_wine_equals_the_linux64_one(standalone, linux_tables, model):
-    names, linux, _ = linux_tables[model]
+    _, linux, _ = linux_tables[model]
     _, windows, _ = driver.run_crosscheck(standalone[model], "win64")
     assert windows.shape == linux.shape
-    # glibc's and the Windows CRT's sin/cos (the generated dynamics call them) differ by an ulp now and then;
-    # an end stop's stiffness k turns an ulp of q into k ulps of limit_torque, so that is compared as k q
-    scale = np.ones(len(names) + 1)
-    stops = [j + 1 for j, name in enumerate(names) if name.startswith("limit_torque[")]
-    if stops:
-        scale[stops] = _default_limit_stiffness(model)
-    assert _worst(windows / scale, linux / scale) <= 1e-12
+    assert _worst(windows, linux) <= 1e-12
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="needs cmake")

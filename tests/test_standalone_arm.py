@@ -478,8 +478,5 @@ def both_platforms(tmp_path_factory) -> dict[str, Path]:
 def test_win64_equals_linux64(both_platforms, robot):
     names, win, ref = driver.run_crosscheck(both_platforms[robot], "win64")
     _, linux, _ = driver.run_crosscheck(both_platforms[robot], "linux64")
-    # the platforms' sin/cos differ by ulps; a stop's stiffness k turns an ulp of q into k ulps of limit_torque
-    scale = np.ones(len(names))
-    scale[[j for j, name in enumerate(names) if name.startswith("limit_torque[")]] = defaults(robot).limit_stiffness
-    assert (np.abs(win[:, 1:] - linux[:, 1:]) / np.maximum(np.abs(linux[:, 1:]), 1.0) / scale).max() <= 1e-12
+    assert (np.abs(win[:, 1:] - linux[:, 1:]) / np.maximum(np.abs(linux[:, 1:]), 1.0)).max() <= 1e-12
     assert deviation(win[:, 1:], ref[:, 1:]) <= 1e-9
