@@ -66,7 +66,12 @@ def _cmd_bench(args) -> int:
         for name, r in bench.bench_instantiation(args.fmu_dir, progress=lambda m: None).items():
             print(f"{name:34s} {r['first_s']:20.2f} s {r['later_s']:19.2f} s")
         print(f"compiled cores are cached in {cache_root()} (DMP_COSIM_CACHE to move it)")
-    if args.what == "cosim":
+    if args.what == "cosim" and args.standalone:
+        repeats = 3
+        runs = bench.bench_hosts(args.fmu_dir, args.standalone_dir, repeats, progress=lambda m: None)
+        _print_bench_hosts(runs, repeats)
+        print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
+    if args.what == "cosim" and not args.standalone:
         runs = bench.bench_cosim(args.fmu_dir, progress=lambda m: None)
         for name, r in runs.items():
             target = 30 if name == "paper-bounded" else 15
@@ -105,6 +110,30 @@ def _cmd_bench(args) -> int:
 
         print("\n".join(bench_lines(bench_sweep(args.fmu_dir))))
     return 0
+
+
+def _print_bench_hosts(runs: dict, repeats: int) -> None:
+    """bench cosim --standalone: the stepping seconds and real-time factors of bench_hosts, and the ratios."""
+    hosts = (("master", "the master"), ("ecos", "Ecos"), ("ecos_no_csv", "Ecos --noCsv"), ("libcosim", "libcosim"))
+    print(f"stepping time of each host (start-up excluded), proposed scheme: s, x real time; fastest of {repeats} runs")
+    for name, r in runs.items():
+        print(f"{name} ({r['simulated_s']:g} s simulated, every host at step {r['step_s'] * 1e3:g} ms):")
+        print(f"{'':18s}" + "".join(f"{label:>22s}" for _, label in hosts))
+        for flavour in ("python", "standalone"):
+            cells = "".join(f"{r[flavour][h]:9.3f} s {r['simulated_s'] / r[flavour][h]:8.1f} x  " for h, _ in hosts)
+            print(f"  {flavour:16s}{cells}")
+        q = r["ratios"]
+        print(
+            f"  standalone faster than Python under the master: {q['standalone_master']:.1f}x under the master"
+            f" (target >= 3), {q['standalone_ecos']:.1f}x in Ecos, {q['standalone_ecos_no_csv']:.1f}x in Ecos"
+            f" --noCsv, {q['standalone_libcosim']:.1f}x in libcosim (target >= 10 in one)"
+        )
+        print(
+            f"  Python flavour slower than under the master: {q['python_ecos']:.2f}x in Ecos,"
+            f" {q['python_ecos_no_csv']:.2f}x in Ecos --noCsv, {q['python_libcosim']:.2f}x in libcosim (target <= 2)"
+        )
+    print("(Ecos: the stepping time it logs, recording the CSV of every variable as run_ecos does, or nothing")
+    print(" with --noCsv; libcosim: simulate_until alone, every output observed; the master: its second run)")
 
 
 def _cmd_build(args) -> int:
@@ -348,6 +377,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--fmu-dir", default="build/fmus", help="where the built FMUs are (bench fmu)")
     bench.add_argument(
         "--standalone-dir", default="build/standalone", help="where the standalone FMUs are (bench standalone)"
+    )
+    bench.add_argument(
+        "--standalone",
+        action="store_true",
+        help="bench cosim: both flavours under the project's master, in Ecos and in libcosim (their SSP packages)",
     )
     bench.set_defaults(func=_cmd_bench)
 

@@ -470,3 +470,122 @@ def bench_standalone(fmu_dir="build/fmus", standalone_dir="build/standalone", re
             "python_start_ms": theirs["start_ns"] / 1e6,
         }
     return results
+
+
+#: the scenarios of ``bench cosim`` (proposed scheme)
+COSIM_SCENARIOS = ("paper-bounded", "experiment-payload")
+
+
+def _master_stepping_s(system, fmu_dir) -> float:
+    """Wall seconds of the second ``Master.run`` of ``system`` over ``fmu_dir`` (one-off loading excluded)."""
+    from co_sim.simulation.master import Master
+
+    with Master(system, fmu_dir) as master:
+        master.run()
+        t0 = time.perf_counter()
+        master.run()
+        return time.perf_counter() - t0
+
+
+def _ecos_stepping_s(ssp, stop_time: float, step_size: float, csv: bool = True) -> float:
+    """Seconds of Ecos's stepping loop on the package, as Ecos logs it: run as
+    :func:`co_sim.conformance.hosts.run_ecos` runs it (its CSV of every variable at every step), or the
+    same command with ``--noCsv`` (nothing recorded)."""
+    import subprocess
+    import tempfile
+
+    from co_sim.conformance.hosts import ecos_executable, ecos_stepping_s, run_ecos, ssp_experiment
+
+    if csv:
+        timings: dict = {}
+        run_ecos(ssp, stop_time=stop_time, step_size=step_size, timings=timings)
+        seconds = timings["stepping_s"]
+    else:
+        command = [str(ecos_executable()), "simulate", "--path", str(ssp), "--stepSize", repr(step_size)]
+        command += ["--stopTime", repr(stop_time + 0.5 * step_size), "-l", "info", "--noCsv"]  # as run_ecos
+        command += ["--parameterSet", ssp_experiment(ssp).parameter_set or ""]
+        with tempfile.TemporaryDirectory(prefix="dmpcosim_ecos_") as tmp:
+            done = subprocess.run(command, cwd=tmp, capture_output=True, text=True, check=True)
+        seconds = ecos_stepping_s(done.stdout + done.stderr)
+    if seconds is None:
+        raise RuntimeError(f"ecos simulate logged no progress line for {ssp}")
+    return seconds
+
+
+def _libcosim_stepping_s(ssp, step_size: float, repeats: int) -> float:
+    """Wall seconds of libcosim's ``simulate_until`` over the package (timed in its subprocess), fastest run."""
+    from co_sim.conformance.hosts import run_libcosim
+
+    runs = []
+    for _ in range(repeats):
+        timings: dict = {}
+        run_libcosim(ssp, step_size=step_size, timings=timings)
+        runs.append(timings["simulate_s"])
+    return min(runs)
+
+
+def jacobi_step(system, fmu_dir="build/fmus") -> float:
+    """The system's step, halved until the Jacobi algorithm of Ecos and libcosim runs it
+    (:func:`co_sim.conformance.hosts.jacobi_divergence`)."""
+    import dataclasses
+
+    from co_sim.conformance.hosts import jacobi_divergence
+
+    step = system.step_size
+    while jacobi_divergence(dataclasses.replace(system, step_size=step), fmu_dir):
+        step /= 2
+    return step
+
+
+def bench_hosts(
+    fmu_dir="build/fmus", standalone_dir="build/standalone", repeats: int = 2, progress=print
+) -> dict[str, dict]:
+    """Stepping seconds of each :data:`COSIM_SCENARIOS` scenario (proposed scheme) in each host, both flavours.
+
+    {scenario: {"python" | "standalone": {"master": s, "ecos": s, "ecos_no_csv": s, "libcosim": s},
+    "simulated_s": T, "step_s": h, "ratios": :func:`host_ratios`}}. Every host steps at ``h``: the
+    scenario's step, or where the Jacobi algorithm of Ecos and libcosim diverges at it, :func:`jacobi_step`.
+    The project's master: its second run. Ecos: the stepping time it logs, recording its CSV as
+    :func:`co_sim.conformance.hosts.run_ecos` does, and with nothing recorded (``ecos_no_csv``). libcosim:
+    ``simulate_until`` alone. The hosts run the SSP package of each flavour (written to a temporary
+    folder); the fastest of ``repeats`` runs.
+    """
+    import dataclasses
+    import tempfile
+    from pathlib import Path
+
+    from co_sim.export.ssp import export_ssp
+    from co_sim.simulation.scenarios import load_scenario
+
+    out: dict = {}
+    with tempfile.TemporaryDirectory(prefix="dmpcosim_hosts_") as tmp:
+        for name in COSIM_SCENARIOS:
+            system = load_scenario(name).scheme_system("proposed")
+            step = jacobi_step(system, fmu_dir)
+            system = dataclasses.replace(system, step_size=step)
+            out[name] = {"simulated_s": system.stop_time, "step_s": step}
+            for flavour, folder in (("python", fmu_dir), ("standalone", standalone_dir)):
+                ssp = Path(tmp) / f"{name}-{flavour}.ssp"
+                export_ssp(name, "proposed", ssp, fmu_dir=folder, standalone=flavour == "standalone")
+                out[name][flavour] = {
+                    "master": min(_master_stepping_s(system, folder) for _ in range(repeats)),
+                    "ecos": min(_ecos_stepping_s(ssp, system.stop_time, step) for _ in range(repeats)),
+                    "ecos_no_csv": min(
+                        _ecos_stepping_s(ssp, system.stop_time, step, csv=False) for _ in range(repeats)
+                    ),
+                    "libcosim": _libcosim_stepping_s(ssp, step, repeats),
+                }
+                progress(f"{name}, {flavour}: {out[name][flavour]}")
+            out[name]["ratios"] = host_ratios(out[name]["python"], out[name]["standalone"])
+    return out
+
+
+def host_ratios(python: dict[str, float], standalone: dict[str, float]) -> dict[str, float]:
+    """The ratios of issue 21 from :func:`bench_hosts`'s stepping seconds of one scenario: how many times
+    faster the standalone flavour runs (under the master, in each C host) than the Python flavour under
+    the master (``standalone_<host>``), and how many times slower the Python flavour runs in each C host
+    than under the master (``python_<host>``)."""
+    base = python["master"]
+    ratios = {f"standalone_{host}": base / seconds for host, seconds in standalone.items()}
+    ratios.update({f"python_{host}": seconds / base for host, seconds in python.items() if host != "master"})
+    return ratios

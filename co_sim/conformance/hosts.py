@@ -24,10 +24,12 @@ import dataclasses
 import importlib.util
 import io
 import os
+import re
 import stat
 import subprocess
 import sys
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -118,9 +120,12 @@ def run_ecos(
     step_size: float | None = None,
     parameter_set: str | None = None,
     timeout: float = 1800.0,
+    timings: dict | None = None,
 ) -> Results:
     """``ecos simulate --path SSP --stepSize h --stopTime T --parameterSet NAME`` in a temporary folder;
-    its CSV as Results. Defaults from the package (:func:`ssp_experiment`)."""
+    its CSV as Results. Defaults from the package (:func:`ssp_experiment`). With ``timings``, Ecos logs at
+    level info and ``timings["stepping_s"]`` gets the seconds it reports for its stepping loop
+    (:func:`ecos_stepping_s`), ``timings["process_s"]`` the wall seconds of the whole process."""
     ssp = Path(ssp).resolve()
     exp = ssp_experiment(ssp)
     stop = exp.stop_time if stop_time is None else stop_time
@@ -130,11 +135,15 @@ def run_ecos(
         raise ValueError(f"Ecos needs at least 10 steps, got stop time {stop} / step {step}")
     command = [str(ecos_executable()), "simulate", "--path", str(ssp), "--stepSize", repr(step)]
     # Ecos steps while time + h <= stopTime, time a running sum: half a step more makes the last step
-    command += ["--stopTime", repr(stop + 0.5 * step), "-l", "warn"]
+    command += ["--stopTime", repr(stop + 0.5 * step), "-l", "warn" if timings is None else "info"]
     if pset:
         command += ["--parameterSet", pset]
     with tempfile.TemporaryDirectory(prefix="dmpcosim_ecos_") as tmp:
+        t0 = time.perf_counter()
         done = subprocess.run(command, cwd=tmp, capture_output=True, text=True, timeout=timeout)
+        if timings is not None:
+            timings["process_s"] = time.perf_counter() - t0
+            timings["stepping_s"] = ecos_stepping_s(done.stdout + done.stderr)
         csv = Path(tmp) / f"{ssp.stem}.csv"
         if done.returncode != 0 or not csv.is_file():
             raise RuntimeError(
@@ -145,9 +154,17 @@ def run_ecos(
     return Results(results.names, results.data[keep])
 
 
+def ecos_stepping_s(log: str) -> float | None:
+    """The seconds of the stepping loop in a log of ``ecos simulate -l info`` (its last "simulated T s in
+    W s" progress line: start-up excluded; ms resolution), None when the log has none."""
+    found = re.findall(r"complete, simulated [0-9.]+s in ([0-9.]+)s", log)
+    return float(found[-1]) if found else None
+
+
 # -- libcosim -------------------------------------------------------------------------------------
-def _libcosim_simulate(ssp: Path, out: Path, stop_time: float, step_size: float) -> None:
-    """In this process: libcosim on the package, every Real output recorded at every step, as CSV."""
+def _libcosim_simulate(ssp: Path, out: Path, stop_time: float, step_size: float) -> float:
+    """In this process: libcosim on the package, every Real output recorded at every step, as CSV;
+    returns the wall seconds of ``simulate_until`` (the stepping alone)."""
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -165,7 +182,10 @@ def _libcosim_simulate(ssp: Path, out: Path, stop_time: float, step_size: float)
             if var.causality == CosimVariableCausality.OUTPUT.value and var.type == CosimVariableType.REAL.value:
                 observer.start_time_series(info.index, var.reference, CosimVariableType.REAL)
                 recorded.append((f"{info.name.decode()}.{var.name.decode()}", info.index, var.reference))
-    if not execution.simulate_until(steps * step_ns):
+    t0 = time.perf_counter()
+    stepped = execution.simulate_until(steps * step_ns)
+    simulate_s = time.perf_counter() - t0
+    if not stepped:
         raise RuntimeError(f"libcosim failed: {execution.status()}")
     columns = []
     for _, index, reference in recorded:
@@ -176,14 +196,20 @@ def _libcosim_simulate(ssp: Path, out: Path, stop_time: float, step_size: float)
         if len(first) != 1 or len(rest) != steps:
             raise RuntimeError(f"libcosim recorded {len(first) + len(rest)} samples of {steps + 1}")
         columns.append(np.concatenate([first, rest]))
-    time = np.arange(steps + 1) * step_size
-    Results(["time"] + [name for name, _, _ in recorded], np.column_stack([time, *columns])).to_csv(out)
+    times = np.arange(steps + 1) * step_size
+    Results(["time"] + [name for name, _, _ in recorded], np.column_stack([times, *columns])).to_csv(out)
+    return simulate_s
 
 
 def run_libcosim(
-    ssp: str | Path, stop_time: float | None = None, step_size: float | None = None, timeout: float = 1800.0
+    ssp: str | Path,
+    stop_time: float | None = None,
+    step_size: float | None = None,
+    timeout: float = 1800.0,
+    timings: dict | None = None,
 ) -> Results:
-    """libcosim (libcosimpy) on the package, in a subprocess; every Real output at every step."""
+    """libcosim (libcosimpy) on the package, in a subprocess; every Real output at every step. With
+    ``timings``, its ``"simulate_s"`` gets the wall seconds of ``simulate_until`` in the subprocess."""
     ssp = Path(ssp).resolve()
     exp = ssp_experiment(ssp)
     stop = exp.stop_time if stop_time is None else stop_time
@@ -197,6 +223,8 @@ def run_libcosim(
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
         if done.returncode != 0 or not out.is_file():
             raise RuntimeError(f"libcosim failed (exit code {done.returncode}): {(done.stderr or done.stdout)[-2000:]}")
+        if timings is not None:
+            timings["simulate_s"] = float(out.with_suffix(".seconds").read_text())
         return Results.from_csv(out)
 
 
@@ -284,7 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     stop = exp.stop_time if args.stop_time is None else args.stop_time
     step = exp.step_size if args.step_size is None else args.step_size
     if args.host == "libcosim":
-        _libcosim_simulate(args.ssp.resolve(), args.out, stop, step)
+        seconds = _libcosim_simulate(args.ssp.resolve(), args.out, stop, step)
+        args.out.with_suffix(".seconds").write_text(repr(seconds))  # read by run_libcosim's timings
     else:
         run_ecos(args.ssp, stop, step).to_csv(args.out)
     return 0

@@ -99,8 +99,9 @@ def q_signal(robot_name):
 def arm_signal(robot_name) -> Signal:
     """The arm's cross-check inputs: F_ext = (2 sin t, 0, -1) N and M_ext = (0, 0, 0.2 cos t) N.m on the
     end effector, and the torques that make the rigid body follow q_d(t) = q_home + 0.1 (1 - cos w_j t),
-    w_j = 2 + 0.5 j (from rest at home, the arm's start) against them, tau = RNEA(q_d, qd_d, qdd_d) - J_v(q_d)^T F_ext - J_w(q_d)^T M_ext (the frame's Jacobian,
-    world axes). Open loop, the arm stays near q_d (off its end stops): an arm left to fall under a held
+    w_j = 2 + 0.5 j (from rest at home, the arm's start) against them:
+    tau = RNEA(q_d, qd_d, qdd_d) - J_v(q_d)^T F_ext - J_w(q_d)^T M_ext (the frame's Jacobian, world axes).
+    Open loop, the arm stays near q_d (off its end stops): an arm left to fall under a held
     torque hits its stops again and again, where an ulp of q becomes thousands of ulps of the stop torque,
     and no second implementation could reproduce the run to 1e-9."""
     import pinocchio as pin

@@ -245,7 +245,23 @@ done:
     return ok;
 }
 
-static int gil(void) { return py.GILEnsure(); }
+/* Whether this host thread holds a lasting count on its Python thread state (one per FMU binary). */
+static _Thread_local int thread_state_kept;
+
+/* Take the GIL for a call into Python. In a host thread Python does not know (the worker threads of
+ * Ecos and libcosim), PyGILState_Ensure makes a thread state and the matching Release destroys it:
+ * some 15 us and an mmap/munmap of its frame stack on every FMI call that enters Python. The first
+ * call of each thread therefore takes one more count that is never released, so the thread state
+ * lives as long as the thread, and later calls only take and drop the GIL. Harmless in a Python
+ * thread (its thread state is Python's own, deleted by Python when the thread ends). */
+static int gil(void) {
+    int g = py.GILEnsure();
+    if (!thread_state_kept) {
+        thread_state_kept = 1;
+        (void)py.GILEnsure(); /* the thread state now outlives this call: its count never drops to 0 */
+    }
+    return g;
+}
 static void ungil(int g) { py.GILRelease(g); }
 
 /* The pending Python exception as text (cleared). */
