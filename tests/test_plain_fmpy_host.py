@@ -111,3 +111,24 @@ def test_each_pattern_reports_what_it_checks(tmp_path, pattern):
     assert ("same" in report) == (pattern in ("reset", "state", "serialize"))
     if "same" in report:
         assert report["same"] is True
+
+
+_SEQUENCE = r"""
+import sys, fmpy
+for path in sys.argv[1:]:  # each one simulated, freed and its extraction folder deleted by fmpy
+    fmpy.simulate_fmu(path, stop_time=0.02, output_interval=0.001)
+    print("ok", path)
+"""
+
+
+def test_different_fmus_simulated_one_after_the_other_in_one_plain_process(tmp_path):
+    """A notebook's use: fmpy.simulate_fmu of a controller, then of an arm and a disturbance, in one
+    process. The later FMUs import submodules the first did not (fmu_sources.slaves.arm), from their own
+    folder: the first FMU's folder, where its packages were found, is gone."""
+    fmus = build_all()
+    names = ["CoupledDmpController_panda", "Arm_panda", "Disturbance", "GoalStep", "CoupledDmp"]
+    paths = [str(fmus[name]) for name in names]
+    done = subprocess.run([sys.executable, "-c", _SEQUENCE, *paths], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.split() == [word for path in paths for word in ("ok", path)]

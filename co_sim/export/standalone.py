@@ -59,6 +59,25 @@ LAYER_SOURCES = ("fmi2_layer.c", "backend_native.c")
 LAYER_HEADERS = ("fmi2_layer.h", "fmi2_types.h", "platform.h")
 COMMON_NATIVE = ("native.c", "native.h", "model.h", "model_table.h")
 
+#: the reference generator's C (the DMP, its learning, the kernels and the phase): CoupledDmp's and the
+#: controllers' model
+REFERENCE_SOURCES = (
+    "reference_io.c",
+    "reference_io.h",
+    "reference_generator.c",
+    "reference_generator.h",
+    "coupled_dmp.c",
+    "coupled_dmp.h",
+    "dmp_learning.c",
+    "dmp_learning.h",
+    "demonstration.c",
+    "demonstration.h",
+    "kernels.c",
+    "kernels.h",
+    "canonical.c",
+    "canonical.h",
+)
+
 #: the C of each kind, by the slave class it stands beside: the glue, then the cores (fmu_sources/native,
 #: or plant/native for "plant/native/..."); a robot's kinds also get its generated dynamics
 KIND_SOURCES: dict[str, tuple[str, ...]] = {
@@ -82,41 +101,12 @@ KIND_SOURCES: dict[str, tuple[str, ...]] = {
         "plant/native/dynamics.h",
     ),  # fmt: skip
     "DisturbanceSlave": ("fmu_disturbance.c", "disturbance.c", "disturbance.h"),
-    "CoupledDmpSlave": (
-        "fmu_coupled_dmp.c",
-        "reference_io.c",
-        "reference_io.h",
-        "reference_generator.c",
-        "reference_generator.h",
-        "coupled_dmp.c",
-        "coupled_dmp.h",
-        "dmp_learning.c",
-        "dmp_learning.h",
-        "demonstration.c",
-        "demonstration.h",
-        "kernels.c",
-        "kernels.h",
-        "canonical.c",
-        "canonical.h",
-    ),  # fmt: skip
+    "CoupledDmpSlave": ("fmu_coupled_dmp.c", *REFERENCE_SOURCES),
     "ControllerSlave": (
         "fmu_controller.c",
         "controller.c",
         "controller.h",
-        "reference_io.c",
-        "reference_io.h",
-        "reference_generator.c",
-        "reference_generator.h",
-        "coupled_dmp.c",
-        "coupled_dmp.h",
-        "dmp_learning.c",
-        "dmp_learning.h",
-        "demonstration.c",
-        "demonstration.h",
-        "kernels.c",
-        "kernels.h",
-        "canonical.c",
-        "canonical.h",
+        *REFERENCE_SOURCES,
         "orientation_reference.c",
         "orientation_reference.h",
         "pose_dmp.c",
@@ -126,7 +116,7 @@ KIND_SOURCES: dict[str, tuple[str, ...]] = {
         "impedance.c",
         "impedance.h",
         "plant/native/dynamics.h",
-    ),  # fmt: skip
+    ),
 }
 
 
