@@ -31,6 +31,12 @@ RTOL = 1e-10
 STATES = 4
 PAYLOADS = (0.0, 2.5)
 FUNCTIONS = ("dyn_aba", "dyn_frame", "dyn_jacobian", "dyn_gravity", "dyn_nonlinear", "dyn_minverse", "dyn_bias")
+#: the combined functions: the single ones whose outputs each gives, in its order
+COMBINED = {
+    "dyn_frame_jacobian": ("dyn_frame", "dyn_jacobian"),
+    "dyn_model_jt": ("dyn_frame", "dyn_jacobian", "dyn_gravity"),
+    "dyn_model_full": ("dyn_frame", "dyn_jacobian", "dyn_bias", "dyn_nonlinear", "dyn_minverse"),
+}
 
 #: a serial arm with every joint kind the generator reads: revolute about z, about -y (Pinocchio:
 #: RevoluteUnaligned), about an unaligned axis; prismatic along an unaligned axis and along y; a
@@ -110,6 +116,10 @@ def bind(lib: ctypes.CDLL) -> ctypes.CDLL:
         "dyn_nonlinear": (ptr, ptr, real, ptr),
         "dyn_minverse": (ptr, real, ptr),
         "dyn_bias": (ptr, ptr, ptr),
+        "dyn_model_jt": (ptr, real, ptr, ptr, ptr, ptr),
+        "dyn_frame_jacobian": (ptr, ptr, ptr, ptr),
+        "dyn_wrench_torque": (ptr, ptr, ptr, ptr),
+        "dyn_model_full": (ptr, ptr, real, ptr, ptr, ptr, ptr, ptr, ptr),
     }
     for name, argtypes in types.items():
         getattr(lib, name).argtypes = argtypes
@@ -139,6 +149,9 @@ def call_c(lib: ctypes.CDLL, name: str, n: int, q, qd, tau, mp: float) -> np.nda
     """dyn_<name> at (q, qd, tau, payload mp), its outputs concatenated (each pre-filled with NaN)."""
     q, qd, tau = (np.ascontiguousarray(x, dtype=float) for x in (q, qd, tau))
     sizes = {"dyn_frame": (3, 9), "dyn_jacobian": (6 * n,), "dyn_minverse": (n * n,), "dyn_bias": (3,)}
+    sizes["dyn_model_jt"] = (3, 9, 6 * n, n)
+    sizes["dyn_frame_jacobian"] = (3, 9, 6 * n)
+    sizes["dyn_model_full"] = (3, 9, 6 * n, 3, n, n * n)
     outs = [np.full(size, np.nan) for size in sizes.get(name, (n,))]
     inputs = {
         "dyn_aba": (q, qd, tau, mp),
@@ -148,6 +161,9 @@ def call_c(lib: ctypes.CDLL, name: str, n: int, q, qd, tau, mp: float) -> np.nda
         "dyn_nonlinear": (q, qd, mp),
         "dyn_minverse": (q, mp),
         "dyn_bias": (q, qd),
+        "dyn_model_jt": (q, mp),
+        "dyn_frame_jacobian": (q,),
+        "dyn_model_full": (q, qd, mp),
     }[name]
     args = [x if isinstance(x, float) else pointer(x) for x in inputs]
     getattr(lib, name)(*args, *(pointer(o) for o in outs))
@@ -194,6 +210,41 @@ def test_generated_function_equals_pinocchio(built, function):
             )
 
 
+@pytest.mark.parametrize("combined", COMBINED)
+def test_combined_function_equals_its_parts(built, combined):
+    """dyn_model_jt / dyn_model_full (the controller's model in one call) give each single function's
+    outputs, each part to 1e-13 of its own scale (the singles are checked against Pinocchio above)."""
+    robot, _, lib = built
+    for mp in PAYLOADS:
+        for q, qd, tau in states(robot):
+            got = call_c(lib, combined, robot.nq, q, qd, tau, mp)
+            start = 0
+            for part in COMBINED[combined]:
+                want = call_c(lib, part, robot.nq, q, qd, tau, mp)
+                piece = got[start : start + want.size]
+                start += want.size
+                assert np.all(np.isfinite(piece)), f"{combined} left {part}'s outputs unwritten"
+                error = np.abs(piece - want).max()
+                assert error <= 1e-13 * np.abs(want).max() + 1e-300, f"{robot.name} {combined}: {part} off by {error:.3g}"
+            assert start == got.size
+
+
+def test_wrench_torque_is_tau_plus_jacobian_transpose_wrench(built):
+    """dyn_wrench_torque = tau + J^T (F_ext, M_ext), the arm's external torque (plant/arm.py), with
+    J from dyn_jacobian (checked against Pinocchio above)."""
+    robot, _, lib = built
+    n = robot.nq
+    rng = np.random.default_rng(3)
+    for q, _, tau in states(robot):
+        wrench = np.ascontiguousarray(rng.normal(0.0, 20.0, 6))
+        jacobian = call_c(lib, "dyn_jacobian", n, q, q, tau, 0.0).reshape(6, n)
+        q, tau = np.ascontiguousarray(q), np.ascontiguousarray(tau)
+        got = np.full(n, np.nan)
+        lib.dyn_wrench_torque(pointer(q), pointer(wrench), pointer(tau), pointer(got))
+        want = tau + jacobian.T @ wrench
+        assert np.abs(got - want).max() <= 1e-13 * np.abs(want).max(), f"{robot.name}: {got} != {want}"
+
+
 def test_size_header_defines_the_number_of_joints(built):
     robot, (source, header), _ = built
     assert source.name == f"{robot.name}_dynamics.c"
@@ -212,7 +263,7 @@ def test_generated_c_is_strict_c99_and_exports_only_the_dyn_functions(cache, tmp
     symbols = subprocess.run([nm, "-g", str(obj)], check=True, capture_output=True, text=True).stdout.split("\n")
     defined = {line.split()[-1] for line in symbols if line.strip() and not line.split()[-2] == "U"}
     undefined = {line.split()[-1] for line in symbols if len(line.split()) == 2 and line.split()[0] == "U"}
-    assert defined == set(FUNCTIONS)
+    assert defined == set(FUNCTIONS) | set(COMBINED) | {"dyn_wrench_torque"}
     assert undefined <= {"sin", "cos", "sincos"}  # libm only (gcc on glibc merges sin and cos into sincos)
 
 

@@ -18,16 +18,12 @@
 static void update(Controller *c, const double *q, const double *qd) {
     ImpedanceDynamics *d = &c->dyn;
     const int n = c->n;
-    dyn_frame(q, d->p, d->R);
-    if (!c->constant) {
-        dyn_jacobian(q, d->J);
-        if (c->law.law == IMPEDANCE_JACOBIAN_TRANSPOSE) {
-            dyn_gravity(q, c->payload, d->g);
-        } else {
-            dyn_bias(q, qd, d->bias);
-            dyn_nonlinear(q, qd, c->payload, d->g);
-            dyn_minverse(q, c->payload, d->Minv);
-        }
+    if (c->constant) {
+        dyn_frame(q, d->p, d->R);
+    } else if (c->law.law == IMPEDANCE_JACOBIAN_TRANSPOSE) {
+        dyn_model_jt(q, c->payload, d->p, d->R, d->J, d->g);
+    } else {
+        dyn_model_full(q, qd, c->payload, d->p, d->R, d->J, d->bias, d->g, d->Minv);
     }
     for (int j = 0; j < n; j++) d->qd[j] = qd[j];
 }

@@ -60,27 +60,27 @@ int dmp_kernels_outside(const DmpKernels *k, double x0, double x1) {
  * gain * sum_i w_i psi_i / sum_i psi_i, eq. (4). */
 void dmp_kernel_sum(const DmpKernels *k, const double *weights, double x, double gain, int rescale, double out[3]) {
     const int n = k->n;
-    double peak = 0.0;
-    if (rescale) { /* psi rescaled to peak at 1: the ratio is unchanged and finite far outside */
-        peak = -INFINITY;
-        for (int i = 0; i < n; i++) {
-            double r = x - k->centers[i];
-            double ex = (r * r) * -k->widths[i];
-            if (ex > peak) peak = ex;
-        }
-    }
     const double xx = x * x;
-    double s0 = 0.0, s1 = 0.0, s2 = 0.0, total = 0.0;
+    double ex[DMP_MAX_KERNELS];
+    double peak = -INFINITY;
     for (int i = 0; i < n; i++) {
-        double ex;
         if (rescale) {
             double r = x - k->centers[i];
-            ex = (r * r) * -k->widths[i] - peak;
+            ex[i] = (r * r) * -k->widths[i];
         } else {
-            ex = xx * k->coef[0][i] + x * k->coef[1][i] + k->coef[2][i];
+            ex[i] = xx * k->coef[0][i] + x * k->coef[1][i] + k->coef[2][i];
         }
-        if (ex < DMP_UNDERFLOW) continue; /* psi_i = 0.0 exactly */
-        double psi = exp(ex);
+        if (ex[i] > peak) peak = ex[i];
+    }
+    /* rescale: psi rescaled to peak at 1 (the ratio is unchanged and finite far outside). A kernel
+     * below the underflow (psi_i = 0.0) or negligible beside the largest one is skipped. */
+    const double shift = rescale ? peak : 0.0;
+    const double lowest = fmax(DMP_UNDERFLOW, peak - shift + DMP_NEGLIGIBLE);
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, total = 0.0;
+    for (int i = 0; i < n; i++) {
+        double e = ex[i] - shift;
+        if (e < lowest) continue;
+        double psi = exp(e);
         const double *w = weights + 3 * i;
         s0 += psi * w[0];
         s1 += psi * w[1];

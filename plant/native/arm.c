@@ -95,17 +95,11 @@ static int stops_on(const ArmParams *p) {
 static void derivative(const ArmParams *p, const Held *held, int stops, const double *x, double *dx) {
     const double *q = x, *qd = x + N;
     double tau[N];
-    for (int i = 0; i < N; i++)
-        tau[i] = held->tau[i];
     if (held->wrench_on) { /* + J_p^T F_ext + J_w^T M_ext, J in LOCAL_WORLD_ALIGNED */
-        double J[6 * N];
-        dyn_jacobian(q, J);
-        for (int j = 0; j < N; j++) {
-            double total = 0.0;
-            for (int r = 0; r < 6; r++)
-                total += held->wrench[r] * J[r * N + j];
-            tau[j] = tau[j] + total;
-        }
+        dyn_wrench_torque(q, held->wrench, held->tau, tau);
+    } else {
+        for (int i = 0; i < N; i++)
+            tau[i] = held->tau[i];
     }
     friction_add(N, qd, p->viscous_friction, p->coulomb_friction, p->coulomb_velocity, tau);
     if (stops) { /* + tau_stop, only beyond a limit (plant.end_stops) */
@@ -157,8 +151,7 @@ void arm_outputs(const ArmParams *params, const ArmState *state, double *y) {
         y[ARM_Y_Q + i] = q[i];
         y[ARM_Y_QD + i] = qd[i];
     }
-    dyn_frame(q, y + ARM_Y_P, R);
-    dyn_jacobian(q, J);
+    dyn_frame_jacobian(q, y + ARM_Y_P, R, J);
     for (int r = 0; r < 3; r++) {
         double total = 0.0;
         for (int j = 0; j < N; j++)

@@ -476,6 +476,28 @@ def functions(arm: ArmData) -> dict[str, ca.Function]:
         "dyn_minverse": ([q, mp], [_row_major(_minverse(arm, q, mp))]),
         "dyn_bias": ([q, qd], [_bias(arm, q, qd)]),
     }
+    # the arm's J^T w, summed as the C loop it replaces did (each sum from 0 over the rows in order)
+    wrench = SX.sym("wrench", 6)
+    J = _jacobian(arm, world)
+    torque = []
+    for j in range(n):
+        total = SX(0)
+        for r in range(6):
+            total = total + wrench[r] * J[r, j]
+        torque.append(tau[j] + total)
+    made["dyn_wrench_torque"] = ([q, wrench, tau], [ca.vertcat(*torque)])
+    made["dyn_frame_jacobian"] = ([q], made["dyn_frame"][1] + made["dyn_jacobian"][1])
+    # the controller's per-cycle model in one call each, so the shared subexpressions (every joint's
+    # sin and cos, the world placements) are computed once (casadi's cse merges them)
+    made["dyn_model_jt"] = ([q, mp], made["dyn_frame"][1] + made["dyn_jacobian"][1] + made["dyn_gravity"][1])
+    made["dyn_model_full"] = (
+        [q, qd, mp],
+        made["dyn_frame"][1]
+        + made["dyn_jacobian"][1]
+        + made["dyn_bias"][1]
+        + [_rnea(arm, q, qd, mp)]
+        + made["dyn_minverse"][1],
+    )
     return {
         name: ca.Function(name, inputs, [ca.densify(x) for x in outputs], {"cse": True})
         for name, (inputs, outputs) in made.items()
@@ -493,6 +515,14 @@ _SIGNATURES: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
     "dyn_nonlinear": (("q", "qd", "payload_mass"), ("h",), "h = C(q, qd) qd + g(q) (pin.nonLinearEffects)"),
     "dyn_minverse": (("q", "payload_mass"), ("Minv",), "M(q)^-1, both triangles (pin.computeMinverse)"),
     "dyn_bias": (("q", "qd"), ("bias",), "(J_p qd)' at qdd = 0 (pin.getFrameClassicalAcceleration)"),
+    "dyn_wrench_torque": (("q", "wrench", "tau"), ("tau_w",), "tau_w = tau + J^T (F_ext, M_ext), J as dyn_jacobian"),
+    "dyn_frame_jacobian": (("q",), ("p", "R", "J"), "dyn_frame and dyn_jacobian in one"),
+    "dyn_model_jt": (("q", "payload_mass"), ("p", "R", "J", "g"), "dyn_frame, dyn_jacobian and dyn_gravity in one"),
+    "dyn_model_full": (
+        ("q", "qd", "payload_mass"),
+        ("p", "R", "J", "bias", "h", "Minv"),
+        "dyn_frame, dyn_jacobian, dyn_bias, dyn_nonlinear and dyn_minverse in one",
+    ),
 }
 
 _CASADI_BODY = re.compile(

@@ -29,5 +29,14 @@ void dyn_nonlinear(const double *q, const double *qd, double payload_mass, doubl
 void dyn_minverse(const double *q, double payload_mass, double *Minv);
 /* The frame's classical linear acceleration at qdd = 0, bias[3] = (J_p qd)' (pin.getFrameClassicalAcceleration, LOCAL_WORLD_ALIGNED). */
 void dyn_bias(const double *q, const double *qd, double *bias);
+/* tau_w = tau + J^T wrench, wrench = (F_ext, M_ext) (world axes), J as dyn_jacobian gives it. */
+void dyn_wrench_torque(const double *q, const double *wrench, const double *tau, double *tau_w);
+/* dyn_frame and dyn_jacobian in one call. */
+void dyn_frame_jacobian(const double *q, double *p, double *R, double *J);
+/* dyn_frame, dyn_jacobian and dyn_gravity in one call (their common terms computed once). */
+void dyn_model_jt(const double *q, double payload_mass, double *p, double *R, double *J, double *g);
+/* dyn_frame, dyn_jacobian, dyn_bias, dyn_nonlinear and dyn_minverse in one call. */
+void dyn_model_full(const double *q, const double *qd, double payload_mass, double *p, double *R, double *J,
+                    double *bias, double *h, double *Minv);
 
 #endif
