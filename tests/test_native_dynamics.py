@@ -225,7 +225,9 @@ def test_combined_function_equals_its_parts(built, combined):
                 start += want.size
                 assert np.all(np.isfinite(piece)), f"{combined} left {part}'s outputs unwritten"
                 error = np.abs(piece - want).max()
-                assert error <= 1e-13 * np.abs(want).max() + 1e-300, f"{robot.name} {combined}: {part} off by {error:.3g}"
+                assert error <= 1e-13 * np.abs(want).max() + 1e-300, (
+                    f"{robot.name} {combined}: {part} off by {error:.3g}"
+                )
             assert start == got.size
 
 
