@@ -356,7 +356,12 @@ class DmpSource:
         start = checks.finite_vector("start", start, 3)
         weights = self._base.weights
         if self.cfg.formulation == "bio":
-            weights = (goal - start)[:, None] * weights
+            with np.errstate(over="ignore", invalid="ignore"):  # refused below, naming the values
+                weights = (goal - start)[:, None] * weights
+            if not np.all(np.isfinite(weights)):
+                raise ValueError(
+                    f"g = {goal.tolist()} and start = {start.tolist()}: the weights scaled by g - start overflow"
+                )
         return dataclasses.replace(self._base, start=start, goal=goal, weights=weights)
 
 

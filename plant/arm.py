@@ -276,6 +276,13 @@ class ArmModel:
         #: the end stops (evaluated whether on or not: at_limit reports a joint beyond its limit either way)
         self.end_stops = EndStops(self.q_min, self.q_max, self.limit_stiffness, self.limit_damping)
         self._stops_on = self.joint_limits and bool(np.any(self.limit_stiffness > 0.0))
+        if self._stops_on:  # an arm started beyond an end stop would be thrown back by it at once
+            for i, (q, lo, hi) in enumerate(zip(q0.tolist(), self.q_min.tolist(), self.q_max.tolist()), start=1):
+                if not lo <= q <= hi:
+                    raise ValueError(
+                        f"q0[{i}] = {q!r} is outside the joint's limits q_min[{i}] = {lo!r}, q_max[{i}] = {hi!r}: "
+                        "start the arm inside them, or set joint_limits false"
+                    )
 
         true_model = model.copy()
         add_payload(true_model, robot.end_effector_id, self.payload_mass)

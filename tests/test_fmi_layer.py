@@ -190,7 +190,8 @@ def test_no_doStep_runs_away(fmus):
         assert inst.step(0.0, 1e6) == DISCARD
         assert time.perf_counter() - start < 1.0
         assert "more than the 10000 allowed per step" in inst.errors()[-1]
-        assert inst.step(0.0, H) == OK  # nothing changed: the next step runs
+        assert inst.step(0.0, H) == ERROR  # stepFailed (FMI 2.0 sec. 4.2.4): restore a state or reset first
+        assert inst.errors()[-1] == "fmi2DoStep: not allowed in state stepFailed"
     finally:
         inst.free()
 
@@ -348,3 +349,32 @@ def test_the_build_without_a_c_compiler_says_what_to_install(monkeypatch):
         ValueError, match=r"needs a C compiler .* install gcc or clang \(Debian/Ubuntu: apt-get install gcc\)"
     ):
         fmu_build.c_compiler()
+
+
+def test_numpy_warnings_of_the_model_go_to_the_logger_not_to_the_host(tmp_path):
+    """A model whose construction overflows in numpy: the warning is an fmi2Warning message of the FMU
+    (naming where), and no RuntimeWarning reaches the host's warnings (its stderr)."""
+    import warnings
+
+    from co_sim.export.fmu_build import ROOT, compile_export_layer, package_fmu
+
+    script = tmp_path / "overflowing.py"
+    script.write_text(
+        _FAULTY_SLAVE.replace("class Faulty(", "class Overflowing(").replace(
+            "        return _Core()",
+            "        import numpy\n\n        numpy.array([1e308]) * 10.0\n        return _Core()",
+        )
+    )
+    binary = compile_export_layer(tmp_path / "layer.so")
+    fmu = ExtractedFmu(package_fmu(script, "Overflowing", [ROOT / "fmu_sources"], tmp_path / "Overflowing.fmu", binary))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        inst = Raw(fmu, logging=True)
+        try:
+            inst.init()
+            assert inst.step(0.0) == OK
+        finally:
+            inst.free()
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], [str(w.message) for w in caught]
+    assert (WARNING, "building the model: numpy floating-point overflow") in inst.messages, inst.messages
+    fmu.cleanup()

@@ -329,25 +329,35 @@ def test_arm_energy_is_conserved_without_torque_and_friction(fmus):
     [("Disturbance", "p[2]"), ("Arm_panda", "tau[3]"), ("CoupledDmp", "p[1]"), ("CoupledDmpController_panda", "qd[7]")],
 )
 def test_non_finite_input_fails_the_step_with_a_message(fmus, name, inputs, bad):
-    """The doStep is refused (fmi2Discard) before any change; once the inputs are finite again (one
-    setReal of all inputs, as a master does) the FMU steps on as if the bad step never happened."""
+    """The doStep is refused (fmi2Discard) before any change, and the instance is in stepFailed (FMI 2.0
+    sec. 4.2.4): a further doStep is refused, the outputs read as before (fmi2GetReal: never fmi2Discard),
+    and after fmi2SetFMUstate to a state taken before, the FMU steps on as if the bad step never happened."""
     inst = FmuInstance(fmus[name], "bad_input", logging=True)
+    twin = FmuInstance(fmus[name], "good_input")
     try:
-        inst.initialize({})
-        inst.step(H)
+        for each in (inst, twin):
+            each.initialize({})
+            each.step(H)
         u = inst.port(*fmus[name].input_names())
         y = inst.port(*fmus[name].output_names())
         good_inputs = u.get().copy()
         outputs_before = y.get().copy()
+        saved, time_before = inst.get_state(), inst.time
         inst.set(inputs, bad)
         with pytest.raises(FmuError, match=r"doStep.*fmi2Discard.*" + inputs.replace("[", r"\[").replace("]", r"\]")):
             inst.step(H)
+        assert np.array_equal(y.get(), outputs_before)  # fmi2OK or fmi2Warning, else FmuError
+        with pytest.raises(FmuError, match="fmi2Error"):
+            inst.step(H)
+        assert "fmi2DoStep: not allowed in state stepFailed" in inst.messages[-1]
+        inst.set_state(saved, time_before)
         u.set(good_inputs)
-        assert np.array_equal(y.get(), outputs_before)
         inst.step(H)
-        assert np.isfinite(y.get()).all()
+        twin.step(H)
+        assert np.array_equal(y.get(), twin.port(*fmus[name].output_names()).get())
     finally:
         inst.free()
+        twin.free()
 
 
 def test_log_messages_reach_the_instance_they_are_about(fmus):

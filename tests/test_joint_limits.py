@@ -382,3 +382,18 @@ def test_master_records_the_flag_and_the_moment(fmus, tmp_path):
     np.testing.assert_allclose(r["Arm.q"][-1, 0], 0.1 + 50.0 / PRISMATIC_STIFFNESS, atol=1e-6)
     m = r["Dist.M"][:, 2]
     assert np.all(m[r.time < 0.2 - 1e-9] == 0.0) and np.all(m[r.time >= 0.2] == 2.0)
+
+
+def test_a_start_beyond_an_end_stop_is_refused_unless_the_stops_are_off(cartesian3):
+    """q0 outside [q_min, q_max] with the end stops on: refused at construction (the FMU's
+    exitInitializationMode), naming the joint and its limits; with joint_limits false it is a start
+    like any other."""
+    q0 = [0.0, 1.5, 0.0]
+    limits = {"q_min": [-1.0, -1.0, -1.0], "q_max": [1.0, 1.0, 1.0]}
+    with pytest.raises(
+        ValueError, match=r"q0\[2\] = 1.5 is outside the joint's limits q_min\[2\] = -1.0, q_max\[2\] = 1.0"
+    ):
+        ArmModel(cartesian3, {"q0": q0, **limits})
+    ArmModel(cartesian3, {"q0": [0.0, 1.0, -1.0], **limits})  # on the limits: inside
+    arm = ArmModel(cartesian3, {"q0": q0, "joint_limits": False, **limits})
+    assert arm.q[1] == 1.5

@@ -333,6 +333,10 @@ def bad_params(robot: str, which: str) -> dict:
         return {"payload_mass": -0.5}
     if which == "q0 infinite":
         return with_element(robot, "q0", 1, -math.inf)
+    if which == "q0 beyond q_max":  # the end stops are on by default
+        return with_element(robot, "q0", arm.n - 1, arm.q_max[-1] + 0.5)
+    if which == "q0 below q_min":
+        return with_element(robot, "q0", 0, arm.q_min[0] - 1e-9)
     if which == "qd0 nan":
         return with_element(robot, "qd0", 0, math.nan)
     if which == "viscous_friction negative":
@@ -355,6 +359,8 @@ BAD = (
     "payload_mass nan",
     "payload_mass negative",
     "q0 infinite",
+    "q0 beyond q_max",
+    "q0 below q_min",
     "qd0 nan",
     "viscous_friction negative",
     "coulomb_velocity zero",

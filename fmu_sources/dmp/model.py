@@ -47,10 +47,12 @@ class DmpModel:
         goal = checks.finite_vector("goal", self.goal, start.size)
         weights = np.array(self.weights, dtype=float)
         kernels = GaussianKernels(self.centers, self.widths)
-        if weights.shape != (start.size, kernels.size) or not np.all(np.isfinite(weights)):
+        if weights.shape != (start.size, kernels.size):
             raise ValueError(
                 f"weights must be a finite array of shape {(start.size, kernels.size)}, got shape {weights.shape}"
             )
+        if not np.all(np.isfinite(weights)):
+            raise ValueError(f"weights must be finite numbers, got a non-finite weight (shape {weights.shape})")
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "goal", goal)
         object.__setattr__(self, "centers", kernels.centers)

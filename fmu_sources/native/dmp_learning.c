@@ -372,7 +372,7 @@ NativeStatus dmp_learn(const DmpDemonstration *demo, const DmpLearnOptions *o, D
     for (int i = 0; i < 3 * n; i++) {
         if (!isfinite(model->weights[i])) {
             return native_refuse(why, why_size, NATIVE_REFUSED,
-                                 "weights must be a finite array of shape (3, %d), got shape (3, %d)", n, n);
+                                 "weights must be finite numbers, got a non-finite weight (shape (3, %d))", n);
         }
     }
     model->formulation = o->formulation;

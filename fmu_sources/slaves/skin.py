@@ -138,9 +138,21 @@ class CoreSlave(Fmi2Slave):
             vr += n
         return params
 
+    def _numpy_warnings_logged(self, where: str) -> np.errstate:
+        """numpy's floating-point warnings (overflow, invalid, ...) raised inside the block go to the
+        FMU's logger as fmi2Warning, naming ``where``, instead of the host's stderr. Used on the calls
+        that build a model or its first outputs (the step loop runs compiled kernels, which give none;
+        an errstate there would cost about 2 us a call)."""
+
+        def log(kind: str, flag: int) -> None:
+            self.log(f"{where}: numpy floating-point {kind}", Fmi2Status.warning)
+
+        return np.errstate(all="call", call=log)
+
     def _build_core(self) -> None:
         try:
-            self._core = self.make_core(self.parameters())  # checks every parameter (fmu_sources.checks)
+            with self._numpy_warnings_logged("building the model"):
+                self._core = self.make_core(self.parameters())  # checks every parameter (fmu_sources.checks)
             self._failed = ""
         except ValueError as err:
             self._core = None
@@ -154,7 +166,8 @@ class CoreSlave(Fmi2Slave):
     def _provisional_core(self) -> bool:
         """Initialization Mode: a core from the values set so far, for the outputs only (no log)."""
         try:
-            self._core = self.make_core(self.parameters())
+            with self._numpy_warnings_logged("building the model"):
+                self._core = self.make_core(self.parameters())
         except Exception:  # reported by the real build at exitInitializationMode
             self._core = None
         return self._core is not None
@@ -226,7 +239,15 @@ class CoreSlave(Fmi2Slave):
         return MESSAGES if self.log_queue else OK
 
     def fmi_exit_initialization_mode(self) -> int:
+        """The model from the start values, and its initial outputs: start values for which they
+        cannot be computed are refused here (fmi2Error), with the model's message."""
         self.exit_initialization_mode()
+        if not self._failed:
+            try:
+                with self._numpy_warnings_logged("the initial outputs"):
+                    self._core.outputs(self._time, self._inputs, self._outputs)
+            except Exception as err:
+                self._fail(f"outputs at t = {self._time}: {type(err).__name__}: {err}")
         return self._code(ERROR if self._failed else OK)
 
     def fmi_set_values(self, kind: str, vrs: list[int], values: list) -> int:
@@ -242,7 +263,8 @@ class CoreSlave(Fmi2Slave):
         old_real, old_other = self._real.copy(), dict(self._other)
         self._store(kind, vrs, values)
         try:
-            core = self.make_core(self.parameters())
+            with self._numpy_warnings_logged("setting a parameter"):
+                core = self.make_core(self.parameters())
             core.set_state(self._core.get_state())
         except Exception as err:
             self._real[:] = old_real

@@ -134,6 +134,19 @@ NativeStatus arm_init(const ArmParams *params, ArmState *state, char *why, size_
                                  repr_double(params->q_max[i], hi, sizeof hi));
         }
     }
+    if (stops_on(params)) { /* an arm started beyond an end stop would be thrown back by it at once */
+        for (int i = 0; i < N; i++) {
+            if (!(params->q_min[i] <= params->q0[i] && params->q0[i] <= params->q_max[i])) {
+                char q[40], lo[40], hi[40];
+                return native_refuse(why, why_size, NATIVE_REFUSED,
+                                     "q0[%d] = %s is outside the joint's limits q_min[%d] = %s, q_max[%d] = %s: "
+                                     "start the arm inside them, or set joint_limits false",
+                                     i + 1, repr_double(params->q0[i], q, sizeof q), i + 1,
+                                     repr_double(params->q_min[i], lo, sizeof lo), i + 1,
+                                     repr_double(params->q_max[i], hi, sizeof hi));
+            }
+        }
+    }
     for (int i = 0; i < N; i++) {
         state->q[i] = params->q0[i];
         state->qd[i] = params->qd0[i];

@@ -11,8 +11,11 @@
  *   initialization, outputs never settable, Booleans 0 or 1;
  * - Real inputs written straight into the model's value array (no backend call per setReal), one
  *   backend call per doStep and, with direct feedthrough, one per getReal after new inputs;
- * - never a NaN for the host: non-finite inputs refuse the step, non-finite outputs are replaced
- *   by the last finite ones and answered fmi2Discard;
+ * - never a NaN for the host: non-finite start values are refused at fmi2ExitInitializationMode,
+ *   non-finite inputs refuse the step (fmi2Discard, stepFailed), non-finite outputs are replaced by
+ *   the last finite ones and answered fmi2Warning from fmi2GetReal, fmi2Discard (stepFailed) from
+ *   fmi2DoStep. In stepFailed the instance can be read, restored (fmi2SetFMUstate), reset or
+ *   terminated; fmi2DoStep and fmi2SetXXX are refused (FMI 2.0 sec. 4.2.4);
  * - FMU states serialized with a header (magic, version, GUID, size, checksum), foreign or
  *   corrupt states refused.
  *
@@ -441,18 +444,57 @@ FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
     return s;
 }
 
+/* The start values every Real variable of ``causality`` ('p' parameter, 'i' input) has at
+ * fmi2ExitInitializationMode must be finite: 1 if so, else 0 with the first one that is not named in
+ * the log. *largest (if not NULL) becomes the one of largest magnitude, named when the initial
+ * outputs overflow. c->values holds every Real (fmi2GetReal reads it). */
+static int start_values_finite(Instance *c, char causality, unsigned *largest) {
+    for (unsigned vr = 0; vr < c->config.n_vars; vr++) {
+        VarInfo v = c->config.vars[vr];
+        if (v.type != 'R' || v.causality != causality) continue;
+        double value = c->values[vr];
+        if (!isfinite(value)) {
+            layer_log(c, fmi2Error, "fmi2ExitInitializationMode: %s %s = %g is not finite",
+                      causality == 'p' ? "parameter" : "input", var_name(c, vr), value);
+            return 0;
+        }
+        if (largest && (*largest == (unsigned)-1 || fabs(value) > fabs(c->values[*largest]))) *largest = vr;
+    }
+    return 1;
+}
+
 FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     BEGIN("fmi2ExitInitializationMode", IN(S_INIT));
-    int code = backend_exit_initialization(c);
-    c->outputs_stale = 1;
+    unsigned largest = (unsigned)-1;
+    if (!start_values_finite(c, 'i', &largest)) { /* the inputs here, the same in both flavours */
+        c->state = S_ERROR;
+        return fmi2Error;
+    }
+    int code = backend_exit_initialization(c); /* the parameters: the model's own checks first, */
+    c->outputs_stale = 1;                      /* their messages are the sharper */
     fmi2Status s = settle(c, code);
     if (s == fmi2Discard) c->state = S_ERROR, s = fmi2Error;
     if (s > fmi2Warning) return s;
+    if (!start_values_finite(c, 'p', &largest)) {
+        c->state = S_ERROR;
+        return fmi2Error;
+    }
     c->state = S_STEP_COMPLETE;
-    /* the outputs of the initial state at once (a discard, e.g. for a non-finite input, leaves them
-     * to the next fmi2GetReal, which says so) */
+    /* the outputs of the initial state at once: start values for which they cannot be computed
+     * (they overflow) are refused here rather than at the first fmi2GetReal */
     code = refresh(c, "fmi2ExitInitializationMode");
-    return (code == A_OK || code == A_WARNING || code == A_DISCARD) ? s : settle(c, code);
+    if (code == A_DISCARD) {
+        if (largest != (unsigned)-1)
+            layer_log(c, fmi2Error,
+                      "fmi2ExitInitializationMode: the initial outputs are not finite for these start values "
+                      "(the largest in magnitude: %s = %g)",
+                      var_name(c, largest), c->values[largest]);
+        else
+            layer_log(c, fmi2Error, "fmi2ExitInitializationMode: the initial outputs are not finite");
+        c->state = S_ERROR;
+        return fmi2Error;
+    }
+    return (code == A_OK || code == A_WARNING) ? s : settle(c, code);
 }
 
 FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component component) {
@@ -567,8 +609,9 @@ FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueRefer
     if (nvr > 0 && !value) return fail(c, fmi2Error, "fmi2GetReal: argument value must not be NULL");
     if (c->outputs_stale && c->state != S_ERROR) {
         int code = refresh(c, "fmi2GetReal");
-        /* outputs that cannot be computed for these inputs: the last ones, and fmi2Discard */
-        if (code == A_DISCARD) status = fmi2Discard;
+        /* outputs that cannot be computed for these inputs: the last ones, and fmi2Warning (FMI 2.0
+         * sec. 2.1.3 allows fmi2Discard from fmi2GetReal in Model Exchange only) */
+        if (code == A_DISCARD) status = fmi2Warning;
         else if (code != A_OK && code != A_WARNING) return settle(c, code);
     }
     const double *values = c->values;
@@ -674,13 +717,13 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommu
         unsigned vr = c->inputs[bad];
         layer_log(c, fmi2Error, "fmi2DoStep at t = %g refused: input %s = %g is not finite", t, var_name(c, vr),
               c->values[vr]);
-        return fmi2Discard;
+        return settle(c, A_STEP_FAILED);
     }
     if (c->feedthrough && c->outputs_stale) { /* the outputs the step holds, for these inputs */
         int code = refresh(c, "fmi2DoStep");
         if (code == A_DISCARD) {
             layer_log(c, fmi2Error, "fmi2DoStep at t = %g refused: the outputs cannot be computed for these inputs", t);
-            return fmi2Discard;
+            return settle(c, A_STEP_FAILED);
         }
         if (code > A_WARNING) return settle(c, code);
     }
@@ -698,9 +741,8 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommu
         c->time = t + h;
         c->inputs_changed = 0;
         c->outputs_stale = c->feedthrough;
-    } else if (code == A_DISCARD) {
-        c->inputs_changed = 0; /* refused before any change: the instance steps again once it can */
     }
+    if (code == A_DISCARD) code = A_STEP_FAILED; /* fmi2Discard from fmi2DoStep: stepFailed (FMI 2.0 sec. 4.2.4) */
     return settle(c, code);
 }
 
