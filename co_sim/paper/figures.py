@@ -370,8 +370,10 @@ def scenario_figures(
     missing = sorted(set(runs) - set(controllers))
     if missing:
         raise ValueError(f"no Controller parameters for scheme(s) {', '.join(missing)}")
-    figs = {
-        "disturbance": disturbance_figure(main, title, force_estimates(main, robot, controllers)),
+    figs = {}
+    if all("Disturbance.F" in r for r in main.values()):  # a system without a Disturbance has no force to show
+        figs["disturbance"] = disturbance_figure(main, title, force_estimates(main, robot, controllers))
+    figs |= {
         "position": position_figure(main, title),
         "tracking-error": tracking_figure(main, title),
         "phase": phase_figure(main, title, controllers),

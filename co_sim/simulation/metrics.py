@@ -36,7 +36,9 @@ def rms(x: np.ndarray) -> float:
 
 
 def apparent_stiffness(r: Results, disturbance: str = "Disturbance") -> float:
-    """K_a = max |F| / max |e_t| (N/m)."""
+    """K_a = max |F| / max |e_t| (N/m); NaN when the system has no ``disturbance`` force."""
+    if f"{disturbance}.F" not in r:
+        return float("nan")
     peak_error = tracking_error(r).max()
     return float(np.linalg.norm(r[f"{disturbance}.F"], axis=1).max() / peak_error) if peak_error > 0 else float("inf")
 
@@ -71,6 +73,12 @@ def phase_delay(r: Results, reference: Results, at: float, controller: str = "Co
     return float(t[i] - np.interp(-r[f"{controller}.s"][i], -s_ref, reference.time))
 
 
+#: the metrics that need the Disturbance's force
+FORCE_METRICS = ("max_force_N", "apparent_stiffness_N_per_m")
+#: the components every run's metrics read (the tracking error is Arm.p - Controller.y)
+METRIC_COMPONENTS = ("Arm", "Controller")
+
+
 def run_metrics(r: Results, goal, tau: float, transient: float = TRANSIENT_S) -> dict:
     """The standard metrics of a run (SI units: m, N/m, s); NaN or inf where one is undefined
     (:func:`json_metrics` says why)."""
@@ -84,7 +92,7 @@ def run_metrics(r: Results, goal, tau: float, transient: float = TRANSIENT_S) ->
         "max_tracking_error_m": float(et.max()),
         f"rms_tracking_error_after_{transient:g}s_m": rms(after),
         "final_distance_to_goal_m": float(np.linalg.norm(r["Arm.p"][-1] - np.asarray(goal, dtype=float))),
-        "max_force_N": float(np.linalg.norm(r["Disturbance.F"], axis=1).max()),
+        "max_force_N": float(np.linalg.norm(r["Disturbance.F"], axis=1).max()) if "Disturbance.F" in r else math.nan,
         "apparent_stiffness_N_per_m": apparent_stiffness(r),
         "phase_stopped_s": float(np.count_nonzero(tau_a > 2.0 * tau) * dt),
         "final_phase": float(r["Controller.s"][-1]),
@@ -197,7 +205,9 @@ def json_metrics(metrics: dict, r: Results, transient: float = TRANSIENT_S) -> t
             clean[name] = value
             continue
         clean[name] = None
-        if name.startswith("rms_tracking_error_after_") and end <= transient:
+        if name in FORCE_METRICS and "Disturbance.F" not in r:
+            notes[name] = "the system has no Disturbance (no Disturbance.F)"
+        elif name.startswith("rms_tracking_error_after_") and end <= transient:
             notes[name] = f"the run ends at t = {end:g} s, not after t = {transient:g} s"
         elif name == "apparent_stiffness_N_per_m" and not np.any(tracking_error(r) > 0):
             notes[name] = "the tracking error is 0 throughout: max |F| / max |e_t| is undefined"

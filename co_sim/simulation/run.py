@@ -10,7 +10,13 @@ from pathlib import Path
 from co_sim.export import flavour
 from co_sim.paper import figures
 from co_sim.simulation.master import check_system
-from co_sim.simulation.metrics import controller_parameters, goal_schedule, json_metrics, system_metrics
+from co_sim.simulation.metrics import (
+    METRIC_COMPONENTS,
+    controller_parameters,
+    goal_schedule,
+    json_metrics,
+    system_metrics,
+)
 from co_sim.simulation.orientation import orientation_metrics
 from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
@@ -65,6 +71,14 @@ def run_scenario(
     if plots and len(robots) != 1:
         raise ValueError(f"scenario {scenario.name!r}: the figures need one robot, it has {len(robots)}: {robots}")
     systems = {scheme: scenario.scheme_system(scheme, overrides) for scheme in scenario.schemes}
+    for scheme, system in systems.items():
+        names = {c.name for c in system.components}
+        missing = [name for name in METRIC_COMPONENTS if name not in names]
+        if missing:
+            raise ValueError(
+                f"scenario {scenario.name!r}, scheme {scheme!r}: the metrics need components named "
+                f"{' and '.join(METRIC_COMPONENTS)}; it has no {', '.join(missing)} (it has {', '.join(sorted(names))})"
+            )
     controllers = {scheme: controller_parameters(system) for scheme, system in systems.items()}
     with OutputSet(out) as outputs:
         flavour.build(fmu_dir, robots=robots, standalone=standalone, progress=build_notice if progress else _quiet)
