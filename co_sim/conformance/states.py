@@ -1,4 +1,5 @@
-"""The FMI 2.0 Co-Simulation state machine (spec sec. 4.2.4) and the legality of a call."""
+"""The FMI 2.0 Co-Simulation state machine (spec sec. 4.2.4), the legality of a call, and the rules
+the findings cite (each finding is a violation, a robustness defect or a liberty, see :data:`CLASSES`)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,11 @@ _ALL = frozenset(STATES) - {"fatal"}
 _GET = frozenset({"initializationMode", "stepComplete", "stepFailed", "terminated", "error"})
 _SET = frozenset({"instantiated", "initializationMode", "stepComplete"})
 _STATUS = frozenset({"stepComplete", "stepFailed", "terminated"})
+STATUS_FUNCTIONS = ("getStatus", "getRealStatus", "getIntegerStatus", "getBooleanStatus", "getStringStatus")
+FMI_TYPES = ("Real", "Integer", "Boolean", "String")
 
-#: function -> the states where it may be called (set* further by the variable, :func:`settable_states`)
+#: function -> the states where it may be called (the table of sec. 4.2.4; set* further by the variable,
+#: :func:`settable_states`)
 ALLOWED: dict[str, frozenset[str]] = {
     "setDebugLogging": _ALL,
     "free": _ALL,
@@ -22,8 +26,8 @@ ALLOWED: dict[str, frozenset[str]] = {
     "exitInitializationMode": frozenset({"initializationMode"}),
     "terminate": frozenset({"stepComplete", "stepFailed"}),
     "reset": _ALL,
-    **{f"get{t}": _GET for t in ("Real", "Integer", "Boolean", "String")},
-    **{f"set{t}": _SET for t in ("Real", "Integer", "Boolean", "String")},
+    **{f"get{t}": _GET for t in FMI_TYPES},
+    **{f"set{t}": _SET for t in FMI_TYPES},
     **dict.fromkeys(
         ("getFMUstate", "setFMUstate", "freeFMUstate", "serializedFMUstateSize", "serializeFMUstate"), _ALL
     ),
@@ -33,7 +37,7 @@ ALLOWED: dict[str, frozenset[str]] = {
     "getRealOutputDerivatives": frozenset({"stepComplete", "stepFailed", "terminated", "error"}),
     "doStep": frozenset({"stepComplete"}),
     "cancelStep": frozenset(),  # only in stepInProgress, which a synchronous doStep never leaves the FMU in
-    **dict.fromkeys(("getStatus", "getRealStatus", "getIntegerStatus", "getBooleanStatus", "getStringStatus"), _STATUS),
+    **dict.fromkeys(STATUS_FUNCTIONS, _STATUS),
 }
 #: function -> the state after it answered fmi2OK (others keep the state; see :class:`Replay`)
 ON_OK = {
@@ -43,79 +47,176 @@ ON_OK = {
     "reset": frozenset({"instantiated"}),
     "doStep": frozenset({"stepComplete"}),
 }
-FMI_TYPES = ("Real", "Integer", "Boolean", "String")
+#: functions that only store or read values: one answered fmi2OK outside the table is a liberty (FMI 2.0
+#: sec. 2.1.3, footnote: fmi2SetXXX functions "just store the passed values in internal buffers")
+VALUE_ACCESS = frozenset(
+    {f"{a}{t}" for a in ("get", "set") for t in FMI_TYPES}
+    | set(STATUS_FUNCTIONS)
+    | {"setRealInputDerivatives", "getRealOutputDerivatives", "getDirectionalDerivative", "setDebugLogging"}
+)
+#: the functions that may answer fmi2Discard (FMI 2.0 sec. 2.1.3, Co-Simulation) or fmi2Pending
+MAY_DISCARD = frozenset({f"set{t}" for t in FMI_TYPES} | {"doStep"} | set(STATUS_FUNCTIONS))
+MAY_PEND = frozenset({"doStep", "getStatus"})
+
+# -- the classes of a finding, and the rules they cite --------------------------------------------------------
+#: violation: an FMI 2.0 "shall"/"must" broken (or a crash or hang on a legal call sequence); robustness: a
+#: bad call of the caller handled badly; liberty: allowed by FMI 2.0, refused by the strictest reading
+CLASSES = ("violation", "robustness", "liberty")
+
+FMI3_REFUSE = (
+    "FMI 3.0 ('Status Returned by Functions'): 'When detecting illegal arguments or a function call not allowed "
+    "in the current state according to the respective state machine, the FMU must return fmi3Error.'"
+)
+RULES = {
+    "state machine": "FMI 2.0 sec. 4.2.4: 'The following state machine defines the supported calling sequences'",
+    "discard": (
+        "FMI 2.0 sec. 2.1.3: fmi2Discard 'is only possible if explicitly defined for the corresponding function' "
+        "(Co-Simulation: fmi2SetReal/Integer/Boolean/String, fmi2DoStep, fmi2GetXXXStatus)"
+    ),
+    "pending": "FMI 2.0 sec. 2.1.3: fmi2Pending 'Can be returned only by fmi2DoStep and by fmi2GetStatus'",
+    "status": "FMI 2.0 sec. 2.1.3: an fmi2Status is one of fmi2OK ... fmi2Pending (0 to 5)",
+    "ok": "FMI 2.0 sec. 2.1.3: fmi2OK means 'all well'",
+    "guid": (
+        "FMI 2.0 sec. 2.1.5: fmuGUID 'is used to check that the modelDescription.xml file ... is compatible "
+        "with the C code of the FMU'"
+    ),
+    "free null": "FMI 2.0 sec. 2.1.5: fmi2FreeInstance: 'If a null pointer is provided for c, the function call is ignored'",
+    "instantiate": "FMI 2.0 sec. 2.1.5: fmi2Instantiate with correct arguments must succeed for anything to be checked",
+    "set state": (
+        "FMI 2.0 sec. 2.1.8: fmi2SetFMUstate 'copies the content of the previously copied FMUstate back and uses it "
+        "as actual new FMU state'; fmi2DeSerializeFMUstate 'constructs a copy of the FMU state'"
+    ),
+    "reset": "FMI 2.0 sec. 2.1.6: after fmi2Reset 'The FMU goes into the same state as if fmi2Instantiate would have been called'",
+    "instances": (
+        "FMI 2.0 sec. 2.1.5: 'An FMU can be instantiated many times'; sec. 2.1.3: 'other FMU instances are not affected'"
+    ),
+    "crash": "a crash or hang on a legal call sequence",
+    "min max": (
+        "FMI 2.0 sec. 2.2.7: min/max define 'the region in which the FMU is designed to operate'; FMI 3.0 "
+        "('Handling min/max Range Violations'): the FMU may return fmi3Discard or fmi3Error, or handle it gracefully"
+    ),
+    "resource": (
+        "FMI 2.0 sec. 2.1.5 does not say that fmi2Instantiate must fail for a resource location that does not "
+        "exist (the FMU may fail later, at fmi2ExitInitializationMode)"
+    ),
+    "same size": "FMI 2.0 sec. 2.1.8 does not oblige fmi2DeSerializeFMUstate to validate the bytes it is given",
+    "value access": "FMI 2.0 sec. 4.2.4 restricts the master; it does not oblige the FMU to refuse. " + FMI3_REFUSE,
+}
 
 
 # -- legality of a call ---------------------------------------------------------------------------------------
 def settable_states(var: Variable) -> frozenset[str]:
-    """Where fmi2Set<type> may set ``var``: instantiated (initial exact/approx, or an input),
-    initializationMode (initial exact, or an input), stepComplete (an input, or a tunable parameter);
-    never an output, calculatedParameter, local, independent or constant."""
-    if var.causality not in ("input", "parameter") or var.variability == "constant":
+    """Where fmi2Set<type> may set ``var`` (FMI 2.0 sec. 4.2.4 table, conditions 1, 3 and 6):
+    instantiated: initial exact or approx (and inputs, whose start value fmpy sets there; FMI 3.0 lists
+    them); initializationMode: initial exact, or an input; stepComplete: an input, or a tunable parameter.
+    Never a constant."""
+    if var.variability == "constant":
         return frozenset()
     states = set()
     if var.initial in ("exact", "approx") or var.causality == "input":
         states.add("instantiated")
     if var.initial == "exact" or var.causality == "input":
         states.add("initializationMode")
-    if var.causality == "input" or var.variability == "tunable":
+    if var.causality == "input" or (var.causality == "parameter" and var.variability == "tunable"):
         states.add("stepComplete")
     return frozenset(states)
+
+
+def argument_error(op: dict, facts: Facts) -> str:
+    """Why the arguments of ``op`` are wrong in every state ("" when they are right)."""
+    name = op["op"]
+    if op.get("null_c"):
+        return "a NULL component"
+    if op.get("bad"):
+        return op["bad"] if isinstance(op["bad"], str) else "a bad argument"
+    if name[:3] in ("get", "set") and name[3:] in FMI_TYPES:
+        known = facts.of_type(name[3:])
+        vrs = op.get("vrs", [])
+        n = op.get("n", len(vrs))
+        if n and op.get("null_vr"):
+            return "NULL value references"
+        if n and op.get("null_values"):
+            return "NULL values"
+        if n != len(vrs):
+            return "nvr differs from the number of value references"
+        unknown = [vr for vr in vrs if vr not in known]
+        if unknown:
+            other = any(v.vr == unknown[0] for v in facts.variables)
+            return f"value reference {unknown[0]} {'is not a ' + name[3:] if other else 'is unknown'}"
+    elif name == "doStep":
+        if not (math.isfinite(op["h"]) and op["h"] > 0):
+            return f"communicationStepSize = {op['h']!r}"
+        if "t" in op or op.get("t_offset"):
+            return "a currentCommunicationPoint that is not the current time"
+    elif name in ("getFMUstate", "setFMUstate", "freeFMUstate") and not facts.can_get_set:
+        return "canGetAndSetFMUstate is false"
+    elif name in ("serializedFMUstateSize", "serializeFMUstate", "deSerializeFMUstate") and not facts.can_serialize:
+        return "canSerializeFMUstate is false"
+    elif name == "getFMUstate" and op.get("null_ptr"):
+        return "a NULL FMUstate pointer"
+    elif name == "setFMUstate" and op.get("slot", "") is None:
+        return "a NULL FMUstate"
+    elif name == "getDirectionalDerivative":
+        real = facts.of_type("Real")
+        if not facts.provides_directional_derivative:
+            return "providesDirectionalDerivative is false"
+        if any(vr not in real for vr in op["unknown"] + op["known"]):
+            return "a value reference that is not a Real"
+    elif name == "setRealInputDerivatives":
+        if any(vr not in {v.vr for v in facts.inputs} for vr in op["vrs"]):
+            return "a value reference that is not a Real input"
+    elif name == "getRealOutputDerivatives":
+        outputs = {v.vr for v in facts.outputs}
+        if any(vr not in outputs for vr in op["vrs"]):
+            return "a value reference that is not a Real output"
+        if any(not 1 <= k <= facts.max_output_derivative_order for k in op["orders"]):
+            return "an order above maxOutputDerivativeOrder"
+    elif name in STATUS_FUNCTIONS:
+        if op.get("null_ptr"):
+            return "a NULL value pointer"
+        if op.get("kind", 0) not in (0, 1, 2, 3):
+            return f"status kind {op.get('kind')}"
+    elif name == "setDebugLogging":
+        categories = op.get("categories")
+        if op.get("n", len(categories or [])) and categories is None:
+            return "NULL categories"
+        if any(c is None for c in categories or []):
+            return "a NULL category"
+        if any(c not in facts.categories for c in categories or []):
+            return "a category the model description does not list"
+    return ""
 
 
 def legal_states(op: dict, facts: Facts) -> frozenset[str]:
     """The states in which ``op`` is a legal call (empty: an argument error, illegal in every state)."""
     name = op["op"]
-    if op.get("bad") or op.get("null_c"):
+    if argument_error(op, facts):
         return frozenset()
     legal = ALLOWED[name]
-    if name[:3] in ("get", "set") and name[3:] in FMI_TYPES:
-        kind = name[3:]
-        known = facts.of_type(kind)
-        n = op.get("n", len(op.get("vrs", [])))
-        if n and (op.get("null_vr") or op.get("null_values")):
-            return frozenset()
-        if n != len(op.get("vrs", [])) or any(vr not in known for vr in op.get("vrs", [])):
-            return frozenset()
-        if name.startswith("set"):
-            for vr in op["vrs"]:
-                legal = legal & settable_states(known[vr])
-    elif name == "doStep":
-        if "t" in op or op.get("t_offset") or not (math.isfinite(op["h"]) and op["h"] > 0):
-            return frozenset()
-    elif name in ("getFMUstate", "setFMUstate", "freeFMUstate") and not facts.can_get_set:
-        return frozenset()
-    elif name in ("serializedFMUstateSize", "serializeFMUstate", "deSerializeFMUstate") and not facts.can_serialize:
-        return frozenset()
-    elif name == "getDirectionalDerivative":
-        real = facts.of_type("Real")
-        if not facts.provides_directional_derivative or any(vr not in real for vr in op["unknown"] + op["known"]):
-            return frozenset()
-    elif name == "setRealInputDerivatives":
-        if any(vr not in {v.vr for v in facts.inputs} for vr in op["vrs"]):
-            return frozenset()
-    elif name == "getRealOutputDerivatives":
-        outputs = {v.vr for v in facts.outputs}
-        if any(vr not in outputs for vr in op["vrs"]) or any(
-            not 1 <= k <= facts.max_output_derivative_order for k in op["orders"]
-        ):
-            return frozenset()
-    elif name in ("getStatus", "getRealStatus", "getIntegerStatus", "getBooleanStatus", "getStringStatus"):
-        if op.get("null_ptr") or op.get("kind", 0) not in (0, 1, 2, 3):
-            return frozenset()
-    elif name == "setDebugLogging":
-        categories = op.get("categories")
-        if op.get("n", len(categories or [])) and categories is None:
-            return frozenset()
-        if any(c not in facts.categories for c in categories or []):
-            return frozenset()
+    if name.startswith("set") and name[3:] in FMI_TYPES:
+        known = facts.of_type(name[3:])
+        for vr in op.get("vrs", []):
+            legal = legal & settable_states(known[vr])
     return legal
+
+
+def liberty_states(op: dict, facts: Facts) -> frozenset[str]:
+    """The states where an fmi2OK to ``op``, illegal there, is a liberty (a value access with right
+    arguments outside the table, e.g. a fixed parameter set in stepComplete, or fmi2GetRealStatus in error)."""
+    if op["op"] not in VALUE_ACCESS or argument_error(op, facts):
+        return frozenset()
+    return _ALL - legal_states(op, facts)
 
 
 def is_bad_parameter(var: Variable, value: float) -> bool:
     """A non-finite value, or one outside the declared min/max, for a Real parameter."""
     if var.causality != "parameter" or var.type != "Real":
         return False
+    return not math.isfinite(value) or is_out_of_range(var, value)
+
+
+def is_out_of_range(var: Variable, value: float) -> bool:
+    """A finite value outside the declared min/max of ``var``."""
     if not math.isfinite(value):
-        return True
+        return False
     return (var.min is not None and value < var.min) or (var.max is not None and value > var.max)

@@ -18,6 +18,8 @@ its ``get_real``/``set_real`` (slower, same semantics).
 
 from __future__ import annotations
 
+import enum
+import gc
 import importlib
 import json
 import math
@@ -55,6 +57,22 @@ def _search_bundled_packages_first(resources: str) -> None:
         if ours not in search and os.path.isfile(os.path.join(ours, "__init__.py")):
             search.insert(0, ours)
     importlib.invalidate_caches()
+
+
+def _clear_own_parts(core: object) -> None:
+    """Empty the attribute dict of ``core`` and of each part it holds that is an instance of the
+    FMU's own classes (made for this instance: its laws, DMPs, kinematics), which keep bound methods
+    of themselves. Enum members, classes and functions are shared and left alone."""
+    if not hasattr(core, "__dict__"):
+        return
+    parts = [core]
+    for value in list(vars(core).values()):
+        if isinstance(value, (type, enum.Enum)) or not hasattr(value, "__dict__") or callable(value):
+            continue
+        if type(value).__module__.split(".")[0] in ("fmu_sources", "plant"):
+            parts.append(value)
+    for part in parts:
+        part.__dict__.clear()
 
 
 class Adapter:
@@ -145,7 +163,18 @@ class Adapter:
         return self._flag(OK)
 
     def free(self) -> int:
-        self.slave = None
+        """fmi2FreeInstance. The slave's variables refer back to it (pythonfmu getters), a cycle that
+        only the garbage collector would free, with the model (a robot's Pinocchio model is C++ memory
+        Python does not count, so no collection is triggered by it), and so does the core: both are
+        broken here, so the slave, its core and its model are freed now."""
+        slave, self.slave = self.slave, None
+        if slave is not None:
+            core = getattr(slave, "_core", None)
+            slave.__dict__.clear()
+            _clear_own_parts(core)
+            gc.collect(1)  # any cycle left, while young (0.2 ms; a full collection takes 100 ms)
+        self.__dict__.pop("refresh", None)
+        self.__dict__.pop("do_step", None)
         return OK
 
     # -- values ----------------------------------------------------------------------------------
