@@ -287,6 +287,7 @@ def _cmd_check_fmu(args) -> int:
         workers=args.workers,
         hosts=args.hosts,
         host_runs=args.host_runs,
+        strict=args.strict,
     )
     reports = conformance.check_fmus(args.paths, options)
     print(conformance.format_table(reports, hosts=args.hosts))
@@ -426,6 +427,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--timeout", type=float, default=60.0, metavar="S", help="seconds per case (default: 60)")
     check.add_argument("--workers", type=int, default=2, help="case processes at once (default: 2)")
     check.add_argument("--json", default=None, metavar="OUT", help="write every case as JSON")
+    check.add_argument(
+        "--strict", action="store_true", help="fail on robustness findings too (default: only on violations)"
+    )
     check.set_defaults(func=_cmd_check_fmu)
 
     replay = sub.add_parser("replay", help="feed a recorded robot position p(t) through the CoupledDmp FMU")

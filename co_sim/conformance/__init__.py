@@ -5,18 +5,29 @@
 Python host that imports only the standard library. The child reports each call as it happens, so
 the record of a crash stops at the call that crashed. The parent plans the segments from the model
 description, runs them (two workers), and judges the records against the FMI 2.0 Co-Simulation
-state machine (spec sec. 4.2.4, :data:`ALLOWED`):
+state machine (spec sec. 4.2.4, :data:`ALLOWED`).
 
-* ``crash``: killed by a signal, or died, in the middle of a case;
-* ``hang``: a case ran longer than the timeout (60 s);
-* ``abnormal exit``: the case was over but the process then exited non-zero or by a signal;
-* ``silent NaN``: a getReal answered fmi2OK/fmi2Warning with a non-finite value (one not set so);
-* ``illegal OK``: a call that is illegal answered fmi2OK (also: an instantiation that must fail
-  returned an instance; a garbage serialized state was accepted);
-* ``bad value accepted``: a non-finite parameter, or one outside its declared min/max, was accepted
-  (exitInitializationMode, or a later setReal of a tunable, returned fmi2OK);
-* ``mismatch``: a round trip that must be bit-identical was not;
-* ``setup failed``: the FMU could not be instantiated with correct arguments.
+Every finding has one class (:data:`CLASSES`, see docs/check-fmu.md):
+
+* ``violation``: an FMI 2.0 "shall"/"must" broken, the rule cited in the finding; or a crash or hang
+  on a legal call sequence;
+* ``robustness``: a bad call of the caller handled badly (NULL pointers, NaN/inf/negative step sizes
+  or non-finite values, garbage or wrong-size FMU states, calls the state machine does not allow);
+* ``liberty``: allowed by FMI 2.0 but refused by the strictest reading (FMI 3.0's rule cited where
+  there is one): a value set outside the table of sec. 4.2.4, a status read after fmi2Error, a value
+  outside min/max, an instance for a missing resource location, a garbage state of the right size.
+
+and one kind (:data:`KINDS`): ``crash`` (killed by a signal, or died, in the middle of a case), ``hang``
+(longer than the timeout), ``abnormal exit`` (the process exited non-zero or by a signal after its
+cases), ``silent NaN`` (fmi2GetReal answered fmi2OK with a non-finite value after only finite values
+were written), ``illegal OK`` (an illegal call answered fmi2OK, an instance where NULL was expected,
+a garbage state accepted), ``bad status`` (a status the function may not return: fmi2Discard outside
+fmi2SetXXX/fmi2DoStep/fmi2GetXXXStatus, sec. 2.1.3), ``bad value accepted`` (a non-finite or
+out-of-range parameter accepted), ``mismatch`` (a round trip that must be bit-identical was not),
+``setup failed`` (not instantiable with correct arguments). The verdict is FAIL on a violation
+(``strict``: on a robustness finding too). A case whose calls could not all run (after an fmi2Fatal
+every later call but fmi2FreeInstance is skipped) is *not run*, never passed; one that shared its
+process with others runs again alone.
 
 Deterministic checks of one kind share a process, each with its own instances, freed at its end; a
 crash ends only the case it happened in (the process is started again from the next case) and the
@@ -32,7 +43,7 @@ check, the table and the JSON) and :mod:`~co_sim.conformance.case` (the case run
 """
 
 from co_sim.conformance.facts import Facts, Variable, read_facts, unpack
-from co_sim.conformance.judge import CLASSES, CaseResult, Replay, judge_segment
+from co_sim.conformance.judge import KINDS, OUTCOMES, CaseResult, Replay, finding_text, judge_segment
 from co_sim.conformance.plan import BAD_REALS, CheckOptions, Job, Program, Segment, fuzz_segment, host_jobs
 from co_sim.conformance.report import (
     FmuReport,
@@ -46,11 +57,15 @@ from co_sim.conformance.report import (
 from co_sim.conformance.runner import RUNNER, ChildOutcome, child_env, run_child, run_job
 from co_sim.conformance.states import (
     ALLOWED,
+    CLASSES,
     FMI_TYPES,
     ON_OK,
+    RULES,
     STATES,
+    argument_error,
     is_bad_parameter,
     legal_states,
+    liberty_states,
     settable_states,
 )
 
@@ -59,7 +74,10 @@ __all__ = [
     "BAD_REALS",
     "CLASSES",
     "FMI_TYPES",
+    "KINDS",
     "ON_OK",
+    "OUTCOMES",
+    "RULES",
     "RUNNER",
     "STATES",
     "CaseResult",
@@ -72,16 +90,19 @@ __all__ = [
     "Replay",
     "Segment",
     "Variable",
+    "argument_error",
     "check_fmu",
     "check_fmus",
     "child_env",
     "format_failures",
     "format_table",
+    "finding_text",
     "fuzz_segment",
     "host_jobs",
     "is_bad_parameter",
     "judge_segment",
     "legal_states",
+    "liberty_states",
     "read_facts",
     "report_json",
     "run_child",

@@ -17,15 +17,21 @@ exits normally (interpreter teardown, C exit handlers, the FMU's static destruct
 The runner keeps the master's view of each instance's time: ``doStep`` uses it (plus ``t_offset``)
 unless the op gives ``t``; an accepted step advances it, ``reset`` rewinds it, ``setFMUstate`` and
 ``deSerializeFMUstate`` restore the time of the state. Calls on an instance that does not exist
-(never instantiated, NULL returned, or freed), on one that answered fmi2Fatal (no call is allowed
-after it, not even fmi2FreeInstance) and on a state that was never got are skipped. ``memory_mb``
-limits the address space of the process (``RLIMIT_AS``).
+(never instantiated, NULL returned, or freed) and on a state that was never got are skipped
+(``skipped`` gives the reason). After an fmi2Fatal every later call of the segment is skipped but
+fmi2FreeInstance (recorded ``after_fatal``), which hosts call to release the instance; the segment
+ends, and so does the process (``{"stopped": j}``): the computations of every instance of the FMU are
+corrupted (FMI 2.0 sec. 2.1.3), so the parent runs the next segments in a fresh process.
+``deSerializeFMUstate`` with ``garble`` turns a serialized state into garbage of the same size (``random``
+bytes, ``zeros``, every byte ``flipped``, or its second half ``random_tail``). ``memory_mb`` limits the
+address space of the process (``RLIMIT_AS``).
 """
 
 import ctypes
 import json
 import math
 import os
+import random
 import resource
 import sys
 
@@ -119,7 +125,7 @@ class Runner:
         self.times: dict[str, float] = {}
         self.states: dict[str, tuple[ctypes.c_void_p, str, float]] = {}  # slot -> (pointer, instance, time)
         self.blobs: dict[str, tuple[bytes, float]] = {}
-        self.fatal: set[str] = set()
+        self.fatal = False  # an fmi2Fatal was answered in this segment
         self.where = {"seg": -1, "i": -1}
         self.logger = LOGGER(self._log)
         libc = ctypes.CDLL(None)
@@ -155,10 +161,11 @@ class Runner:
             function = getattr(self.library(op.get("fmu", "self")), "fmi2" + name[0].upper() + name[1:], None)
             return {"missing": True} if function is None else {"value": _text(function())}
         inst = op.get("inst", "a")
+        after_fatal = self.fatal and name == "free" and not op.get("null_c")
+        if self.fatal and not after_fatal:
+            return {"skipped": "fatal"}
         if inst not in self.instances and not op.get("null_c"):
             return {"skipped": "no instance"}
-        if inst in self.fatal and not op.get("null_c"):
-            return {"skipped": "fmi2Fatal: no call is allowed any more"}
         component, library = self.instances.get(inst, (None, self.library("self")))
         if op.get("null_c"):
             component = None
@@ -166,11 +173,13 @@ class Runner:
         if function is None:
             return {"missing": True}
         record = getattr(self, "_" + name, self._plain)(op, inst, component, function)
-        if record.get("status") == 4 and not op.get("null_c"):
-            self.fatal.add(inst)
-        return record
+        if record.get("status") == 4:
+            self.fatal = True
+        return {**record, "after_fatal": True} if after_fatal else record
 
     def instantiate(self, op: dict) -> dict:
+        if self.fatal:
+            return {"skipped": "fatal"}
         library = self.library(op.get("fmu", "self"))
         name = op.get("name")
         callbacks = None if op.get("null_callbacks") else ctypes.byref(self.callbacks)
@@ -333,7 +342,7 @@ class Runner:
             data, time = bytes.fromhex(op["hex"]), 0.0
         elif op.get("blob") in self.blobs:
             data, time = self.blobs[op["blob"]]
-            data = data[: len(data) // 2] if op.get("truncate") == "half" else data
+            data = data[: len(data) // 2] if op.get("truncate") == "half" else _garbled(data, op)
         else:
             return {"skipped": "no serialized state"}
         slot = op.get("slot", "d")
@@ -387,6 +396,21 @@ class Runner:
         return self._status_call(op, component, function, ctypes.c_char_p)
 
 
+def _garbled(data: bytes, op: dict) -> bytes:
+    """``data`` turned into garbage of the same size as ``op["garble"]`` says (unchanged without it)."""
+    how, rng = op.get("garble"), random.Random(op.get("seed", 0))
+    if how == "random":
+        return bytes(rng.randrange(256) for _ in data)
+    if how == "zeros":
+        return bytes(len(data))
+    if how == "flipped":
+        return bytes(b ^ 0xFF for b in data)
+    if how == "random_tail":
+        half = len(data) // 2
+        return data[:half] + bytes(rng.randrange(256) for _ in data[half:])
+    return data
+
+
 #: op name -> the FMI function name after ``fmi2``
 _FUNCTION = {
     "free": "FreeInstance",
@@ -437,6 +461,9 @@ def main() -> None:
             emit({"seg": j, "i": i, "op": op["op"], **runner.run(op)})
         runner.where = {"seg": j, "i": -1}
         emit({"seg": j, "end": True})
+        if runner.fatal:  # no later segment in this process: the parent starts a fresh one
+            emit({"stopped": j})
+            break
     emit({"done": True})
 
 

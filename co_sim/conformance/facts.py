@@ -39,6 +39,7 @@ class Facts:
     max_output_derivative_order: int = 0
     has_model_exchange: bool = False
     has_resources: bool = False
+    only_one_instance: bool = False  # canBeInstantiatedOnlyOncePerProcess
     step: float = 1e-3
     categories: tuple[str, ...] = ()
 
@@ -138,6 +139,7 @@ def read_facts(fmu: str | Path, unpacked: str | Path) -> Facts:
         max_output_derivative_order=int(cs.maxOutputDerivativeOrder or 0),
         has_model_exchange=md.modelExchange is not None,
         has_resources=resources.is_dir() and any(resources.iterdir()),
+        only_one_instance=bool(cs.canBeInstantiatedOnlyOncePerProcess),
         step=step if step and step > 0 and math.isfinite(step) else 1e-3,
         categories=tuple(c.name for c in md.logCategories),
     )

@@ -1,4 +1,13 @@
-"""Judging the records of a case against the state machine: its findings and classification."""
+"""Judging the records of a case against the state machine: its findings, each of one class.
+
+Every finding has a *kind* (what happened: :data:`KINDS`) and a *class* (what it means,
+:data:`~co_sim.conformance.states.CLASSES`): a **violation** breaks an FMI 2.0 "shall"/"must" (the rule
+is cited), or is a crash or hang on a legal call sequence; a **robustness** finding is a bad call of the
+caller (NULL pointers, a non-finite step size or value, a garbage state, a call FMI 2.0 does not allow)
+handled badly; a **liberty** is allowed by FMI 2.0 but refused by the strictest reading (FMI 3.0's rule
+is cited where there is one). A case whose calls could not all run (after an fmi2Fatal, or because a
+call they need failed) is *not run*, never passed.
+"""
 
 from __future__ import annotations
 
@@ -9,26 +18,44 @@ from dataclasses import dataclass, field
 
 from co_sim.conformance.facts import Facts
 from co_sim.conformance.plan import Segment
-from co_sim.conformance.states import _ALL, ON_OK, STATES, is_bad_parameter, legal_states
+from co_sim.conformance.states import (
+    _ALL,
+    MAY_DISCARD,
+    MAY_PEND,
+    ON_OK,
+    RULES,
+    STATES,
+    argument_error,
+    is_bad_parameter,
+    is_out_of_range,
+    liberty_states,
+)
 
-#: classifications, most severe first (a case's classification is its most severe finding)
-CLASSES = (
+#: kinds of findings, most severe first (a case's ``classification`` is its most severe kind)
+KINDS = (
     "crash",
     "hang",
     "abnormal exit",
     "silent NaN",
     "illegal OK",
+    "bad status",
     "bad value accepted",
     "mismatch",
     "setup failed",
 )
+#: what a case came to, worst first
+OUTCOMES = ("violation", "robustness", "not run", "liberty", "ok")
 _STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
+_MEANINGFUL = frozenset({"initializationMode", "stepComplete", "terminated"})  # values not "for debugging only"
+_HUGE = 1e100  # a written value this large may overflow legitimately: no silent NaN is judged after it
+_COMPARE_RULES = {"state": RULES["set state"], "reset": RULES["reset"], "two instances": RULES["instances"]}
 
 
-# -- judging the records --------------------------------------------------------------------------------------
+# -- the verdict on one case ----------------------------------------------------------------------------------
 @dataclass
 class CaseResult:
-    """The verdict on one case."""
+    """The verdict on one case: its findings (kind, class, detail, rule), whether all its calls ran
+    (``not_run``: why not) and the first bad call the caller made in it (``bad_call``)."""
 
     family: str
     description: str
@@ -40,14 +67,41 @@ class CaseResult:
     returncode: int | None = None
     stderr: str = ""
     probes: dict = field(default_factory=dict)
+    not_run: str = ""
+    bad_call: str = ""
+    replayed: bool = False
 
     @property
     def classification(self) -> str:
-        found = {f["class"] for f in self.findings}
-        return next((c for c in CLASSES if c in found), "ok")
+        """The most severe kind of its findings ("ok": none)."""
+        found = {f["kind"] for f in self.findings}
+        return next((k for k in KINDS if k in found), "ok")
 
-    def add(self, kind: str, detail: str) -> None:
-        self.findings.append({"class": kind, "detail": detail})
+    @property
+    def outcome(self) -> str:
+        """violation, robustness, not run, liberty or ok (the worst that applies)."""
+        classes = {f["class"] for f in self.findings}
+        if self.not_run:
+            classes.add("not run")
+        return next(o for o in OUTCOMES if o in classes or o == "ok")
+
+    def add(self, kind: str, cls: str, detail: str, rule: str = "") -> None:
+        finding = {"kind": kind, "class": cls, "detail": detail, "rule": rule}
+        if finding not in self.findings:
+            self.findings.append(finding)
+
+    def add_failure(self, kind: str, detail: str, bad_call: str | None = None) -> None:
+        """A crash, hang or abnormal exit: a violation on a legal call sequence, robustness after a bad call."""
+        bad = self.bad_call if bad_call is None else bad_call
+        if bad:
+            self.add(kind, "robustness", f"{detail}, after a bad call: {bad}")
+        else:
+            self.add(kind, "violation", detail, RULES["crash"])
+
+
+def finding_text(finding: dict) -> str:
+    """A finding's detail with the rule it cites."""
+    return f"{finding['detail']} [{finding['rule']}]" if finding.get("rule") else finding["detail"]
 
 
 def _states_text(states: Iterable[str]) -> str:
@@ -58,27 +112,37 @@ def _bits(values: list) -> list:
     return [struct.pack("<d", v) if isinstance(v, float) else v for v in values]
 
 
+# -- replaying the records ------------------------------------------------------------------------------------
 class Replay:
     """Replays a segment's records against the state machine, keeping a SET of possible states per
-    instance: after fmi2Error {previous, error}; after a doStep fmi2Discard {stepComplete, stepFailed};
-    fmi2Fatal {fatal}; an fmi2OK collapses the set to the states where the call is legal and applies
-    its transition; setFMUstate returns the set the state was taken in. A call is illegal only if it
-    is illegal in every state of the set."""
+    instance: after fmi2Error {previous, error}; after a doStep fmi2Discard {stepFailed}; fmi2Fatal
+    {fatal}; an fmi2OK collapses the set to the states where the call is legal and applies its
+    transition; setFMUstate returns the set the state was taken in. A call answered fmi2OK is illegal
+    only if it is illegal in every state of the set; a call is a bad call of the caller unless it is
+    legal in every state of the set. An instance is *tainted* once the host wrote a non-finite, huge or
+    out-of-range value, or the FMU accepted an illegal call: no silent NaN is judged after that."""
 
     def __init__(self, facts: Facts, result: CaseResult) -> None:
         self.facts = facts
         self.result = result
         self.states: dict[str, frozenset[str]] = {}
-        self.slots: dict[str, frozenset[str]] = {}
-        self.blobs: dict[str, frozenset[str]] = {}
-        self.set_non_finite: dict[str, set[int]] = {}
+        self.slots: dict[str, tuple[frozenset[str], str]] = {}
+        self.blobs: dict[str, tuple[frozenset[str], str]] = {}
         self.pending_bad: dict[str, dict[int, float]] = {}
+        self.taint: dict[str, str] = {}
         self.tags: dict[str, list] = {}
+        self.skipped: list[str] = []
+        self.fatal_at = ""
 
-    def record(self, op: dict, rec: dict) -> None:
+    def record(self, i: int, op: dict, rec: dict) -> None:
         name, inst = op["op"], op.get("inst", "a")
         status = rec.get("status")
-        if "skipped" in rec or rec.get("missing"):
+        if "skipped" in rec:
+            reason = rec["skipped"]
+            if reason in ("fatal", "no instance") or (self.result.family != "fuzz" and not op.get("optional")):
+                self.skipped.append(reason)
+            return
+        if rec.get("missing"):
             return
         if op.get("probe"):
             self.result.probes[op["probe"]] = status in (0, 1)
@@ -87,61 +151,129 @@ class Replay:
             return
         if name in ("statm", "getVersion", "getTypesPlatform"):
             return
+        before = self.states.get(inst)
+        self.note_bad(op, before, bool(rec.get("after_fatal")))
+        self._judge_status(op, status)
+        if status == 4:
+            self.fatal_at = f"{_fmi(name)} (call {i + 1})"
         if op.get("null_c"):
             if status == 0:
-                self.result.add("illegal OK", f"{_fmi(name)} with a NULL component returned fmi2OK")
+                why = argument_error(op, self.facts)
+                self.result.add("illegal OK", "robustness", f"{_fmi(name)} with {why} returned fmi2OK")
             return
-        if inst not in self.states:
+        if before is None:
             return
         if name == "free":
             del self.states[inst]
             return
-        before = self.states[inst]
         legal = frozenset(op["legal"]) if "legal" in op else None
         if status in (0, 1):
             if legal is not None and not before & legal:
                 if status == 0:
-                    why = "an argument error" if not legal else f"legal only in {_states_text(legal)}"
-                    detail = f"{_fmi(name)}{_args(op)} in {_states_text(before)} ({why}) returned fmi2OK"
-                    self.result.add("illegal OK", detail)
-                self._values(op, rec, inst, before)
+                    self._illegal_ok(op, before, legal)
+                self._taint(inst, f"{_fmi(name)} was accepted where it is not allowed")
                 return
             now = before & legal if legal is not None else before
             self.states[inst] = self._transition(op, inst, now)
             self._values(op, rec, inst, now)
         elif status == 2:
-            self.states[inst] = frozenset({"stepComplete", "stepFailed"}) if name == "doStep" else before
+            self.states[inst] = frozenset({"stepFailed"}) if name == "doStep" and "stepComplete" in before else before
         elif status == 3:
             self.states[inst] = before | {"error"}
         elif status == 4:
             self.states[inst] = frozenset({"fatal"})
 
+    def note_bad(self, op: dict, before: frozenset[str] | None, after_fatal: bool = False) -> None:
+        """Keep the first bad call of the caller (see :meth:`bad_reason`)."""
+        if not self.result.bad_call:
+            self.result.bad_call = self.bad_reason(op, before, after_fatal)
+
+    def bad_reason(self, op: dict, before: frozenset[str] | None, after_fatal: bool = False) -> str:
+        """Why ``op`` is a bad call of the caller ("" when it is legal in every state it may meet)."""
+        name = op["op"]
+        if after_fatal:
+            return "fmi2FreeInstance after fmi2Fatal (FMI 2.0 sec. 2.1.3: 'It is not possible to call any other function')"
+        if name == "instantiate":
+            return f"fmi2Instantiate with {op['bad']}" if op.get("expect_null") else ""
+        if "legal" not in op:
+            return ""
+        why = argument_error(op, self.facts)
+        if why:
+            return f"{_fmi(name)}{_args(op)} with {why}"
+        values = op.get("values", []) if name.startswith("set") else []
+        if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+            return f"{_fmi(name)}{_args(op)}: a non-finite value"
+        legal = frozenset(op["legal"])
+        if before is not None and not before <= legal:
+            return f"{_fmi(name)}{_args(op)} in {_states_text(before - legal)}, where it is not allowed"
+        return ""
+
+    def _judge_status(self, op: dict, status: int | None) -> None:
+        """A status the function may not return at all (FMI 2.0 sec. 2.1.3)."""
+        if status is None:
+            return
+        name = _fmi(op["op"])
+        if status not in _STATUS_NAMES:
+            self.result.add("bad status", "violation", f"{name} returned {status}, not an fmi2Status", RULES["status"])
+        elif status == 2 and op["op"] not in MAY_DISCARD:
+            self.result.add("bad status", "violation", f"{name}{_args(op)} answered fmi2Discard", RULES["discard"])
+        elif status == 5 and op["op"] not in MAY_PEND:
+            self.result.add("bad status", "violation", f"{name}{_args(op)} answered fmi2Pending", RULES["pending"])
+
+    def _illegal_ok(self, op: dict, before: frozenset[str], legal: frozenset[str]) -> None:
+        """An fmi2OK to a call that is illegal in every state the instance may be in."""
+        name = _fmi(op["op"])
+        why = argument_error(op, self.facts)
+        if why or not legal:
+            cls = op.get("ok_class", "robustness")
+            rule = RULES["same size"] if cls == "liberty" else ""
+            self.result.add("illegal OK", cls, f"{name}{_args(op)} with {why or 'a bad argument'} returned fmi2OK", rule)
+            return
+        where = f"in {_states_text(before)} (allowed only in {_states_text(legal)})"
+        if before & liberty_states(op, self.facts):
+            self.result.add("illegal OK", "liberty", f"{name}{_args(op)} {where} returned fmi2OK", RULES["value access"])
+        elif op["op"] == "doStep" and "stepFailed" in before:
+            detail = f"{name} after a doStep answered fmi2Discard (stepFailed) returned fmi2OK"
+            self.result.add("illegal OK", "violation", detail, RULES["state machine"] + "; " + RULES["ok"])
+        else:
+            detail = f"{name}{_args(op)} {where} returned fmi2OK"
+            self.result.add("illegal OK", "violation", detail, RULES["state machine"] + "; " + RULES["ok"])
+
     def _instantiate(self, op: dict, rec: dict, inst: str) -> None:
         if op.get("fmu", "self") != "self":
             return
         if op.get("expect_null"):
+            self.note_bad(op, None)
             if rec.get("ptr"):
-                self.result.add("illegal OK", "fmi2Instantiate returned an instance where it must return NULL")
+                detail = f"fmi2Instantiate with {op['bad']} returned an instance"
+                self.result.add("illegal OK", op["expect_null"], detail, op.get("rule", ""))
         elif rec.get("ptr"):
             self.states[inst] = frozenset({"instantiated"})
-            self.pending_bad[inst], self.set_non_finite[inst] = {}, set()
+            self.pending_bad[inst], self.taint[inst] = {}, ""
         else:
-            self.result.add("setup failed", "fmi2Instantiate with correct arguments returned NULL")
+            self.result.add(
+                "setup failed", "violation", "fmi2Instantiate with correct arguments returned NULL", RULES["instantiate"]
+            )
+
+    def _taint(self, inst: str, why: str) -> None:
+        if not self.taint.get(inst):
+            self.taint[inst] = why
 
     def _transition(self, op: dict, inst: str, now: frozenset[str]) -> frozenset[str]:
         name = op["op"]
         if name in ON_OK:
             if name == "reset":
-                self.pending_bad[inst], self.set_non_finite[inst] = {}, set()
+                self.pending_bad[inst], self.taint[inst] = {}, ""
             return ON_OK[name]
         if name == "getFMUstate":
-            self.slots[op["slot"]] = now
+            self.slots[op["slot"]] = (now, self.taint.get(inst, ""))
         elif name == "serializeFMUstate" and op.get("slot") in self.slots:
             self.blobs[op.get("blob", "b")] = self.slots[op["slot"]]
         elif name == "deSerializeFMUstate":
-            self.slots[op.get("slot", "d")] = self.blobs.get(op.get("blob"), _ALL)
+            self.slots[op.get("slot", "d")] = self.blobs.get(op.get("blob"), (_ALL, ""))
         elif name == "setFMUstate" and op.get("slot") in self.slots:
-            return self.slots[op["slot"]]
+            states, self.taint[inst] = self.slots[op["slot"]]
+            return states
         return now
 
     def _values(self, op: dict, rec: dict, inst: str, now: frozenset[str]) -> None:
@@ -150,46 +282,73 @@ class Replay:
         if name == "getReal" and "values" in rec:
             if op.get("tag"):
                 self.tags.setdefault(op["tag"], []).append(_bits(rec["values"]))
+            if status != 0 or self.taint.get(inst) or not now <= _MEANINGFUL:
+                return
             for vr, value in zip(op["vrs"], rec["values"]):
-                if isinstance(value, float) and not math.isfinite(value) and vr not in self.set_non_finite[inst]:
-                    var = real.get(vr)
-                    label = var.name if var else f"value reference {vr}"
-                    self.result.add(
-                        "silent NaN", f"fmi2GetReal answered {_STATUS_NAMES[status]} with {label} = {value!r}"
-                    )
+                if isinstance(value, float) and not math.isfinite(value):
+                    label = real[vr].name if vr in real else f"value reference {vr}"
+                    detail = f"fmi2GetReal answered fmi2OK with {label} = {value!r}, after only finite values were written"
+                    self.result.add("silent NaN", "violation", detail, RULES["ok"])
                     break
-        elif name == "setReal" and status == 0 and legal_states(op, self.facts):
+        elif name == "setReal":
             after_init = not now & {"instantiated", "initializationMode"}
             for vr, value in zip(op["vrs"], op["values"]):
-                if not math.isfinite(value):
-                    self.set_non_finite[inst].add(vr)
-                else:
-                    self.set_non_finite[inst].discard(vr)
-                if not is_bad_parameter(real[vr], value):
+                var = real[vr]
+                if not math.isfinite(value) or abs(value) > _HUGE or is_out_of_range(var, value):
+                    self._taint(inst, f"the host wrote {var.name} = {value!r}")
+                if not is_bad_parameter(var, value):
                     self.pending_bad[inst].pop(vr, None)
-                elif after_init and real[vr].variability == "tunable":
-                    self.result.add(
-                        "bad value accepted", f"fmi2SetReal of tunable {real[vr].name} = {value!r} returned fmi2OK"
-                    )
+                elif after_init and var.variability == "tunable" and status == 0:
+                    self._bad_value(f"fmi2SetReal of tunable {var.name} = {value!r} returned fmi2OK", [value])
                 elif not after_init:
                     self.pending_bad[inst][vr] = value
         elif name == "exitInitializationMode" and status == 0 and self.pending_bad[inst]:
-            bad = ", ".join(f"{real[vr].name} = {v!r}" for vr, v in self.pending_bad[inst].items())
-            self.result.add("bad value accepted", f"fmi2ExitInitializationMode returned fmi2OK with {bad}")
+            bad = self.pending_bad[inst]
+            for finite in (False, True):
+                chosen = {vr: v for vr, v in bad.items() if math.isfinite(v) == finite}
+                if chosen:
+                    text = ", ".join(f"{real[vr].name} = {v!r}" for vr, v in chosen.items())
+                    self._bad_value(f"fmi2ExitInitializationMode returned fmi2OK with {text}", list(chosen.values()))
             self.pending_bad[inst] = {}
 
+    def _bad_value(self, detail: str, values: list[float]) -> None:
+        """A bad parameter value accepted: robustness if non-finite, a liberty if out of min/max."""
+        if all(math.isfinite(v) for v in values):
+            self.result.add("bad value accepted", "liberty", detail, RULES["min max"])
+        else:
+            rule = (
+                "a non-finite parameter is a bad call; FMI 2.0 sec. 2.1.3 (footnote): fmi2SetXXX 'could check "
+                "whether the input arguments are in their validity range. If not, these functions could return "
+                "with fmi2Discard'"
+            )
+            self.result.add("bad value accepted", "robustness", detail, rule)
+
     def compare(self, pairs: Iterable[tuple[str, str]]) -> None:
+        rule = _COMPARE_RULES.get(self.result.family, "")
         for a, b in pairs:
             first, second = self.tags.get(a, []), self.tags.get(b, [])
             if len(first) != len(second):
-                self.result.add("mismatch", f"read {len(first)} times in {a} but {len(second)} times in {b}")
+                detail = f"read {len(first)} times in {a} but {len(second)} times in {b}"
+                self.result.add("mismatch", "violation", detail, rule)
                 continue
             for k, (x, y) in enumerate(zip(first, second)):
                 if x != y:
                     where = next(i for i, (u, v) in enumerate(zip(x, y)) if u != v)
                     name = self.facts.outputs[where].name if where < len(self.facts.outputs) else str(where)
-                    self.result.add("mismatch", f"{b} differs from {a} at read {k}, {name}")
+                    self.result.add("mismatch", "violation", f"{b} differs from {a} at read {k}, {name}", rule)
                     break
+
+    def not_run(self, total: int) -> str:
+        """Why some calls were skipped ("" when none was)."""
+        if not self.skipped:
+            return ""
+        if self.fatal_at:
+            why = f"after fmi2Fatal from {self.fatal_at}"
+        elif "no instance" in self.skipped:
+            why = "without an instance"
+        else:
+            why = "because a call they need failed (no FMU state or serialized state)"
+        return f"{len(self.skipped)} of its {total} calls did not run, {why}"
 
 
 def _fmi(name: str) -> str:
@@ -208,7 +367,7 @@ def _args(op: dict) -> str:
 
 
 def _compact(op: dict, rec: dict) -> dict:
-    call = {k: v for k, v in op.items() if k not in ("legal", "hex")}
+    call = {k: v for k, v in op.items() if k not in ("legal", "hex", "rule")}
     call.update({k: v for k, v in rec.items() if k not in ("seg", "i", "op")})
     if "status" in call and call["status"] in _STATUS_NAMES:
         call["status"] = _STATUS_NAMES[call["status"]]
@@ -230,13 +389,17 @@ def judge_segment(facts: Facts, segment: Segment, records: list[dict], finished:
             pending = rec
         elif "op" in rec:
             op, pending = segment.ops[rec["i"]], None
-            replay.record(op, rec)
+            replay.record(rec["i"], op, rec)
             result.calls.append(_compact(op, rec))
             if op["op"] == "statm":
                 result.probes.setdefault("rss_kb", []).append(rec["rss_kb"])
     if pending is not None and not finished:
-        result.calls.append({**_compact(segment.ops[pending["i"]], {}), "status": "did not return"})
+        op = segment.ops[pending["i"]]
+        after_fatal = bool(replay.fatal_at) and op["op"] == "free"
+        replay.note_bad(op, replay.states.get(op.get("inst", "a")), after_fatal)
+        result.calls.append({**_compact(op, {}), "status": "did not return"})
     if finished:
         replay.compare(segment.compare)
+    result.not_run = replay.not_run(len(segment.ops))
     result.calls, result.log = result.calls[-12:], result.log[-12:]
     return result

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from co_sim.conformance.facts import Facts, Variable, _start
-from co_sim.conformance.states import FMI_TYPES, is_bad_parameter, legal_states, settable_states
+from co_sim.conformance.states import RULES, FMI_TYPES, is_bad_parameter, legal_states, settable_states
 
 BAD_REALS = (math.nan, math.inf, -math.inf, 1e308)
 
@@ -91,7 +91,8 @@ class Program:
 
 @dataclass(frozen=True)
 class CheckOptions:
-    """What ``check-fmu`` runs: fuzz cases, their seed, per-case timeout, workers, hosts."""
+    """What ``check-fmu`` runs: fuzz cases, their seed, per-case timeout, workers, hosts; ``strict``: fail on
+    robustness findings too (else only violations fail)."""
 
     fuzz: int = 0
     seed: int = 0
@@ -103,6 +104,7 @@ class CheckOptions:
     cycles: int = 30
     fuzz_calls: int = 40
     memory_mb: int = 4096  # address space of a case process (RLIMIT_AS); 0: no limit
+    strict: bool = False
 
 
 #: reachable states and how a segment reaches them
@@ -217,7 +219,7 @@ def _argument_errors(facts: Facts) -> list[Segment]:
         if function not in seen:  # one call per function, not one per kind of variable
             seen.add(function)
             case(f"{function} with a NULL component", lambda p, call=call: _null_component(call, p))
-    case("fmi2FreeInstance(NULL)", lambda p: p.call("free", null_c=True))
+    case("fmi2FreeInstance(NULL) (legal: ignored)", lambda p: p.call("free", null_c=True))
     for kind in FMI_TYPES:
         found = facts.where(kind)
         vr = found[0].vr if found else 0
@@ -276,11 +278,11 @@ def _argument_errors(facts: Facts) -> list[Segment]:
         get = lambda p: p.call("getFMUstate", slot="s")  # noqa: E731
         case(
             "fmi2SerializedFMUstateSize with a NULL size pointer",
-            lambda p: get(p).call("serializedFMUstateSize", slot="s", null_ptr=True, bad=True),
+            lambda p: get(p).call("serializedFMUstateSize", slot="s", null_ptr=True, bad="a NULL size pointer"),
         )
         case(
             "fmi2SerializeFMUstate into a buffer one byte short",
-            lambda p: get(p).call("serializeFMUstate", slot="s", blob="b", size_delta=-1, bad=True),
+            lambda p: get(p).call("serializeFMUstate", slot="s", blob="b", size_delta=-1, bad="a buffer one byte short"),
         )
     return segments
 
@@ -293,20 +295,27 @@ def _null_component(call: Callable[[Program], Program], program: Program) -> Pro
 
 
 def _family_instantiate(facts: Facts) -> Job:
-    """Family 2: instantiations that must return NULL (and one that must not)."""
+    """Family 2: instantiations that should return NULL (and one that must not); each that returns an
+    instance is a finding of the class given (a wrong GUID: FMI 2.0 sec. 2.1.5; NULL arguments: a bad
+    call; a missing resource: FMI 2.0 does not say fmi2Instantiate must fail)."""
     wrong = [
-        ("a wrong GUID", {"guid": "{00000000-0000-0000-0000-000000000000}"}),
-        ("a NULL GUID", {"guid": None}),
-        ("a NULL instanceName", {"name": None}),
-        ("NULL callback functions", {"null_callbacks": True}),
+        ("a wrong GUID", {"guid": "{00000000-0000-0000-0000-000000000000}"}, "violation", RULES["guid"]),
+        ("a NULL GUID", {"guid": None}, "robustness", "FMI 2.0 sec. 2.1.5: fmuGUID 'cannot be null'"),
+        (
+            "a NULL instanceName",
+            {"name": None},
+            "robustness",
+            "FMI 2.0 sec. 2.1.5: instanceName: 'It is not allowed to provide a null pointer'",
+        ),
+        ("NULL callback functions", {"null_callbacks": True}, "robustness", "a NULL pointer from the caller"),
     ]
     if not facts.has_model_exchange:
-        wrong.append(("fmuType = fmi2ModelExchange", {"type": 0}))
+        wrong.append(("fmuType = fmi2ModelExchange", {"type": 0}, "robustness", "the FMU has no Model Exchange"))
     if facts.has_resources:
         missing = (facts.unpacked / "no-such-folder" / "resources").as_uri()
         wrong += [
-            ("a non-existent resource location", {"resource": missing}),
-            ("a NULL resource location", {"resource": None}),
+            ("a non-existent resource location", {"resource": missing}, "liberty", RULES["resource"]),
+            ("a NULL resource location", {"resource": None}, "liberty", RULES["resource"]),
         ]
     segments = [
         Segment(
@@ -320,9 +329,9 @@ def _family_instantiate(facts: Facts) -> Job:
             Program(facts).add({"op": "getVersion"}).add({"op": "getTypesPlatform"}).ops,
         ),
     ]
-    for what, args in wrong:
-        ops = Program(facts).instantiate(expect_null=True, free_if_ok=True, **args).ops
-        segments.append(Segment("instantiate", f"fmi2Instantiate with {what} must return NULL", ops))
+    for what, args, kind, rule in wrong:
+        ops = Program(facts).instantiate(expect_null=kind, rule=rule, bad=what, free_if_ok=True, **args).ops
+        segments.append(Segment("instantiate", f"fmi2Instantiate with {what}: NULL expected ({kind})", ops))
     return Job("instantiate", segments, grouped=True)
 
 
@@ -392,8 +401,21 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
         ):
             p = Program(facts).start().steps(1).call("getFMUstate", slot="s1")
             p.call("serializeFMUstate", slot="s1", blob="b1")
-            p.call("deSerializeFMUstate", slot="g", bad=True, **args).steps(1).end()
+            p.call("deSerializeFMUstate", slot="g", bad=f"a garbage state ({what})", **args).steps(1).end()
             segments.append(Segment("state", f"fmi2DeSerializeFMUstate of {what} must not be fmi2OK", p.ops))
+        for what, garble in (
+            ("random bytes", "random"),
+            ("zero bytes", "zeros"),
+            ("every byte of a serialized state flipped", "flipped"),
+            ("a serialized state with random bytes in its second half", "random_tail"),
+        ):
+            p = Program(facts).start().steps(2).call("getFMUstate", slot="s1")
+            p.call("serializeFMUstate", slot="s1", blob="b1")
+            bad, seed = f"a garbage state of the right size ({what})", rng.randrange(2**31)
+            p.call("deSerializeFMUstate", slot="g", blob="b1", garble=garble, seed=seed, bad=bad, ok_class="liberty")
+            p.call("setFMUstate", slot="g", bad=bad, optional=True).steps(2).end()
+            what = f"fmi2DeSerializeFMUstate and fmi2SetFMUstate of {what}, of the size of a real one, then steps"
+            segments.append(Segment("state", what, p.ops))
         if other is not None:
             p = Program(facts).start().steps(1)
             o = {"op": "instantiate", "inst": "o", "fmu": "other", "name": "o", "type": 1, "guid": other.guid}
@@ -403,7 +425,7 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
             p.add({"op": "getFMUstate", "inst": "o", "slot": "os"}, judge=False)
             p.add({"op": "serializeFMUstate", "inst": "o", "slot": "os", "blob": "ob"}, judge=False)
             p.add({"op": "free", "inst": "o"}, judge=False)
-            p.call("deSerializeFMUstate", slot="g", blob="ob", bad=True).steps(1).end()
+            p.call("deSerializeFMUstate", slot="g", blob="ob", bad="a state of a different FMU").steps(1).end()
             what = (
                 f"fmi2DeSerializeFMUstate of a state of a different FMU ({other.model_identifier}) must not be fmi2OK"
             )
@@ -411,6 +433,8 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
     p = Program(facts).start().steps(n, tag="A").call("reset")
     p.call("setupExperiment").call("enterInitializationMode").call("exitInitializationMode").steps(n, tag="B").end()
     segments.append(Segment("reset", "run, fmi2Reset, the same run again: bit-identical", p.ops, (("A", "B"),)))
+    if facts.only_one_instance:
+        return Job("round trips", segments, grouped=True)
     changed = _changed_parameter(facts)
     p = Program(facts).start("a").steps(n, "a", tag="A_solo").end("a")
     p.start("b", changed).steps(n, "b", tag="B_solo").end("b")
@@ -450,6 +474,8 @@ def _family_exit(facts: Facts) -> list[Job]:
         "without terminate or freeInstance": lambda p: p.start().steps(10),
         "with two instances alive": lambda p: p.start("a").start("b").steps(10, "a").steps(10, "b"),
     }
+    if facts.only_one_instance:
+        del cases["with two instances alive"]
     return [
         Job(f"exit {what}", [Segment("exit", f"clean process exit {what}", build(Program(facts)).ops)])
         for what, build in cases.items()
@@ -533,8 +559,14 @@ def fuzz_segment(facts: Facts, seed: int, index: int, calls: int = 40) -> Segmen
             p.call("serializeFMUstate", slot=slot, blob="b")
         elif rng.random() < 0.5:
             p.call("deSerializeFMUstate", blob="b", slot=slot)
+        elif rng.random() < 0.5:
+            p.call("deSerializeFMUstate", hex=_garbage(rng, rng.randint(1, 48)), slot="g", bad="a garbage state")
         else:
-            p.call("deSerializeFMUstate", hex=_garbage(rng, rng.randint(1, 48)), slot="g", bad=True)
+            bad = "a garbage state of the right size"
+            garble = rng.choice(("random", "zeros", "flipped", "random_tail"))
+            args = {"garble": garble, "seed": rng.randrange(2**31), "bad": bad, "ok_class": "liberty"}
+            p.call("deSerializeFMUstate", blob="b", slot="g", **args)
+            p.call("setFMUstate", slot="g", bad=bad)
 
     def transition() -> None:
         nonlocal guess

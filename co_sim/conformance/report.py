@@ -12,9 +12,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from co_sim.conformance.facts import unpack
-from co_sim.conformance.judge import CLASSES, CaseResult
+from co_sim.conformance.judge import KINDS, OUTCOMES, CaseResult, finding_text
 from co_sim.conformance.plan import CheckOptions, Job, plan
 from co_sim.conformance.runner import run_job
+from co_sim.conformance.states import CLASSES
 
 _DEFAULT_OPTIONS = CheckOptions()  # the default of check_fmu and check_fmus (frozen)
 
@@ -22,22 +23,32 @@ _DEFAULT_OPTIONS = CheckOptions()  # the default of check_fmu and check_fmus (fr
 # -- the whole check ------------------------------------------------------------------------------------------
 @dataclass
 class FmuReport:
-    """Every case of one FMU, and what the table shows of them."""
+    """Every case of one FMU, and what the table shows of them (``strict``: robustness fails too)."""
 
     path: str
     model_identifier: str
     cases: list[CaseResult]
     seconds: float
     notes: list[str] = field(default_factory=list)
+    strict: bool = False
 
     def count(self, kind: str, hosts: bool = False) -> int:
+        """The cases (of the hosts, or the others) with a finding of ``kind``."""
         return sum(
-            1 for c in self.cases if (c.family == "hosts") == hosts and any(f["class"] == kind for f in c.findings)
+            1 for c in self.cases if (c.family == "hosts") == hosts and any(f["kind"] == kind for f in c.findings)
         )
+
+    def count_class(self, cls: str) -> int:
+        """The cases with a finding of class ``cls`` (violation, robustness, liberty), or ``not run``."""
+        if cls == "not run":
+            return sum(1 for c in self.cases if c.not_run)
+        return sum(1 for c in self.cases if any(f["class"] == cls for f in c.findings))
 
     @property
     def passed(self) -> bool:
-        return all(c.classification == "ok" for c in self.cases)
+        """No violation (and, strict, no robustness finding)."""
+        failing = ("violation", "robustness") if self.strict else ("violation",)
+        return all(self.count_class(cls) == 0 for cls in failing)
 
     @property
     def memory_kb_per_cycle(self) -> float | None:
@@ -102,7 +113,9 @@ def check_fmu(
         notes.append("no other FMU that serializes its state: the different-FMU deSerialize case did not run")
     if not facts.has_resources:
         notes.append("no resources folder: instantiation with a missing resource location was not checked")
-    return FmuReport(str(fmu), facts.model_identifier, cases, time.monotonic() - began, notes)
+    if facts.only_one_instance:
+        notes.append("canBeInstantiatedOnlyOncePerProcess: the cases with two instances did not run")
+    return FmuReport(str(fmu), facts.model_identifier, cases, time.monotonic() - began, notes, options.strict)
 
 
 def check_fmus(
@@ -121,20 +134,32 @@ def check_fmus(
 
 
 # -- the table and the JSON -----------------------------------------------------------------------------------
-_COLUMNS = ("crash", "hang", "abnormal exit", "silent NaN", "illegal OK", "bad value accepted", "mismatch")
+_COLUMNS = (
+    ("crash", "crashes"),
+    ("hang", "hangs"),
+    ("abnormal exit", "abn. exits"),
+    ("silent NaN", "silent NaN"),
+    ("illegal OK", "illegal OK"),
+    ("bad status", "bad status"),
+    ("bad value accepted", "bad value acc."),
+    ("mismatch", "mismatches"),
+)
+_CLASS_COLUMNS = (("violation", "violations"), ("robustness", "robustness"), ("liberty", "liberties"))
 
 
 def format_table(reports: list[FmuReport], hosts: bool = False) -> str:
-    """One row per FMU: cases, each failure class, memory growth, steps again, (hosts), verdict."""
-    header = ["FMU", "cases", "crashes", "hangs", "abn. exits", "silent NaN", "illegal OK", "bad value acc."]
-    header += ["mismatches", "kB/cycle", "steps again"]
+    """One row per FMU: cases, the cases of each class, not run, of each kind, memory growth, steps again,
+    (hosts), verdict (FAIL on a violation; strict, on a robustness finding too)."""
+    header = ["FMU", "cases"] + [label for _, label in _CLASS_COLUMNS] + ["not run"]
+    header += [label for _, label in _COLUMNS] + ["kB/cycle", "steps again"]
     if hosts:
         header += ["Ecos runs", "Ecos abn.", "libcosim runs", "libcosim abn."]
     header.append("verdict")
     rows = []
     for r in reports:
         memory = r.memory_kb_per_cycle
-        row = [r.model_identifier, str(len(r.cases))] + [str(r.count(c)) for c in _COLUMNS]
+        row = [r.model_identifier, str(len(r.cases))] + [str(r.count_class(c)) for c, _ in _CLASS_COLUMNS]
+        row += [str(r.count_class("not run"))] + [str(r.count(c)) for c, _ in _COLUMNS]
         row += ["n/a" if memory is None else f"{memory:.1f}", r.steps_again]
         if hosts:
             for host in ("Ecos", "libcosim"):
@@ -150,22 +175,29 @@ def format_table(reports: list[FmuReport], hosts: bool = False) -> str:
 
 
 def format_failures(reports: list[FmuReport], limit: int = 40) -> str:
-    """The failing cases, one line each (fuzz cases with their seed and index), at most ``limit`` per FMU."""
+    """The cases that are not ok, worst first, one line each with the finding that makes their outcome
+    (fuzz cases with their seed and index), at most ``limit`` per FMU."""
     lines = []
     for r in reports:
-        failing = [c for c in r.cases if c.classification != "ok"]
-        for c in failing[:limit]:
+        cases = sorted((c for c in r.cases if c.outcome != "ok"), key=lambda c: OUTCOMES.index(c.outcome))
+        for c in cases[:limit]:
             where = f" [seed {c.seed}, index {c.index}]" if c.index is not None else ""
-            detail = next(f["detail"] for f in c.findings if f["class"] == c.classification)
-            lines.append(f"{r.model_identifier}: {c.classification}: {c.family}: {c.description}{where}: {detail}")
-        if len(failing) > limit:
-            lines.append(f"{r.model_identifier}: ... and {len(failing) - limit} more failing cases (see the JSON)")
+            if c.outcome == "not run":
+                text = c.not_run
+            else:
+                text = finding_text(next(f for f in c.findings if f["class"] == c.outcome))
+                kind = next(f["kind"] for f in c.findings if f["class"] == c.outcome)
+                text = f"{kind}: {text}"
+            again = " (replayed in a fresh process)" if c.replayed else ""
+            lines.append(f"{r.model_identifier}: {c.outcome}: {c.family}: {c.description}{where}{again}: {text}")
+        if len(cases) > limit:
+            lines.append(f"{r.model_identifier}: ... and {len(cases) - limit} more cases that are not ok (see the JSON)")
     return "\n".join(lines)
 
 
 def _trimmed(case: CaseResult) -> tuple[list, list]:
     """The last calls and log messages a report keeps: 12 of a failing case, 3 of a passing one."""
-    keep = 12 if case.classification != "ok" else 3
+    keep = 12 if case.outcome != "ok" else 3
     return case.calls[-keep:], case.log[-keep:]
 
 
@@ -181,24 +213,32 @@ def _plain(value):
 
 
 def report_json(reports: list[FmuReport], options: CheckOptions) -> dict:
-    """Every case of every FMU, with its classification, findings, last calls and log messages."""
+    """Every case of every FMU, with its outcome, findings (each with its kind, class, detail and rule),
+    last calls and log messages; the summary counts the cases of each class and of each kind."""
     fmus = []
     for r in reports:
-        summary = {c: r.count(c) for c in CLASSES}
+        summary = {c: r.count_class(c) for c in (*CLASSES, "not run")}
+        summary.update({k: r.count(k) for k in KINDS})
         summary.update(
             cases=len(r.cases),
             memory_kb_per_cycle=r.memory_kb_per_cycle,
             steps_again=r.steps_again,
             passed=r.passed,
+            strict=r.strict,
             seconds=round(r.seconds, 1),
         )
         if options.hosts:
             summary["hosts"] = {h: dict(zip(("runs", "abnormal_exits"), r.host_runs(h))) for h in ("Ecos", "libcosim")}
         cases = []
         for c in r.cases:
-            case = {"family": c.family, "description": c.description, "classification": c.classification}
+            case = {"family": c.family, "description": c.description, "outcome": c.outcome}
+            case["classification"] = c.classification
             if c.index is not None:
                 case.update(seed=c.seed, index=c.index)
+            if c.not_run:
+                case.update(not_run=c.not_run)
+            if c.replayed:
+                case.update(replayed=True)
             calls, log = _trimmed(c)
             case.update(findings=c.findings, last_calls=calls, log=log)
             if c.returncode:

@@ -99,9 +99,9 @@ def run_child(command: list[str], payload: str | None, timeout: float) -> ChildO
 def _died(result: CaseResult, outcome: ChildOutcome, timeout: float) -> None:
     last = _fmi(result.calls[-1]["op"]) if result.calls else "the case's start (before its first call)"
     if outcome.timed_out:
-        result.add("hang", f"no end after {timeout:g} s (last call: {last})")
+        result.add_failure("hang", f"no end after {timeout:g} s (last call: {last})")
     else:
-        result.add("crash", f"{_exit_text(outcome.returncode)} in {last}")
+        result.add_failure("crash", f"{_exit_text(outcome.returncode)} in {last}")
     result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:]
 
 
@@ -114,58 +114,96 @@ def _exit_text(code: int | None) -> str:
     return f"exit code {code}"
 
 
+@dataclass
+class _Process:
+    """What one case process left, sorted by segment."""
+
+    by_segment: dict[int, list[dict]]
+    ended: set[int]
+    done: bool
+    stopped: int | None  # the segment after which it stopped (an fmi2Fatal)
+    load_error: str | None
+
+
+def _sorted(outcome: ChildOutcome) -> _Process:
+    process = _Process({}, set(), False, None, None)
+    for rec in outcome.records:
+        if "load_error" in rec:
+            process.load_error = rec["load_error"]
+        elif rec.get("done"):
+            process.done = True
+        elif "stopped" in rec:
+            process.stopped = rec["stopped"]
+        elif "seg" in rec:
+            process.by_segment.setdefault(rec["seg"], []).append(rec)
+            if rec.get("end"):
+                process.ended.add(rec["seg"])
+    return process
+
+
 def run_job(
     job: Job, facts: Facts, binaries: dict[str, str], timeout: float, memory_mb: int = 4096
 ) -> list[CaseResult]:
-    """Run a job's segments (again from the next one after a crash or hang); one result per segment,
-    and one for the exit of a grouped job's last process."""
+    """Run a job's segments; one result per segment, and one for the exit of a grouped job's last process.
+
+    A crash or hang ends the process: the next segment starts a fresh one; so does an fmi2Fatal (after
+    the segment it happened in). The exit of every process is judged (abnormal exit): with the segment
+    it stopped after, or with the job's last case. A segment that could not run all its calls after it
+    had shared its process with others runs again, alone, in a fresh process (``replayed``)."""
     if job.host is not None:
         return [_run_host(job, timeout)]
+    n = len(job.segments)
     results: list[CaseResult] = []
+    first: set[int] = set()  # the segments that ran first in their process
     start = 0
     payload = {"binaries": binaries, "segments": [s.ops for s in job.segments], "memory_mb": memory_mb}
     command = [sys.executable, "-I", str(RUNNER)]
-    while start < len(job.segments):
+    while start < n:
         outcome = run_child(command, json.dumps({**payload, "start": start}), timeout)
-        by_segment: dict[int, list[dict]] = {}
-        ended, done = set(), False
-        for rec in outcome.records:
-            if "load_error" in rec:
-                for segment in job.segments[start:]:
-                    result = CaseResult(segment.family, segment.description, seed=segment.seed, index=segment.index)
-                    result.add("setup failed", f"the binary does not load: {rec['load_error']}")
-                    results.append(result)
-                return results
-            if rec.get("done"):
-                done = True
-            elif "seg" in rec:
-                by_segment.setdefault(rec["seg"], []).append(rec)
-                if rec.get("end"):
-                    ended.add(rec["seg"])
+        process = _sorted(outcome)
+        if process.load_error is not None:
+            for segment in job.segments[start:]:
+                result = CaseResult(segment.family, segment.description, seed=segment.seed, index=segment.index)
+                result.add("setup failed", "violation", f"the binary does not load: {process.load_error}")
+                results.append(result)
+            return results
+        first.add(start)
         j = start
-        while j < len(job.segments) and j in ended:
-            results.append(judge_segment(facts, job.segments[j], by_segment.get(j, []), True))
+        while j < n and j in process.ended:
+            results.append(judge_segment(facts, job.segments[j], process.by_segment.get(j, []), True))
             j += 1
-        if j < len(job.segments):  # died (or hung) in segment j
-            result = judge_segment(facts, job.segments[j], by_segment.get(j, []), False)
+            if process.stopped == j - 1:
+                break
+        if process.stopped is None and j < n:  # died (or hung) in segment j
+            result = judge_segment(facts, job.segments[j], process.by_segment.get(j, []), False)
             _died(result, outcome, timeout)
             results.append(result)
             start = j + 1
             continue
-        exit_ok = done and not outcome.timed_out and outcome.returncode == 0
-        if job.grouped:
-            result = CaseResult(job.segments[0].family, f"clean exit of the process that ran '{job.label}'")
-            results.append(result)
-        else:
-            result = results[-1]
-        if outcome.timed_out:
-            result.add("hang", f"the process did not exit within {timeout:g} s after its cases")
-        elif not exit_ok:
-            result.add("abnormal exit", f"after the case: {_exit_text(outcome.returncode)}")
-        if not exit_ok:
-            result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:]
-        break
+        bad = next((r.bad_call for r in results[start:j] if r.bad_call), "")
+        if job.grouped and j == n:
+            results.append(CaseResult(job.segments[0].family, f"clean exit of the process that ran '{job.label}'"))
+        _judge_exit(results[-1], outcome, timeout, bad, after_fatal=process.stopped is not None)
+        start = j
+    for k in range(n):
+        if results[k].not_run and k not in first:
+            again = run_job(Job(f"{job.label}, again", [job.segments[k]]), facts, binaries, timeout, memory_mb)
+            results[k] = again[0]
+            results[k].replayed = True
     return results
+
+
+def _judge_exit(result: CaseResult, outcome: ChildOutcome, timeout: float, bad: str, after_fatal: bool) -> None:
+    """The exit of a process that ended by itself, judged with ``result`` (``bad``: its first bad call)."""
+    done = any(r.get("done") for r in outcome.records)
+    when = "after fmi2Fatal" if after_fatal else "after the case"
+    if outcome.timed_out:
+        result.add_failure("hang", f"the process did not exit within {timeout:g} s {when}", bad)
+    elif not done or outcome.returncode != 0:
+        result.add_failure("abnormal exit", f"{when}: {_exit_text(outcome.returncode)}", bad)
+    else:
+        return
+    result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:]
 
 
 def _run_host(job: Job, timeout: float) -> CaseResult:
@@ -173,10 +211,10 @@ def _run_host(job: Job, timeout: float) -> CaseResult:
     result = CaseResult(segment.family, segment.description, probes={"host": job.host[0]})
     outcome = run_child(job.host[1], None, timeout)
     if outcome.timed_out:
-        result.add("hang", f"{job.host[0]} did not end within {timeout:g} s")
+        result.add_failure("hang", f"{job.host[0]} did not end within {timeout:g} s")
     elif outcome.returncode != 0:
         done = any(r.get("done") for r in outcome.records)
-        result.add(
+        result.add_failure(
             "abnormal exit", f"{job.host[0]}: {_exit_text(outcome.returncode)}{' after the run' if done else ''}"
         )
     result.returncode, result.stderr = outcome.returncode, outcome.stderr[-1500:] if outcome.returncode else ""

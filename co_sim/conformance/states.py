@@ -126,7 +126,7 @@ def argument_error(op: dict, facts: Facts) -> str:
     """Why the arguments of ``op`` are wrong in every state ("" when they are right)."""
     name = op["op"]
     if op.get("null_c"):
-        return "a NULL component"
+        return "" if name == "free" else "a NULL component"  # fmi2FreeInstance(NULL) 'is ignored' (sec. 2.1.5)
     if op.get("bad"):
         return op["bad"] if isinstance(op["bad"], str) else "a bad argument"
     if name[:3] in ("get", "set") and name[3:] in FMI_TYPES:
