@@ -5,6 +5,7 @@ model or robot is an error naming it."""
 from __future__ import annotations
 
 import dataclasses
+import re
 import subprocess
 import sys
 import zipfile
@@ -63,7 +64,10 @@ def test_every_built_fmu_is_in_the_catalogue_and_every_catalogue_fmu_is_built(fm
         entry = entries[name]
         assert read_model_description(str(path)).coSimulation.modelIdentifier == name
         with zipfile.ZipFile(path) as z:
-            script = z.read(f"resources/dmpcosim_{name.lower()}.py").decode()
+            (script_name,) = [
+                n for n in z.namelist() if re.fullmatch(rf"resources/dmpcosim_{name.lower()}_[0-9a-f]{{12}}\.py", n)
+            ]
+            script = z.read(script_name).decode()
         assert f"from {entry.slave_module} import {entry.slave_name}" in script
         assert f'robot_name = "{entry.robot}"' in script if entry.robot else "robot_name" not in script
         assert repr(entry.requires) in script

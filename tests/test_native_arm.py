@@ -157,6 +157,7 @@ def test_friction_and_stops_match_the_derivative_closure(laws, monkeypatch, robo
         joint_limits = trial % 4 != 3
         params = dict(viscous_friction=b, coulomb_friction=f_c, coulomb_velocity=v_s, joint_limits=joint_limits)
         params.update(q_min=q_min, q_max=q_max, limit_stiffness=k, limit_damping=d)
+        params.update(q0=0.5 * (q_min + q_max))  # a start inside the stops (the state x below is any)
         q, qd = rng.uniform(-2.5, 2.5, n), rng.normal(0.0, 1.0, n)
         tau = rng.normal(0.0, 20.0, n)
         x, u = np.concatenate([q, qd]), np.concatenate([tau, np.zeros(6)])
@@ -295,7 +296,7 @@ def checked(robot, params: dict) -> dict:
 
 def random_params(rng: np.random.Generator, robot, friction: bool, payload: bool, limits: bool) -> dict:
     """Seeded parameters: friction and payload on or off; with limits, the stops on and q_min / q_max
-    narrowed about q0 so that some joints start beyond them (else the stops off)."""
+    narrowed about q0 so that some joints start on them (else the stops off)."""
     n = robot.nq
     defaults = checked(robot, {})
     q0 = np.asarray(robot.q_home) + rng.normal(0.0, 0.2, n)
@@ -312,13 +313,12 @@ def random_params(rng: np.random.Generator, robot, friction: bool, payload: bool
         params["payload_mass"] = float(rng.uniform(0.1, 3.0))
     params["joint_limits"] = limits
     if limits:
-        beyond = rng.random(n) < 0.4  # these start beyond a limit by up to 0.02 (rad or m)
+        on_limit = rng.random(n) < 0.4  # these start on a limit (a start beyond one is refused)
         q_min = q0 - rng.uniform(0.05, 0.5, n)
         q_max = q0 + rng.uniform(0.05, 0.5, n)
         above = rng.random(n) < 0.5
-        q_max = np.where(beyond & above, q0 - rng.uniform(0.0, 0.02, n), q_max)
-        q_min = np.where(beyond & ~above, q0 + rng.uniform(0.0, 0.02, n), q_min)
-        q_min, q_max = np.minimum(q_min, q_max - 0.05), np.maximum(q_max, q_min + 0.05)
+        q_max = np.where(on_limit & above, q0, q_max)
+        q_min = np.where(on_limit & ~above, q0, q_min)
         params.update(q_min=q_min, q_max=q_max)
         scale = rng.uniform(0.2, 1.0, n)
         params["limit_stiffness"] = np.asarray(defaults["limit_stiffness"]) * scale

@@ -198,15 +198,16 @@ def fmu_run(unzipped, robot: str, params: dict, table: np.ndarray, hs: list[floa
 
 # ---- the parameter sets ----------------------------------------------------------------------------------
 def near_limit_params(robot: str) -> dict:
-    """End stops acting: q0 beyond q_max on one joint and at q_min on another, moving outwards; own gains."""
+    """End stops acting: q0 at q_max on one joint and at q_min on another, moving outwards (a start
+    beyond a limit is refused); own gains."""
     arm = defaults(robot)
     n = arm.n
     q_min, q_max, q0 = arm.q_min.copy(), arm.q_max.copy(), arm.q0.copy()
     if robot == "cartesian3":
         q_min[:], q_max[:] = -0.3, 0.3
-        q0[:] = (0.31, -0.3, 0.1)
+        q0[:] = (0.3, -0.3, 0.1)
     else:
-        q0[3] = q_max[3] + 0.005  # elbow beyond its upper limit
+        q0[3] = q_max[3]  # elbow at its upper limit, moving up (qd0 below)
         q0[5] = q_min[5]  # wrist at its lower limit
     qd0 = np.zeros(n)
     qd0[[0, 1, 2]] = (0.4, -0.3, 0.2)

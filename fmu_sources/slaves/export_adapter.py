@@ -23,8 +23,6 @@ import gc
 import importlib
 import json
 import math
-import os
-import sys
 
 OK, WARNING, DISCARD, ERROR, FATAL, STEP_FAILED = 0, 1, 2, 3, 4, 6
 MESSAGES = 0x100
@@ -32,31 +30,13 @@ ERROR_STATUS = 3  # fmi2Error, for log messages
 
 
 def instantiate(resources: str, module: str, class_name: str, instance_name: str, visible: int) -> Adapter:
-    """fmi2Instantiate: import the FMU's generated module from ``resources`` and wrap its slave class.
+    """fmi2Instantiate: the slave class of the FMU's script ``module`` (imported already by the C
+    layer, with the FMU's own copy of its packages), wrapped.
 
     An exception here (a missing package, a bad URDF) makes fmi2Instantiate log it and return NULL.
     """
-    if resources not in sys.path:
-        sys.path.insert(0, resources)
-    _search_bundled_packages_first(resources)
     slave_class = getattr(importlib.import_module(module), class_name)
     return Adapter(slave_class, dict(instance_name=instance_name, resources=resources, visible=bool(visible)))
-
-
-def _search_bundled_packages_first(resources: str) -> None:
-    """Put this FMU's copy of every package already imported (``fmu_sources``, ``plant``, ...) first on
-    that package's ``__path__``. An FMU imported earlier in the process left them in ``sys.modules``,
-    searched in its own extraction folder, which a host deletes when it frees that FMU (fmpy's
-    ``simulate_fmu`` does): a submodule only this FMU needs (``fmu_sources.slaves.arm`` after a
-    controller) would otherwise not be found."""
-    for name, package in list(sys.modules.items()):
-        search = getattr(package, "__path__", None)
-        if not isinstance(search, list):
-            continue  # not a regular package (a namespace package's path is recomputed by Python)
-        ours = os.path.join(resources, *name.split("."))
-        if ours not in search and os.path.isfile(os.path.join(ours, "__init__.py")):
-            search.insert(0, ours)
-    importlib.invalidate_caches()
 
 
 def _clear_own_parts(core: object) -> None:

@@ -370,13 +370,20 @@ int backend_instantiate(Instance *c, const char *folder, int visible, char *why,
     if (py.IsFinalizing && py.IsFinalizing()) {
         snprintf(why, why_size, "the Python interpreter is shutting down");
     } else {
-        /* the FMU's own resources first on sys.path: its bundled packages, adapter included */
+        /* the FMU's resources on sys.path for its slave script, which imports the FMU's own copy of
+         * its packages apart from any other in the process (co_sim/export/fmu_build.py ISOLATED_IMPORT)
+         * and gives the adapter's instantiate of that copy */
         PyObject *path = py.SysGetObject("path"), *entry = py.UnicodeFromString(folder);
         if (path && entry && py.SequenceContains(path, entry) == 0) py.ListInsert(path, 0, entry);
         if (entry) py.DecRef(entry);
         py.ErrClear();
-        PyObject *adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
-        PyObject *factory = adapter_module ? py.GetAttrString(adapter_module, "instantiate") : NULL;
+        PyObject *script = py.ImportModule(pc->module), *adapter_module = NULL;
+        PyObject *factory = script ? py.GetAttrString(script, "dmpcosim_instantiate") : NULL;
+        if (script && !factory) { /* a slave script of one's own (package_fmu): the adapter on sys.path */
+            py.ErrClear();
+            adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
+            factory = adapter_module ? py.GetAttrString(adapter_module, "instantiate") : NULL;
+        }
         if (factory)
             s->adapter = py.CallFunction(factory, "ssssi", folder, pc->module, pc->class_name, c->name, visible != 0);
         if (!s->adapter) {
@@ -389,6 +396,7 @@ int backend_instantiate(Instance *c, const char *folder, int visible, char *why,
             if (!ok) snprintf(why, why_size, "the Python slave %s.%s has no value array", pc->module, pc->class_name);
         }
         if (factory) py.DecRef(factory);
+        if (script) py.DecRef(script);
         if (adapter_module) py.DecRef(adapter_module);
     }
     if (!ok && s->adapter) {
