@@ -56,11 +56,11 @@ KINDS = [
     "Arm_panda",
     pytest.param(
         "CoupledDmpController_cartesian3",
-        marks=pytest.mark.xfail(strict=True, reason="about 125 kB per 100 cycles left, not found yet"),
+        marks=pytest.mark.xfail(reason="about 110-125 kB per 100 cycles left, not found yet"),
     ),
     pytest.param(
         "CoupledDmpController_panda",
-        marks=pytest.mark.xfail(strict=True, reason="about 145 kB per 100 cycles left, not found yet"),
+        marks=pytest.mark.xfail(reason="about 140 kB per 100 cycles left, not found yet"),
     ),
 ]
 

@@ -237,16 +237,18 @@ _FRESH_HOST_RUN = """
 import json, os, sys
 import fmpy
 result = fmpy.simulate_fmu(sys.argv[1], stop_time=0.05, output_interval=1e-3)
-origin = sys.modules["fmu_sources"].__file__
+(script,) = [m for name, m in sys.modules.items() if name.startswith("dmpcosim_")]
+origin = script.dmpcosim_instantiate.__code__.co_filename
+assert "fmu_sources" not in sys.modules  # the FMU's packages are its own, not the host's
 print(json.dumps({"origin": origin, "names": result.dtype.names, "rows": [list(map(float, r)) for r in result]}))
 """
 
 
 @pytest.mark.parametrize("name", ALL_FMUS)
 def test_a_host_without_the_project_runs_the_sources_inside_the_fmu(fmu_paths, tmp_path, name):
-    """In this process the project's modules are already imported, so an FMU runs them, not its own
-    copy. A host that never imported the project (plain fmpy in a fresh process, outside the
-    checkout) runs the Python sources bundled in the FMU, and they give the same outputs."""
+    """A host that never imported the project (plain fmpy in a fresh process, outside the checkout)
+    runs the Python sources bundled in the FMU, leaves no module of theirs in its sys.modules, and
+    they give the outputs the FMU gives in this process."""
     import json
     import sys
 
@@ -257,7 +259,7 @@ def test_a_host_without_the_project_runs_the_sources_inside_the_fmu(fmu_paths, t
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout.strip().splitlines()[-1])
     origin = Path(report["origin"])
-    assert origin.parts[-3:] == ("resources", "fmu_sources", "__init__.py"), origin
+    assert origin.parts[-4:] == ("resources", "fmu_sources", "slaves", "export_adapter.py"), origin
     assert Path(__file__).resolve().parent.parent not in origin.parents
     here = fmpy.simulate_fmu(str(fmu_paths[name]), stop_time=0.05, output_interval=1e-3)
     assert tuple(report["names"]) == here.dtype.names

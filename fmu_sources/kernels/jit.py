@@ -26,6 +26,7 @@ from __future__ import annotations
 import hashlib
 import inspect
 import os
+import sys
 from collections.abc import Callable
 from functools import cache
 from pathlib import Path
@@ -58,6 +59,10 @@ def sources_digest(folder: Path = KERNELS) -> str:
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
+
+#: {name: module} of every module of this copy of the package that defines a kernel (filled by
+#: :func:`jit` as each imports): what numba's cache loading looks up by name (_ContentCache)
+_KERNEL_MODULES: dict[str, object] = {}
 
 if numba is not None:
 
@@ -99,10 +104,23 @@ if numba is not None:
         _impl_class = _ContentCacheImpl
 
         def load_overload(self, sig, target_context):
+            """The cached overload. numba rebuilds a kernel's environment from ``sys.modules`` by the
+            name of the module it was compiled in (importing it when missing): this copy's kernel
+            modules are put there meanwhile, so an FMU's kernels bind to the FMU's own copy of the
+            package, never to another in the process (an FMU leaves no module of its packages in
+            sys.modules: co_sim.export.fmu_build.ISOLATED_IMPORT)."""
+            saved = {name: sys.modules.get(name) for name in _KERNEL_MODULES}
+            sys.modules.update(_KERNEL_MODULES)
             try:
                 return super().load_overload(sig, target_context)
             except Exception:  # whatever a broken cache file raises, compile instead
                 return None
+            finally:
+                for name, module in saved.items():
+                    if module is None:
+                        sys.modules.pop(name, None)
+                    else:
+                        sys.modules[name] = module
 
         def save_overload(self, sig, data):
             try:
@@ -125,6 +143,8 @@ def jit(fn: Callable) -> Callable:
         return dispatcher
     try:
         dispatcher._cache = _ContentCache(dispatcher.py_func)  # what Dispatcher.enable_caching() does
+        if fn.__module__ in sys.modules:  # being imported now: this copy's module
+            _KERNEL_MODULES[fn.__module__] = sys.modules[fn.__module__]
     except RuntimeError:  # no locator: the cache root cannot be written; compile in this process
         pass
     return dispatcher

@@ -8,6 +8,7 @@ never heard of it.
 
 from __future__ import annotations
 
+import functools
 import json
 
 from fmu_sources.catalogue import robot_from_dict
@@ -15,9 +16,11 @@ from fmu_sources.slaves.skin import CoreSlave, resource_path
 from plant.robots import RobotModel, load_robot
 
 
+@functools.cache
 def bundled_robot(name: str, resources: str | None) -> RobotModel:
     """Robot ``name`` from ``resources/robots/<name>.json`` and ``.urdf`` when present (inside an
-    FMU), else from the catalogue."""
+    FMU), else from the catalogue. Read once per FMU copy and folder: its instances share it (the
+    cores copy the model before changing it: ArmModel's true model, the controller's nominal one)."""
     described = resource_path(resources, "robots", f"{name}.json")
     entry = robot_from_dict(json.loads(described.read_text())) if described else name
     return load_robot(entry, urdf=resource_path(resources, "robots", f"{name}.urdf"))
