@@ -76,5 +76,6 @@ def test_run_a_scenario_without_an_arm_is_refused_in_one_line_before_any_work(tm
     out = tmp_path / "out"
     assert main(["run", str(scenario), "--out", str(out)]) != 0
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].endswith("the metrics need components named Arm and Controller; it has no Arm (it has Controller)")
+    assert len(err) == 1
+    assert err[0].endswith("the metrics need components named Arm and Controller; it has no Arm (it has Controller)")
     assert not out.exists()
