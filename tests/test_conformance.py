@@ -1,8 +1,9 @@
-"""``dmp-cosim check-fmu``: each classification fires on a small FMU broken on purpose, a correct one
-passes, and the command line writes its table and JSON.
+"""``dmp-cosim check-fmu``: each kind of finding fires on a small FMU broken on purpose, in its class, a
+correct one passes, and the command line writes its table and JSON.
 
-The FMUs are compiled here from one C source (a first-order system, x' = -k x + u, y = g x); each
-``BUG_*`` macro breaks it in one way. The tests skip when there is no C compiler.
+The FMUs are compiled here from one C source (a first-order system, x' = -k x + u, y = g x; steps
+longer than 1 s are discarded, stepFailed); each ``BUG_*`` macro breaks it in one way. The tests skip
+when there is no C compiler. tests/test_conformance_classes.py has the three classes.
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ enum { VR_U, VR_Y, VR_K, VR_G, VR_N, VR_FLAG, VR_LABEL, NVR };
 typedef struct {
     int state;
     double time, u, x, y, k, g;
-    int n, flag;
+    int n, flag, discarded;
     char label[64];
 } Data;
 typedef struct {
@@ -88,6 +89,10 @@ static long steps_taken; /* shared by every instance */
 #endif
 #ifdef BUG_ABORT_AT_EXIT
 __attribute__((destructor)) static void at_exit(void) { abort(); }
+#endif
+#ifdef BUG_FATAL
+static int fatal_seen; /* an fmi2Fatal was answered: the FMU aborts at exit once an instance is freed after it */
+static void abort_at_exit(void) { abort(); }
 #endif
 
 static void say(Inst *c, fmi2Status status, const char *fmt, ...) {
@@ -133,12 +138,14 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
                                      const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean logging) {
     struct stat info;
 #ifndef BUG_ALL_OK
-    if (!functions || !functions->logger || !name || !guid || !resources) return NULL;
+    if (!functions || !functions->logger || !name || !guid) return NULL;
     if (type != fmi2CoSimulation || strcmp(guid, GUID) != 0) return NULL;
-    if (strncmp(resources, "file://", 7) != 0) return NULL;
+#ifndef BUG_LENIENT /* a missing resource location is found out later */
+    if (!resources || strncmp(resources, "file://", 7) != 0) return NULL;
     const char *path = resources + 7;
     if (strncmp(path, "localhost/", 10) == 0) path += 9;
     if (stat(path, &info) != 0 || !S_ISDIR(info.st_mode)) return NULL;
+#endif
 #endif
     Inst *c = calloc(1, sizeof(Inst));
     c->magic = 0xF312;
@@ -154,6 +161,9 @@ EXPORT void fmi2FreeInstance(fmi2Component comp) {
     if (!c || c->magic != 0xF312) return;
     c->magic = 0;
     free(c);
+#ifdef BUG_FATAL
+    if (fatal_seen) atexit(abort_at_exit);
+#endif
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean on, size_t n, const fmi2String categories[]) {
@@ -181,7 +191,16 @@ EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 
 EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     BEGIN("fmi2ExitInitializationMode", INIT);
-#ifndef BUG_ACCEPT_BAD
+#ifdef BUG_FATAL
+    if (!isfinite(c->d.g)) {
+        fatal_seen = 1;
+        say(c, fmi2Fatal, "fmi2ExitInitializationMode: g is not finite");
+        return fmi2Fatal;
+    }
+#endif
+#if defined(BUG_LENIENT) /* out of min/max, but finite: accepted */
+    if (!isfinite(c->d.k) || !isfinite(c->d.g)) REFUSE(c, "fmi2ExitInitializationMode: bad parameter");
+#elif !defined(BUG_ACCEPT_BAD)
     if (!isfinite(c->d.k) || c->d.k < 0 || c->d.k > 100 || !isfinite(c->d.g))
         REFUSE(c, "fmi2ExitInitializationMode: bad parameter");
 #endif
@@ -219,6 +238,9 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[],
     BEGIN("fmi2GetReal", GET);
     ARRAYS("fmi2GetReal");
     if (!known(c, vr, n, VR_U, VR_G)) REFUSE(c, "fmi2GetReal: unknown value reference");
+#ifdef BUG_DISCARD_GET
+    if (c->d.discarded) return fmi2Discard; /* not a status fmi2GetReal may return in Co-Simulation */
+#endif
     for (size_t i = 0; i < n; i++) {
         double all[] = {c->d.u, c->d.y, c->d.k, c->d.g};
         value[i] = all[vr[i]];
@@ -231,15 +253,17 @@ EXPORT fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[],
     ARRAYS("fmi2SetReal");
     if (!known(c, vr, n, VR_U, VR_G)) REFUSE(c, "fmi2SetReal: unknown value reference");
     for (size_t i = 0; i < n; i++) {
+#ifndef BUG_LENIENT /* sets of the output and of the fixed parameter in step mode are ignored */
         if (vr[i] == VR_Y) REFUSE(c, "fmi2SetReal: y is an output");
         if (vr[i] == VR_K && c->d.state == STEP_COMPLETE) REFUSE(c, "fmi2SetReal: k is fixed");
+#endif
 #ifndef BUG_ACCEPT_BAD
         if (vr[i] == VR_G && c->d.state == STEP_COMPLETE && !isfinite(value[i])) REFUSE(c, "fmi2SetReal: bad g");
 #endif
     }
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == VR_U) c->d.u = value[i];
-        if (vr[i] == VR_K) c->d.k = value[i];
+        if (vr[i] == VR_K && c->d.state != STEP_COMPLETE) c->d.k = value[i];
         if (vr[i] == VR_G) c->d.g = value[i];
     }
     if (c->d.state == STEP_COMPLETE) outputs(&c->d);
@@ -309,6 +333,21 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boo
         for (volatile int spin = 0;; spin++) {
         }
 #endif
+#ifdef BUG_FATAL
+    if (!isfinite(c->d.u)) {
+        fatal_seen = 1;
+        say(c, fmi2Fatal, "fmi2DoStep: a non-finite input");
+        return fmi2Fatal;
+    }
+#endif
+    if (h > 1.0) { /* longer than the FMU can step: it stops at t (stepFailed, FMI 2.0 sec. 4.2.4) */
+        say(c, fmi2Discard, "fmi2DoStep: a step longer than 1 s");
+        c->d.discarded = 1;
+#ifndef BUG_STEP_FAILED
+        c->d.state = STEP_FAILED;
+#endif
+        return fmi2Discard;
+    }
     double x = c->d.x;
     for (int i = 0; i < 10; i++) x += 0.1 * h * (-c->d.k * x + c->d.u);
 #ifndef BUG_NAN
@@ -331,6 +370,12 @@ EXPORT fmi2Status fmi2CancelStep(fmi2Component comp) {
     return fmi2Error;
 }
 
+#ifdef BUG_LENIENT /* statuses can be read in every state */
+#define STATUS_STATES ANY
+#else
+#define STATUS_STATES (STEP_COMPLETE | STEP_FAILED | TERMINATED)
+#endif
+
 static fmi2Status status_of(Inst *c, fmi2StatusKind kind, const void *value, int wanted) {
     if (!value) REFUSE(c, "status: NULL value");
     if (kind < fmi2DoStepStatus || kind > fmi2Terminated) REFUSE(c, "status: unknown kind");
@@ -338,31 +383,31 @@ static fmi2Status status_of(Inst *c, fmi2StatusKind kind, const void *value, int
 }
 
 EXPORT fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind kind, fmi2Status *value) {
-    BEGIN("fmi2GetStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED);
+    BEGIN("fmi2GetStatus", STATUS_STATES);
     return status_of(c, kind, value, -1);
 }
 
 EXPORT fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind kind, fmi2Real *value) {
-    BEGIN("fmi2GetRealStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED);
+    BEGIN("fmi2GetRealStatus", STATUS_STATES);
     fmi2Status s = status_of(c, kind, value, fmi2LastSuccessfulTime);
     if (s == fmi2OK) *value = c->d.time;
     return s;
 }
 
 EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind kind, fmi2Integer *value) {
-    BEGIN("fmi2GetIntegerStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED);
+    BEGIN("fmi2GetIntegerStatus", STATUS_STATES);
     return status_of(c, kind, value, -1);
 }
 
 EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind kind, fmi2Boolean *value) {
-    BEGIN("fmi2GetBooleanStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED);
+    BEGIN("fmi2GetBooleanStatus", STATUS_STATES);
     fmi2Status s = status_of(c, kind, value, fmi2Terminated);
     if (s == fmi2OK) *value = 0;
     return s;
 }
 
 EXPORT fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind kind, fmi2String *value) {
-    BEGIN("fmi2GetStringStatus", STEP_COMPLETE | STEP_FAILED | TERMINATED);
+    BEGIN("fmi2GetStringStatus", STATUS_STATES);
     return status_of(c, kind, value, -1);
 }
 
@@ -381,7 +426,13 @@ EXPORT fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
 
 EXPORT fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     BEGIN("fmi2SetFMUstate", ANY);
+#ifdef BUG_TRUST_STATE /* no check of the state's header; a state word that is not one of the states crashes */
+    if (!state) REFUSE(c, "fmi2SetFMUstate: bad state");
+    int s = ((Snapshot *)state)->d.state;
+    if (s == 0 || (s & ~ANY)) *(volatile int *)0 = 1;
+#else
     if (!state || strcmp(((Snapshot *)state)->header, "conf-state-v1") != 0) REFUSE(c, "fmi2SetFMUstate: bad state");
+#endif
     c->d = ((Snapshot *)state)->d;
     return fmi2OK;
 }
@@ -412,11 +463,15 @@ EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, 
 EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size,
                                           fmi2FMUstate *state) {
     BEGIN("fmi2DeSerializeFMUstate", ANY);
-    if (!bytes || !state || size != sizeof(Snapshot) + sizeof(GUID) || memcmp(bytes, GUID, sizeof(GUID)) != 0)
-        REFUSE(c, "fmi2DeSerializeFMUstate: not a state of this FMU");
+    if (!bytes || !state || size != sizeof(Snapshot) + sizeof(GUID)) REFUSE(c, "fmi2DeSerializeFMUstate: bad size");
+#ifndef BUG_TRUST_STATE /* any bytes of the right size are taken */
+    if (memcmp(bytes, GUID, sizeof(GUID)) != 0) REFUSE(c, "fmi2DeSerializeFMUstate: not a state of this FMU");
+    char header[16];
+    memcpy(header, bytes + sizeof(GUID), sizeof header);
+    if (strncmp(header, "conf-state-v1", sizeof header) != 0) REFUSE(c, "fmi2DeSerializeFMUstate: bad header");
+#endif
     Snapshot *s = *state ? (Snapshot *)*state : calloc(1, sizeof(Snapshot));
     memcpy(s, bytes + sizeof(GUID), sizeof(Snapshot));
-    if (strcmp(s->header, "conf-state-v1") != 0) REFUSE(c, "fmi2DeSerializeFMUstate: bad header");
     *state = s;
     return fmi2OK;
 }
@@ -502,8 +557,11 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     return built
 
 
-def failing(report: conformance.FmuReport, kind: str) -> list[str]:
-    return [c.description for c in report.cases if any(f["class"] == kind for f in c.findings)]
+def failing(report: conformance.FmuReport, kind: str, cls: str | None = None) -> list[str]:
+    """The cases with a finding of ``kind`` (of class ``cls`` when given)."""
+    return [
+        c.description for c in report.cases if any(f["kind"] == kind and cls in (None, f["class"]) for f in c.findings)
+    ]
 
 
 def test_case_runner_imports_only_the_standard_library():
@@ -561,6 +619,7 @@ def test_a_correct_fmu_passes_every_family(fmus):
         "memory",
         "fuzz",
         "exit",
+        "step failed",
     }
     assert any("different FMU" in c.description for c in report.cases)
     assert report.steps_again == "yes"
@@ -570,21 +629,29 @@ def test_a_correct_fmu_passes_every_family(fmus):
 
 
 @pytest.mark.parametrize(
-    ("bug", "kind", "expected"),
+    ("bug", "kind", "cls", "expected"),
     [
-        ("NAN", "silent NaN", "input u = nan, then finite again"),
-        ("SEGV_VR", "crash", "fmi2GetReal of value reference 0xFFFFFFFF"),
-        ("ALL_OK", "illegal OK", "fmi2Instantiate with a wrong GUID must return NULL"),
-        ("ABORT_AT_EXIT", "abnormal exit", "clean process exit after terminate and freeInstance"),
-        ("ACCEPT_BAD", "bad value accepted", "parameter k = above max 100.0 before initialization"),
-        ("STATE", "mismatch", "getFMUstate, step, setFMUstate, step again: bit-identical"),
-        ("GLOBAL", "mismatch", "two instances (different parameters) stepped interleaved: each equals its solo run"),
+        ("NAN", "silent NaN", "violation", "input u = nan, then finite again"),
+        ("SEGV_VR", "crash", "robustness", "fmi2GetReal of value reference 0xFFFFFFFF"),
+        ("ALL_OK", "illegal OK", "violation", "fmi2Instantiate with a wrong GUID: NULL expected (violation)"),
+        ("ABORT_AT_EXIT", "abnormal exit", "violation", "clean process exit after terminate and freeInstance"),
+        ("ACCEPT_BAD", "bad value accepted", "liberty", "parameter k = above max 100.0 before initialization"),
+        ("ACCEPT_BAD", "bad value accepted", "robustness", "parameter k = NaN before initialization"),
+        ("STATE", "mismatch", "violation", "getFMUstate, step, setFMUstate, step again: bit-identical"),
+        (
+            "GLOBAL",
+            "mismatch",
+            "violation",
+            "two instances (different parameters) stepped interleaved: each equals its solo run",
+        ),
     ],
 )
-def test_each_classification_fires(fmus, bug, kind, expected):
+def test_each_kind_fires_in_its_class(fmus, bug, kind, cls, expected):
+    """The verdict is FAIL only on a violation."""
     report = check_fmu(fmus[bug], QUICK, progress=False)
-    assert not report.passed
-    assert expected in failing(report, kind)
+    assert expected in failing(report, kind, cls)
+    assert report.passed == (report.count_class("violation") == 0)
+    assert report.count_class(cls) > 0 and (cls != "violation" or not report.passed)
 
 
 def test_an_fmu_that_answers_ok_to_everything_is_caught_in_every_state(fmus):
@@ -593,13 +660,16 @@ def test_an_fmu_that_answers_ok_to_everything_is_caught_in_every_state(fmus):
     for state in ("instantiated", "initializationMode", "stepComplete", "terminated"):
         assert f"fmi2DoStep in {state} (illegal)" in illegal or state == "stepComplete"
         assert f"fmi2EnterInitializationMode in {state} (illegal)" in illegal or state == "instantiated"
-    assert "fmi2DoStep with h = NaN" in illegal
+    assert "fmi2DoStep with h = NaN" in failing(report, "illegal OK", "robustness")
+    assert "fmi2DoStep in instantiated (illegal)" in failing(report, "illegal OK", "violation")
     assert any(c.family == "fuzz" for c in report.cases if c.classification == "illegal OK")
 
 
 def test_a_hang_is_killed_and_the_other_cases_still_run(fmus):
     report = check_fmu(fmus["HANG"], CheckOptions(fuzz=0, timeout=2.0, cycles=4), progress=False)
-    assert set(failing(report, "hang")) == {f"input u = {v}, then finite again" for v in ("nan", "inf", "-inf")}
+    assert set(failing(report, "hang", "robustness")) == {
+        f"input u = {v}, then finite again" for v in ("nan", "inf", "-inf")
+    }
     assert "input u = 1e+308, then finite again" in [c.description for c in report.cases]
     assert report.count("crash") == 0
 
@@ -632,7 +702,7 @@ def test_check_fmu_command_writes_the_table_and_the_json(tmp_path):
     done = subprocess.run([*command, "--seed", "5", "--json", str(out)], capture_output=True, text=True, timeout=600)
     assert done.returncode in (0, 1), done.stderr[-2000:]
     header = done.stdout.splitlines()[0].split()
-    assert header[:3] == ["FMU", "cases", "crashes"] and header[-1] == "verdict"
+    assert header[:5] == ["FMU", "cases", "violations", "robustness", "liberties"] and header[-1] == "verdict"
     row = next(line for line in done.stdout.splitlines() if line.startswith("Disturbance"))
     assert row.split()[-1] == ("PASS" if done.returncode == 0 else "FAIL")
     assert "check-fmu Disturbance" in done.stderr  # progress
@@ -642,14 +712,16 @@ def test_check_fmu_command_writes_the_table_and_the_json(tmp_path):
     fuzz = [c for c in entry["cases"] if c["family"] == "fuzz"]
     assert [(c["seed"], c["index"]) for c in fuzz] == [(5, k) for k in range(4)]
     for case in entry["cases"]:
-        assert {"family", "description", "classification", "findings", "last_calls", "log"} <= case.keys()
-        assert case["classification"] in ("ok", *conformance.CLASSES)
+        assert {"family", "description", "outcome", "classification", "findings", "last_calls", "log"} <= case.keys()
+        assert case["classification"] in ("ok", *conformance.KINDS) and case["outcome"] in conformance.OUTCOMES
+        assert all(f["class"] in conformance.CLASSES and f["kind"] in conformance.KINDS for f in case["findings"])
 
 
+@pytest.mark.slow
 def test_the_projects_default_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_runs_in_each_host(tmp_path):
     """The issue's acceptance run, through the CLI on copies of build/fmus: every FMU, every case family,
-    300 seeded random call sequences each, 20 runs in Ecos and 20 in libcosim: 0 crashes, hangs,
-    abnormal exits, silent NaNs, illegal calls answered fmi2OK, bad values accepted, mismatches."""
+    300 seeded random call sequences each, 20 runs in Ecos and 20 in libcosim: no violation, robustness
+    finding or liberty, no case not run, and none of any kind."""
     from co_sim.export.fmu_build import targets
     from tests.fmu_fixtures import FMU_DIR, build_all
 
@@ -667,7 +739,7 @@ def test_the_projects_default_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_run
     assert report["passed"] and [entry["model_identifier"] for entry in report["fmus"]] == names
     for entry in report["fmus"]:
         summary = entry["summary"]
-        assert all(summary[c] == 0 for c in conformance.CLASSES), summary
+        assert all(summary[c] == 0 for c in (*conformance.CLASSES, "not run", *conformance.KINDS)), summary
         assert sum(c["family"] == "fuzz" for c in entry["cases"]) == 300
         assert summary["hosts"] == {
             "Ecos": {"runs": 20, "abnormal_exits": 0},

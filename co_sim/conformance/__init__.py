@@ -11,8 +11,9 @@ Every finding has one class (:data:`CLASSES`, see docs/check-fmu.md):
 
 * ``violation``: an FMI 2.0 "shall"/"must" broken, the rule cited in the finding; or a crash or hang
   on a legal call sequence;
-* ``robustness``: a bad call of the caller handled badly (NULL pointers, NaN/inf/negative step sizes
-  or non-finite values, garbage or wrong-size FMU states, calls the state machine does not allow);
+* ``robustness``: a bad call of the caller handled badly (NULL pointers, NaN/inf/negative step sizes,
+  garbage or wrong-size FMU states answered fmi2OK; a crash or hang after a bad call, which includes
+  non-finite values and calls the state machine does not allow);
 * ``liberty``: allowed by FMI 2.0 but refused by the strictest reading (FMI 3.0's rule cited where
   there is one): a value set outside the table of sec. 4.2.4, a status read after fmi2Error, a value
   outside min/max, an instance for a missing resource location, a garbage state of the right size.
@@ -30,8 +31,8 @@ every later call but fmi2FreeInstance is skipped) is *not run*, never passed; on
 process with others runs again alone.
 
 Deterministic checks of one kind share a process, each with its own instances, freed at its end; a
-crash ends only the case it happened in (the process is started again from the next case) and the
-exit of each such process is a case of its own. Every fuzz case, every exit case and every host run
+crash, a hang or an fmi2Fatal ends the process after the case it happened in (the next case starts a
+fresh one) and the exit of every process is judged. Every fuzz case, every exit case and every host run
 has its own process. FMUs differ in how strictly they follow the state machine, so the judge keeps a
 set of states an instance may be in (see :class:`Replay`).
 

@@ -454,6 +454,8 @@ def main() -> None:
     segments = job["segments"]
     for j in range(job.get("start", 0), len(segments)):
         runner.where = {"seg": j, "i": -1}
+        runner.states.clear()  # FMU states and serialized states belong to the instances of their segment
+        runner.blobs.clear()
         emit({"seg": j, "begin": True})
         for i, op in enumerate(segments[j]):
             runner.where = {"seg": j, "i": i}

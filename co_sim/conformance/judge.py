@@ -192,7 +192,7 @@ class Replay:
         """Why ``op`` is a bad call of the caller ("" when it is legal in every state it may meet)."""
         name = op["op"]
         if after_fatal:
-            return "fmi2FreeInstance after fmi2Fatal (FMI 2.0 sec. 2.1.3: 'It is not possible to call any other function')"
+            return "fmi2FreeInstance after fmi2Fatal (" + RULES["fatal"] + ")"
         if name == "instantiate":
             return f"fmi2Instantiate with {op['bad']}" if op.get("expect_null") else ""
         if "legal" not in op:
@@ -224,14 +224,16 @@ class Replay:
         """An fmi2OK to a call that is illegal in every state the instance may be in."""
         name = _fmi(op["op"])
         why = argument_error(op, self.facts)
-        if why or not legal:
+        if why:
             cls = op.get("ok_class", "robustness")
             rule = RULES["same size"] if cls == "liberty" else ""
-            self.result.add("illegal OK", cls, f"{name}{_args(op)} with {why or 'a bad argument'} returned fmi2OK", rule)
+            detail = f"{name}{_args(op)} with {why} returned fmi2OK"
+            self.result.add("illegal OK", cls, detail, rule)
             return
         where = f"in {_states_text(before)} (allowed only in {_states_text(legal)})"
         if before & liberty_states(op, self.facts):
-            self.result.add("illegal OK", "liberty", f"{name}{_args(op)} {where} returned fmi2OK", RULES["value access"])
+            detail = f"{name}{_args(op)} {where} returned fmi2OK"
+            self.result.add("illegal OK", "liberty", detail, RULES["value access"])
         elif op["op"] == "doStep" and "stepFailed" in before:
             detail = f"{name} after a doStep answered fmi2Discard (stepFailed) returned fmi2OK"
             self.result.add("illegal OK", "violation", detail, RULES["state machine"] + "; " + RULES["ok"])
@@ -251,9 +253,8 @@ class Replay:
             self.states[inst] = frozenset({"instantiated"})
             self.pending_bad[inst], self.taint[inst] = {}, ""
         else:
-            self.result.add(
-                "setup failed", "violation", "fmi2Instantiate with correct arguments returned NULL", RULES["instantiate"]
-            )
+            detail = "fmi2Instantiate with correct arguments returned NULL"
+            self.result.add("setup failed", "violation", detail, RULES["instantiate"])
 
     def _taint(self, inst: str, why: str) -> None:
         if not self.taint.get(inst):
@@ -287,7 +288,7 @@ class Replay:
             for vr, value in zip(op["vrs"], rec["values"]):
                 if isinstance(value, float) and not math.isfinite(value):
                     label = real[vr].name if vr in real else f"value reference {vr}"
-                    detail = f"fmi2GetReal answered fmi2OK with {label} = {value!r}, after only finite values were written"
+                    detail = f"fmi2GetReal answered fmi2OK with {label} = {value!r} (only finite values were written)"
                     self.result.add("silent NaN", "violation", detail, RULES["ok"])
                     break
         elif name == "setReal":

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from co_sim.conformance.facts import Facts, Variable, _start
-from co_sim.conformance.states import RULES, FMI_TYPES, is_bad_parameter, legal_states, settable_states
+from co_sim.conformance.states import FMI_TYPES, RULES, is_bad_parameter, legal_states, settable_states
 
 BAD_REALS = (math.nan, math.inf, -math.inf, 1e308)
 
@@ -282,7 +282,7 @@ def _argument_errors(facts: Facts) -> list[Segment]:
         )
         case(
             "fmi2SerializeFMUstate into a buffer one byte short",
-            lambda p: get(p).call("serializeFMUstate", slot="s", blob="b", size_delta=-1, bad="a buffer one byte short"),
+            lambda p: get(p).call("serializeFMUstate", slot="s", blob="b", size_delta=-1, bad="a short buffer"),
         )
     return segments
 
@@ -345,12 +345,20 @@ def _outside(var: Variable) -> list[tuple[str, float]]:
 
 
 def _family_bad_values(facts: Facts) -> list[Job]:
-    """Family 3: non-finite and huge inputs, then finite again; non-finite and out-of-range parameters."""
+    """Family 3: non-finite and huge inputs, then finite again after the recovery FMI 2.0 gives a refused
+    or discarded step (fmi2SetFMUstate to a state from before it, else fmi2Reset: the probe ``steps_again``);
+    non-finite and out-of-range parameters."""
     inputs = []
     for var in facts.inputs:
         for value in BAD_REALS:
             p = Program(facts).start().steps(1)
+            if facts.can_get_set:
+                p.call("getFMUstate", slot="before")
             p.call("setReal", vrs=[var.vr], values=[value]).call("doStep", h=facts.step).read()
+            if facts.can_get_set:
+                p.call("setFMUstate", slot="before")
+            else:
+                p.call("reset").call("setupExperiment").call("enterInitializationMode").call("exitInitializationMode")
             p.set_inputs().call("doStep", h=facts.step, probe="steps_again").read().end()
             inputs.append(Segment("bad values", f"input {var.name} = {value!r}, then finite again", p.ops))
     parameters = []
@@ -413,7 +421,7 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
             p.call("serializeFMUstate", slot="s1", blob="b1")
             bad, seed = f"a garbage state of the right size ({what})", rng.randrange(2**31)
             p.call("deSerializeFMUstate", slot="g", blob="b1", garble=garble, seed=seed, bad=bad, ok_class="liberty")
-            p.call("setFMUstate", slot="g", bad=bad, optional=True).steps(2).end()
+            p.call("setFMUstate", slot="g", bad=bad, ok_class="liberty", optional=True).steps(2).end()
             what = f"fmi2DeSerializeFMUstate and fmi2SetFMUstate of {what}, of the size of a real one, then steps"
             segments.append(Segment("state", what, p.ops))
         if other is not None:
@@ -446,6 +454,29 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
     what = "two instances (different parameters) stepped interleaved: each equals its solo run"
     segments.append(Segment("two instances", what, p.ops, (("A_solo", "A_both"), ("B_solo", "B_both"))))
     return Job("round trips", segments, grouped=True)
+
+
+def _family_step_failed(facts: Facts) -> Job:
+    """Family 8: a step 1000 times the default one; if answered fmi2Discard the slave is in stepFailed
+    (FMI 2.0 sec. 4.2.4): fmi2DoStep must not be fmi2OK there, the outputs and statuses can be read,
+    fmi2SetFMUstate (when it can) and fmi2Reset recover."""
+    h, segments = facts.step, []
+    recover = [("fmi2Reset", lambda p: p.call("reset").call("setupExperiment"))]
+    if facts.can_get_set:
+        recover.insert(0, ("fmi2SetFMUstate", lambda p: p.call("setFMUstate", slot="s")))
+    for what, back in recover:
+        p = Program(facts).start().steps(1)
+        if facts.can_get_set:
+            p.call("getFMUstate", slot="s")
+        p.set_inputs().call("doStep", h=1000 * h).read().call("doStep", h=h)
+        p.call("getRealStatus", kind=2).call("getBooleanStatus", kind=3)
+        back(p)
+        if what == "fmi2Reset":
+            p.call("enterInitializationMode").call("exitInitializationMode")
+        p.steps(2).end()
+        description = f"a step of {1000 * h:g} s; if discarded (stepFailed): no fmi2DoStep, then {what} recovers"
+        segments.append(Segment("step failed", description, p.ops))
+    return Job("step failed", segments, grouped=True)
 
 
 def _changed_parameter(facts: Facts) -> dict[int, float]:
@@ -566,7 +597,7 @@ def fuzz_segment(facts: Facts, seed: int, index: int, calls: int = 40) -> Segmen
             garble = rng.choice(("random", "zeros", "flipped", "random_tail"))
             args = {"garble": garble, "seed": rng.randrange(2**31), "bad": bad, "ok_class": "liberty"}
             p.call("deSerializeFMUstate", blob="b", slot="g", **args)
-            p.call("setFMUstate", slot="g", bad=bad)
+            p.call("setFMUstate", slot="g", bad=bad, ok_class="liberty")
 
     def transition() -> None:
         nonlocal guess
@@ -657,9 +688,9 @@ def host_jobs(facts: Facts, options: CheckOptions) -> list[Job]:
 
 
 def plan(facts: Facts, options: CheckOptions, other: Facts | None = None) -> list[Job]:
-    """Every job of the check of one FMU: families 1-9 (10 with ``options.hosts``)."""
+    """Every job of the check of one FMU: families 1-9 and the fuzz (10 with ``options.hosts``)."""
     jobs = _family_calls(facts) + [_family_instantiate(facts)] + _family_bad_values(facts)
-    jobs += [_family_round_trips(facts, other), _family_memory(facts, options.cycles)]
+    jobs += [_family_round_trips(facts, other), _family_step_failed(facts), _family_memory(facts, options.cycles)]
     jobs += [Job(f"fuzz {k}", [fuzz_segment(facts, options.seed, k, options.fuzz_calls)]) for k in range(options.fuzz)]
     jobs += _family_exit(facts)
     if options.hosts:

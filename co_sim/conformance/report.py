@@ -191,7 +191,8 @@ def format_failures(reports: list[FmuReport], limit: int = 40) -> str:
             again = " (replayed in a fresh process)" if c.replayed else ""
             lines.append(f"{r.model_identifier}: {c.outcome}: {c.family}: {c.description}{where}{again}: {text}")
         if len(cases) > limit:
-            lines.append(f"{r.model_identifier}: ... and {len(cases) - limit} more cases that are not ok (see the JSON)")
+            more = len(cases) - limit
+            lines.append(f"{r.model_identifier}: ... and {more} more cases that are not ok (see the JSON)")
     return "\n".join(lines)
 
 

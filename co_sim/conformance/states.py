@@ -80,15 +80,19 @@ RULES = {
         "FMI 2.0 sec. 2.1.5: fmuGUID 'is used to check that the modelDescription.xml file ... is compatible "
         "with the C code of the FMU'"
     ),
-    "free null": "FMI 2.0 sec. 2.1.5: fmi2FreeInstance: 'If a null pointer is provided for c, the function call is ignored'",
+    "fatal": "FMI 2.0 sec. 2.1.3: after fmi2Fatal 'It is not possible to call any other function'",
     "instantiate": "FMI 2.0 sec. 2.1.5: fmi2Instantiate with correct arguments must succeed for anything to be checked",
     "set state": (
         "FMI 2.0 sec. 2.1.8: fmi2SetFMUstate 'copies the content of the previously copied FMUstate back and uses it "
         "as actual new FMU state'; fmi2DeSerializeFMUstate 'constructs a copy of the FMU state'"
     ),
-    "reset": "FMI 2.0 sec. 2.1.6: after fmi2Reset 'The FMU goes into the same state as if fmi2Instantiate would have been called'",
+    "reset": (
+        "FMI 2.0 sec. 2.1.6: after fmi2Reset 'The FMU goes into the same state as if fmi2Instantiate would have "
+        "been called'"
+    ),
     "instances": (
-        "FMI 2.0 sec. 2.1.5: 'An FMU can be instantiated many times'; sec. 2.1.3: 'other FMU instances are not affected'"
+        "FMI 2.0 sec. 2.1.5: 'An FMU can be instantiated many times'; sec. 2.1.3: 'other FMU instances are not "
+        "affected'"
     ),
     "crash": "a crash or hang on a legal call sequence",
     "min max": (
