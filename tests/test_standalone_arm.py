@@ -421,12 +421,17 @@ def test_refused_step_keeps_the_state(unzipped, robot, which):
     try:
         inst.initialize(params)
         inst.run(table[:split], hs[:split])
+        saved = inst.f.getFMUstate()
         inst.f.setReal(inst.in_vrs, bad_u.tolist())
         with pytest.raises(FMICallException) as info:
             inst.f.doStep(currentCommunicationPoint=inst.t, communicationStepSize=bad_h)
         assert info.value.status == FMI_DISCARD
         assert (FMI_ERROR, expected) in inst.messages
-        assert deviation(inst.outputs(), y) <= 1e-10  # the state before the refused step
+        assert deviation(inst.outputs(), y) <= 1e-10  # readable in stepFailed: the state before the refused step
+        with pytest.raises(FMICallException) as again:  # stepFailed (FMI 2.0 sec. 4.2.4): no further step
+            inst.f.doStep(currentCommunicationPoint=inst.t, communicationStepSize=hs[split])
+        assert again.value.status == FMI_ERROR
+        inst.f.setFMUstate(saved)  # the recovery: the state from before, then on as if nothing happened
         tail = inst.run(table[split:], hs[split:])
     finally:
         inst.free()
