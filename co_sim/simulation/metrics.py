@@ -73,7 +73,8 @@ def phase_delay(r: Results, reference: Results, at: float, controller: str = "Co
     return float(t[i] - np.interp(-r[f"{controller}.s"][i], -s_ref, reference.time))
 
 
-#: the metrics that need the Disturbance's force
+#: the Disturbance's force, and the metrics that need it
+FORCE = "Disturbance.F"
 FORCE_METRICS = ("max_force_N", "apparent_stiffness_N_per_m")
 #: the components every run's metrics read (the tracking error is Arm.p - Controller.y)
 METRIC_COMPONENTS = ("Arm", "Controller")
@@ -92,7 +93,7 @@ def run_metrics(r: Results, goal, tau: float, transient: float = TRANSIENT_S) ->
         "max_tracking_error_m": float(et.max()),
         f"rms_tracking_error_after_{transient:g}s_m": rms(after),
         "final_distance_to_goal_m": float(np.linalg.norm(r["Arm.p"][-1] - np.asarray(goal, dtype=float))),
-        "max_force_N": float(np.linalg.norm(r["Disturbance.F"], axis=1).max()) if "Disturbance.F" in r else math.nan,
+        "max_force_N": float(np.linalg.norm(r[FORCE], axis=1).max()) if FORCE in r else float("nan"),
         "apparent_stiffness_N_per_m": apparent_stiffness(r),
         "phase_stopped_s": float(np.count_nonzero(tau_a > 2.0 * tau) * dt),
         "final_phase": float(r["Controller.s"][-1]),
@@ -205,8 +206,8 @@ def json_metrics(metrics: dict, r: Results, transient: float = TRANSIENT_S) -> t
             clean[name] = value
             continue
         clean[name] = None
-        if name in FORCE_METRICS and "Disturbance.F" not in r:
-            notes[name] = "the system has no Disturbance (no Disturbance.F)"
+        if name in FORCE_METRICS and FORCE not in r:
+            notes[name] = f"the system has no Disturbance (no {FORCE})"
         elif name.startswith("rms_tracking_error_after_") and end <= transient:
             notes[name] = f"the run ends at t = {end:g} s, not after t = {transient:g} s"
         elif name == "apparent_stiffness_N_per_m" and not np.any(tracking_error(r) > 0):

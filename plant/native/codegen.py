@@ -460,6 +460,15 @@ def _row_major(A: SX) -> SX:
     return ca.densify(ca.reshape(A.T, A.numel(), 1))
 
 
+#: the combined functions (the arm's outputs, the controller's per-cycle model) and the single ones
+#: whose outputs each gives, in its order
+COMBINED: dict[str, tuple[str, ...]] = {
+    "dyn_frame_jacobian": ("dyn_frame", "dyn_jacobian"),
+    "dyn_model_jt": ("dyn_frame", "dyn_jacobian", "dyn_gravity"),
+    "dyn_model_full": ("dyn_frame", "dyn_jacobian", "dyn_bias", "dyn_nonlinear", "dyn_minverse"),
+}
+
+
 def functions(arm: ArmData) -> dict[str, ca.Function]:
     """The casadi functions the C is generated from, by dyn_* name, with dynamics.h's arguments in
     its order (every output dense, matrices row-major)."""
@@ -467,37 +476,25 @@ def functions(arm: ArmData) -> dict[str, ca.Function]:
     q, qd, tau, mp = SX.sym("q", n), SX.sym("qd", n), SX.sym("tau", n), SX.sym("payload_mass")
     world = _world_placements(arm, _placements(arm, q))
     R_f, p_f = _frame_placement(arm, world)
+    J = _jacobian(arm, world)
+    # the arm's J^T w, summed as the C loop it replaces did (each sum from 0 over the rows in order)
+    wrench = SX.sym("wrench", 6)
+    torque = [tau[j] + sum((wrench[r] * J[r, j] for r in range(6)), SX(0)) for j in range(n)]
     made = {
         "dyn_aba": ([q, qd, tau, mp], [_aba(arm, q, qd, tau, mp)]),
         "dyn_frame": ([q], [p_f, _row_major(R_f)]),
-        "dyn_jacobian": ([q], [_row_major(_jacobian(arm, world))]),
+        "dyn_jacobian": ([q], [_row_major(J)]),
         "dyn_gravity": ([q, mp], [_rnea(arm, q, SX.zeros(n), mp)]),
         "dyn_nonlinear": ([q, qd, mp], [_rnea(arm, q, qd, mp)]),
         "dyn_minverse": ([q, mp], [_row_major(_minverse(arm, q, mp))]),
         "dyn_bias": ([q, qd], [_bias(arm, q, qd)]),
+        "dyn_wrench_torque": ([q, wrench, tau], [ca.vertcat(*torque)]),
     }
-    # the arm's J^T w, summed as the C loop it replaces did (each sum from 0 over the rows in order)
-    wrench = SX.sym("wrench", 6)
-    J = _jacobian(arm, world)
-    torque = []
-    for j in range(n):
-        total = SX(0)
-        for r in range(6):
-            total = total + wrench[r] * J[r, j]
-        torque.append(tau[j] + total)
-    made["dyn_wrench_torque"] = ([q, wrench, tau], [ca.vertcat(*torque)])
-    made["dyn_frame_jacobian"] = ([q], made["dyn_frame"][1] + made["dyn_jacobian"][1])
-    # the controller's per-cycle model in one call each, so the shared subexpressions (every joint's
-    # sin and cos, the world placements) are computed once (casadi's cse merges them)
-    made["dyn_model_jt"] = ([q, mp], made["dyn_frame"][1] + made["dyn_jacobian"][1] + made["dyn_gravity"][1])
-    made["dyn_model_full"] = (
-        [q, qd, mp],
-        made["dyn_frame"][1]
-        + made["dyn_jacobian"][1]
-        + made["dyn_bias"][1]
-        + [_rnea(arm, q, qd, mp)]
-        + made["dyn_minverse"][1],
-    )
+    # several functions in one call each, so their shared subexpressions (every joint's sin and cos,
+    # the world placements) are computed once (casadi's cse merges them)
+    for name, parts in COMBINED.items():
+        inputs = [x for x in (q, qd, tau, mp) if any(x is a for part in parts for a in made[part][0])]
+        made[name] = (inputs, [y for part in parts for y in made[part][1]])
     return {
         name: ca.Function(name, inputs, [ca.densify(x) for x in outputs], {"cse": True})
         for name, (inputs, outputs) in made.items()
