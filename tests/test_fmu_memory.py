@@ -7,6 +7,14 @@ Where it went before (3 MB per 100 cycles for a robot's FMU): the slave's python
 back to it, and its core keeps bound methods of itself, so each instance, with its robot's Pinocchio
 model (C++ memory the garbage collector does not see), lived until a full collection. The export
 adapter now breaks those cycles at fmi2FreeInstance (fmu_sources.slaves.export_adapter.Adapter.free).
+
+The rest (110-140 kB per 100 cycles for the controllers) was no leak but two caches of CPython that
+fill up: the type attribute cache keeps each attribute name it looks up and is keyed on the name
+object's address, so the C layer's names made anew per call (PyObject_CallMethod) filled its 4096
+entries (now one kept string per name, backend_python.c name_object); and the tuple free lists
+(2000 per size) grew by the tuples an instance makes and frees (now fewer: the slave's variable
+layout is made once per class, skin.VariableLayout). A full collection, which empties the free
+lists, before each reading: no growth after the first hundred cycles.
 """
 
 from __future__ import annotations
@@ -54,14 +62,8 @@ KINDS = [
     "GoalStep",
     "Arm_cartesian3",
     "Arm_panda",
-    pytest.param(
-        "CoupledDmpController_cartesian3",
-        marks=pytest.mark.xfail(reason="about 110-125 kB per 100 cycles left, not found yet"),
-    ),
-    pytest.param(
-        "CoupledDmpController_panda",
-        marks=pytest.mark.xfail(reason="about 140 kB per 100 cycles left, not found yet"),
-    ),
+    "CoupledDmpController_cartesian3",
+    "CoupledDmpController_panda",
 ]
 
 

@@ -79,7 +79,9 @@ class Adapter:
             self.feedthrough = int(self.slave.feedthrough)
             self.refresh = self.slave.fmi_refresh  # called by C directly: no adapter frame per step
             self.do_step = self.slave.fmi_do_step
-        self.address = int(self.values.ctypes.data)
+        # not values.ctypes.data: numpy's ctypes view looks up a new name string each time, which
+        # CPython's type attribute cache keeps (one entry per instance until its 4096 are full)
+        self.address = int(self.values.__array_interface__["data"][0])
 
     # -- messages --------------------------------------------------------------------------------
     def _flag(self, code: int) -> int:

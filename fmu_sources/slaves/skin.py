@@ -45,6 +45,47 @@ from fmu_sources.units import UNITS
 STEP_SIZE = 1e-3  # DefaultExperiment step: the paper's 1 kHz control loop
 
 
+class VariableLayout:
+    """The FMI scalar variables of a slave class, one per value reference: inputs, then outputs, then
+    parameters, each vector declaration ``name`` as ``name[1]`` ... ``name[n]``.
+
+    Made once per concrete slave class from its ``declarations()`` (which do not change for a class:
+    a robot slave's robot is the one bundled with its FMU) and shared by its instances, so that an
+    fmi2Instantiate does not rebuild and re-sort the declarations (fewer objects made per instance).
+    """
+
+    def __init__(self, decls: list[Variable]) -> None:
+        order = {"input": 0, "output": 1, "parameter": 2}
+        self.decls = tuple(sorted(decls, key=lambda d: order[d.causality]))
+        names, kinds, causal, units, starts, descs, owners = [], [], [], [], [], [], []
+        for d in self.decls:
+            for name, unit, start in zip(d.element_names(), d.element_units(), d.element_starts()):
+                names.append(name)
+                kinds.append(d.kind)
+                causal.append(d.causality)
+                units.append(unit)
+                starts.append(start)
+                descs.append(d.description if d.size == 0 else f"{d.description} ({name})")
+                owners.append(d)
+        self.names, self.kinds, self.causality, self.units = tuple(names), tuple(kinds), tuple(causal), tuple(units)
+        self.starts, self.descriptions, self.owners = tuple(starts), tuple(descs), tuple(owners)
+        self.n_in = causal.count("input")
+        self.n_out = causal.count("output")
+        #: the start values: Real ones by value reference (each instance copies it), the others by vr
+        self.real_starts = np.array([float(v) if k == "Real" else 0.0 for k, v in zip(kinds, starts)])
+        self.other_starts = {vr: v for vr, (k, v) in enumerate(zip(kinds, starts)) if k != "Real"}
+
+    @staticmethod
+    def of_slave(slave: CoreSlave) -> VariableLayout:
+        """The layout of ``type(slave)``, made from ``slave.declarations()`` at its first instance."""
+        cls = type(slave)
+        layout = cls.__dict__.get("_variable_layout")
+        if layout is None:
+            layout = VariableLayout(slave.declarations())
+            cls._variable_layout = layout
+        return layout
+
+
 class CoreSlave(Fmi2Slave):
     """Base of the project's FMUs: subclasses define ``declarations`` and ``make_core``."""
 
@@ -68,31 +109,17 @@ class CoreSlave(Fmi2Slave):
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
         self.description = ((type(self).__doc__ or "").strip().splitlines() or [type(self).__name__])[0]
-        decls = self.declarations()
-        order = {"input": 0, "output": 1, "parameter": 2}
-        self._decls = sorted(decls, key=lambda d: order[d.causality])
-        names, kinds, causal, units, starts, descs, owners = [], [], [], [], [], [], []
-        for d in self._decls:
-            for name, unit, start in zip(d.element_names(), d.element_units(), d.element_starts()):
-                names.append(name)
-                kinds.append(d.kind)
-                causal.append(d.causality)
-                units.append(unit)
-                starts.append(start)
-                descs.append(d.description if d.size == 0 else f"{d.description} ({name})")
-                owners.append(d)
-        self._names, self._kinds, self._causality, self._units = names, kinds, causal, units
+        layout = VariableLayout.of_slave(self)
+        self._decls = layout.decls
+        names, kinds, causal, descs = layout.names, layout.kinds, layout.causality, layout.descriptions
+        starts = layout.starts
+        self._names, self._kinds, self._causality, self._units = names, kinds, causal, layout.units
         self._starts = starts
-        self._owners = owners  # the declaration of each value reference (its bounds)
-        self._n_in = causal.count("input")
-        self._n_out = causal.count("output")
-        self._real = np.zeros(len(names))
-        self._other: dict[int, object] = {}
-        for vr, (kind, start) in enumerate(zip(kinds, starts)):
-            if kind == "Real":
-                self._real[vr] = float(start)
-            else:
-                self._other[vr] = start
+        self._owners = layout.owners  # the declaration of each value reference (its bounds)
+        self._n_in = layout.n_in
+        self._n_out = layout.n_out
+        self._real = layout.real_starts.copy()
+        self._other: dict[int, object] = dict(layout.other_starts)
         self._inputs = self._real[: self._n_in]
         self._outputs = self._real[self._n_in : self._n_in + self._n_out]
         self._time = 0.0

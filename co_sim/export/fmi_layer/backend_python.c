@@ -49,15 +49,18 @@ static struct {
     void (*GILRelease)(int);
     int (*IsFinalizing)(void);
     PyObject *(*ImportModule)(const char *);
-    PyObject *(*GetAttrString)(PyObject *, const char *);
+    PyObject *(*GetAttr)(PyObject *, PyObject *);
     PyObject *(*CallFunction)(PyObject *, const char *, ...);
-    PyObject *(*CallMethod)(PyObject *, const char *, const char *, ...);
+    PyObject *(*CallObject)(PyObject *, PyObject *);
+    PyObject *(*VaBuildValue)(const char *, va_list);
+    PyObject *(*InternFromString)(const char *);
     long (*LongAsLong)(PyObject *);
     long long (*LongAsLongLong)(PyObject *);
     PyObject *(*ErrOccurred)(void);
     void (*ErrFetch)(PyObject **, PyObject **, PyObject **);
     void (*ErrClear)(void);
     void (*DecRef)(PyObject *);
+    void (*IncRef)(PyObject *);
     PyObject *(*ObjectStr)(PyObject *);
     const char *(*UnicodeAsUTF8)(PyObject *);
     PyObject *(*BytesFromStringAndSize)(const char *, Py_ssize_t_);
@@ -163,15 +166,18 @@ static int bind_python(void *lib, char *why, size_t why_size) {
     LOOKUP(IsFinalizing, "Py_IsFinalizing", 0);
     if (!py.IsFinalizing) LOOKUP(IsFinalizing, "_Py_IsFinalizing", 0);
     LOOKUP(ImportModule, "PyImport_ImportModule", 1);
-    LOOKUP(GetAttrString, "PyObject_GetAttrString", 1);
+    LOOKUP(GetAttr, "PyObject_GetAttr", 1);
     LOOKUP(CallFunction, "PyObject_CallFunction", 1);
-    LOOKUP(CallMethod, "PyObject_CallMethod", 1);
+    LOOKUP(CallObject, "PyObject_CallObject", 1);
+    LOOKUP(VaBuildValue, "Py_VaBuildValue", 1);
+    LOOKUP(InternFromString, "PyUnicode_InternFromString", 1);
     LOOKUP(LongAsLong, "PyLong_AsLong", 1);
     LOOKUP(LongAsLongLong, "PyLong_AsLongLong", 1);
     LOOKUP(ErrOccurred, "PyErr_Occurred", 1);
     LOOKUP(ErrFetch, "PyErr_Fetch", 1);
     LOOKUP(ErrClear, "PyErr_Clear", 1);
     LOOKUP(DecRef, "Py_DecRef", 1);
+    LOOKUP(IncRef, "Py_IncRef", 1);
     LOOKUP(ObjectStr, "PyObject_Str", 1);
     LOOKUP(UnicodeAsUTF8, "PyUnicode_AsUTF8", 1);
     LOOKUP(BytesFromStringAndSize, "PyBytes_FromStringAndSize", 1);
@@ -281,10 +287,65 @@ static void exception_text(char *out, size_t size) {
     if (tb) py.DecRef(tb);
 }
 
+/* The names the layer looks up (attribute names, and the slave's module and class names, which
+ * Python looks up in turn), each one Python string made once and kept for the process. CPython's
+ * type attribute cache (3.11) keys its 4096 entries on the name object's address and keeps a
+ * reference to it: a new string per call (PyObject_GetAttrString, PyObject_CallMethod, a "s"
+ * argument) took new entries on every fmi2Instantiate, some 250 kB until the cache was full
+ * (issue 22). */
+#define NAME_SLOTS 64
+static struct {
+    char *text;
+    PyObject *object;
+} names[NAME_SLOTS];
+
+/* A new reference to the kept string for text (the GIL held, which also guards the table); NULL
+ * with a Python error if it cannot be made. Past the table's end: a string of its own. */
+static PyObject *name_object(const char *text) {
+    int i = 0;
+    for (; i < NAME_SLOTS && names[i].text; i++)
+        if (!strcmp(names[i].text, text)) {
+            py.IncRef(names[i].object);
+            return names[i].object;
+        }
+    PyObject *object = py.InternFromString(text);
+    if (object && i < NAME_SLOTS && (names[i].text = strdup(text)) != NULL) {
+        names[i].object = object;
+        py.IncRef(object); /* the table's reference: kept for the process */
+    }
+    return object;
+}
+
+static PyObject *attr(PyObject *object, const char *text) {
+    PyObject *n = name_object(text);
+    if (!n) return NULL;
+    PyObject *value = py.GetAttr(object, n);
+    py.DecRef(n);
+    return value;
+}
+
+/* object.method(*args), args built from the Py_BuildValue format (NULL: no arguments). */
+static PyObject *call_method(PyObject *object, const char *method, const char *format, ...) {
+    PyObject *bound = attr(object, method), *args = NULL, *result = NULL;
+    if (!bound) return NULL;
+    if (format) {
+        char tuple_format[16];
+        snprintf(tuple_format, sizeof tuple_format, "(%s)", format); /* always a tuple, also for one item */
+        va_list ap;
+        va_start(ap, format);
+        args = py.VaBuildValue(tuple_format, ap);
+        va_end(ap);
+    }
+    if (args || !format) result = py.CallObject(bound, args);
+    if (args) py.DecRef(args);
+    py.DecRef(bound);
+    return result;
+}
+
 /* Forward the slave's queued log messages: [(status, category, text), ...]. */
 static void forward_messages(Instance *c) {
     if (!slave(c) || !slave(c)->adapter) return;
-    PyObject *list = py.CallMethod(slave(c)->adapter, "take_messages", NULL);
+    PyObject *list = call_method(slave(c)->adapter, "take_messages", NULL);
     if (!list) { py.ErrClear(); return; }
     Py_ssize_t_ n = py.ListSize(list);
     for (Py_ssize_t_ i = 0; i < n; i++) {
@@ -321,8 +382,8 @@ static int code_of(Instance *c, const char *function, PyObject *result) {
 /* After the adapter made a new slave (instantiate, reset) or restored one: its value array. */
 static int attach(Instance *c, const char *function) {
     Slave *s = slave(c);
-    PyObject *address = py.GetAttrString(s->adapter, "address");
-    PyObject *feed = py.GetAttrString(s->adapter, "feedthrough");
+    PyObject *address = attr(s->adapter, "address");
+    PyObject *feed = attr(s->adapter, "feedthrough");
     if (!address || !feed) {
         char text[MESSAGE_CHARS];
         exception_text(text, sizeof text);
@@ -346,8 +407,8 @@ static void drop_methods(Slave *s) {
 
 static int bind_methods(Slave *s) {
     drop_methods(s);
-    s->m_do_step = py.GetAttrString(s->adapter, "do_step");
-    s->m_refresh = py.GetAttrString(s->adapter, "refresh");
+    s->m_do_step = attr(s->adapter, "do_step");
+    s->m_refresh = attr(s->adapter, "refresh");
     if (!s->m_do_step || !s->m_refresh) { py.ErrClear(); return 0; }
     return 1;
 }
@@ -378,14 +439,17 @@ int backend_instantiate(Instance *c, const char *folder, int visible, char *why,
         if (entry) py.DecRef(entry);
         py.ErrClear();
         PyObject *script = py.ImportModule(pc->module), *adapter_module = NULL;
-        PyObject *factory = script ? py.GetAttrString(script, "dmpcosim_instantiate") : NULL;
+        PyObject *factory = script ? attr(script, "dmpcosim_instantiate") : NULL;
         if (script && !factory) { /* a slave script of one's own (package_fmu): the adapter on sys.path */
             py.ErrClear();
             adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
-            factory = adapter_module ? py.GetAttrString(adapter_module, "instantiate") : NULL;
+            factory = adapter_module ? attr(adapter_module, "instantiate") : NULL;
         }
-        if (factory)
-            s->adapter = py.CallFunction(factory, "ssssi", folder, pc->module, pc->class_name, c->name, visible != 0);
+        PyObject *module = name_object(pc->module), *class_name = name_object(pc->class_name);
+        if (factory && module && class_name)
+            s->adapter = py.CallFunction(factory, "sOOsi", folder, module, class_name, c->name, visible != 0);
+        if (module) py.DecRef(module);
+        if (class_name) py.DecRef(class_name);
         if (!s->adapter) {
             char text[MESSAGE_CHARS];
             exception_text(text, sizeof text);
@@ -417,7 +481,7 @@ void backend_free(Instance *c) {
     if (!s) return;
     if (s->adapter && !py_unusable && !(py.IsFinalizing && py.IsFinalizing())) {
         int g = gil();
-        PyObject *r = py.CallMethod(s->adapter, "free", NULL);
+        PyObject *r = call_method(s->adapter, "free", NULL);
         if (r) py.DecRef(r);
         else py.ErrClear();
         drop_methods(s);
@@ -433,8 +497,8 @@ void backend_free(Instance *c) {
 static int call_adapter(Instance *c, const char *function, const char *method, int with_times, double a, double b,
                         double d) {
     int g = gil();
-    PyObject *result = with_times ? py.CallMethod(slave(c)->adapter, method, "ddd", a, b, d)
-                                  : py.CallMethod(slave(c)->adapter, method, NULL);
+    PyObject *result = with_times ? call_method(slave(c)->adapter, method, "ddd", a, b, d)
+                                  : call_method(slave(c)->adapter, method, NULL);
     int code = code_of(c, function, result);
     ungil(g);
     return code;
@@ -454,7 +518,7 @@ int backend_terminate(Instance *c) { return call_adapter(c, "fmi2Terminate", "te
 int backend_reset(Instance *c) {
     Slave *s = slave(c);
     int g = gil();
-    int code = code_of(c, "fmi2Reset", py.CallMethod(s->adapter, "reset", NULL));
+    int code = code_of(c, "fmi2Reset", call_method(s->adapter, "reset", NULL));
     if (code <= A_WARNING && !(attach(c, "fmi2Reset") && bind_methods(s))) code = A_ERROR;
     ungil(g);
     return code;
@@ -494,7 +558,7 @@ int backend_set_values(Instance *c, char type, const fmi2ValueReference *vr, siz
         if (!v) { py.ErrClear(); v = py.UnicodeFromString("?"); } /* not UTF-8: refused by the slave */
         py.ListSetItem(vals, (Py_ssize_t_)i, v);
     }
-    int code = code_of(c, function, py.CallMethod(slave(c)->adapter, "set_values", "COO", type, vrs, vals));
+    int code = code_of(c, function, call_method(slave(c)->adapter, "set_values", "COO", type, vrs, vals));
     py.DecRef(vrs);
     py.DecRef(vals);
     ungil(g);
@@ -506,7 +570,7 @@ int backend_get_values(Instance *c, char type, const fmi2ValueReference *vr, siz
     int g = gil();
     PyObject *vrs = py.ListNew((Py_ssize_t_)nvr);
     for (size_t i = 0; i < nvr; i++) py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
-    PyObject *list = py.CallMethod(slave(c)->adapter, "get_values", "CO", type, vrs);
+    PyObject *list = call_method(slave(c)->adapter, "get_values", "CO", type, vrs);
     py.DecRef(vrs);
     char text[MESSAGE_CHARS];
     if (!list || py.ListSize(list) != (Py_ssize_t_)nvr) {
@@ -544,7 +608,7 @@ int backend_get_values(Instance *c, char type, const fmi2ValueReference *vr, siz
 /* ---- FMU states ---------------------------------------------------------------------------- */
 int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
     int g = gil();
-    PyObject *bytes = py.CallMethod(slave(c)->adapter, "get_state", NULL);
+    PyObject *bytes = call_method(slave(c)->adapter, "get_state", NULL);
     char *data = NULL;
     Py_ssize_t_ n = 0;
     if (!bytes || py.BytesAsStringAndSize(bytes, &data, &n) != 0) {
@@ -570,7 +634,7 @@ int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
 int backend_set_state(Instance *c, const unsigned char *payload, size_t size) {
     int g = gil();
     PyObject *bytes = py.BytesFromStringAndSize((const char *)payload, (Py_ssize_t_)size);
-    int code = bytes ? code_of(c, "fmi2SetFMUstate", py.CallMethod(slave(c)->adapter, "set_state", "O", bytes))
+    int code = bytes ? code_of(c, "fmi2SetFMUstate", call_method(slave(c)->adapter, "set_state", "O", bytes))
                      : A_ERROR;
     if (bytes) py.DecRef(bytes);
     if (code <= A_WARNING && !attach(c, "fmi2SetFMUstate")) code = A_ERROR;
