@@ -189,7 +189,7 @@ def _erd_arm(
     """An arm of example-robot-data with the Sec. V controller, its ``wrist`` gains (K_o, D_o,
     D_null) lowered where its light wrist needs it. Its q_home, goal and wrist gains are those
     ``plant.posture`` chooses (``plant.robots.robot_from_urdf`` on the same URDF and frame gives
-    them again; tests/test_robots.py checks it), its locked joints those off the chain."""
+    them again; tests/fmus/test_robots.py checks it), its locked joints those off the chain."""
     stated = "; start posture, goal and wrist gains chosen by plant.posture (example-robot-data)"
     spec = RobotSpec(name, description + stated, urdf, end_effector, locked, q_home, from_example_robot_data=True)
     return Robot(spec, arm_controller_defaults(goal, wrist))

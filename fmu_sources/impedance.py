@@ -11,7 +11,7 @@ compiled (``fmu_sources.kernels.impedance``); one ``pin.Data`` per law, no FMI.
 
 Their numpy references, whose docstrings give the equations, stay here:
 :class:`ReferenceInverseDynamicsImpedance`, :class:`ReferenceJacobianTransposePd` (with
-``pin.log3`` and LAPACK ``dposv``); tests/test_compiled_impedance.py compares the two.
+``pin.log3`` and LAPACK ``dposv``); tests/unit/test_compiled_impedance.py compares the two.
 
 Conventions: p is the origin of the robot's end-effector frame (``RobotModel.end_effector_id``),
 its velocity v and the angular velocity w are world-frame (Pinocchio LOCAL_WORLD_ALIGNED), and

@@ -1,6 +1,22 @@
-"""Shared fixtures: the paper's Sec. IV demonstration and learned DMPs; a venv of another Python."""
+"""Shared fixtures (the paper's Sec. IV demonstration and learned DMPs; a venv of another Python) and
+the test folders' markers.
 
+The tests are in one folder per layer, each marked by its folder (``pytest -m <marker>``):
+
+* ``tests/unit``: the equations, the cores and their compiled twins (numba, the C kernels and the
+  generated dynamics, called directly), the CLI's quick commands: no FMU is built;
+* ``tests/fmus`` (``fmu``): the built FMUs of both flavours, in fmpy and the project's master;
+* ``tests/hosts`` (``host``): other processes and hosts: a plain fmpy, Ecos, libcosim, another
+  Python, the conformance fuzzer (``check-fmu``), memory and isolation;
+* ``tests/paper`` (``paper``): the paper's reproduction, its figures and sweeps, and the docs.
+
+Every test outside ``tests/unit`` is also marked ``slow``, so ``pytest -m "not slow"`` is the unit
+tests alone. The time each folder took is printed at the end of a run.
+"""
+
+import collections
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -37,3 +53,30 @@ def other_python(tmp_path_factory) -> Path:
                          capture_output=True, text=True, timeout=900)  # fmt: skip
     assert pip.returncode == 0, pip.stderr[-2000:]
     return venv / "bin" / "python"
+
+
+FOLDER_MARKERS = {"unit": (), "fmus": ("fmu", "slow"), "hosts": ("host", "slow"), "paper": ("paper", "slow")}
+_seconds_per_folder: collections.Counter = collections.Counter()
+
+
+def _folder(path: Path) -> str:
+    return path.relative_to(Path(__file__).parent).parts[0]
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        for marker in FOLDER_MARKERS.get(_folder(Path(item.fspath)), ()):
+            item.add_marker(marker)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    start = time.perf_counter()
+    yield
+    _seconds_per_folder[_folder(Path(item.fspath))] += time.perf_counter() - start
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    if _seconds_per_folder:
+        parts = ", ".join(f"tests/{name} {seconds / 60:.1f} min" for name, seconds in sorted(_seconds_per_folder.items()))
+        terminalreporter.write_line(f"time per test folder: {parts}")

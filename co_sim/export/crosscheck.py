@@ -66,7 +66,7 @@ HOSTS = ("fmpy", "ecos", "libcosim")
 Signal = Callable[[float], np.ndarray]
 
 
-# -- input signals (also used by tests/test_fmus.py) --------------------------------------------------
+# -- input signals (also used by tests/fmus/test_fmus.py) --------------------------------------------------
 def pv_signal(t: float) -> np.ndarray:
     """End-effector p, v of a robot moving smoothly (the Disturbance's inputs)."""
     return np.array([0.1 * np.sin(3 * t), -0.2 + 0.05 * t, 0.3 * t * t, 0.3 * np.cos(3 * t), 0.05, 0.6 * t])
@@ -127,7 +127,7 @@ def arm_signal(robot_name) -> Signal:
 
 def open_loop_arm_signal(robot_name) -> Signal:
     """tau = g(q_home) + 0.5 sin(2 t + j) (the gravity torque at home plus a sine), F_ext = (2 sin t, 0, -1),
-    M_ext = (0, 0, 0.2 cos t): the arm falls, into its end stops (tests/test_joint_limits.py)."""
+    M_ext = (0, 0, 0.2 cos t): the arm falls, into its end stops (tests/fmus/test_joint_limits.py)."""
     import pinocchio as pin
 
     from plant.robots import load_robot

@@ -3,7 +3,7 @@
 :class:`CoupledDmpReference` is the online desired + virtual DMP pair of
 ``fmu_sources.dmp.coupled`` (the equations and the sampled-data convention are in its module
 docstring) written in numpy and Python floats; ``fmu_sources.dmp.coupled.CoupledDmp`` runs the
-same operations compiled (``fmu_sources.kernels.dmp``), and tests/test_compiled_dmp.py checks that
+same operations compiled (``fmu_sources.kernels.dmp``), and tests/unit/test_compiled_dmp.py checks that
 the two agree to rounding.
 """
 

@@ -3,7 +3,7 @@ correct one passes, and the command line writes its table and JSON.
 
 The FMUs are compiled here from one C source (a first-order system, x' = -k x + u, y = g x; steps
 longer than 1 s are discarded, stepFailed); each ``BUG_*`` macro breaks it in one way. The tests skip
-when there is no C compiler. tests/test_conformance_classes.py has the three classes.
+when there is no C compiler. tests/hosts/test_conformance_classes.py has the three classes.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import pytest
 from co_sim import conformance
 from co_sim.conformance import CheckOptions, Program, check_fmu, fuzz_segment, legal_states
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 GUID = "{8c4e810f-3df3-4a00-8276-176fa3c9f000}"
 OTHER_GUID = "{8c4e810f-3df3-4a00-8276-176fa3c9f001}"
 QUICK = CheckOptions(fuzz=12, timeout=20.0, cycles=8)

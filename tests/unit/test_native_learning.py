@@ -20,7 +20,7 @@ import pytest
 from fmu_sources.dmp.demonstration import from_arrays, from_csv, minimum_jerk
 from fmu_sources.dmp.learning import learn
 from tests.native_lib import pointer
-from tests.test_native_dmp import Demo, LearnOptions, Model, load, vec, why_buffer
+from tests.unit.test_native_dmp import Demo, LearnOptions, Model, load, vec, why_buffer
 
 TOL = 1e-12
 LSQ_TOL = 1e-10

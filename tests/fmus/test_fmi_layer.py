@@ -2,7 +2,7 @@
 what a host can rely on.
 
 Raw FMI calls through ctypes (no fmpy wrapper that raises), so each answer is seen as the host sees it.
-The dynamic conformance checker (``dmp-cosim check-fmu``, tests/test_conformance.py) runs the same kind
+The dynamic conformance checker (``dmp-cosim check-fmu``, tests/hosts/test_conformance.py) runs the same kind
 of calls in fresh processes and at random; these tests pin each promise down one by one.
 """
 

@@ -6,8 +6,8 @@ Per FMU: the same interface as the Python flavour; ``fmpy validate`` and ``check
 driver; the win64 binary under wine equal to the linux64 one; ``sources/`` rebuilt with CMake giving
 the same outputs; runs with no Python of the builder (a Python 3.12 venv with fmpy and nothing of the
 project; the C driver with an empty environment, and with the build venv and the project hidden; Ecos
-under ``env -i`` on a copy). The kinds' own parameters are tested in tests/test_standalone_<kind>.py,
-whole systems (SSP, system FMU, the paper's table) in tests/test_standalone_systems.py.
+under ``env -i`` on a copy). The kinds' own parameters are tested in tests/fmus/test_standalone_<kind>.py,
+whole systems (SSP, system FMU, the paper's table) in tests/fmus/test_standalone_systems.py.
 """
 
 from __future__ import annotations
@@ -271,7 +271,7 @@ def test_ecos_runs_a_copy_under_env_i(standalone, model, tmp_path):
     shutil.copy2(standalone[model], copy)
     folder = _crosscheck_folder(copy, tmp_path)
     if len(read_table(crosscheck_files(model, folder)["in"])[0]) > 1:
-        pytest.skip("Ecos's command line cannot feed an FMU's inputs: tests/test_standalone_systems.py runs it on SSPs")
+        pytest.skip("Ecos's command line cannot feed an FMU's inputs: tests/fmus/test_standalone_systems.py runs it on SSPs")
     _, ref = read_table(crosscheck_files(model, folder)["ref"])
     opt = read_options(crosscheck_files(model, folder)["opt"])
     ecos = shutil.copy2(ecos_executable(), tmp_path / "ecos")  # out of the venv, too

@@ -1,6 +1,6 @@
 """The goal as an input (docs/dmp-library.md: Goal input): the goal filter, its integration, the
 motion when the goal moves, goal_input = false, the built FMU in fmpy, the master's events and
-``dmp-cosim run panda-moving-goal`` (its goal moved by the goal source GoalStep, tests/test_goal_source.py).
+``dmp-cosim run panda-moving-goal`` (its goal moved by the goal source GoalStep, tests/fmus/test_goal_source.py).
 
 The goal filter is tau_a dg_f/dt = alpha_g (g - g_f) (Ijspeert et al. 2013, Sec. 3.2), integrated
 with the DMPs (``fmu_sources.dmp.coupled``).
@@ -422,7 +422,7 @@ def test_an_exported_goal_reaches_the_fmu_in_an_ssp_host_and_in_the_system_fmu(f
     from fmpy import simulate_fmu
 
     from co_sim.cli import main
-    from tests.test_interop import run_libcosim
+    from tests.hosts.test_interop import run_libcosim
 
     goal = [0.3, 0.1, 0.25]
     ssp, system_fmu = tmp_path / "goal.ssp", tmp_path / "goal.fmu"

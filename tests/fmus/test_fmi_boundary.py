@@ -23,7 +23,7 @@ from fmpy.fmi2 import fmi2Boolean, fmi2ValueReference
 from co_sim.export.standalone import build_standalone
 from co_sim.simulation.fmu_instance import ExtractedFmu
 from tests.fmu_fixtures import ROOT, build_all
-from tests.test_fmi_layer import DISCARD, ERROR, OK, WARNING, Raw
+from tests.fmus.test_fmi_layer import DISCARD, ERROR, OK, WARNING, Raw
 
 FLAVOURS = ["python", pytest.param("standalone", marks=pytest.mark.slow)]
 

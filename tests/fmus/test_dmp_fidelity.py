@@ -20,7 +20,7 @@ from fmu_sources.dmp.canonical import LINEAR_CLOCK_GATING_DECAY
 from fmu_sources.reference import SYNTHETIC_SAMPLES, ReferenceGenerator
 from tests.conftest import GOAL, P0, TAU
 from tests.fmu_fixtures import H, build_all, run_fmu
-from tests.test_dmp_coupled import paper_rk4_step
+from tests.unit.test_dmp_coupled import paper_rk4_step
 
 REGRESSIONS = ("least_squares", "lwr")
 INTEGRATORS = ("rk4", "euler")

@@ -21,7 +21,7 @@ from co_sim.conformance.hosts import ecos_executable, read_ecos_csv
 from co_sim.export.fmu_build import build_fmus
 from fmu_sources import catalogue
 from tests.fmu_fixtures import FMU_DIR
-from tests.test_interop import host_environment
+from tests.hosts.test_interop import host_environment
 
 #: the catalogue's arms that a plain ``dmp-cosim build`` does not build
 EXTRA_ARMS = tuple(name for name in catalogue.robot_names() if name not in ("cartesian3", "panda"))

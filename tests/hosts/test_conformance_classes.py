@@ -3,7 +3,7 @@ fails only on violations (``--strict``: on robustness findings too); cases that 
 reported, not passed.
 
 The replays of hand-made records check single rules; small C FMUs broken on purpose (the C source of
-tests/test_conformance.py) each fail in their class: a violation FMU, a robustness-only FMU (passes,
+tests/hosts/test_conformance.py) each fail in their class: a violation FMU, a robustness-only FMU (passes,
 fails with ``--strict``), a liberty-only FMU (passes), and one that answers fmi2Fatal.
 """
 
@@ -19,7 +19,7 @@ import pytest
 
 from co_sim import conformance
 from co_sim.conformance import CheckOptions, Program, Segment, Variable, check_fmu, judge_segment, settable_states
-from tests.test_conformance import build_fmu, failing
+from tests.hosts.test_conformance import build_fmu, failing
 
 QUICK = CheckOptions(fuzz=12, timeout=20.0, cycles=8)
 DMP_COSIM = str(Path(sys.executable).with_name("dmp-cosim"))

@@ -8,7 +8,7 @@ divided by max(|reference|, 1)): the kernel sum of eq. (4) (KernelEvaluator), th
 stop of eq. 8, the goal filter) against CoupledDmpReference for every option, and whole rollouts of
 the reference generator against fmu_sources.reference.ReferenceGenerator. Refusals must carry the
 Python's message. The CSV reader, the minimum-jerk motion and the learning are in
-tests/test_native_learning.py.
+tests/unit/test_native_learning.py.
 """
 
 from __future__ import annotations
@@ -232,7 +232,7 @@ def rel_err(c, ref) -> float:
 def forcing_scale(model: DmpModel, span_weights) -> float:
     """The largest summand of the forcing sum of eq. (4), |a + b w_i| (bio k (|w| + |g - y0|), classic
     |g - y0| |w|, here with |g - y0| <= 1 and 2): rounding in f and y_ddot is relative to it, as in
-    tests/test_compiled_dmp.py (the reference sums the kernels in BLAS's order, the C in index order)."""
+    tests/unit/test_compiled_dmp.py (the reference sums the kernels in BLAS's order, the C in index order)."""
     w = float(np.abs(model.weights).max())
     if span_weights is not None:
         w = max(w, float(np.abs(span_weights).max()))
@@ -259,7 +259,7 @@ def output_error(c_out, ref_out, dmp) -> float:
     """The worst error of the 17 outputs (y, y_dot, y_ddot, y_d, e, s, tau_a) in units of their scales:
     relative (absolute below 1) elementwise; e relative to y (e = p - y); y_ddot relative to the terms
     it sums (eq. 9) over tau_a^2; tau_a times the condition number of eq. (8), a_sig |e| (as
-    tests/test_compiled_dmp.py). ``dmp``: the reference CoupledDmp(Reference) after its evaluate."""
+    tests/unit/test_compiled_dmp.py). ``dmp``: the reference CoupledDmp(Reference) after its evaluate."""
     c, r = np.asarray(c_out, dtype=float), np.asarray(ref_out, dtype=float)
     scale = np.maximum(1.0, np.abs(r))
     y = r[0:3]

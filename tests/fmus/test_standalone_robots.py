@@ -1,7 +1,7 @@
 """The standalone flavour for every catalogue arm and for a URDF (``dmp-cosim build --standalone --robot``):
 each robot's controller and arm build for linux64, pass ``fmpy validate`` and reproduce their shipped
 cross-check (the Python core's outputs) in the plain C driver and in fmpy. The default robots
-(cartesian3, panda) are tested in depth in tests/test_standalone*.py; this is the breadth.
+(cartesian3, panda) are tested in depth in tests/fmus/test_standalone*.py; this is the breadth.
 """
 
 from __future__ import annotations

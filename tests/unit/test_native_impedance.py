@@ -6,7 +6,7 @@ The C laws are fed the dynamics quantities Pinocchio computes here for the same 
 (LOCAL_WORLD_ALIGNED), g or h = C qd + g, M^-1 and Jdot_p qd. Random states, references and gains
 from seeded generators on every catalogue arm; torques to 1e-12 relative to max(1, |tau|).
 
-Relative orientations are kept away from pi (more than 0.05 rad), as in tests/test_compiled_impedance.py:
+Relative orientations are kept away from pi (more than 0.05 rad), as in tests/unit/test_compiled_impedance.py:
 there log3's axis is ill-conditioned, so one rounding of R R0^T moves it by more than 1e-12.
 """
 

@@ -260,7 +260,7 @@ def test_a_host_without_the_project_runs_the_sources_inside_the_fmu(fmu_paths, t
     report = json.loads(done.stdout.strip().splitlines()[-1])
     origin = Path(report["origin"])
     assert origin.parts[-4:] == ("resources", "fmu_sources", "slaves", "export_adapter.py"), origin
-    assert Path(__file__).resolve().parent.parent not in origin.parents
+    assert Path(__file__).resolve().parents[2] not in origin.parents
     here = fmpy.simulate_fmu(str(fmu_paths[name]), stop_time=0.05, output_interval=1e-3)
     assert tuple(report["names"]) == here.dtype.names
     ours = np.array([list(row) for row in here.tolist()], dtype=float)

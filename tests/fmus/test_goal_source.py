@@ -24,7 +24,7 @@ from co_sim.simulation.scenarios import load_scenario
 from co_sim.simulation.system import Connection, Event
 from fmu_sources.goal_source import TIME_TOLERANCE, GoalStep
 from tests.fmu_fixtures import FMU_DIR, H, build_all, run_fmu
-from tests.test_goal_input import EVENT_FORM  # panda-moving-goal written with an [[events]] entry
+from tests.fmus.test_goal_input import EVENT_FORM  # panda-moving-goal written with an [[events]] entry
 
 SCENARIO = "panda-moving-goal"
 G_START = np.array([0.55, -0.065, 0.56])

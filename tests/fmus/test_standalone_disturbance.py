@@ -35,7 +35,7 @@ STEPS = 1000  # 1 s
 RTOL = 1e-12
 INPUTS = ["p[1]", "p[2]", "p[3]", "v[1]", "v[2]", "v[3]"]
 OUTPUTS = ["F[1]", "F[2]", "F[3]", "M[1]", "M[2]", "M[3]"]
-DISTURBANCE_H = Path(__file__).resolve().parents[1] / "fmu_sources" / "native" / "disturbance.h"
+DISTURBANCE_H = Path(__file__).resolve().parents[2] / "fmu_sources" / "native" / "disturbance.h"
 
 
 def max_rows() -> int:
@@ -211,9 +211,9 @@ def test_the_interface_is_the_python_flavours(fmu):
     """Names, causality, variability and starts of the modelDescription: the slave's declarations."""
     md = fmpy.read_model_description(str(fmu))
     slave = DisturbanceSlave(instance_name="interface", resources=str(fmu.parent))
-    assert [v.name for v in md.modelVariables] == slave._names
+    assert [v.name for v in md.modelVariables] == list(slave._names)
     assert [v.valueReference for v in md.modelVariables] == list(range(len(slave._names)))
-    assert [v.causality for v in md.modelVariables] == slave._causality
+    assert [v.causality for v in md.modelVariables] == list(slave._causality)
     params = [v for v in md.modelVariables if v.causality == "parameter"]
     assert params and all(v.variability == "tunable" for v in params)
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
