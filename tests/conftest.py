@@ -78,5 +78,6 @@ def pytest_runtest_protocol(item, nextitem):
 
 def pytest_terminal_summary(terminalreporter) -> None:
     if _seconds_per_folder:
-        parts = ", ".join(f"tests/{name} {seconds / 60:.1f} min" for name, seconds in sorted(_seconds_per_folder.items()))
+        times = sorted(_seconds_per_folder.items())
+        parts = ", ".join(f"tests/{name} {seconds / 60:.1f} min" for name, seconds in times)
         terminalreporter.write_line(f"time per test folder: {parts}")

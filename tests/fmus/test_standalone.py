@@ -271,7 +271,7 @@ def test_ecos_runs_a_copy_under_env_i(standalone, model, tmp_path):
     shutil.copy2(standalone[model], copy)
     folder = _crosscheck_folder(copy, tmp_path)
     if len(read_table(crosscheck_files(model, folder)["in"])[0]) > 1:
-        pytest.skip("Ecos's command line cannot feed an FMU's inputs: tests/fmus/test_standalone_systems.py runs it on SSPs")
+        pytest.skip("Ecos's command line cannot feed an FMU's inputs: tests/fmus/test_standalone_systems.py runs SSPs")
     _, ref = read_table(crosscheck_files(model, folder)["ref"])
     opt = read_options(crosscheck_files(model, folder)["opt"])
     ecos = shutil.copy2(ecos_executable(), tmp_path / "ecos")  # out of the venv, too
