@@ -19,6 +19,7 @@ from co_sim.paper.force_estimate import estimated_force
 from co_sim.simulation.metrics import tracking_error
 from co_sim.simulation.orientation import orientation_error_to_goal
 from co_sim.simulation.results import Results
+from fmu_sources.kernels.phase_stop import stop_exponent, stop_length
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -250,11 +251,18 @@ def contact_response_figure(runs: Mapping[str, Results], axis: int, title: str) 
 
 
 def stop_term(r: Results, controller: Mapping[str, object]) -> np.ndarray:
-    """tau_a / tau - 1 = exp(a_sig (|e| - c_sig)) (eq. 8), from the run's e: exact where tau_a itself
-    rounds to tau (a difference below one ulp of tau_a). Kept within [1e-300, 1e300] for the log axis
-    (a phase stop switched off, c_sig huge, underflows to 0)."""
+    """tau_a / tau - 1 = exp(stop_exponent(l, a_sig, c_sig)) of eq. (8) on the length the phase stops
+    on, l = max(|e|, w_o |e_o|) (``fmu_sources.kernels.phase_stop``; w_o |e_o| only under
+    ``orientation = dmp``), from the run's e and e_o: exact where tau_a itself rounds to tau (a
+    difference below one ulp of tau_a). Kept within [1e-300, 1e300] for the log axis (a phase stop
+    switched off, c_sig huge, underflows to 0)."""
     a_sig, c_sig = float(controller["a_sig"]), float(controller["c_sig"])
-    exponent = a_sig * (np.linalg.norm(r["Controller.e"], axis=1) - c_sig)
+    error = np.linalg.norm(r["Controller.e"], axis=1)
+    w_o = float(controller.get("orientation_error_scale", 0.0)) if controller.get("orientation") == "dmp" else 0.0
+    orientation = w_o * np.linalg.norm(r["Controller.e_o"], axis=1) if w_o else np.zeros_like(error)
+    exponent = np.array(
+        [stop_exponent(stop_length(float(e), float(o)), a_sig, c_sig) for e, o in zip(error, orientation)]
+    )
     return np.exp(np.clip(exponent, np.log(1e-300), np.log(1e300)))
 
 

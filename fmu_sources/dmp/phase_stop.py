@@ -2,10 +2,9 @@
 
     tau_a = tau (1 + exp(a_sig (|e| - c_sig)))
 
-For |e| well below c_sig, tau_a ~ tau; above it tau_a grows so fast that the DMPs stop.
-The exponent is capped at ``MAX_EXPONENT`` so tau_a stays finite for any error (for
-a_sig = 500 and |e| = 10 m the plain formula overflows to inf): at the cap tau_a is
-tau * 1.4e217 and the phase moves by less than 1e-200 per second, i.e. it is frozen.
+For |e| well below c_sig, tau_a ~ tau; above it tau_a grows so fast that the DMPs stop. The
+exponent and its cap ``MAX_EXPONENT`` have one home, ``fmu_sources.kernels.phase_stop``, which the
+compiled kernels and the figures use too.
 """
 
 from __future__ import annotations
@@ -13,9 +12,9 @@ from __future__ import annotations
 import math
 
 from fmu_sources import checks
+from fmu_sources.kernels.phase_stop import MAX_EXPONENT, stop_exponent
 
-#: exp(500) = 1.4e217: far beyond any physical stop, far below float overflow.
-MAX_EXPONENT = 500.0
+__all__ = ["MAX_EXPONENT", "adaptive_tau", "check_phase_stop"]
 
 
 def adaptive_tau(tau: float, error_norm: float, a_sig: float, c_sig: float) -> float:
@@ -25,7 +24,7 @@ def adaptive_tau(tau: float, error_norm: float, a_sig: float, c_sig: float) -> f
     """
     if not math.isfinite(error_norm):
         raise ValueError(f"tracking error norm |e| must be finite, got {error_norm!r}")
-    return tau * (1.0 + math.exp(min(a_sig * (error_norm - c_sig), MAX_EXPONENT)))
+    return tau * (1.0 + math.exp(stop_exponent(float(error_norm), float(a_sig), float(c_sig))))
 
 
 def check_phase_stop(a_sig: float, c_sig: float) -> tuple[float, float]:

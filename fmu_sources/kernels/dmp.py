@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 from fmu_sources.kernels.jit import jit
+from fmu_sources.kernels.phase_stop import stop_exponent, stop_length
 
 # ---- layout of ``state`` ------------------------------------------------------------------------
 Y_D, Y, Z_D, Z = 0, 3, 6, 9  # X = (y_d, y, z_d, z): 4 rows of 3
@@ -47,7 +48,6 @@ SAFE_LO, SAFE_HI = 22, 23  # phases outside which the kernel sum is rescaled
 H = 24  # RK4 polynomial H_n, n = 0..4, each 4 x 9 (fixed goal)
 H_GOAL = H + 180  # RK4 polynomial H_n, n = 0..4, each 4 x 9 (goal filter)
 PAR_HEAD = H_GOAL + 180  # then per kernel: coef (3 x n), centres (n), -widths (n), weights (n x 4) twice
-MAX_EXPONENT = 500.0  # fmu_sources.dmp.phase_stop.MAX_EXPONENT
 UNDERFLOW = -746.0  # exp(x) rounds to 0.0 for every x below this
 
 #: codes of :func:`step` (bits; :func:`evaluate` returns minus NON_FINITE or BAD_SIZE for them)
@@ -162,21 +162,18 @@ def refresh(state, par):
 
 @jit
 def error_tau(state, par, p, stop_error):
-    """(|e|, tau_a) of eq. (8) for e = p - y: tau_a = tau (1 + exp(min(a_sig (max(|e|, stop_error)
-    - c_sig), MAX_EXPONENT))), tau without the phase stop; tau_a = -1 for a non-finite error.
-    Reference: ``fmu_sources.dmp.phase_stop.adaptive_tau``."""
+    """(|e|, tau_a) of eq. (8) for e = p - y: tau_a = tau (1 + exp(stop_exponent(max(|e|, stop_error),
+    a_sig, c_sig))) (``fmu_sources.kernels.phase_stop``), tau without the phase stop; tau_a = -1 for a
+    non-finite error. Reference: ``fmu_sources.dmp.phase_stop.adaptive_tau``."""
     e0, e1, e2 = p[0] - state[Y], p[1] - state[Y + 1], p[2] - state[Y + 2]
     norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     tau = par[TAU]
     if par[PHASE_STOP] == 0.0:
         return norm, tau
-    stop = stop_error if stop_error > norm else norm  # Python's max(norm, stop_error)
+    stop = stop_length(norm, stop_error)
     if not math.isfinite(stop):
         return norm, -1.0
-    exponent = par[A_SIG] * (stop - par[C_SIG])
-    if MAX_EXPONENT < exponent:
-        exponent = MAX_EXPONENT
-    return norm, tau * (1.0 + math.exp(exponent))
+    return norm, tau * (1.0 + math.exp(stop_exponent(stop, par[A_SIG], par[C_SIG])))
 
 
 @jit

@@ -24,7 +24,7 @@
 #include "dmp_learning.h" /* DmpModel */
 #include "native.h"
 
-/* fmu_sources.dmp.phase_stop.MAX_EXPONENT */
+/* fmu_sources.kernels.phase_stop.MAX_EXPONENT (tests/unit/test_native_dmp.py checks it) */
 #define DMP_MAX_EXPONENT 500.0
 
 /* CoupledDmpReference.state: y_d, y, z_d, z, phase, f(x), goal (fmu_sources.dmp.coupled.STATE_SIZE). */

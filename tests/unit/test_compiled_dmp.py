@@ -193,9 +193,9 @@ def test_kernel_sum_equals_the_evaluator(clock):
 
 
 def test_adaptive_tau_with_its_cap_and_the_non_finite_error():
-    """tau_a of eq. (8) as phase_stop.adaptive_tau, capped at MAX_EXPONENT; a non-finite |e| is the
-    same ValueError from both implementations, from evaluate and from step."""
-    assert kd.MAX_EXPONENT == phase_stop.MAX_EXPONENT
+    """tau_a of eq. (8) as phase_stop.adaptive_tau and as the equation written here, with its cap
+    (exp(500)); a non-finite |e| is the same ValueError from both implementations, from evaluate and
+    from step."""
     assert math.exp(kd.UNDERFLOW) == 0.0
     rng = np.random.default_rng(3)
     model = random_model(rng, "bio", "exponential")
@@ -206,8 +206,9 @@ def test_adaptive_tau_with_its_cap_and_the_non_finite_error():
             p = ours.y + np.array([error, 0.0, 0.0])
             norm, tau_a = kd.error_tau(state, par, p, stop_error)
             want = phase_stop.adaptive_tau(model.tau, max(norm, stop_error), 500.0, 0.05)
-            assert close(tau_a, want) and math.isfinite(tau_a), (error, stop_error)
-    assert kd.error_tau(state, par, ours.y + 10.0, 0.0)[1] == model.tau * (1.0 + math.exp(kd.MAX_EXPONENT))
+            written = model.tau * (1.0 + math.exp(min(500.0 * (max(norm, stop_error) - 0.05), 500.0)))
+            assert close(tau_a, want) and close(tau_a, written) and math.isfinite(tau_a), (error, stop_error)
+    assert kd.error_tau(state, par, ours.y + 10.0, 0.0)[1] == model.tau * (1.0 + math.exp(500.0))
     for bad in (np.nan, np.inf, 1e300):  # (1e300 squared overflows: |e| = inf)
         p = ours.y + np.array([bad, 0.0, 0.0])
         for dmp in (ours, ref):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import re
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from fmu_sources.dmp.coupled import rk4_split_polynomials, rk4_stage_polynomials
 from fmu_sources.dmp.coupled_reference import CoupledDmpReference
 from fmu_sources.dmp.kernels import GaussianKernels, KernelEvaluator, kernel_widths, safe_span
 from fmu_sources.dmp.model import DmpModel
+from fmu_sources.kernels.phase_stop import MAX_EXPONENT
 from fmu_sources.reference import ReferenceGenerator
 from tests.native_lib import NATIVE, compile_library, pointer
 
@@ -300,6 +302,13 @@ def random_kernels(rng, n, clock):
     centers = canonical.kernel_centers(n)
     widths = kernel_widths(centers, rng.uniform(0.5, 2.0)) * rng.uniform(0.8, 1.25, n)
     return GaussianKernels(centers, widths)
+
+
+def test_the_phase_stop_cap_is_the_pythons():
+    """DMP_MAX_EXPONENT of the C (eq. 8's cap) is fmu_sources.kernels.phase_stop.MAX_EXPONENT."""
+    header = (NATIVE / "coupled_dmp.h").read_text()
+    found = re.search(r"#define DMP_MAX_EXPONENT (\S+)", header)
+    assert found and float(found.group(1)) == MAX_EXPONENT
 
 
 @pytest.mark.parametrize("clock", ["exponential", "linear"])

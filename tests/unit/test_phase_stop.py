@@ -1,0 +1,48 @@
+"""Eq. (8)'s phase stop in its one home (fmu_sources.kernels.phase_stop), and the figures' use of it.
+
+tau_a = tau (1 + exp(min(a_sig (max(|e|, w_o |e_o|) - c_sig), 500)))
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from co_sim.paper.figures import stop_term
+from fmu_sources.dmp.phase_stop import adaptive_tau
+from fmu_sources.kernels.phase_stop import MAX_EXPONENT, stop_exponent, stop_length
+
+A_SIG, C_SIG = 500.0, 0.05
+
+
+@pytest.mark.parametrize("length", [0.0, 0.01, 0.05, 0.0501, 0.5, 1.0, 1e3])
+def test_the_exponent_is_eq_8_with_its_cap(length):
+    assert MAX_EXPONENT == 500.0
+    assert stop_exponent(length, A_SIG, C_SIG) == min(A_SIG * (length - C_SIG), 500.0)
+    assert adaptive_tau(2.0, length, A_SIG, C_SIG) == 2.0 * (1.0 + math.exp(min(A_SIG * (length - C_SIG), 500.0)))
+
+
+def test_the_length_is_the_larger_error():
+    assert stop_length(0.02, 0.0) == 0.02
+    assert stop_length(0.02, 0.07) == 0.07
+    assert math.isnan(stop_length(math.nan, 0.07))  # a broken measurement is not hidden by max
+
+
+def _run(e: float, e_o: float, samples: int = 4) -> dict:
+    return {
+        "Controller.e": np.tile([e, 0.0, 0.0], (samples, 1)),
+        "Controller.e_o": np.tile([0.0, e_o, 0.0], (samples, 1)),
+    }
+
+
+def test_the_phase_figure_stops_on_the_orientation_error_of_a_pose_dmp():
+    """Under orientation = dmp the figure's tau_a / tau - 1 is of max(|e|, w_o |e_o|), as the controller's;
+    under hold, of |e| alone."""
+    pose = {"a_sig": A_SIG, "c_sig": C_SIG, "orientation": "dmp", "orientation_error_scale": 0.1}
+    held = {**pose, "orientation": "hold"}
+    run = _run(0.01, 0.6)  # w_o |e_o| = 0.06 m > |e| = 0.01 m
+    assert np.allclose(stop_term(run, pose), math.exp(A_SIG * (0.06 - C_SIG)), rtol=1e-12)
+    assert np.allclose(stop_term(run, held), math.exp(A_SIG * (0.01 - C_SIG)), rtol=1e-12)
+    assert np.allclose(stop_term(_run(0.08, 0.1), pose), math.exp(A_SIG * (0.08 - C_SIG)), rtol=1e-12)
