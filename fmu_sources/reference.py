@@ -65,6 +65,7 @@ from fmu_sources.dmp.model import DmpModel
 #: Defaults of the paper's Sec. IV simulation.
 REFERENCE_DEFAULTS: dict[str, object] = {
     "coupling": True,
+    "phase_stop": True,
     "tau_dmp": 4.0,
     "k": 1600.0,
     "d": 80.0,
@@ -104,6 +105,12 @@ def reference_parameters(defaults: Mapping[str, object] | None = None) -> list[V
             "true: proposed scheme, virtual DMP with the -k e coupling (eq. 9); "
             "false: conventional scheme, reference = desired DMP y_d (eq. 8)",
             bool(v["coupling"]),
+        ),
+        boolean(
+            "phase_stop",
+            "true: the phase stops with the tracking error, tau_a = tau (1 + exp(a_sig (|e| - c_sig))) "
+            "(eq. 8); false: tau_a = tau for any error (the phase-stop ablation)",
+            bool(v["phase_stop"]),
         ),
         real(
             "tau_dmp",
@@ -267,6 +274,7 @@ class ReferenceConfig:
     """Validated reference parameters (``canonical_clock`` resolved, never "auto")."""
 
     coupling: bool
+    phase_stop: bool
     tau: float
     k: float
     d: float
@@ -290,8 +298,8 @@ def parse_reference_parameters(params: Mapping[str, object], where: str = "") ->
     ``fmu_sources.checks.check_value`` on each: a ValueError names the parameter, its value and what
     is allowed (tau, k, d, alpha_s, c_sig > 0; a_sig >= 0; g 3 finite numbers; n_kernels from 2 to
     MAX_KERNELS; formulation, canonical_clock, regression, integrator one of their choices; demo_file
-    a string, its content checked when it is learned; goal_input a Boolean; alpha_g > 0); an unknown
-    name too. ``g``, the initial value of the goal input, is accepted with them.
+    a string, its content checked when it is learned; coupling, phase_stop and goal_input Booleans;
+    alpha_g > 0); an unknown name too. ``g``, the initial value of the goal input, is accepted with them.
     """
     params, goal = split_goal(params, where=where)
     v = checks.checked_parameters(reference_parameters(), params, where)
@@ -299,6 +307,7 @@ def parse_reference_parameters(params: Mapping[str, object], where: str = "") ->
     clock = v["canonical_clock"]
     return ReferenceConfig(
         coupling=v["coupling"],
+        phase_stop=v["phase_stop"],
         tau=v["tau_dmp"],
         k=v["k"],
         d=v["d"],
@@ -384,6 +393,7 @@ class ReferenceGenerator:
             a_sig=cfg.a_sig,
             c_sig=cfg.c_sig,
             coupling=cfg.coupling,
+            phase_stop=cfg.phase_stop,
             integrator=cfg.integrator,
             alpha_g=cfg.alpha_g if cfg.goal_input else None,
             span_weights=self.source.span_weights() if cfg.goal_input else None,

@@ -5,8 +5,8 @@ conventional scheme of paper-bounded is re-run with K_d varied (D_d = D_d0 sqrt(
 rule of paper-stiff-conventional) to find the gain that matches the proposed scheme (Sec. IV).
 
 An ablation removes one mechanism from every scheme of every scenario, so the rows about it must
-fail: ``coupling`` ("Controller.coupling" = false), ``phase_stop`` (c_sig = :data:`C_SIG_OFF`:
-tau_a = tau for any reachable error, eq. 8) or ``compliance`` (K_d raised :data:`STIFF_SCALE` times
+fail: ``coupling`` ("Controller.coupling" = false), ``phase_stop`` ("Controller.phase_stop" = false:
+tau_a = tau for any error, eq. 8) or ``compliance`` (K_d raised :data:`STIFF_SCALE` times
 over the system's nominal gain, D_d by its square root: the damping ratio kept).
 """
 
@@ -37,8 +37,6 @@ from fmu_sources.controller import TASK_GAINS
 
 #: ablation name -> the mechanism (claims.MECHANISMS) it removes
 ABLATIONS = {"coupling": "coupling", "phase_stop": "phase stopping", "compliance": "compliance"}
-#: c_sig (m) that switches the phase stop off: exp(a_sig (|e| - c_sig)) underflows to 0 for any |e| in reach
-C_SIG_OFF = 1e3
 #: stiffness factor of the compliance ablation: the paper's 250 (paper-stiff-conventional) makes the
 #: Panda's 500 Hz loop unstable (the human-stop run fails), 100 keeps it stable and still non-compliant
 STIFF_SCALE = 100.0
@@ -63,7 +61,7 @@ def ablation_overrides(name: str, ablation: str | None) -> dict[str, object]:
     if ablation == "coupling":
         return {"Controller.coupling": False}
     if ablation == "phase_stop":
-        return {"Controller.c_sig": C_SIG_OFF}
+        return {"Controller.phase_stop": False}
     nominal = _root_controller(name)
     own = load_scenario(name).system.component("Controller").parameters
     K, D = TASK_GAINS[str(nominal["law"])]  # the gains of the scenario's law

@@ -12,6 +12,7 @@
 
 void reference_default_params(ReferenceParams *p) {
     p->coupling = 1;
+    p->phase_stop = 1;
     p->tau_dmp = 4.0;
     p->k = 1600.0;
     p->d = 80.0;
@@ -136,7 +137,7 @@ NativeStatus reference_init(ReferenceState *s, const ReferenceParams *p, char *w
      * goal filter for the synthetic motion under bio */
     const double *alpha_g = p->goal_input ? &p->alpha_g : NULL;
     const double *span = p->goal_input && s->synthetic && formulation == 0 ? s->base.weights : NULL;
-    status = coupled_dmp_init(&s->dmp, &s->base, p->a_sig, p->c_sig, p->coupling, 1, (DmpIntegrator)integrator,
+    status = coupled_dmp_init(&s->dmp, &s->base, p->a_sig, p->c_sig, p->coupling, p->phase_stop, (DmpIntegrator)integrator,
                               alpha_g, span, why, why_size);
     if (status != NATIVE_OK) return status;
     place(s, p->g, p->g);

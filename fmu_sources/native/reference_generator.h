@@ -32,6 +32,7 @@
 /* The parameters (reference_parameters), already checked against their declarations. */
 typedef struct {
     int coupling;                /* true: proposed scheme (eq. 9, k_c = k); false: conventional (k_c = 0) */
+    int phase_stop;              /* true: tau_a of eq. 8; false: tau_a = tau (the phase-stop ablation) */
     double tau_dmp, k, d, alpha_s, a_sig, c_sig;
     double g[3];                 /* the initial value of the goal input g */
     const char *demo_file;       /* "" or NULL: synthetic minimum-jerk motion */

@@ -14,6 +14,7 @@ static void declared_start(int vr, int n, double *out) {
 void reference_io_read(const ModelIo *io, ReferenceParams *p) {
     reference_default_params(p);
     p->coupling = io->integer[VR_coupling] != 0;
+    p->phase_stop = io->integer[VR_phase_stop] != 0;
     p->tau_dmp = io->real[VR_tau_dmp];
     p->k = io->real[VR_k];
     p->d = io->real[VR_d];

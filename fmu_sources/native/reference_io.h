@@ -38,8 +38,8 @@
 #define REFERENCE_IO_ORIENTATION 0
 #endif
 
-/* ReferenceParams from the parameters coupling, tau_dmp, k, d, alpha_s, a_sig, c_sig, demo_file,
- * n_kernels, formulation, canonical_clock, regression, integrator, goal_input, alpha_g; g = the declared
+/* ReferenceParams from the parameters coupling, phase_stop, tau_dmp, k, d, alpha_s, a_sig, c_sig,
+ * demo_file, n_kernels, formulation, canonical_clock, regression, integrator, goal_input, alpha_g; g = the declared
  * start of the g input (see above). */
 void reference_io_read(const ModelIo *io, ReferenceParams *params);
 

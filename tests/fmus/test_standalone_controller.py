@@ -227,6 +227,11 @@ CASES = {
             moving((0.5, 0.05, 0.5), (0.45, 0.1, 0.55), 0.2),
             moving(rotation((0, 1, 0), 0.4), rotation((1, 1, 0), -0.5), 0.5),
         ),
+        "dmp, phase stop off": (
+            {"orientation": "dmp", "phase_stop": False, "c_sig": 0.01},
+            moving((0.5, 0.05, 0.5), (0.45, 0.0, 0.5), 0.5),
+            None,
+        ),
         "dmp, conventional, linear clock": (
             {"orientation": "dmp", "coupling": False, "canonical_clock": "linear"},
             None,

@@ -253,13 +253,15 @@ OPTION_SETS = {
     "two_kernels": {"n_kernels": 2},
     "phase_stop": {"a_sig": 120.0, "c_sig": 0.08},
     "no_phase_stop_slope": {"a_sig": 0.0, "c_sig": 0.05},
+    "phase_stop_off": {"phase_stop": False, "c_sig": 0.01},  # on, c_sig = 1 cm would stop the phase at once
 }
 
 
 @pytest.mark.parametrize("name", list(OPTION_SETS))
 def test_options_equal_core(unzipped, name):
     params = OPTION_SETS[name]
-    if params.get("a_sig") == 0.0:  # tau_a = 2 tau throughout: no stop to look for, just the numbers
+    if params.get("a_sig") == 0.0 or params.get("phase_stop") is False:  # tau_a = 2 tau or tau throughout:
+        # no stop to look for, just the numbers
         tau = REFERENCE_DEFAULTS["tau_dmp"]
         table = inputs_table(REFERENCE_DEFAULTS["g"], 2000, 2e-3, tau)
         ref, _ = core_run(params, table, 2e-3)

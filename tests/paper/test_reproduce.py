@@ -17,7 +17,6 @@ from co_sim.cli import main
 from co_sim.paper import claims, error_dynamics
 from co_sim.paper.reproduce import (
     ABLATIONS,
-    C_SIG_OFF,
     GAIN_RTOL,
     STIFF_SCALE,
     ConventionalRuns,
@@ -183,7 +182,7 @@ def _bounded_run(tables, scheme) -> Results:
 def test_ablation_overrides_remove_one_mechanism():
     assert ablation_overrides("paper-bounded", None) == {}
     assert ablation_overrides("experiment-payload", "coupling") == {"Controller.coupling": False}
-    assert ablation_overrides("paper-collision", "phase_stop") == {"Controller.c_sig": C_SIG_OFF}
+    assert ablation_overrides("paper-collision", "phase_stop") == {"Controller.phase_stop": False}
     panda = load_scenario("experiment-contact").system.component("Controller").parameters
     stiff = ablation_overrides("experiment-contact", "compliance")
     assert stiff["Controller.K_p"] == [STIFF_SCALE * k for k in panda["K_p"]]

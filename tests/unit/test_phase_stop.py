@@ -13,6 +13,7 @@ import pytest
 from co_sim.paper.figures import stop_term
 from fmu_sources.dmp.phase_stop import adaptive_tau
 from fmu_sources.kernels.phase_stop import MAX_EXPONENT, stop_exponent, stop_length
+from fmu_sources.reference import ReferenceGenerator
 
 A_SIG, C_SIG = 500.0, 0.05
 
@@ -46,3 +47,20 @@ def test_the_phase_figure_stops_on_the_orientation_error_of_a_pose_dmp():
     assert np.allclose(stop_term(run, pose), math.exp(A_SIG * (0.06 - C_SIG)), rtol=1e-12)
     assert np.allclose(stop_term(run, held), math.exp(A_SIG * (0.01 - C_SIG)), rtol=1e-12)
     assert np.allclose(stop_term(_run(0.08, 0.1), pose), math.exp(A_SIG * (0.08 - C_SIG)), rtol=1e-12)
+
+
+def test_phase_stop_false_holds_tau_a_at_tau():
+    """The phase_stop parameter (FMUs CoupledDmp and CoupledDmpController): false gives tau_a = tau for
+    any error (the ablation), true tau_a of eq. (8); a non-Boolean is refused by name."""
+    p = np.array([0.1, -0.1, 0.0])
+    far = p + np.array([0.3, 0.0, 0.0])  # |e| about 0.3 m >> c_sig
+    tau_a, error = {}, {}
+    for stop in (True, False):
+        ref = ReferenceGenerator({"phase_stop": stop, "a_sig": A_SIG, "c_sig": C_SIG, "tau_dmp": 2.0})
+        ref.advance(p, 1e-3)  # latches the start at p
+        ref.evaluate(far)
+        tau_a[stop], error[stop] = ref.dmp.tau_a, float(np.linalg.norm(far - ref.dmp.y))
+    assert tau_a[False] == 2.0
+    assert tau_a[True] == pytest.approx(2.0 * (1.0 + math.exp(min(A_SIG * (error[True] - C_SIG), 500.0))), rel=1e-12)
+    with pytest.raises(ValueError, match="phase_stop"):
+        ReferenceGenerator({"phase_stop": "yes"})
