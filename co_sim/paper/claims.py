@@ -93,18 +93,16 @@ def _stop_time(name: str) -> float:
 def _linear_gain(name: str, F: np.ndarray, t: np.ndarray) -> float:
     """The conventional K_d that matches the proposed on metric ``name`` in the linear dynamics (10), (17)."""
     c = _controller("paper-bounded")
-    K0, D0 = (np.asarray(c[key], dtype=float) for key in ("K_d", "D_d"))
-    dmp = {"k": float(c["k"]), "d": float(c["d"]), "tau": float(c["tau_dmp"])}
+    impedance = error_dynamics.TargetImpedance.of_controller(c)
+    dmp = error_dynamics.VirtualDmpError.of_controller(c)
     metric = GAIN_METRICS[name][1]
-    target = metric(t, error_dynamics.tracking_error(t, F, K0, D0, c["Lambda_d"], coupling=True, **dmp))
+    target = metric(t, error_dynamics.tracking_error(t, F, impedance, dmp, coupling=True))
 
     def conventional(gain: float) -> np.ndarray:
-        scale = gain / K0[0]
-        return error_dynamics.tracking_error(
-            t, F, scale * K0, math.sqrt(scale) * D0, c["Lambda_d"], coupling=False, **dmp
-        )
+        return error_dynamics.tracking_error(t, F, impedance.stiffened(gain), dmp, coupling=False)
 
-    return error_dynamics.needed_gain(lambda et: metric(t, et), target, conventional, K0[0] / 10, 4 * PAPER_STIFF_KD)
+    K0 = float(impedance.K_d[0])
+    return error_dynamics.needed_gain(lambda et: metric(t, et), target, conventional, K0 / 10, 4 * PAPER_STIFF_KD)
 
 
 def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
@@ -114,8 +112,8 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
     dist = bounded.component("Disturbance").parameters
     F0, A, K = (np.asarray(v, dtype=float) for v in (dist["F0"], dist["A"], c["K_d"]))
     omega, phi, T = float(dist["omega"]), float(dist.get("phi", 0.0)), bounded.stop_time
-    wn2_sq = float(c["k"]) / float(c["tau_dmp"]) ** 2
-    lag = abs(1.0 - wn2_sq / (wn2_sq - omega**2 + 1j * omega * float(c["d"]) / float(c["tau_dmp"])))
+    dmp = error_dynamics.VirtualDmpError.of_controller(c)
+    lag = abs(dmp.coupled_response(1j * omega))
     panda = load_scenario("experiment-payload").system
     payload = float(panda.component("Arm").parameters["payload_mass"])
     gravity = float(np.linalg.norm(load_robot(catalogue.fmu(panda.component("Arm").fmu).robot).model.gravity.linear))
@@ -130,7 +128,7 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
         "Kp_1_4": 1.4 * Kp,
         "Kd_1_4": 1.4 * float(K[0]),
         "omega": omega,
-        "wn2": math.sqrt(wn2_sq),
+        "wn2": dmp.omega_n2,
         "dmp_lag": lag,
         "collision_stop_s": _stop_time("paper-collision"),
         "contact_stop_s": _stop_time("experiment-contact"),

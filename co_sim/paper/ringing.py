@@ -15,6 +15,7 @@ import dataclasses
 
 import numpy as np
 
+from co_sim.paper.error_dynamics import VirtualDmpError
 from co_sim.paper.loop_modes import (
     coupled_axis_modes,
     impedance_axis_modes,
@@ -62,16 +63,12 @@ def ringing_study(scenario_name: str = SCENARIO) -> dict[str, dict[str, float]]:
     controller = system.component("Controller").parameters
     inertia = float(np.linalg.eigvalsh(translational_inertia("panda", run["Arm.q"][-1]))[-1])
     K_p, D = (float(gain[0]) for gain in task_gains(controller))
-    axis = coupled_axis_modes(
-        inertia, K_p, D, float(controller["tau_dmp"]), float(controller["k"]), float(controller["d"])
-    )
+    dmp = VirtualDmpError.of_controller(controller)
+    axis = coupled_axis_modes(inertia, K_p, D, dmp.tau, dmp.k, dmp.d)
     robot = impedance_axis_modes(inertia, K_p, D)
     study["one axis, coupled"] = {"zeta": axis[0].zeta, "frequency_hz": axis[0].frequency_hz, "inertia_kg": inertia}
     study["one axis, robot alone"] = {"zeta": robot[0].zeta, "frequency_hz": robot[0].frequency_hz}
-    study["DMP alone"] = {
-        "zeta": float(controller["d"]) / (2.0 * float(controller["k"]) ** 0.5),
-        "frequency_hz": float(controller["k"]) ** 0.5 / float(controller["tau_dmp"]) / (2.0 * np.pi),
-    }
+    study["DMP alone"] = {"zeta": dmp.zeta, "frequency_hz": dmp.omega_n2 / (2.0 * np.pi)}
     return study
 
 

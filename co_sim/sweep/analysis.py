@@ -6,22 +6,29 @@ import math
 
 import numpy as np
 
+from co_sim.paper.error_dynamics import TargetImpedance, VirtualDmpError
 from co_sim.simulation.system import System
 from co_sim.sweep.plan import Plan
-from fmu_sources.controller import task_gains
+from fmu_sources import catalogue
+from fmu_sources.controller import controller_defaults, task_gains
 
 GRAVITY = 9.81
+
+
+def controller_parameters(system: System) -> dict[str, object]:
+    """The system's Controller parameters with the defaults of its robot for those it leaves out."""
+    controller = system.component("Controller")
+    return {**controller_defaults(catalogue.fmu(controller.fmu).robot), **controller.parameters}
 
 
 def natural_frequencies(system: System) -> dict[str, float]:
     """Paper Sec. III-A, eq. (17): omega_n1 = sqrt(K_d / Lambda_d) of the robot's target impedance
     (10) and omega_n2 = sqrt(k) / tau of the virtual DMP's error dynamics e_r = y - y_d (first axis)."""
-    c = system.component("Controller").parameters
-    kd = c.get("K_d", [100.0])
-    lam = c.get("Lambda_d", [1.0])
-    kd = kd[0] if isinstance(kd, list) else kd
-    lam = lam[0] if isinstance(lam, list) else lam
-    return {"omega_n1": math.sqrt(float(kd) / float(lam)), "omega_n2": math.sqrt(float(c["k"])) / float(c["tau_dmp"])}
+    c = controller_parameters(system)
+    return {
+        "omega_n1": TargetImpedance.of_controller(c).omega_n1,
+        "omega_n2": VirtualDmpError.of_controller(c).omega_n2,
+    }
 
 
 def linear_rms_prediction(system: System, coupling: bool, omega: float, rms_after: float) -> float:
@@ -34,20 +41,19 @@ def linear_rms_prediction(system: System, coupling: bool, omega: float, rms_afte
     (H(0) = 0), a sinusoid attenuated by |H(j omega)| < 1 only for omega < omega_n2 / sqrt(2).
     The conventional scheme's e_t = e = G1 F. Steady state, valid while |e| << c_sig (tau_a = tau).
     """
-    c = system.component("Controller").parameters
+    c = controller_parameters(system)
     d = system.component("Disturbance").parameters
-    kd, dd, lam = (np.broadcast_to(np.asarray(c[k], dtype=float), (3,)) for k in ("K_d", "D_d", "Lambda_d"))
+    impedance = TargetImpedance.of_controller(c)
     f0 = np.asarray(d.get("F0", [0.0] * 3), dtype=float)
     a = np.asarray(d.get("A", [0.0] * 3), dtype=float)
     phi = float(d.get("phi", 0.0))
     s = 1j * omega
-    g1 = 1.0 / (lam * s * s + dd * s + kd)
+    g1 = impedance.response(s)
     if coupling:
-        b, wn2 = float(c["d"]) / float(c["tau_dmp"]), float(c["k"]) / float(c["tau_dmp"]) ** 2
-        g1 = g1 * (s * (s + b) / (s * s + b * s + wn2))
+        g1 = g1 * VirtualDmpError.of_controller(c).coupled_response(s)
         const = np.zeros(3)
     else:
-        const = f0 / kd
+        const = f0 / impedance.K_d
     t = np.arange(0.0, system.stop_time + system.step_size / 2, system.step_size)
     t = t[t > rms_after]
     et = const + (np.abs(g1) * a) * np.sin(omega * t[:, None] + phi + np.angle(g1))

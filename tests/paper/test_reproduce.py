@@ -162,12 +162,8 @@ def test_the_linear_error_dynamics_match_the_simulation(tables):
         predicted = error_dynamics.tracking_error(
             t,
             r["Disturbance.F"],
-            bounded["K_d"],
-            bounded["D_d"],
-            bounded["Lambda_d"],
-            k=bounded["k"],
-            d=bounded["d"],
-            tau=bounded["tau_dmp"],
+            error_dynamics.TargetImpedance.of_controller(bounded),
+            error_dynamics.VirtualDmpError.of_controller(bounded),
             coupling=coupling,
         )
         late = t > claims.TRANSIENT_END
@@ -233,5 +229,6 @@ def test_cli_rejects_an_unknown_ablation(capsys):
 def test_the_linear_error_dynamics_name_a_bad_force_array():
     t = np.arange(5) * 1e-3
     with pytest.raises(ValueError, match=r"F must be one row per time sample: F shape \(4, 3\), 5 times"):
-        ones = [1.0] * 3
-        error_dynamics.tracking_error(t, np.zeros((4, 3)), ones, ones, ones, k=1.0, d=1.0, tau=1.0, coupling=True)
+        ones = np.ones(3)
+        impedance, dmp = error_dynamics.TargetImpedance(ones, ones, ones), error_dynamics.VirtualDmpError(1.0, 1.0, 1.0)
+        error_dynamics.tracking_error(t, np.zeros((4, 3)), impedance, dmp, coupling=True)
