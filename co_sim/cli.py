@@ -137,7 +137,8 @@ def _print_bench_hosts(runs: dict, repeats: int) -> None:
 
 
 def _cmd_build(args) -> int:
-    from co_sim.export.fmu_build import build_fmus, build_robots, robot_listing
+    from co_sim.export.fmu_build import build_fmus
+    from co_sim.export.targets import build_robots, robot_listing
 
     if args.list:
         print(robot_listing())
@@ -244,20 +245,14 @@ def _overrides(args) -> dict:
 
 
 def _cmd_export_ssp(args) -> int:
+    from co_sim.conformance.hosts import jacobi_warning
     from co_sim.export.ssp import export_ssp
 
-    def warn(message: str) -> None:
-        print(f"warning: {message}", file=sys.stderr)
-
-    path = export_ssp(
-        args.scenario,
-        args.scheme,
-        args.out,
-        fmu_dir=_fmu_dir(args),
-        overrides=_overrides(args),
-        jacobi_warning=warn,
-        standalone=args.standalone,
-    )
+    where = dict(fmu_dir=_fmu_dir(args), overrides=_overrides(args), standalone=args.standalone)
+    path = export_ssp(args.scenario, args.scheme, args.out, **where)
+    warning = jacobi_warning(args.scenario, args.scheme, **where)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"written: {path} (SSP 1.0, valid against the schemas fmpy ships)")
     return 0
 

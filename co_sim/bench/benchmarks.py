@@ -144,7 +144,8 @@ def bench_call_floor(n_inputs: int, n_outputs: int, steps: int = 5000, kind: str
 
     from pythonfmu import FmuBuilder
 
-    from co_sim.export.fmu_build import ROOT, compile_export_layer, package_fmu
+    from co_sim.export.fmu_build import compile_export_layer, package_fmu
+    from co_sim.export.targets import ROOT
     from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
 
     template, layer = NO_OP_KINDS[kind]
@@ -251,7 +252,7 @@ def bench_fmus(fmu_dir="build/fmus", steps: int = 5000, repeats: int = 10, progr
     """
     from pathlib import Path
 
-    from co_sim.export.fmu_build import targets
+    from co_sim.export.targets import targets
     from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
 
     components = {t.model_name for t in targets()}
@@ -423,7 +424,7 @@ def bench_instantiation(fmu_dir="build/fmus", progress=print) -> dict[str, dict[
     import tempfile
     from pathlib import Path
 
-    from co_sim.export.fmu_build import targets
+    from co_sim.export.targets import targets
 
     components = {t.model_name for t in targets()}
     out = {}

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from co_sim.export.ssp import NS, SSD_FILE
+from co_sim.export.ssp import NS, SSD_FILE, prepare_export
 from co_sim.simulation.fmu_instance import FmuError
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import System
@@ -297,6 +297,28 @@ def jacobi_divergence(system: System, fmu_dir: str | Path = "build/fmus", second
     if not np.all(np.isfinite(run.after_step.data)):
         return "an output became non-finite"
     return ""
+
+
+def jacobi_warning(
+    scenario_name: str,
+    scheme: str | None = None,
+    fmu_dir: str | Path = "build/fmus",
+    overrides: dict[str, object] | None = None,
+    standalone: bool = False,
+) -> str:
+    """The one-line warning ``dmp-cosim export-ssp`` prints when the exported system fails in its first
+    seconds under the Jacobi algorithm of Ecos and libcosim (:func:`jacobi_divergence`), else "" (the
+    package is written all the same, for a Gauss-Seidel host)."""
+    system = prepare_export(scenario_name, scheme, fmu_dir, overrides, standalone)[3]
+    failure = jacobi_divergence(system, fmu_dir)
+    if not failure:
+        return ""
+    return (
+        f"under the Jacobi algorithm of Ecos and libcosim (one more step of delay in every loop) this "
+        f"system fails within its first {JACOBI_CHECK_S:g} s at step_size = {system.step_size:g} s: "
+        f"{failure}; run it in a Gauss-Seidel host (the system FMU: dmp-cosim export-fmu) or with a "
+        "smaller step"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -6,7 +6,7 @@ Next to an FMU, the FMI cross-check convention (modelica/fmi-cross-check, the Re
 * ``<model>_ref.csv``: ``time`` and one column per output, the reference results;
 * ``<model>_ref.opt``: ``StartTime``, ``StopTime``, ``StepSize`` and ``RelTol``, one ``Key, value`` a line.
 
-:func:`write_crosscheck` writes them for one of the FMUs of :func:`co_sim.export.fmu_build.targets`, with
+:func:`write_crosscheck` writes them for one of the FMUs of :func:`co_sim.export.targets.targets`, with
 the FMU's default parameters (the declarations' start values) and smooth inputs that exercise it
 (:func:`pv_signal`, :func:`p_signal`, :func:`q_signal`, :func:`arm_signal`; GoalStep has no inputs,
 :func:`no_signal`); 1 s, 1 ms steps. The reference comes from the core library stepped in this
@@ -163,7 +163,7 @@ def _names(declarations, causality: str) -> list[str]:
 def _case(model_name: str, target=None):
     """The core of FMU ``model_name`` (of a catalogue robot, or the build target ``target``) with default
     parameters, its input and output names, its signal."""
-    from co_sim.export.fmu_build import targets
+    from co_sim.export.targets import targets
     from fmu_sources import catalogue
     from fmu_sources.controller import ControllerCore
     from fmu_sources.disturbance import DisturbanceSource

@@ -8,9 +8,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from co_sim.export.fmu_build import DEFAULT_OUT as PYTHON_DIR
-from co_sim.export.fmu_build import build_fmus, targets
+from co_sim.export.fmu_build import build_fmus
 from co_sim.export.standalone import DEFAULT_OUT as STANDALONE_DIR
 from co_sim.export.standalone import KIND_SOURCES, build_standalone, kind_of
+from co_sim.export.targets import targets
 
 __all__ = ["PYTHON_DIR", "STANDALONE_DIR", "build", "default_dir"]
 

@@ -259,7 +259,7 @@ def write_documentation(
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m co_sim.export.fmu_docs OUT_DIR``: the Markdown page of every FMU into OUT_DIR."""
-    from co_sim.export.fmu_build import targets  # here: fmu_build imports this module
+    from co_sim.export.targets import targets
 
     parser = argparse.ArgumentParser(prog="python -m co_sim.export.fmu_docs", description=main.__doc__)
     parser.add_argument("out_dir", help="folder of the pages (the repository's: docs/fmus)")

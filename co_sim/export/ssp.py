@@ -24,7 +24,6 @@ import io
 import os
 import tempfile
 import zipfile
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -272,33 +271,19 @@ def export_ssp(
     out: str | Path | None = None,
     fmu_dir: str | Path = "build/fmus",
     overrides: dict[str, object] | None = None,
-    jacobi_warning: Callable[[str], None] | None = None,
     standalone: bool = False,
 ) -> Path:
     """Build what is missing, then write ``build/ssp/<scenario>.ssp`` (``<scenario>-<scheme>.ssp``
     for a scheme other than the default one) and validate it; returns its path.
 
-    With ``jacobi_warning``, the system's first seconds also run under the Jacobi algorithm of Ecos
-    and libcosim (:func:`co_sim.conformance.hosts.jacobi_divergence`); when that fails,
-    ``jacobi_warning`` gets a one-line message (the package is written all the same, for a
-    Gauss-Seidel host)."""
+    Whether the system also runs under the Jacobi algorithm of Ecos and libcosim is
+    :func:`co_sim.conformance.hosts.jacobi_warning` (what ``dmp-cosim export-ssp`` prints)."""
     name, scheme, stem, system = prepare_export(scenario_name, scheme, fmu_dir, overrides, standalone)
     out = DEFAULT_OUT / f"{stem}.ssp" if out is None else out
     path = write_ssp(system, out, name, scheme, fmu_dir)
     problems = validate_ssp(path)
     if problems:
         raise RuntimeError(f"{path} is not valid: " + "; ".join(problems))
-    if jacobi_warning is not None:
-        from co_sim.conformance.hosts import JACOBI_CHECK_S, jacobi_divergence  # hosts imports this module
-
-        failure = jacobi_divergence(system, fmu_dir)
-        if failure:
-            jacobi_warning(
-                f"under the Jacobi algorithm of Ecos and libcosim (one more step of delay in every loop) this "
-                f"system fails within its first {JACOBI_CHECK_S:g} s at step_size = {system.step_size:g} s: "
-                f"{failure}; run it in a Gauss-Seidel host (the system FMU: dmp-cosim export-fmu) or with a "
-                "smaller step"
-            )
     return path
 
 

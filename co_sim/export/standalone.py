@@ -248,7 +248,7 @@ def variables_source(model_name: str, rows: list[VariableRow], guid: str) -> str
 def write_robot_resources(target, resources: Path) -> None:
     """The robot's files of FMU ``target`` into ``resources`` (``robots/<robot>.json``, ``.urdf``), as the
     Python FMU carries them: the slave finds a robot made from a URDF (not in the catalogue) there."""
-    from co_sim.export.fmu_build import robot_json
+    from co_sim.export.targets import robot_json
     from plant.robots import urdf_path
 
     if target.robot_entry:
@@ -263,8 +263,8 @@ def make_slave(target, resources: Path):
 
     ``resources`` gets the robot's files (``robots/<robot>.json``, ``.urdf``), as in the Python FMU.
     """
-    from co_sim.export.fmu_build import project_metadata
     from co_sim.export.fmu_docs import target_slave_class
+    from co_sim.export.targets import project_metadata
 
     write_robot_resources(target, resources)
     cls = target_slave_class(target)
@@ -402,12 +402,10 @@ def compile_binary(sources: list[Path], platform: str, model_name: str, out: Pat
 
 def _stamp(target) -> str:
     """A hash of everything a standalone FMU is made from (the C, the interface's Python, the robot)."""
-    from co_sim.export.fmu_build import _bundled_files, robot_json
+    from co_sim.export.targets import bundled_files, robot_json
 
     digest = hashlib.sha256()
-    for path in (
-        sorted([*LAYER.glob("*.[ch]"), *NATIVE.glob("*.[ch]"), *PLANT_NATIVE.glob("*.[ch]")]) + _bundled_files()
-    ):
+    for path in sorted([*LAYER.glob("*.[ch]"), *NATIVE.glob("*.[ch]"), *PLANT_NATIVE.glob("*.[ch]")]) + bundled_files():
         digest.update(str(path.relative_to(ROOT)).encode())
         digest.update(path.read_bytes())
     digest.update(Path(__file__).read_bytes())
@@ -423,8 +421,9 @@ def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(P
     Written to a temporary name and moved into place when complete.
     """
     from co_sim.export.crosscheck import write_crosscheck
-    from co_sim.export.fmu_build import CROSSCHECK, robot_statement
+    from co_sim.export.fmu_build import CROSSCHECK
     from co_sim.export.fmu_docs import standalone_runtime, write_documentation
+    from co_sim.export.targets import robot_statement
 
     guid = str(uuid.uuid4())
     with tempfile.TemporaryDirectory(prefix="dmpcosim_standalone_") as tmp:
@@ -488,7 +487,8 @@ def build_standalone(
     """
     import fcntl
 
-    from co_sim.export.fmu_build import LOCK_FILE, targets
+    from co_sim.export.fmu_build import LOCK_FILE
+    from co_sim.export.targets import targets
 
     platforms = tuple(platforms or PLATFORMS)
     unknown = [p for p in platforms if p not in PLATFORMS]

@@ -108,7 +108,7 @@ if numba is not None:
             name of the module it was compiled in (importing it when missing): this copy's kernel
             modules are put there meanwhile, so an FMU's kernels bind to the FMU's own copy of the
             package, never to another in the process (an FMU leaves no module of its packages in
-            sys.modules: co_sim.export.fmu_build.ISOLATED_IMPORT)."""
+            sys.modules: co_sim.export.targets.ISOLATED_IMPORT)."""
             saved = {name: sys.modules.get(name) for name in _KERNEL_MODULES}
             sys.modules.update(_KERNEL_MODULES)
             try:

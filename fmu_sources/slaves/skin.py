@@ -90,7 +90,7 @@ class CoreSlave(Fmi2Slave):
     """Base of the project's FMUs: subclasses define ``declarations`` and ``make_core``."""
 
     # author, license and version: written into each FMU's class by the build, from pyproject.toml
-    # (co_sim.export.fmu_build.project_metadata), the one place they are kept; none here.
+    # (co_sim.export.targets.project_metadata), the one place they are kept; none here.
     #: parameters may change between steps (the core is rebuilt, its state kept)
     tunable_parameters = False
     #: outputs depend on the inputs at the same instant (direct feedthrough)

@@ -16,7 +16,7 @@ import pytest
 from fmpy import read_model_description
 
 from co_sim.cli import main
-from co_sim.export.fmu_build import targets
+from co_sim.export.targets import targets
 from co_sim.simulation.inprocess import core_of, simulate_in_process
 from co_sim.simulation.run import robots_of
 from co_sim.simulation.scenarios import load_scenario

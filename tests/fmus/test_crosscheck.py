@@ -26,7 +26,7 @@ from co_sim.export.crosscheck import (
     run_crosscheck,
     write_crosscheck,
 )
-from co_sim.export.fmu_build import targets
+from co_sim.export.targets import targets
 from tests.fmu_fixtures import build_all
 
 MODELS = [target.model_name for target in targets()]

@@ -310,7 +310,8 @@ class Faulty(CoreSlave):
 
 
 def test_a_python_exception_in_doStep_is_a_discard_with_its_message_and_the_instance_stays_usable(tmp_path):
-    from co_sim.export.fmu_build import ROOT, compile_export_layer, package_fmu
+    from co_sim.export.fmu_build import compile_export_layer, package_fmu
+    from co_sim.export.targets import ROOT
 
     script = tmp_path / "faulty.py"
     script.write_text(_FAULTY_SLAVE)
@@ -356,7 +357,8 @@ def test_numpy_warnings_of_the_model_go_to_the_logger_not_to_the_host(tmp_path):
     (naming where), and no RuntimeWarning reaches the host's warnings (its stderr)."""
     import warnings
 
-    from co_sim.export.fmu_build import ROOT, compile_export_layer, package_fmu
+    from co_sim.export.fmu_build import compile_export_layer, package_fmu
+    from co_sim.export.targets import ROOT
 
     script = tmp_path / "overflowing.py"
     script.write_text(

@@ -14,7 +14,8 @@ import pinocchio as pin
 import pytest
 
 from co_sim.cli import main
-from co_sim.export.fmu_build import build_fmus, robot_listing
+from co_sim.export.fmu_build import build_fmus
+from co_sim.export.targets import robot_listing
 from co_sim.simulation.fmu_instance import ExtractedFmu
 from co_sim.simulation.inprocess import simulate_in_process
 from co_sim.simulation.run import robots_of, run_scenario

@@ -29,8 +29,8 @@ from co_sim import conformance
 from co_sim.conformance.hosts import ecos_executable, read_ecos_csv
 from co_sim.export import driver
 from co_sim.export.crosscheck import crosscheck_files, read_options, read_table, run_crosscheck
-from co_sim.export.fmu_build import targets
 from co_sim.export.standalone import KIND_SOURCES, build_standalone, kind_of
+from co_sim.export.targets import targets
 from tests.fmu_fixtures import ROOT, build_all
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs

@@ -722,7 +722,7 @@ def test_the_projects_default_fmus_pass_check_fmu_with_300_fuzz_cases_and_20_run
     """The issue's acceptance run, through the CLI on copies of build/fmus: every FMU, every case family,
     300 seeded random call sequences each, 20 runs in Ecos and 20 in libcosim: no violation, robustness
     finding or liberty, no case not run, and none of any kind."""
-    from co_sim.export.fmu_build import targets
+    from co_sim.export.targets import targets
     from tests.fmu_fixtures import FMU_DIR, build_all
 
     build_all()

@@ -5,7 +5,7 @@ instances created, stepped and freed interleaved: each gives the outputs it give
 process of its own. Two builds of one FMU from different sources (the second's GoalStep core
 doubles its outputs) run side by side, each with its own build's code, in either order. The
 mechanism: each slave script imports its FMU's copy of the bundled packages apart from the others
-(co_sim.export.fmu_build.ISOLATED_IMPORT) under a module name unique to the model and the sources.
+(co_sim.export.targets.ISOLATED_IMPORT) under a module name unique to the model and the sources.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from co_sim.export.fmu_build import PACKAGES, build_fmus
+from co_sim.export.fmu_build import build_fmus
+from co_sim.export.targets import PACKAGES
 from tests.fmu_fixtures import ROOT, build_all
 
 STEPS = 40

@@ -37,9 +37,9 @@ from co_sim.conformance.hosts import (
     run_jacobi,
     run_libcosim,
 )
-from co_sim.export.fmu_build import targets
 from co_sim.export.ssp import NS, validate_ssp
 from co_sim.export.system_fmu import fix_connection_types, platforms_of
+from co_sim.export.targets import targets
 from co_sim.simulation.fmu_instance import FmuInstance
 from co_sim.simulation.master import Master
 from co_sim.simulation.results import Results

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from co_sim.export.fmu_build import targets
 from co_sim.export.fmu_docs import markdown_pages, target_slave_class, variable_rows
+from co_sim.export.targets import targets
 from fmu_sources.declarations import real, vector
 from fmu_sources.slaves.skin import CoreSlave
 from tests.fmu_fixtures import ROOT, build_all
@@ -144,7 +144,7 @@ def test_a_change_of_the_documentation_writer_rebuilds_the_fmus(monkeypatch):
     """documentation/index.html inside each FMU is written by co_sim/export/fmu_docs.py: it is in the stamp."""
     from co_sim.export import fmu_build
 
-    target = fmu_build.targets()[0]
+    target = targets()[0]
     before = fmu_build._stamp(target)
     read_bytes = Path.read_bytes
     edited = lambda path: read_bytes(path) + (b"# edited" if path.name == "fmu_docs.py" else b"")  # noqa: E731

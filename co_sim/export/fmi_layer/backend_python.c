@@ -432,7 +432,7 @@ int backend_instantiate(Instance *c, const char *folder, int visible, char *why,
         snprintf(why, why_size, "the Python interpreter is shutting down");
     } else {
         /* the FMU's resources on sys.path for its slave script, which imports the FMU's own copy of
-         * its packages apart from any other in the process (co_sim/export/fmu_build.py ISOLATED_IMPORT)
+         * its packages apart from any other in the process (co_sim/export/targets.py ISOLATED_IMPORT)
          * and gives the adapter's instantiate of that copy */
         PyObject *path = py.SysGetObject("path"), *entry = py.UnicodeFromString(folder);
         if (path && entry && py.SequenceContains(path, entry) == 0) py.ListInsert(path, 0, entry);
