@@ -166,7 +166,7 @@ class _Law:
 class JacobianTransposePd(_Law):
     """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V), compiled:
 
-        tau = J_p^T (-K_p (p - y) - D (v - y_dot)) + g_nom(q) + J_w^T (K_o log3(R0 R^T) - D_o (w - w_r))
+        tau = J_p^T (-K_p (p - y) - D_p (v - y_dot)) + g_nom(q) + J_w^T (K_o log3(R0 R^T) - D_o (w - w_r))
               + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
 
     ``kernels.impedance.jacobian_transpose_torque``; the equations, the orientation latch and the
@@ -179,17 +179,17 @@ class JacobianTransposePd(_Law):
         self,
         robot: RobotModel,
         K_p=200.0,
-        D=40.0,
+        D_p=40.0,
         K_o: float = 50.0,
         D_o: float = 5.0,
         D_null: float = 1.0,
     ) -> None:
         super().__init__(robot, K_o, D_o, D_null)
         self.K_p = _gains("K_p", K_p)
-        self.D = _gains("D", D)
+        self.D_p = _gains("D_p", D_p)
         buf, kin = self._buf, self.kin
         buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_p
-        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D
+        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D_p
         buf[kernels.NULL] = 1.0 if kin.redundant and self.D_null > 0.0 else 0.0
         self._g = pin.computeGeneralizedGravity(kin.model, kin.data, pin.neutral(kin.model))  # constant arms
 
@@ -417,7 +417,7 @@ class _ReferenceLaw:
 class ReferenceJacobianTransposePd(_ReferenceLaw):
     """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V):
 
-        tau = J_p^T (-K_p (p - y) - D (v - y_dot)) + g_nom(q)
+        tau = J_p^T (-K_p (p - y) - D_p (v - y_dot)) + g_nom(q)
               + J_w^T (K_o log3(R0 R^T) - D_o w)                        (orientation held at R0)
               + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
 
@@ -429,7 +429,7 @@ class ReferenceJacobianTransposePd(_ReferenceLaw):
 
     Without the y_ddot feed-forward of (10) the coupling -k e / tau^2 of eq. (9) closes a loop
     through the arm's inertia Lambda: per axis, near the goal, the characteristic polynomial is
-    (s^2 + (d/tau) s)(Lambda s^2 + D s + K_p) + (k/tau^2)(D s + K_p). With K_p = 200, D = 40,
+    (s^2 + (d/tau) s)(Lambda s^2 + D_p s + K_p) + (k/tau^2)(D_p s + K_p). With K_p = 200, D_p = 40,
     k = 1600, d = 80 it is stable for Lambda below 9.8 kg at tau = 3 s, 14 kg at 6 s and 21 kg at
     10 s; the Panda's translational inertia with the hand orientation held reaches ~12.7 kg, so
     keep tau >~ 8 s there (the paper's demonstrations lasted 6-12.5 s; the panda scenarios use 10 s).
@@ -439,16 +439,16 @@ class ReferenceJacobianTransposePd(_ReferenceLaw):
         self,
         robot: RobotModel,
         K_p=200.0,
-        D=40.0,
+        D_p=40.0,
         K_o: float = 50.0,
         D_o: float = 5.0,
         D_null: float = 1.0,
     ) -> None:
         super().__init__(robot, K_o, D_o, D_null)
         self.K_p = _gains("K_p", K_p)
-        self.D = _gains("D", D)
+        self.D_p = _gains("D_p", D_p)
         self._kp = self.K_p.tolist()
-        self._dp = self.D.tolist()
+        self._dp = self.D_p.tolist()
         self._wrench = np.zeros(self.kin.task_dims)
         self._null = self.kin.redundant and self.D_null > 0.0
         self._jjt = np.zeros((self.kin.task_dims, self.kin.task_dims), order="F")  # dposv factors it in place

@@ -117,7 +117,7 @@ def law_pair(robot, name: str, rng, D_null: float, zero_gains: bool):
 
     K_o, D_o = (0.0, 0.0) if zero_gains else (rng.uniform(0.0, 80.0), rng.uniform(0.0, 8.0))
     if name == "jacobian_transpose":
-        kw = dict(K_p=gains(400.0), D=gains(60.0), K_o=K_o, D_o=D_o, D_null=D_null)
+        kw = dict(K_p=gains(400.0), D_p=gains(60.0), K_o=K_o, D_o=D_o, D_null=D_null)
         return JacobianTransposePd(robot, **kw), ReferenceJacobianTransposePd(robot, **kw)
     B = rng.standard_normal((3, 3))
     lam = B @ B.T + 0.5 * np.eye(3) if rng.uniform() < 0.5 else rng.uniform(0.3, 3.0, 3)
@@ -264,7 +264,7 @@ def test_controller_outputs_equal_the_reference_assembly(robot_name, params):
     ref_cls = ReferenceJacobianTransposePd if law_name == "jacobian_transpose" else ReferenceInverseDynamicsImpedance
     law = core.law
     if law_name == "jacobian_transpose":
-        ref_law = ref_cls(core.robot, law.K_p, law.D, law.K_o, law.D_o, law.D_null)
+        ref_law = ref_cls(core.robot, law.K_p, law.D_p, law.K_o, law.D_o, law.D_null)
     else:
         ref_law = ref_cls(core.robot, law.K_d, law.D_d, law.Lambda_d, law.K_o, law.D_o, law.D_null)
     rng = np.random.default_rng(16)

@@ -270,7 +270,7 @@ def test_inverse_dynamics_closed_loop_on_panda_tracks_and_holds_orientation(pand
 @pytest.mark.parametrize("payload", [0.0, 0.5])
 def test_jacobian_transpose_at_rest_on_the_reference_is_nominal_gravity(panda, payload):
     nominal = load_robot("panda", payload_mass=payload)
-    law = JacobianTransposePd(nominal, K_p=200.0, D=40.0)
+    law = JacobianTransposePd(nominal, K_p=200.0, D_p=40.0)
     q = panda.q_home + np.array([0.1, -0.2, 0.1, 0.3, -0.2, 0.1, 0.4])
     law.update(q, np.zeros(7))
     tau = law.torque(law.kin.p.copy(), np.zeros(3))  # R0 latched = R at the first call
@@ -282,7 +282,7 @@ def test_jacobian_transpose_at_rest_on_the_reference_is_nominal_gravity(panda, p
 
 
 def test_jacobian_transpose_terms_match_their_equations(panda):
-    law = JacobianTransposePd(panda, K_p=(200.0, 150.0, 100.0), D=40.0, K_o=50.0, D_o=5.0, D_null=0.0)
+    law = JacobianTransposePd(panda, K_p=(200.0, 150.0, 100.0), D_p=40.0, K_o=50.0, D_o=5.0, D_null=0.0)
     q0 = panda.q_home
     law.update(q0, np.zeros(7))
     law.hold_orientation(law.kin.R)
@@ -304,7 +304,7 @@ def test_jacobian_transpose_terms_match_their_equations(panda):
 
 def test_null_space_damping_exerts_no_operational_force(panda):
     """tau_null = (I - J^T J^T+)(-D_null qd): J^T+ tau_null = 0, and it is the projected damping."""
-    law = JacobianTransposePd(panda, K_p=0.0, D=0.0, K_o=0.0, D_o=0.0, D_null=3.0)
+    law = JacobianTransposePd(panda, K_p=0.0, D_p=0.0, K_o=0.0, D_o=0.0, D_null=3.0)
     rng = np.random.default_rng(6)
     model, data = panda.model, panda.model.createData()
     for _ in range(5):
@@ -332,7 +332,7 @@ def _hold(panda, law, q0, target, duration, payload=0.0):
 
 
 def test_jacobian_transpose_orientation_term_restores_a_rotated_wrist(panda):
-    law = JacobianTransposePd(panda)  # Sec. V defaults K_p 200, D 40, K_o 50, D_o 5, D_null 1
+    law = JacobianTransposePd(panda)  # Sec. V defaults K_p 200, D_p 40, K_o 50, D_o 5, D_null 1
     law.update(panda.q_home, np.zeros(7))
     law.hold_orientation(law.kin.R)
     R0, p0 = law.kin.R.copy(), law.kin.p.copy()
@@ -385,7 +385,7 @@ def test_default_gains_are_stable_at_1ms_sampling(panda, law_name):
 def test_declarations_order_units_and_defaults():
     names = [v.name for v in ControllerCore.declarations("panda")]
     assert names == [
-        *["coupling", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "demo_file", "n_kernels"],
+        *["coupling", "phase_stop", "tau_dmp", "k", "d", "alpha_s", "a_sig", "c_sig", "demo_file", "n_kernels"],
         *["formulation", "canonical_clock", "regression", "integrator", "goal_input", "alpha_g"],
         *["law", "K_d", "D_d", "Lambda_d", "K_p", "D_p", "K_o", "D_o", "D_null"],
         *["nominal_payload_mass", "orientation", "orientation_error_scale"],

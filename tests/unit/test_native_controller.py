@@ -50,6 +50,7 @@ NativeStatus shim_init(Controller *c, const double *r, const int *i, const char 
     memset(&p, 0, sizeof p);
     ReferenceParams *ref = &p.reference;
     ref->coupling = i[0];
+    ref->phase_stop = i[5];
     ref->tau_dmp = r[0], ref->k = r[1], ref->d = r[2], ref->alpha_s = r[3], ref->a_sig = r[4], ref->c_sig = r[5];
     memcpy(ref->g, r + 6, 3 * sizeof(double));
     ref->demo_file = s[0];
@@ -125,7 +126,7 @@ class CController:
         reals += [v["nominal_payload_mass"]]
         assert len(reals) == REALS
         ints = [int(v["coupling"]), int(v["n_kernels"]), int(v["goal_input"])]
-        ints += [0 if v["law"] == "inverse_dynamics" else 1, int(v["orientation"] == "dmp")]
+        ints += [0 if v["law"] == "inverse_dynamics" else 1, int(v["orientation"] == "dmp"), int(v["phase_stop"])]
         names = ("demo_file", "formulation", "canonical_clock", "regression", "integrator")
         strings = [str(v[k]).encode() for k in names]
         strings.append(robot.encode())
@@ -134,7 +135,7 @@ class CController:
         self.status = lib.shim_init(
             self.buf,
             (C.c_double * REALS)(*map(float, reals)),
-            (C.c_int * 5)(*ints),
+            (C.c_int * len(ints))(*ints),
             (C.c_char_p * 6)(*strings),
             self.why,
             len(self.why),
@@ -294,6 +295,11 @@ PANDA = {
         {"orientation": "dmp", "goal_input": True, "law": "inverse_dynamics", "orientation_error_scale": 0.3},
         moving((0.5, 0.05, 0.5), (0.45, 0.1, 0.55), 0.2),
         moving(rotation((0, 1, 0), 0.4), rotation((1, 1, 0), -0.5), 0.5),
+    ),
+    "dmp, phase stop off": (
+        {"orientation": "dmp", "phase_stop": False, "c_sig": 0.01},
+        moving((0.5, 0.05, 0.5), (0.45, 0.0, 0.5), 0.5),
+        None,
     ),
     "dmp, no coupling, linear clock, g_o parameter": (
         {"orientation": "dmp", "coupling": False, "canonical_clock": "linear", "g_o": (0.9, 0.0, 0.3, 0.0)},

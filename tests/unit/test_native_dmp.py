@@ -127,6 +127,7 @@ class Coupled(ctypes.Structure):
 class ReferenceParams(ctypes.Structure):
     _fields_ = [
         ("coupling", ctypes.c_int),
+        ("phase_stop", ctypes.c_int),
         ("tau_dmp", D),
         ("k", D),
         ("d", D),
@@ -675,6 +676,7 @@ def c_params(params: dict, keep: list) -> ReferenceParams:
     keep.extend(strings)
     return ReferenceParams(
         int(v["coupling"]),
+        int(v["phase_stop"]),
         v["tau_dmp"],
         v["k"],
         v["d"],
@@ -726,6 +728,7 @@ ROLLOUTS = [
     {"formulation": "classic", "canonical_clock": "exponential", "coupling": False, "goal_input": True},
     {"n_kernels": 2, "tau_dmp": 1.5, "a_sig": 0.0},
     {"n_kernels": 120, "alpha_s": 6.0, "k": 900.0, "d": 60.0, "c_sig": 0.05},
+    {"phase_stop": False, "c_sig": 0.01},
     {"demo": True},
     {"demo": True, "goal_input": True},
     {"demo": True, "formulation": "classic", "regression": "lwr", "integrator": "euler"},

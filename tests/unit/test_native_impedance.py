@@ -178,7 +178,7 @@ def law_pair(lib, robot, law: str, rng, D_null: float, zero_gains: bool, full_la
     orientation = not all(robot.prismatic)
     if law == "jacobian_transpose":
         K_p, D_p = gains(400.0), gains(60.0)
-        ref = ReferenceJacobianTransposePd(robot, K_p=K_p, D=D_p, K_o=K_o, D_o=D_o, D_null=D_null)
+        ref = ReferenceJacobianTransposePd(robot, K_p=K_p, D_p=D_p, K_o=K_o, D_o=D_o, D_null=D_null)
         kw = dict(K_p=K_p, D_p=D_p, K_o=K_o, D_o=D_o, D_null=D_null)
         return CLaw(lib, law, robot.nq, orientation, **kw), ref
     B = rng.standard_normal((3, 3))
