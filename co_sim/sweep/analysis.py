@@ -7,18 +7,12 @@ import math
 import numpy as np
 
 from co_sim.paper.error_dynamics import TargetImpedance, VirtualDmpError
+from co_sim.simulation.metrics import controller_parameters
 from co_sim.simulation.system import System
 from co_sim.sweep.plan import Plan
-from fmu_sources import catalogue
-from fmu_sources.controller import controller_defaults, task_gains
+from fmu_sources.controller import task_gains
 
 GRAVITY = 9.81
-
-
-def controller_parameters(system: System) -> dict[str, object]:
-    """The system's Controller parameters with the defaults of its robot for those it leaves out."""
-    controller = system.component("Controller")
-    return {**controller_defaults(catalogue.fmu(controller.fmu).robot), **controller.parameters}
 
 
 def natural_frequencies(system: System) -> dict[str, float]:

@@ -110,11 +110,8 @@ class CoreSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.description = ((type(self).__doc__ or "").strip().splitlines() or [type(self).__name__])[0]
         layout = VariableLayout.of_slave(self)
-        self._decls = layout.decls
-        names, kinds, causal, descs = layout.names, layout.kinds, layout.causality, layout.descriptions
-        starts = layout.starts
-        self._names, self._kinds, self._causality, self._units = names, kinds, causal, layout.units
-        self._starts = starts
+        self._decls, self._starts, self._units = layout.decls, layout.starts, layout.units
+        self._names, self._kinds, self._causality = layout.names, layout.kinds, layout.causality
         self._owners = layout.owners  # the declaration of each value reference (its bounds)
         self._n_in = layout.n_in
         self._n_out = layout.n_out
@@ -126,8 +123,9 @@ class CoreSlave(Fmi2Slave):
         self._core = None
         self._failed = ""  # sticky: bad parameters, a failed step
         self._initializing = False  # between enterInitializationMode and exitInitializationMode
-        for vr, (name, kind, c, desc) in enumerate(zip(names, kinds, causal, descs)):
-            self._register(vr, name, kind, c, desc)
+        rows = zip(layout.names, layout.kinds, layout.causality, layout.descriptions)
+        for vr, (name, kind, causality, description) in enumerate(rows):
+            self._register(vr, name, kind, causality, description)
 
     def _register(self, vr: int, name: str, kind: str, causality: str, description: str) -> None:
         cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[kind]
