@@ -8,7 +8,7 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 
 #: bench fmu's target: an FMU's step within this many us of pythonfmu's floor plus its Pinocchio calls
 FMU_MARGIN_US = 6.0
@@ -24,7 +24,7 @@ def _cmd_demo(args) -> int:
 
 def _cmd_bench(args) -> int:
     from co_sim.bench import benchmarks as bench
-    from fmu_sources.kernels.jit import cache_root
+    from fmu_sources.compiled.jit import cache_root
 
     if args.what == "fmu":
         print(f"best and median of 10 runs of {args.steps} steps")
@@ -246,7 +246,7 @@ def _overrides(args) -> dict:
 
 def _cmd_export_ssp(args) -> int:
     from co_sim.conformance.hosts import jacobi_warning
-    from co_sim.export.ssp import export_ssp
+    from co_sim.system_export.ssp import export_ssp
 
     where = dict(fmu_dir=_fmu_dir(args), overrides=_overrides(args), standalone=args.standalone)
     path = export_ssp(args.scenario, args.scheme, args.out, **where)
@@ -258,7 +258,7 @@ def _cmd_export_ssp(args) -> int:
 
 
 def _cmd_export_fmu(args) -> int:
-    from co_sim.export.system_fmu import export_fmu
+    from co_sim.system_export.system_fmu import export_fmu
 
     path = export_fmu(
         args.scenario,

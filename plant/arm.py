@@ -17,11 +17,11 @@ is the same as without them, bit for bit. qdd comes from Pinocchio's
 articulated-body algorithm (ABA; Featherstone, *Rigid Body Dynamics Algorithms*, 2008, ch. 7) on a
 private copy of the robot model that carries the payload; the solver is classic RK4 in sub-steps
 (:class:`plant.integrator.FixedStepRK4`). No FMI import: a skin maps FMI variables onto this core
-(the core protocol of :mod:`fmu_sources.declarations`).
+(the core protocol of :mod:`fmu_sources.interface.declarations`).
 
 Two implementations of the same step and outputs: the reference (``compiled=False``: numpy,
 :class:`~plant.integrator.FixedStepRK4` over the derivative closure, :class:`~plant.end_stops.EndStops`)
-and the default compiled path (:mod:`fmu_sources.kernels.arm`): the RK4 stages, friction and end
+and the default compiled path (:mod:`fmu_sources.compiled.arm`): the RK4 stages, friction and end
 stops compiled around the Pinocchio calls, with the reference's arithmetic (bit for bit but the
 ulps of tanh in Coulomb friction). For a chain of prismatic joints (cartesian3) the compiled path
 needs no Pinocchio call at all: M, g and J are constant there (``ArmModel._packed_params`` says why),
@@ -36,9 +36,7 @@ from collections.abc import Mapping
 import numpy as np
 import pinocchio as pin
 
-from fmu_sources import checks
-from fmu_sources.declarations import Variable, boolean, real, vector
-from fmu_sources.kernels.arm import (
+from fmu_sources.compiled.arm import (
     arm_begin,
     arm_finish,
     arm_outputs,
@@ -52,6 +50,8 @@ from fmu_sources.kernels.arm import (
     set_tableau,
     work_layout,
 )
+from fmu_sources.interface import checks
+from fmu_sources.interface.declarations import Variable, boolean, real, vector
 from plant.end_stops import EndStops, default_stop_gains
 from plant.integrator import FixedStepRK4
 from plant.robots import RobotModel, add_payload, load_robot
@@ -106,7 +106,7 @@ class ArmModel:
     (a Real 0/1 flag: the co-simulation reads and records Real outputs), and ``limit_torque`` is
     tau_stop at the current state (0 with the stops off).
 
-    ``compiled`` (default True) takes the compiled path of :mod:`fmu_sources.kernels.arm`; False the
+    ``compiled`` (default True) takes the compiled path of :mod:`fmu_sources.compiled.arm`; False the
     numpy reference (module docstring). ``der`` is always the reference derivative, and a caller that
     replaces ``integrator.der`` (to watch the stages) gets the reference step.
     """
@@ -292,7 +292,7 @@ class ArmModel:
         self._data = true_model.createData()
         self._fid = robot.end_effector_id
 
-        # state and views: in the compiled path's work array (fmu_sources.kernels.arm.work_layout)
+        # state and views: in the compiled path's work array (fmu_sources.compiled.arm.work_layout)
         x_at, x_prev_at, stage_at, _, _, _, tau_stage_at, _, _, y_at, work_size = work_layout(n)
         self._work = np.zeros(work_size)
         self._x = self._work[x_at : x_at + 2 * n]
@@ -468,9 +468,9 @@ class ArmModel:
         else:
             y[:] = c[: y.shape[0]]
 
-    # ---- the compiled path (fmu_sources.kernels.arm) -------------------------------------------------
+    # ---- the compiled path (fmu_sources.compiled.arm) -------------------------------------------------
     def _packed_params(self) -> np.ndarray:
-        """The parameters in the layout of :func:`fmu_sources.kernels.arm.params_layout`.
+        """The parameters in the layout of :func:`fmu_sources.compiled.arm.params_layout`.
 
         For a prismatic chain also M^-1, g, J = (J_p; J_w), p(q_ref) and q_ref = q0. Every link of such
         a chain keeps its orientation, so the kinetic energy 1/2 sum_i m_i |v_ci|^2 has v_ci = sum_j a_j qd_j
@@ -513,7 +513,7 @@ class ArmModel:
         return u
 
     def _prismatic_step(self, t: float, h: float, u: np.ndarray) -> bool:
-        """The whole step in one kernel (:func:`fmu_sources.kernels.arm.prismatic_step`); whether x is finite."""
+        """The whole step in one kernel (:func:`fmu_sources.compiled.arm.prismatic_step`); whether x is finite."""
         u = self._checked_input(u)
         substeps = self.integrator.substeps(h)
         return prismatic_step(self.n, substeps, h / substeps, self._work, self._params, u)

@@ -9,7 +9,7 @@ cut into n = ceil(h / h_max) equal sub-steps of length dt = h / n <= h_max, each
 (Hairer, Norsett & Wanner, *Solving ODEs I*, Sec. II.1; global error O(dt^4)). This is the one
 place the arm's solver lives; it is generic over any ``der(x, u, t, out)`` that writes dx/dt into
 ``out`` in place, and it allocates nothing per step. It is also the reference of the arm's compiled
-stages (:mod:`fmu_sources.kernels.arm`), which use :func:`substep_count` and
+stages (:mod:`fmu_sources.compiled.arm`), which use :func:`substep_count` and
 :meth:`FixedStepRK4.substeps` and the same tableau products.
 """
 

@@ -201,7 +201,7 @@ def choose_goal(model: pin.Model, frame_id: int, home: Posture) -> tuple[float, 
     raise ValueError("no goal found: no straight line of the tried directions stays well-conditioned; set g by hand")
 
 
-#: the Panda's Sec. V gains (fmu_sources.catalogue.SEC_V_CONTROLLER), the start of :func:`wrist_gains`
+#: the Panda's Sec. V gains (fmu_sources.interface.catalogue.SEC_V_CONTROLLER), the start of :func:`wrist_gains`
 PANDA_GAINS = {"D_p": 40.0, "K_o": 50.0, "D_o": 5.0, "D_null": 1.0}
 #: h * the largest eigenvalue of M^-1 B the gains may reach (the Panda's at h = 2 ms is 1.55, stable)
 DAMPING_BOUND = 1.6
@@ -209,7 +209,7 @@ DAMPING_BOUND = 1.6
 
 def damping_rate(model: pin.Model, frame_id: int, q, D_p: float, D_o: float, D_null: float) -> float:
     """The largest eigenvalue of M(q)^-1 B, with the joint damping of the Jacobian-transpose law
-    (fmu_sources.impedance.JacobianTransposePd) B = J^T diag(D_p I3, D_o I3) J + D_null (I - J^T J^T+)
+    (fmu_sources.cores.impedance.JacobianTransposePd) B = J^T diag(D_p I3, D_o I3) J + D_null (I - J^T J^T+)
     (the null-space term on redundant arms only). A sampled velocity feedback qdd = -M^-1 B qd held
     over h is stable for h * that eigenvalue < 2 (the explicit Euler bound)."""
     q = np.asarray(q, dtype=float)

@@ -1,7 +1,7 @@
 """Robot loading: a robot's Pinocchio model (:class:`RobotModel`) from its data (:class:`RobotSpec`).
 
 The robots themselves (the project's cartesian3 URDF, the Panda of example-robot-data) are entries
-of :mod:`fmu_sources.catalogue`, where :class:`RobotSpec` is defined (a pure-data module, so the
+of :mod:`fmu_sources.interface.catalogue`, where :class:`RobotSpec` is defined (a pure-data module, so the
 catalogue imports nothing of ``plant``); this module reads only the entries' ``spec`` and knows
 nothing of the controller defaults beside it.
 
@@ -31,8 +31,8 @@ from xml.etree import ElementTree
 import numpy as np
 import pinocchio as pin
 
-from fmu_sources import catalogue
-from fmu_sources.catalogue import Robot, RobotSpec
+from fmu_sources.interface import catalogue
+from fmu_sources.interface.catalogue import Robot, RobotSpec
 from plant import posture
 
 HERE = Path(__file__).parent
@@ -214,13 +214,13 @@ NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
 
 
 def robot_from_urdf(path: str | Path, end_effector: str, name: str | None = None) -> Robot:
-    """A :class:`~fmu_sources.catalogue.Robot` for the serial arm of the URDF at ``path`` whose
+    """A :class:`~fmu_sources.interface.catalogue.Robot` for the serial arm of the URDF at ``path`` whose
     controlled point is frame ``end_effector``, named ``name`` (default: the file's stem).
 
     Joints off the chain are locked (:func:`check_serial`), the start posture, the goal and the
     wrist gains (K_o, D_o, D_null: :func:`plant.posture.wrist_gains`) are chosen by
     :mod:`plant.posture`, the other controller defaults are
-    :func:`fmu_sources.catalogue.arm_controller_defaults`; the description states them. ValueError
+    :func:`fmu_sources.interface.catalogue.arm_controller_defaults`; the description states them. ValueError
     naming the file, the frame, the branching link or the name when they do not fit.
     """
     path = Path(path).resolve()

@@ -6,7 +6,8 @@ import time
 
 import numpy as np
 
-from fmu_sources import catalogue, dmp
+from fmu_sources import dmp
+from fmu_sources.interface import catalogue
 from plant.arm import ArmModel
 from plant.robots import load_robot
 
@@ -93,8 +94,8 @@ class {name}(Fmi2Slave):
 """
 
 
-_NO_OP_SKIN = """from fmu_sources.declarations import vector
-from fmu_sources.slaves.skin import CoreSlave
+_NO_OP_SKIN = """from fmu_sources.interface.declarations import vector
+from fmu_sources.skins.skin import CoreSkin
 
 
 class _NoOpCore:
@@ -111,7 +112,7 @@ class _NoOpCore:
         pass
 
 
-class {name}(CoreSlave):
+class {name}(CoreSkin):
     \"\"\"The project's skin over a core that computes nothing: the skin's own cost (dmp-cosim bench fmu).\"\"\"
 
     def declarations(self):
@@ -208,7 +209,7 @@ def bench_controller_core(robot: str = "panda", steps: int = 5000, repeats: int 
 
     Driven with the inputs of ``bench fmu`` (the robot at home, at rest). {"best": us, "median": us}.
     """
-    from fmu_sources.controller import ControllerCore
+    from fmu_sources.cores.controller import ControllerCore
 
     core = ControllerCore(robot)
     inputs = _fmu_inputs(f"CoupledDmpController_{robot}")
@@ -555,8 +556,8 @@ def bench_hosts(
     import tempfile
     from pathlib import Path
 
-    from co_sim.export.ssp import export_ssp
     from co_sim.simulation.scenarios import load_scenario
+    from co_sim.system_export.ssp import export_ssp
 
     out: dict = {}
     with tempfile.TemporaryDirectory(prefix="dmpcosim_hosts_") as tmp:

@@ -37,10 +37,10 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from co_sim.export.ssp import NS, SSD_FILE, prepare_export
 from co_sim.simulation.fmu_instance import FmuError
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import System
+from co_sim.system_export.ssp import NS, SSD_FILE, prepare_export
 
 
 @dataclass(frozen=True)

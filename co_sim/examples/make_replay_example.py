@@ -3,7 +3,7 @@
 The demonstration is a 4 s minimum-jerk motion (Flash & Hogan 1985) from (0, -0.2, -0.2) to
 (0.4, 0.2, 0.2) m with a 0.08 m arc in z. The recording is the library's closed-loop rollout
 (``fmu_sources.dmp.rollout``) of the CoupledDmp the FMU learns from that demonstration with its
-default parameters (``fmu_sources.reference.REFERENCE_DEFAULTS``), at 250 Hz for 7 s, against a
+default parameters (``fmu_sources.cores.coupled_dmp.REFERENCE_DEFAULTS``), at 250 Hz for 7 s, against a
 simple robot: a first-order lag (time constant LAG_S) on the reference y, pushed PUSH_M along x
 between PUSH_FROM_S and PUSH_TO_S (raised-cosine edges), so |e| passes c_sig and the phase stops.
 Run it from anywhere: ``python co_sim/examples/make_replay_example.py``.
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from fmu_sources import dmp
-from fmu_sources.reference import DmpSource, parse_reference_parameters
+from fmu_sources.cores.coupled_dmp import DmpSource, parse_reference_parameters
 
 HERE = Path(__file__).resolve().parent
 DEMO, RECORDING = HERE / "replay-demo.csv", HERE / "replay-recording.csv"

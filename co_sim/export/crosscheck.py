@@ -164,11 +164,11 @@ def _case(model_name: str, target=None):
     """The core of FMU ``model_name`` (of a catalogue robot, or the build target ``target``) with default
     parameters, its input and output names, its signal."""
     from co_sim.export.targets import targets
-    from fmu_sources import catalogue
-    from fmu_sources.controller import ControllerCore
-    from fmu_sources.disturbance import DisturbanceSource
-    from fmu_sources.goal_source import GoalStep
-    from fmu_sources.reference import ReferenceGenerator
+    from fmu_sources.cores.controller import ControllerCore
+    from fmu_sources.cores.coupled_dmp import ReferenceGenerator
+    from fmu_sources.cores.disturbance import DisturbanceSource
+    from fmu_sources.cores.goal_step import GoalStep
+    from fmu_sources.interface import catalogue
     from plant.arm import ArmModel
     from plant.robots import load_robot
 
@@ -177,15 +177,15 @@ def _case(model_name: str, target=None):
         raise ValueError(f"no FMU {model_name!r}; known: {', '.join(by_name)}")
     target = target or by_name[model_name]
     robot_ref = target.robot_entry or target.robot
-    if target.base_class == "DisturbanceSlave":
+    if target.base_class == "DisturbanceSkin":
         cls, robot, signal = DisturbanceSource, None, pv_signal
-    elif target.base_class == "CoupledDmpSlave":
+    elif target.base_class == "CoupledDmpSkin":
         cls, robot, signal = ReferenceGenerator, None, p_signal
-    elif target.base_class == "GoalStepSlave":
+    elif target.base_class == "GoalStepSkin":
         cls, robot, signal = GoalStep, None, no_signal
-    elif target.base_class == "ControllerSlave":
+    elif target.base_class == "ControllerSkin":
         cls, robot, signal = ControllerCore, load_robot(robot_ref), q_signal(robot_ref)[1]
-    elif target.base_class == "ArmSlave":
+    elif target.base_class == "ArmSkin":
         cls, robot, signal = ArmModel, load_robot(robot_ref), arm_signal(robot_ref)
     else:
         raise ValueError(f"no cross-check for {model_name} ({target.base_class})")

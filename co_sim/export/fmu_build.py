@@ -1,6 +1,6 @@
 """The FMU build recipe behind ``dmp-cosim build``: pythonfmu's slave API, the project's own FMI layer.
 
-For every FMU a tiny script is generated (``class Arm_panda(ArmSlave): robot_name = "panda"``: a
+For every FMU a tiny script is generated (``class Arm_panda(ArmSkin): robot_name = "panda"``: a
 unique module and model name per FMU, so several load in one process) and pythonfmu packs it with
 the packages ``fmu_sources`` and ``plant``, the robot's URDF (``resources/robots/<robot>.urdf``, so
 the FMU does not need example-robot-data at run time) and its entry (``resources/robots/<robot>.json``:
@@ -24,7 +24,7 @@ FMUs lets a rebuild skip what is up to date.
 Non-Python hosts (Ecos, libcosim, any C/C++ master): the FMI layer loads the recorded libpython
 itself (``RTLD_GLOBAL``) and initialises it once, and ``resources/dmpcosim_environment.json`` (the
 builder's site-packages) is read by the generated script through
-:mod:`fmu_sources.slaves.environment`, which also checks the FMU's packages at instantiation: when
+:mod:`fmu_sources.skins.environment`, which also checks the FMU's packages at instantiation: when
 one is missing, fmi2Instantiate returns NULL with a message naming it. So an FMU runs in any host
 on a machine with the Python environment it was built with. A statically linked Python (no shared
 libpython) serves Python hosts only; a C host then gets a message, not a crash.
@@ -51,8 +51,8 @@ from co_sim.export.crosscheck import write_crosscheck
 from co_sim.export.fmu_docs import python_runtime, write_documentation
 from co_sim.export.targets import PACKAGES, ROOT, FmuTarget, bundled_files, robot_json, robot_statement, targets
 from co_sim.export.warm_up import warm_up
-from fmu_sources import catalogue
-from fmu_sources.slaves.environment import ENVIRONMENT_FILE, builder_environment
+from fmu_sources.interface import catalogue
+from fmu_sources.skins.environment import ENVIRONMENT_FILE, builder_environment
 from plant.robots import urdf_path
 
 DEFAULT_OUT = Path("build") / "fmus"
@@ -60,7 +60,7 @@ STAMP_FILE = "stamps.json"
 #: held (fcntl.flock) by a build of the folder, so that two builds at once take turns
 LOCK_FILE = ".build.lock"
 EXPORT_SOURCES = Path(__file__).resolve().parent / "fmi_layer"
-#: what fmu_sources.slaves.export_adapter and the C layer read at fmi2Instantiate
+#: what fmu_sources.skins.export_adapter and the C layer read at fmi2Instantiate
 FMI_CONFIG = "dmpcosim_fmi.txt"
 #: folder of the FMI cross-check files, in the FMU's documentation/ and beside the FMUs
 CROSSCHECK = "crosscheck"

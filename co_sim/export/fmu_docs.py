@@ -19,8 +19,8 @@ import sys
 from collections.abc import Iterable
 from pathlib import Path
 
-from fmu_sources.declarations import Variable
-from fmu_sources.slaves.skin import STEP_SIZE
+from fmu_sources.interface.declarations import Variable
+from fmu_sources.skins.skin import STEP_SIZE
 
 PAPER = (
     "K. Vlachos and Z. Doulgeri, A control scheme with a novel DMP-robot coupling achieving compliance "
@@ -35,7 +35,7 @@ COLUMNS = ("name", "causality", "type", "unit", "start", "min", "max", "descript
 GENERATED = "<!-- generated from the declarations by `python -m co_sim.export.fmu_docs docs/fmus`; do not edit -->"
 
 
-def load_slave_class(script: Path, class_name: str):
+def load_skin_class(script: Path, class_name: str):
     """Import a generated FMU script under its own module name and return its slave class."""
     spec = importlib.util.spec_from_file_location(script.stem, script)
     module = importlib.util.module_from_spec(spec)
@@ -43,7 +43,7 @@ def load_slave_class(script: Path, class_name: str):
     return getattr(module, class_name)
 
 
-def target_slave_class(target) -> type:
+def target_skin_class(target) -> type:
     """The slave class of FMU ``target`` (an ``FmuTarget``) as its generated script defines it."""
     base = getattr(importlib.import_module(target.module), target.base_class)
     attributes = {"__doc__": base.__doc__, "robot_name": target.robot} if target.robot else {"__doc__": base.__doc__}
@@ -223,7 +223,7 @@ def markdown_pages(targets) -> dict[str, str]:
     what = ["| FMU | what |", "|---|---|"]
     names = ["| FMU | inputs | outputs | parameters |", "|---|---|---|---|"]
     for target in targets:
-        cls = target_slave_class(target)
+        cls = target_skin_class(target)
         pages[f"{target.model_name}.md"] = markdown_page(cls, target.model_name)
         link = f"[{target.model_name}]({target.model_name}.md)"
         what.append(f"| {link} | {_cell(_title_body(cls, '')[0])} |")
@@ -251,7 +251,7 @@ def write_documentation(
 ) -> Path:
     """Write ``folder/index.html`` for FMU ``target`` built from ``script`` (``robot``: a paragraph on its robot;
     ``runtime``: what it needs at run time)."""
-    page = html_page(load_slave_class(script, target.model_name), target.model_name, resources, robot, runtime)
+    page = html_page(load_skin_class(script, target.model_name), target.model_name, resources, robot, runtime)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "index.html").write_text(page)
     return folder / "index.html"

@@ -3,7 +3,7 @@
 ``dmp-cosim build --standalone`` makes, for every FMU of the Python flavour (``co_sim.export.fmu_build``),
 an FMU of the same model whose binaries hold all of its model code:
 
-* **the interface** comes from the same slave class (``fmu_sources/slaves``) the Python flavour is
+* **the interface** comes from the same slave class (``fmu_sources/skins``) the Python flavour is
   built from: its declarations give the names, value references, causality, variability, units,
   bounds, start values and descriptions, so the two flavours swap one for the other. The
   modelDescription is the slave's, with a GUID of its own and ``needsExecutionTool="false"``;
@@ -14,7 +14,7 @@ an FMU of the same model whose binaries hold all of its model code:
 * the table the backend reads (``model_variables.h`` / ``.c``: value references, kinds, start values,
   declared bounds and what each declaration accepts in words) is generated here from the
   declarations, so the native backend checks a parameter with the words of
-  ``fmu_sources.checks.check_value``;
+  ``fmu_sources.interface.checks.check_value``;
 * **platforms**: linux64 for glibc 2.17 and win64, cross-compiled with zig (the ``ziglang`` wheel);
   only the platforms built are listed. ``sources/`` holds every C file with a
   ``buildDescription.xml`` (fmpy's ``build_platform_binary``) and a ``CMakeLists.txt``.
@@ -37,7 +37,7 @@ from pathlib import Path
 from xml.etree import ElementTree
 from xml.etree.ElementTree import Element, SubElement
 
-from fmu_sources import checks
+from fmu_sources.interface import checks
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYER = ROOT / "co_sim" / "export" / "fmi_layer"
@@ -81,7 +81,7 @@ REFERENCE_SOURCES = (
 #: the C of each kind, by the slave class it stands beside: the glue, then the cores (fmu_sources/native,
 #: or plant/native for "plant/native/..."); a robot's kinds also get its generated dynamics
 KIND_SOURCES: dict[str, tuple[str, ...]] = {
-    "GoalStepSlave": (
+    "GoalStepSkin": (
         "fmu_goal_step.c",
         "goal_step.c",
         "goal_step.h",
@@ -90,7 +90,7 @@ KIND_SOURCES: dict[str, tuple[str, ...]] = {
         "kernels.c",
         "kernels.h",
     ),
-    "ArmSlave": (
+    "ArmSkin": (
         "plant/native/fmu_arm.c",
         "plant/native/arm.c",
         "plant/native/arm.h",
@@ -100,9 +100,9 @@ KIND_SOURCES: dict[str, tuple[str, ...]] = {
         "plant/native/friction.h",
         "plant/native/dynamics.h",
     ),  # fmt: skip
-    "DisturbanceSlave": ("fmu_disturbance.c", "disturbance.c", "disturbance.h"),
-    "CoupledDmpSlave": ("fmu_coupled_dmp.c", *REFERENCE_SOURCES),
-    "ControllerSlave": (
+    "DisturbanceSkin": ("fmu_disturbance.c", "disturbance.c", "disturbance.h"),
+    "CoupledDmpSkin": ("fmu_coupled_dmp.c", *REFERENCE_SOURCES),
+    "ControllerSkin": (
         "fmu_controller.c",
         "controller.c",
         "controller.h",
@@ -147,11 +147,11 @@ class VariableRow:
     causality: str
     variability: str
     start: object
-    decl: object  # fmu_sources.declarations.Variable
+    decl: object  # fmu_sources.interface.declarations.Variable
 
 
 def interface_rows(slave) -> list[VariableRow]:
-    """The scalar variables of a project slave (``fmu_sources.slaves.skin.CoreSlave``), by value reference."""
+    """The scalar variables of a project slave (``fmu_sources.skins.skin.CoreSkin``), by value reference."""
     rows = []
     for vr, name in enumerate(slave._names):
         causality = slave._causality[vr]
@@ -263,11 +263,11 @@ def make_slave(target, resources: Path):
 
     ``resources`` gets the robot's files (``robots/<robot>.json``, ``.urdf``), as in the Python FMU.
     """
-    from co_sim.export.fmu_docs import target_slave_class
+    from co_sim.export.fmu_docs import target_skin_class
     from co_sim.export.targets import project_metadata
 
     write_robot_resources(target, resources)
-    cls = target_slave_class(target)
+    cls = target_skin_class(target)
     for key, value in project_metadata().items():
         setattr(cls, key, value)
     return cls(instance_name="standalone", resources=str(resources))

@@ -14,7 +14,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the Python packages every FMU bundles
@@ -62,7 +62,7 @@ class FmuTarget:
     @classmethod
     def of(cls, entry: catalogue.Fmu, robot_entry: catalogue.Robot | None = None) -> FmuTarget:
         return cls(
-            entry.model_name, entry.slave_module, entry.slave_name, entry.robot, entry.requires, robot_entry, entry
+            entry.model_name, entry.skin_module, entry.skin_name, entry.robot, entry.requires, robot_entry, entry
         )
 
     @property
@@ -81,14 +81,14 @@ class FmuTarget:
         other copy in the process (:data:`ISOLATED_IMPORT`)."""
         robot = f'        robot_name = "{self.robot}"\n' if self.robot else ""
         imports = (
-            "from fmu_sources.slaves.environment import prepare\n"
+            "from fmu_sources.skins.environment import prepare\n"
             "# In any host: find the builder's Python environment again and check the packages this FMU\n"
             "# needs; when one is missing, fmi2Instantiate fails with this message (naming the package).\n"
             f'_PROBLEM = prepare(__file__, "{self.model_name}", {self.requires!r})\n'
             "if _PROBLEM:\n"
             "    raise ImportError(_PROBLEM)\n"
             f"from {self.module} import {self.base_class}\n"
-            "from fmu_sources.slaves.export_adapter import instantiate as dmpcosim_instantiate\n"
+            "from fmu_sources.skins.export_adapter import instantiate as dmpcosim_instantiate\n"
         )
         body = "".join(f"    {line}\n" for line in imports.splitlines())
         return (
@@ -159,7 +159,7 @@ def bundled_files(sources: Path | None = None) -> list[Path]:
 
 def targets(robots: tuple[str | catalogue.Robot, ...] | None = None) -> list[FmuTarget]:
     """The FMUs for ``robots`` (catalogue names or entries made at run time; default: the catalogue's
-    :data:`~fmu_sources.catalogue.DEFAULT_ROBOTS`): CoupledDmp, Disturbance and GoalStep, and a controller and
+    :data:`~fmu_sources.interface.catalogue.DEFAULT_ROBOTS`): CoupledDmp, Disturbance and GoalStep, and a controller and
     an arm per robot; ValueError on an unknown robot name."""
     given = catalogue.DEFAULT_ROBOTS if robots is None else tuple(robots)
     entries = {r.name: r for r in given if isinstance(r, catalogue.Robot)}
@@ -221,7 +221,7 @@ def robot_statement(entry: catalogue.Robot) -> str:
 
     model = load_robot(entry)
     home = describe(model.model, model.end_effector_id, model.q_home)
-    from fmu_sources.controller import TASK_GAINS
+    from fmu_sources.cores.controller import TASK_GAINS
 
     c = entry.controller
     gains = ", ".join(f"{k} = {c[k]:g}" for k in (*TASK_GAINS[str(c["law"])], "K_o", "D_o", "D_null") if k in c)

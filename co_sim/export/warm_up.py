@@ -1,7 +1,7 @@
 """Compile the FMUs' hot cores once, at build time, into the machine's compiled-core cache.
 
-The cores' numba kernels (``fmu_sources.kernels``) compile at their first call and are cached by
-content (``fmu_sources.kernels.jit``), so the cache written here from the project's own sources is
+The cores' numba kernels (``fmu_sources.compiled``) compile at their first call and are cached by
+content (``fmu_sources.compiled.jit``), so the cache written here from the project's own sources is
 the one every unpacked copy of the FMUs loads later, in any host. Warming up = building each FMU's
 core in process with its default parameters and stepping it a few times at its declared start
 inputs: the paths a default FMU takes. Other paths (a non-default option) compile at their first use.
@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 from plant.robots import load_robot
 
 #: steps of the warm-up per core: the first outputs and step, and the steps after (which may take other branches)

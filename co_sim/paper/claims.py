@@ -24,8 +24,8 @@ from co_sim.paper import error_dynamics
 from co_sim.simulation.metrics import apparent_stiffness, phase_change_while_stopped, phase_delay, rms, tracking_error
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import load_scenario
-from fmu_sources import catalogue
-from fmu_sources.controller import task_gains
+from fmu_sources.cores.controller import task_gains
+from fmu_sources.interface import catalogue
 from plant.robots import load_robot
 
 MM = 1e3

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmu_sources import checks
+from fmu_sources.interface import checks
 
 
 class TargetImpedanceRobot:

@@ -27,9 +27,9 @@ from scipy.optimize import curve_fit
 from co_sim.simulation.inprocess import InProcessSystem
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import System
-from fmu_sources.controller import ControllerCore
+from fmu_sources.cores.controller import ControllerCore
+from fmu_sources.cores.coupled_dmp import ReferenceGenerator
 from fmu_sources.dmp.coupled import STATE_SIZE
-from fmu_sources.reference import ReferenceGenerator
 from plant.arm import ArmModel
 
 #: central-difference step of the linearisation (states are O(0.1-1) rad, m, m/s)

@@ -33,7 +33,7 @@ from co_sim.simulation.results import Results
 from co_sim.simulation.run import run_scenario
 from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
 from co_sim.simulation.system import read_toml
-from fmu_sources.controller import TASK_GAINS
+from fmu_sources.cores.controller import TASK_GAINS
 
 #: ablation name -> the mechanism (claims.MECHANISMS) it removes
 ABLATIONS = {"coupling": "coupling", "phase_stop": "phase stopping", "compliance": "compliance"}

@@ -25,7 +25,7 @@ from co_sim.paper.loop_modes import (
 )
 from co_sim.simulation.inprocess import simulate_in_process
 from co_sim.simulation.scenarios import load_scenario
-from fmu_sources.controller import task_gains
+from fmu_sources.cores.controller import task_gains
 
 SCENARIO = "experiment-contact"
 #: the plant without joint friction (the scenario's arm before the identified friction was added)

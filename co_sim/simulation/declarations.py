@@ -1,10 +1,11 @@
 """The declared variables of a component's FMU, known in the master process before any FMU runs.
 
-The project's FMUs (by model name, from ``fmu_sources.catalogue``: ``CoupledDmp``, ``Disturbance``, ``GoalStep``,
-``CoupledDmpController_<robot>``, ``Arm_<robot>``) have their cores' declarations
-(``fmu_sources.declarations``): types, sizes, bounds, choices, exactly what the FMU checks. Any other
-FMU given as a ``.fmu`` path has what its modelDescription states (types, sizes, min and max; no
-choices). So a system's parameter values are checked (``fmu_sources.checks.check_value``) before a co-simulation starts.
+The project's FMUs (by model name, from ``fmu_sources.interface.catalogue``: ``CoupledDmp``,
+``Disturbance``, ``GoalStep``, ``CoupledDmpController_<robot>``, ``Arm_<robot>``) have their cores'
+declarations (``fmu_sources.interface.declarations``): types, sizes, bounds, choices, exactly what
+the FMU checks. Any other FMU given as a ``.fmu`` path has what its modelDescription states (types,
+sizes, min and max; no choices). So a system's parameter values are checked
+(``fmu_sources.interface.checks.check_value``) before a co-simulation starts.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
-from fmu_sources import catalogue
-from fmu_sources.declarations import Variable
+from fmu_sources.interface import catalogue
+from fmu_sources.interface.declarations import Variable
 
 
 @cache

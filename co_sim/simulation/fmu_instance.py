@@ -3,7 +3,7 @@
 The co-simulation master, the tests and the benchmarks drive FMUs through this: value references
 are looked up by name once (vectors written ``p[1..3]`` or ``p``), parameters are set by name,
 each value checked against the type the modelDescription declares (the generic check
-``fmu_sources.checks.check_value``: a Boolean is a bool, an Integer integral; a vector takes a list
+``fmu_sources.interface.checks.check_value``: a Boolean is a bool, an Integer integral; a vector takes a list
 of its size or one number for all; the bounds are the FMU's to refuse, naming them, and a
 :class:`~co_sim.simulation.system.System` checks them before any run), and the per-step calls are
 batched ``getReal``/``setReal`` on prebuilt ctypes arrays (no lookup by name in the loop).
@@ -33,8 +33,8 @@ from fmpy.fmi2 import (
 from fmpy.logging import addLoggerProxy
 
 from co_sim.export import pythonfmu_runtime
-from fmu_sources.checks import check_value
-from fmu_sources.declarations import Variable
+from fmu_sources.interface.checks import check_value
+from fmu_sources.interface.declarations import Variable
 
 FMI2_STATUS = {0: "ok", 1: "warning", 2: "discard", 3: "error", 4: "fatal", 5: "pending"}
 _RANGE = re.compile(r"^(?P<base>.+)\[(?P<lo>\d+)\.\.(?P<hi>\d+)\]$")

@@ -12,8 +12,8 @@ import numpy as np
 from co_sim.simulation.fmu_instance import expand_names
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import System
-from fmu_sources import catalogue
-from fmu_sources.declarations import Variable
+from fmu_sources.interface import catalogue
+from fmu_sources.interface.declarations import Variable
 from plant.robots import load_robot
 
 
@@ -22,7 +22,7 @@ def core_of(fmu: str, params: dict):
     the entry's core class (with its robot loaded, for a robot FMU); feedthrough as the slave declares."""
     entry = catalogue.fmu(fmu)
     params = {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in params.items()}
-    core, feedthrough = entry.core_class(), entry.slave_class().feedthrough
+    core, feedthrough = entry.core_class(), entry.skin_class().feedthrough
     if entry.robot:
         robot = load_robot(entry.robot)
         return core(robot, params), core.declarations(robot), feedthrough

@@ -106,8 +106,8 @@ def controller_parameters(system: System) -> dict[str, object]:
     The defaults are the catalogue robot's; a Controller given as a path to an FMU file is looked up by
     the file's name (a built FMU is named for its model), and one that is not in the catalogue has none.
     """
-    from fmu_sources import catalogue
-    from fmu_sources.controller import controller_defaults  # pinocchio: only when asked
+    from fmu_sources.cores.controller import controller_defaults  # pinocchio: only when asked
+    from fmu_sources.interface import catalogue
 
     controller = system.component("Controller")
     model = Path(controller.fmu).stem if controller.fmu.endswith(".fmu") else controller.fmu
@@ -133,7 +133,7 @@ def _goal_changes(system: System, goal: np.ndarray) -> list[tuple[int, dict[int,
     """(step index k, {element of Controller.g: value}) of every change of the goal input: the
     events that set it, and the goal sources (GoalStep) connected to it, whose t = 0 value is also
     written into ``goal``."""
-    from fmu_sources.goal_source import GoalStep
+    from fmu_sources.cores.goal_step import GoalStep
 
     changes: list[tuple[int, dict[int, float]]] = []
     for connection in system.connections:

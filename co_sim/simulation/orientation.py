@@ -1,7 +1,7 @@
 """The hand's orientation in a run's results: measured from the arm's joints, and its error to the goal.
 
 The controllers output the virtual orientation q_r and the error e_o = 2 log(q_m q_r^-1) to it
-(``fmu_sources.orientation_reference``), not the measured orientation q_m: that is forward
+(``fmu_sources.cores.orientation_reference``), not the measured orientation q_m: that is forward
 kinematics of the recorded joint positions ``Arm.q`` on the robot's model. The goal of the pose
 DMP is g_o * q_0, q_0 the hand's orientation at the start (the latch at the first step, i.e. at
 t = 0), so the error to the goal is the angle |2 log(q_m (g_o q_0)^-1)| (rad).

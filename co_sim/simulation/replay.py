@@ -264,7 +264,7 @@ def compare(recording: Recording, replayed: np.ndarray) -> dict[str, object]:
 
 def plot(recording: Recording, replayed: np.ndarray, path: Path) -> Path:
     """Per axis y recorded against replayed, and s (left); replayed - recorded (right)."""
-    from co_sim.paper.figures import AXES, _plt, _save
+    from co_sim.simulation.figures import AXES, _plt, _save
 
     plt = _plt()
     fig, axes = plt.subplots(4, 2, figsize=(10, 8), sharex=True)

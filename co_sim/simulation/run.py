@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from co_sim.export import flavour
-from co_sim.paper import figures
+from co_sim.simulation import figures
 from co_sim.simulation.master import check_system
 from co_sim.simulation.metrics import (
     METRIC_COMPONENTS,

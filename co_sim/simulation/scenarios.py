@@ -17,7 +17,7 @@ from co_sim.simulation.master import Master
 from co_sim.simulation.progress import Progress
 from co_sim.simulation.results import Results
 from co_sim.simulation.system import SYSTEM_KEYS, System, check_keys, read_toml, system_from_dict
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 
 SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"
 PAPER_SCENARIOS = (

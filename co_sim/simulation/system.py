@@ -19,7 +19,7 @@ Events set inputs that no connection feeds at given times (a goal moved during t
 Connections go from an output to an input; a vector is written ``p[1..3]`` (or ``p[2]`` for one
 element). Parameter values are numbers, booleans, strings or lists (vectors), each checked against
 the declaration of its FMU's parameter (``co_sim.simulation.declarations``, the generic check
-``fmu_sources.checks.check_value``) when the system is read and when overrides are applied: a Boolean
+``fmu_sources.interface.checks.check_value``) when the system is read and when overrides are applied: a Boolean
 is true or false (on the command line also 1 or 0), an Integer integral, a vector a list of its size
 or one number for every element, every value within its declared bounds; an error names the source
 (the file, or --set), the key, the value and what is allowed.
@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 
 from co_sim.simulation.declarations import fmu_declarations
-from fmu_sources import catalogue
-from fmu_sources.checks import check_value
+from fmu_sources.interface import catalogue
+from fmu_sources.interface.checks import check_value
 
 #: the source of command-line values, ``--set``: there a Boolean may also be written 1 or 0
 SET = "--set"
@@ -144,7 +144,7 @@ def check_keys(where: str, table: dict, allowed: set[str]) -> None:
 
 
 def _check_model(where: str, model_name: str) -> None:
-    """ValueError naming ``where`` when ``model_name`` is not an FMU of :mod:`fmu_sources.catalogue`."""
+    """ValueError naming ``where`` when ``model_name`` is not an FMU of :mod:`fmu_sources.interface.catalogue`."""
     try:
         catalogue.fmu(model_name)
     except ValueError as err:

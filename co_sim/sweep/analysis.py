@@ -10,7 +10,7 @@ from co_sim.paper.error_dynamics import TargetImpedance, VirtualDmpError
 from co_sim.simulation.metrics import controller_parameters
 from co_sim.simulation.system import System
 from co_sim.sweep.plan import Plan
-from fmu_sources.controller import task_gains
+from fmu_sources.cores.controller import task_gains
 
 GRAVITY = 9.81
 

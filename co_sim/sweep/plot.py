@@ -35,7 +35,7 @@ def _axis_label(plan: Plan, key: str) -> str:
 
 def plot_sweep(plan: Plan, rows: list[dict], path: Path) -> Path:
     """The plot of :func:`sweep_figure` saved as a PNG at ``path``."""
-    from co_sim.paper.figures import _save
+    from co_sim.simulation.figures import _save
 
     return _save(sweep_figure(plan, rows), path)
 
@@ -43,7 +43,7 @@ def plot_sweep(plan: Plan, rows: list[dict], path: Path) -> Path:
 def sweep_figure(plan: Plan, rows: list[dict]) -> object:
     """Each y metric against the x axis, one series per scheme (and per value of the other axes);
     the analysis marks and the band beyond its threshold within the swept range (a matplotlib Figure)."""
-    from co_sim.paper.figures import COLORS, _plt
+    from co_sim.simulation.figures import COLORS, _plt
 
     plt = _plt()
     spec, ps = plan.spec, plan.spec.plot

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from fmu_sources import checks
+from fmu_sources.interface import checks
 
 #: Gating decay of the linear clock: u(1) = 0.05, i.e. a_u = -ln 0.05 (Ijspeert et al. 2013).
 LINEAR_CLOCK_GATING_DECAY = -math.log(0.05)

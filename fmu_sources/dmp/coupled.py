@@ -44,9 +44,9 @@ the drive at the four stages (c_1, c_2 and c_3 both at the mid phase, c_4) enter
 the rest. Without ``alpha_g`` the goal is the model's, fixed (today's code path, unchanged).
 
 Compiled: :class:`CoupledDmp` runs :meth:`~CoupledDmp.evaluate` and :meth:`~CoupledDmp.step` as
-one call each of ``fmu_sources.kernels.dmp`` on one state array and one parameter array (G(delta)
+one call each of ``fmu_sources.compiled.dmp`` on one state array and one parameter array (G(delta)
 recomputed only when delta changes). The numpy implementation it reproduces is
-``fmu_sources.dmp.coupled_reference.CoupledDmpReference``.
+``fmu_sources.dmp.coupled_readable.ReadableCoupledDmp``.
 """
 
 from __future__ import annotations
@@ -55,13 +55,13 @@ import math
 
 import numpy as np
 
-from fmu_sources import checks
+from fmu_sources.compiled import dmp as kd
 from fmu_sources.dmp.canonical import LinearClock
 from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
 from fmu_sources.dmp.kernels import kernel_table, safe_span, weight_table
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import check_phase_stop
-from fmu_sources.kernels import dmp as kd
+from fmu_sources.interface import checks
 
 #: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
 #: of the drive c(x) = k g + f(x), goal g_f (3; the fixed goal without a goal filter).
@@ -158,11 +158,11 @@ class CoupledDmp:
     ``span_weights``: None (the model's weights throughout), or weights per unit span (dims x
     n_kernels) that the goal filter scales by g_f - y0 per axis, weights (g_f - y0) W: the forcing
     term then grows and shrinks with the goal as a motion learned anew for g_f (the synthetic
-    minimum-jerk motion of ``fmu_sources.reference``, bio).
+    minimum-jerk motion of ``fmu_sources.cores.coupled_dmp``, bio).
 
-    :meth:`evaluate` and :meth:`step` are one compiled call each (``fmu_sources.kernels.dmp``) on
+    :meth:`evaluate` and :meth:`step` are one compiled call each (``fmu_sources.compiled.dmp``) on
     the state array and a parameter array built by :meth:`set_model`; the numpy reference they
-    reproduce is ``fmu_sources.dmp.coupled_reference.CoupledDmpReference``.
+    reproduce is ``fmu_sources.dmp.coupled_readable.ReadableCoupledDmp``.
     """
 
     def __init__(
@@ -211,7 +211,7 @@ class CoupledDmp:
         self.reset()
 
     def _set_goal_terms(self) -> None:
-        """The parameter array of ``fmu_sources.kernels.dmp`` for the model (its goal and start):
+        """The parameter array of ``fmu_sources.compiled.dmp`` for the model (its goal and start):
         gains, phase stop, integrator, canonical system, goal filter, RK4 tables, kernels with the
         drive weights a + b w of c(x) = k g + u (a + b phi) and the raw weights of the goal filter."""
         m = self.model
@@ -303,7 +303,7 @@ class CoupledDmp:
         y_dot = z / tau_a and y_ddot = (tau_a dz/dt) / tau_a^2 from eq. (9), i.e.
         (c - (k - k_c) y - d z - k_c p) / tau_a^2 (the rate of tau_a itself is not
         differentiated, as usual for DMPs with phase stopping). ``out`` (optional, 17 floats):
-        also written with y, y_dot, y_ddot, y_d, e, phase, tau_a (``fmu_sources.reference``'s outputs).
+        also written with y, y_dot, y_ddot, y_d, e, phase, tau_a (``fmu_sources.cores.coupled_dmp``'s outputs).
         """
         if out is None:
             tau_a = kd.evaluate(self._state, self._par, p, self.stop_error)

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_sources import checks
 from fmu_sources.dmp.quaternion import orientation_demonstration
+from fmu_sources.interface import checks
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmu_sources import checks
+from fmu_sources.interface import checks
 
 
 def kernel_widths(centers: np.ndarray, overlap: float = 1.0) -> np.ndarray:
@@ -73,7 +73,7 @@ def safe_span(kernels: GaussianKernels) -> tuple[float, float]:
 def kernel_table(kernels: GaussianKernels) -> np.ndarray:
     """The coefficients -h_i, 2 h_i c_i, -h_i c_i^2 of x^2, x, 1 in the exponent (as KernelEvaluator),
     then c_i and -h_i, flat (5 n): the kernels as the compiled sum reads them
-    (``fmu_sources.kernels.dmp.kernel_sum``)."""
+    (``fmu_sources.compiled.dmp.kernel_sum``)."""
     c, h = kernels.centers, kernels.widths
     return np.concatenate([-h, 2.0 * h * c, -h * c * c, c, -h])
 

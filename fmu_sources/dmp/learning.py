@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from fmu_sources import checks
 from fmu_sources.dmp.canonical import make_canonical
 from fmu_sources.dmp.demonstration import Demonstration
 from fmu_sources.dmp.formulation import drive_coefficients
 from fmu_sources.dmp.kernels import GaussianKernels, kernel_widths
 from fmu_sources.dmp.model import DmpModel
+from fmu_sources.interface import checks
 
 
 def learn(

@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmu_sources import checks
 from fmu_sources.dmp.canonical import CANONICAL_SYSTEMS, make_canonical
 from fmu_sources.dmp.formulation import FORMULATIONS, drive
 from fmu_sources.dmp.kernels import GaussianKernels
+from fmu_sources.interface import checks
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
     tau_a = tau (1 + exp(a_sig (|e| - c_sig)))
 
 For |e| well below c_sig, tau_a ~ tau; above it tau_a grows so fast that the DMPs stop. The
-exponent and its cap ``MAX_EXPONENT`` have one home, ``fmu_sources.kernels.phase_stop``, which the
+exponent and its cap ``MAX_EXPONENT`` have one home, ``fmu_sources.compiled.phase_stop``, which the
 compiled kernels and the figures use too.
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 
-from fmu_sources import checks
-from fmu_sources.kernels.phase_stop import MAX_EXPONENT, stop_exponent
+from fmu_sources.compiled.phase_stop import MAX_EXPONENT, stop_exponent
+from fmu_sources.interface import checks
 
 __all__ = ["MAX_EXPONENT", "adaptive_tau", "check_phase_stop"]
 

@@ -59,7 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmu_sources import checks
+from fmu_sources.compiled import pose as kq
+from fmu_sources.compiled import quaternion as compiled_quaternion
 from fmu_sources.dmp.canonical import CANONICAL_SYSTEMS, make_canonical
 from fmu_sources.dmp.kernels import (
     GaussianKernels,
@@ -69,8 +70,7 @@ from fmu_sources.dmp.kernels import (
     safe_span,
     weight_table,
 )
-from fmu_sources.kernels import pose as kq
-from fmu_sources.kernels import quaternion as compiled_quaternion
+from fmu_sources.interface import checks
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0)
 #: Layout of :attr:`CoupledQuaternionDmp.state`: q_d (4), eta_d (3), q_r (4), eta (3), f(x) (3).
@@ -139,7 +139,7 @@ def normalise(q) -> tuple[float, float, float, float]:
 def from_matrix(R) -> tuple[float, float, float, float]:
     """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot).
 
-    Compiled (``fmu_sources.kernels.quaternion.from_matrix``) for a 3 x 3 float64 array, else
+    Compiled (``fmu_sources.compiled.quaternion.from_matrix``) for a 3 x 3 float64 array, else
     :func:`from_matrix_reference`."""
     if type(R) is np.ndarray and R.shape == (3, 3) and R.dtype == np.float64:
         return compiled_quaternion.from_matrix(R)
@@ -169,7 +169,7 @@ def from_matrix_reference(R) -> tuple[float, float, float, float]:
 def to_matrix(q, out: np.ndarray | None = None) -> np.ndarray:
     """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given).
 
-    Compiled (``fmu_sources.kernels.quaternion.to_matrix``) for a tuple and a 3 x 3 float64 ``out``,
+    Compiled (``fmu_sources.compiled.quaternion.to_matrix``) for a tuple and a 3 x 3 float64 ``out``,
     else :func:`to_matrix_reference`."""
     if type(q) is tuple and type(out) is np.ndarray and out.shape == (3, 3) and out.dtype == np.float64:
         compiled_quaternion.to_matrix(q, out)
@@ -378,7 +378,7 @@ def learn_orientation(
 
 
 # ---- the online desired + virtual pair -------------------------------------------------------------------
-class CoupledQuaternionDmpReference:
+class ReadableCoupledQuaternionDmp:
     """Desired (q_d, eta_d) and virtual (q_r, eta) orientation DMPs, stepped once per cycle (module docstring),
     in Python: the reference of the compiled :class:`CoupledQuaternionDmp`.
 
@@ -529,11 +529,11 @@ class CoupledQuaternionDmpReference:
         self.goal = g1
 
 
-class CoupledQuaternionDmp(CoupledQuaternionDmpReference):
+class CoupledQuaternionDmp(ReadableCoupledQuaternionDmp):
     """Desired (q_d, eta_d) and virtual (q_r, eta) orientation DMPs, stepped once per cycle (module docstring).
 
-    :class:`CoupledQuaternionDmpReference` with its cycle (``measure``, ``rates``, ``step``) and the
-    forcing term compiled (``fmu_sources.kernels.pose``): the same operations on the same tuples,
+    :class:`ReadableCoupledQuaternionDmp` with its cycle (``measure``, ``rates``, ``step``) and the
+    forcing term compiled (``fmu_sources.compiled.pose``): the same operations on the same tuples,
     one call each, on a parameter array built by :meth:`set_model`.
     """
 

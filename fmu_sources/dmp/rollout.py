@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmu_sources import checks
 from fmu_sources.dmp.coupled import CoupledDmp
 from fmu_sources.dmp.model import DmpModel
+from fmu_sources.interface import checks
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
-/* Reproduces fmu_sources/controller.py (ControllerCore: outputs, _track, step, _step_pose, get_state,
+/* Reproduces fmu_sources/cores/controller.py (ControllerCore: outputs, _track, step, _step_pose, get_state,
  * set_state) over the C cores reference_generator, orientation_reference and impedance, and the
- * per-cycle outputs of fmu_sources/kernels/impedance.py (_write_outputs, the HOLD / HOLD_HERE / TRACK
+ * per-cycle outputs of fmu_sources/compiled/impedance.py (_write_outputs, the HOLD / HOLD_HERE / TRACK
  * modes). See controller.h. */
 #include "controller.h"
 
@@ -30,7 +30,7 @@ static void update(Controller *c, const double *q, const double *qd) {
 
 /* ---- init -------------------------------------------------------------------------------------- */
 
-/* AUTO_CLOCK (fmu_sources.reference): exponential for bio, linear for classic. */
+/* AUTO_CLOCK (fmu_sources.cores.coupled_dmp): exponential for bio, linear for classic. */
 static DmpClock resolved_clock(const ReferenceParams *p) {
     const char *clock = p->canonical_clock ? p->canonical_clock : "auto";
     if (strcmp(clock, "exponential") == 0) return DMP_CLOCK_EXPONENTIAL;

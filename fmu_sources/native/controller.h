@@ -1,6 +1,6 @@
 /* The CoupledDmpController_<robot> FMU's core: reference generator + impedance law, joint space.
  *
- * Reproduces fmu_sources/controller.py (ControllerCore; the numpy core is the specification, its
+ * Reproduces fmu_sources/cores/controller.py (ControllerCore; the numpy core is the specification, its
  * docstrings give the equations). Per communication point t (paper Fig. 1):
  *
  *   q, qd --FK (nominal model)--> p, v --> e = p - y --> virtual DMP (9) + phase stop (8)
@@ -15,7 +15,7 @@
  * (dyn_frame, dyn_jacobian, dyn_gravity, dyn_nonlinear, dyn_minverse, dyn_bias; DYN_NQ joints) with
  * the payload nominal_payload_mass: this file is compiled once per robot, with its generated
  * <robot>_dynamics.c. On an arm of prismatic joints only (no J_w: no revolute joint) J, g, h, M^-1
- * and Jdot_p qd are computed once at q = qd = 0, as fmu_sources/impedance.py does.
+ * and Jdot_p qd are computed once at q = qd = 0, as fmu_sources/cores/impedance.py does.
  *
  * Inputs u = [q (n), qd (n), g (3), g_o (4)] (nu = 2n: the goals at the values built with; 2n + 3:
  * no g_o). Outputs (CONTROLLER_OUTPUTS(n)): tau (n), p, v, y, y_d, e (3 each), s, tau_a, q_r (4), e_o (3).

@@ -1,6 +1,6 @@
-/* Reproduces fmu_sources/dmp/coupled_reference.py (CoupledDmpReference) with the RK4 tables of
+/* Reproduces fmu_sources/dmp/coupled_readable.py (ReadableCoupledDmp) with the RK4 tables of
  * fmu_sources/dmp/coupled.py (rk4_stage_polynomials, rk4_split_polynomials) and the phase stop of
- * fmu_sources/dmp/phase_stop.py; the operations in the order of fmu_sources/kernels/dmp.py. */
+ * fmu_sources/dmp/phase_stop.py; the operations in the order of fmu_sources/compiled/dmp.py. */
 #include "coupled_dmp.h"
 
 #include <math.h>
@@ -75,7 +75,7 @@ static NativeStatus finite3(const char *name, const double v[3], char *why, size
     return NATIVE_OK;
 }
 
-/* CoupledDmpReference._goal_forcing: f = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi per axis; with
+/* ReadableCoupledDmp._goal_forcing: f = u a_g (g - y0) + (b_0 + b_g (g - y0)) u phi per axis; with
  * span weights u phi is scaled by g - y0. */
 static void goal_forcing(const CoupledDmp *dmp, double u, const double g[3], const double uphi[3], double f[3]) {
     const double a_g = dmp->goal_coef[0], b_0 = dmp->goal_coef[1], b_g = dmp->goal_coef[2];

@@ -1,8 +1,8 @@
 /* The online coupled DMP pair: the desired DMP (paper eq. 8) and the virtual DMP with the -k e
  * coupling (eq. 9), one phase (eq. 3) and one phase stop tau_a (eq. 8).
  *
- * Reproduces fmu_sources/dmp/coupled_reference.py (CoupledDmpReference, the specification; the
- * compiled fmu_sources/dmp/coupled.py + fmu_sources/kernels/dmp.py do the same operations):
+ * Reproduces fmu_sources/dmp/coupled_readable.py (ReadableCoupledDmp, the specification; the
+ * compiled fmu_sources/dmp/coupled.py + fmu_sources/compiled/dmp.py do the same operations):
  *
  *   tau_a dy_d/dt = z_d,   tau_a dz_d/dt = -k y_d - d z_d + c(x)                      (8)
  *   tau_a dy/dt   = z,     tau_a dz/dt   = -k y   - d z   + c(x) - k_c (p - y)        (9)
@@ -24,10 +24,10 @@
 #include "dmp_learning.h" /* DmpModel */
 #include "native.h"
 
-/* fmu_sources.kernels.phase_stop.MAX_EXPONENT (tests/unit/test_native_dmp.py checks it) */
+/* fmu_sources.compiled.phase_stop.MAX_EXPONENT (tests/unit/test_native_dmp.py checks it) */
 #define DMP_MAX_EXPONENT 500.0
 
-/* CoupledDmpReference.state: y_d, y, z_d, z, phase, f(x), goal (fmu_sources.dmp.coupled.STATE_SIZE). */
+/* ReadableCoupledDmp.state: y_d, y, z_d, z, phase, f(x), goal (fmu_sources.dmp.coupled.STATE_SIZE). */
 #define COUPLED_DMP_STATE_SIZE 19
 
 typedef enum { DMP_RK4 = 0, DMP_EULER = 1 } DmpIntegrator;
@@ -65,7 +65,7 @@ typedef struct {
     double gmat[4][9];
 } CoupledDmp;
 
-/* CoupledDmpReference(model, a_sig, c_sig, coupling, phase_stop, integrator, alpha_g, span_weights):
+/* ReadableCoupledDmp(model, a_sig, c_sig, coupling, phase_stop, integrator, alpha_g, span_weights):
  * alpha_g NULL for None (fixed goal); span_weights NULL or 3 per kernel (kernel-major). Checks
  * a_sig >= 0, c_sig > 0, alpha_g > 0 (check_phase_stop, checks.positive); then set_model. */
 NativeStatus coupled_dmp_init(CoupledDmp *dmp, const DmpModel *model, double a_sig, double c_sig, int coupling,

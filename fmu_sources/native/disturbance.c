@@ -1,5 +1,5 @@
-/* Reproduces fmu_sources/disturbance/source.py (DisturbanceSource, compiled=False) and
- * fmu_sources/disturbance/terms.py (the terms, load_force_table, ForceTable). See disturbance.h.
+/* Reproduces fmu_sources/cores/disturbance/source.py (DisturbanceSource, compiled=False) and
+ * fmu_sources/cores/disturbance/terms.py (the terms, load_force_table, ForceTable). See disturbance.h.
  *
  * The force table file is read as the numpy code reads it: Path(path).read_text() (UTF-8, universal
  * newlines), str.splitlines(), csv.reader (the "excel" dialect), float() per field. Messages are

@@ -1,8 +1,8 @@
 /* The disturbance / contact force source, in plain C: F[1..3] and M[1..3] on the end effector.
  *
- * Reproduces fmu_sources/disturbance/source.py (DisturbanceSource; compiled=False is the numpy
- * specification, fmu_sources/kernels/disturbance.py its numba twin) and the terms of
- * fmu_sources/disturbance/terms.py, added in this order (each off unless set):
+ * Reproduces fmu_sources/cores/disturbance/source.py (DisturbanceSource; compiled=False is the numpy
+ * specification, fmu_sources/compiled/disturbance.py its numba twin) and the terms of
+ * fmu_sources/cores/disturbance/terms.py, added in this order (each off unless set):
  *
  *   F = F0 + A sin(omega t + phi)                              Sinusoid        (paper Fig. 2)
  *     + pulse_F sin(pi (t - t0) / T)      for t0 <= t < t0 + T  HalfSinePulse   (Figs. 6, 13)

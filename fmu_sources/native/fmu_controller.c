@@ -1,6 +1,6 @@
 /* The CoupledDmpController_<robot> FMU's glue (fmu_sources/native/model.h) over the C core controller.c:
- * what the skin fmu_sources/slaves/controller.py (ControllerSlave over RobotCoreSlave) is to
- * fmu_sources/controller.py (ControllerCore).
+ * what the skin fmu_sources/skins/controller.py (ControllerSkin over RobotCoreSkin) is to
+ * fmu_sources/cores/controller.py (ControllerCore).
  *
  * Inputs q, qd, g, g_o; outputs tau, p, v, y, y_d, e, s, tau_a, q_r, e_o (direct feedthrough: computed
  * for the current inputs at each refresh); fixed parameters: the reference's (reference_io.h), law,
@@ -61,7 +61,7 @@ NativeStatus model_build(ModelIo *io, char *why, size_t why_size) {
     return controller_init((Controller *)io->core, &p, why, why_size);
 }
 
-/* CoreSlave.fmi_set_values after initialization: make_core(params), then set_state(old.get_state()).
+/* CoreSkin.fmi_set_values after initialization: make_core(params), then set_state(old.get_state()).
  * (The controller's parameters are fixed, so the FMI layer refuses them after initialization; this is
  * for completeness.) */
 NativeStatus model_retune(ModelIo *io, const void *old_core, char *why, size_t why_size) {

@@ -1,6 +1,6 @@
 /* The CoupledDmp FMU's glue (fmu_sources/native/model.h) over the C core reference_generator.c: what
- * the skin fmu_sources/slaves/reference.py (CoupledDmpSlave over CoreSlave) is to
- * fmu_sources/reference.py (ReferenceGenerator).
+ * the skin fmu_sources/skins/coupled_dmp.py (CoupledDmpSkin over CoreSkin) is to
+ * fmu_sources/cores/coupled_dmp.py (ReferenceGenerator).
  *
  * Inputs p, g; outputs y, y_dot, y_ddot, y_d, e, s, tau_a (direct feedthrough: computed for the
  * current inputs at each refresh); fixed parameters (the reference parameters, reference_io.h).
@@ -23,7 +23,7 @@ NativeStatus model_build(ModelIo *io, char *why, size_t why_size) {
     return reference_init((ReferenceState *)io->core, &p, why, why_size);
 }
 
-/* CoreSlave.fmi_set_values after initialization: make_core(params), then set_state(old.get_state()):
+/* CoreSkin.fmi_set_values after initialization: make_core(params), then set_state(old.get_state()):
  * placed at the old start and goal, the CoupledDmp state restored, the latch flag kept. (CoupledDmp's
  * parameters are fixed, so the FMI layer refuses them after initialization; this is for completeness.) */
 NativeStatus model_retune(ModelIo *io, const void *old_core, char *why, size_t why_size) {

@@ -1,5 +1,5 @@
 /* The Disturbance FMU's glue (fmu_sources/native/model.h) over the C core disturbance.c: what the skin
- * fmu_sources/slaves/disturbance.py (DisturbanceSlave) is to fmu_sources/disturbance (DisturbanceSource).
+ * fmu_sources/skins/disturbance.py (DisturbanceSkin) is to fmu_sources/cores/disturbance (DisturbanceSource).
  *
  * Inputs p[1..3], v[1..3]; outputs F[1..3] (direct feedthrough of p and v) and M[1..3]; every
  * parameter tunable (the core is rebuilt, the hand's latch and grab point kept, as the skin's
@@ -28,7 +28,7 @@ typedef char disturbance_sizes_checked[(N_p == 3 && N_v == 3 && N_F == 3 && N_M 
 
 size_t model_core_size(void) { return sizeof(DisturbanceCore); }
 
-/* DisturbanceSlave.parameters(): every declared parameter from the values, by value reference. */
+/* DisturbanceSkin.parameters(): every declared parameter from the values, by value reference. */
 static void read_params(const ModelIo *io, DisturbanceParams *p) {
     const double *r = io->real;
     disturbance_default_params(p);
@@ -62,7 +62,7 @@ static void read_inputs(const ModelIo *io, double u[6]) {
     memcpy(u + 3, &io->real[VR_v], 3 * sizeof(double));
 }
 
-/* DisturbanceSlave.make_core: DisturbanceSource(params), the state before any evaluation. */
+/* DisturbanceSkin.make_core: DisturbanceSource(params), the state before any evaluation. */
 NativeStatus model_build(ModelIo *io, char *why, size_t why_size) {
     DisturbanceCore *core = (DisturbanceCore *)io->core;
     DisturbanceParams p;

@@ -1,5 +1,5 @@
 /* The GoalStep FMU's glue (fmu_sources/native/model.h) over the C core goal_step.c: what the skin
- * fmu_sources/slaves/goal_source.py is to fmu_sources/goal_source.py. No inputs, no direct
+ * fmu_sources/skins/goal_step.py is to fmu_sources/cores/goal_step.py. No inputs, no direct
  * feedthrough: the outputs for t + h are computed right after each step; tunable parameters. */
 #include <string.h>
 

@@ -1,4 +1,4 @@
-/* Reproduces fmu_sources/goal_source.py (GoalStep). See goal_step.h. */
+/* Reproduces fmu_sources/cores/goal_step.py (GoalStep). See goal_step.h. */
 #include "goal_step.h"
 
 #include <string.h>

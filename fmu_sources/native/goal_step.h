@@ -1,13 +1,13 @@
 /* A goal that steps once, in plain C: the goal source of a moving-goal system.
  *
- * Reproduces fmu_sources/goal_source.py (GoalStep). No inputs; outputs y = (g[3], g_o[4]):
+ * Reproduces fmu_sources/cores/goal_step.py (GoalStep). No inputs; outputs y = (g[3], g_o[4]):
  *
  *   g(t)   = g_start     for t < t_switch,   g_end     for t >= t_switch    (m, world frame)
  *   g_o(t) = g_o_start   for t < t_switch,   g_o_end   for t >= t_switch    (w, x, y, z, normalised)
  *
  * with t counted as t_switch from t_switch - GOAL_STEP_TIME_TOLERANCE on (the rounding of a
  * communication point t_k = k h). No direct feedthrough and no state: the FMU computes the outputs
- * for t + h right after each step (fmu_sources/slaves/goal_source.py, feedthrough = False) and
+ * for t + h right after each step (fmu_sources/skins/goal_step.py, feedthrough = False) and
  * keeps t itself, so the FMU state holds nothing of this core.
  */
 #ifndef DMPCOSIM_GOAL_STEP_H

@@ -1,6 +1,6 @@
-/* Reproduces fmu_sources/impedance.py: the numpy laws ReferenceJacobianTransposePd (paper Sec. V) and
- * ReferenceInverseDynamicsImpedance (paper eq. 10), operation for operation as their numba twins in
- * fmu_sources/kernels/impedance.py do; LAPACK dposv replaced by a Cholesky solve. See impedance.h. */
+/* Reproduces fmu_sources/cores/impedance.py: the numpy laws ReadableJacobianTransposePd (paper Sec. V) and
+ * ReadableInverseDynamicsImpedance (paper eq. 10), operation for operation as their numba twins in
+ * fmu_sources/compiled/impedance.py do; LAPACK dposv replaced by a Cholesky solve. See impedance.h. */
 #include "impedance.h"
 
 #include <math.h>
@@ -52,7 +52,7 @@ static void inverse3(const double m[9], double out[9]) {
     out[8] = (m[0] * m[4] - m[1] * m[3]) * inv_det;
 }
 
-/* ReferenceJacobianTransposePd.__init__ / ReferenceInverseDynamicsImpedance.__init__ (and _ReferenceLaw's). */
+/* ReadableJacobianTransposePd.__init__ / ReadableInverseDynamicsImpedance.__init__ (and _ReadableLaw's). */
 NativeStatus impedance_init(const ImpedanceParams *params, int nv, int orientation, ImpedanceLaw *law,
                             ImpedanceState *state, char *why, size_t why_size) {
     if (nv < 1 || nv > IMPEDANCE_MAX_JOINTS) {
@@ -110,7 +110,7 @@ void impedance_track_orientation(ImpedanceState *state, const double R_r[9], con
     state->held = 1;
 }
 
-/* _ReferenceLaw._orientation_moment: m_o = -K_o log3(R R0^T) - D_o (w - w_r) (= K_o log3(R0 R^T) - ...). */
+/* _ReadableLaw._orientation_moment: m_o = -K_o log3(R R0^T) - D_o (w - w_r) (= K_o log3(R0 R^T) - ...). */
 void impedance_orientation_moment(const ImpedanceLaw *law, ImpedanceState *state, const double R[9],
                                   const double w[3], double m[3]) {
     if (!state->held) impedance_hold_orientation(state, R);
@@ -126,7 +126,7 @@ void impedance_orientation_moment(const ImpedanceLaw *law, ImpedanceState *state
 }
 
 /* _spd_solve (LAPACK dposv, upper triangle): A = U^T U, here as L = U^T kept in the strict lower
- * triangle of a copy, with the reciprocals of its diagonal (fmu_sources.kernels.impedance.spd_solve). */
+ * triangle of a copy, with the reciprocals of its diagonal (fmu_sources.compiled.impedance.spd_solve). */
 int impedance_spd_solve(const double *A, const double *b, int n, double *x) {
     double f[36], inv[6];
     for (int j = 0; j < n; j++) {
@@ -153,7 +153,7 @@ int impedance_spd_solve(const double *A, const double *b, int n, double *x) {
     return 0;
 }
 
-/* ReferenceJacobianTransposePd.torque (Sec. V), the null-space term as
+/* ReadableJacobianTransposePd.torque (Sec. V), the null-space term as
  * (I - J^T (J J^T)^-1 J)(-D_n qd) = J^T (D_n (J J^T)^-1 J qd) - D_n qd. */
 static NativeStatus jacobian_transpose(const ImpedanceLaw *law, ImpedanceState *state, const ImpedanceDynamics *dyn,
                                        const double y[3], const double y_dot[3], ImpedanceOutput *out, char *why,
@@ -191,7 +191,7 @@ static NativeStatus jacobian_transpose(const ImpedanceLaw *law, ImpedanceState *
     return NATIVE_OK;
 }
 
-/* ReferenceInverseDynamicsImpedance.torque (eq. 10 by operational-space control). */
+/* ReadableInverseDynamicsImpedance.torque (eq. 10 by operational-space control). */
 static NativeStatus inverse_dynamics(const ImpedanceLaw *law, ImpedanceState *state, const ImpedanceDynamics *dyn,
                                      const double y[3], const double y_dot[3], const double y_ddot[3],
                                      ImpedanceOutput *out, char *why, size_t why_size) {
@@ -244,7 +244,7 @@ NativeStatus impedance_torque(const ImpedanceLaw *law, ImpedanceState *state, co
                               const double y[3], const double y_dot[3], const double y_ddot[3],
                               ImpedanceOutput *out, char *why, size_t why_size) {
     const int nv = law->nv;
-    for (int i = 0; i < 6; i++) { /* ReferenceKinematics.update: (v, w) = J qd */
+    for (int i = 0; i < 6; i++) { /* ReadableKinematics.update: (v, w) = J qd */
         double s = 0.0;
         for (int j = 0; j < nv; j++) s += dyn->J[nv * i + j] * dyn->qd[j];
         out->twist[i] = s;

@@ -1,7 +1,7 @@
 /* The joint-space impedance laws of the controller: paper eq. (10) and Sec. V, in plain C.
  *
- * Reproduces fmu_sources/impedance.py, whose numpy specification is ReferenceJacobianTransposePd
- * and ReferenceInverseDynamicsImpedance (the numba twins: fmu_sources/kernels/impedance.py):
+ * Reproduces fmu_sources/cores/impedance.py, whose numpy specification is ReadableJacobianTransposePd
+ * and ReadableInverseDynamicsImpedance (the numba twins: fmu_sources/compiled/impedance.py):
  *
  *   Jacobian-transpose PD + nominal gravity (Sec. V):
  *     tau = J_p^T (-K_p (p - y) - D (v - y_dot)) + g(q) + J_w^T m_o
@@ -32,7 +32,7 @@ typedef enum {
     IMPEDANCE_JACOBIAN_TRANSPOSE = 1 /* law = "jacobian_transpose": Sec. V */
 } ImpedanceLawKind;
 
-/* The law's parameters, by the controller's declared names (fmu_sources.controller.declarations),
+/* The law's parameters, by the controller's declared names (fmu_sources.cores.controller.declarations),
  * already checked against their bounds: every gain >= 0, Lambda_d > 0. Each law reads only its own:
  * inverse_dynamics K_d, D_d, Lambda_d; jacobian_transpose K_p, D_p; both K_o, D_o, D_null. */
 typedef struct {
@@ -84,28 +84,28 @@ typedef struct {
     double a[3];                      /* commanded operational acceleration (ID; 0 under JT) */
 } ImpedanceOutput;
 
-/* ReferenceJacobianTransposePd / ReferenceInverseDynamicsImpedance.__init__ on a robot of nv joints
+/* ReadableJacobianTransposePd / ReadableInverseDynamicsImpedance.__init__ on a robot of nv joints
  * (orientation: it has a revolute joint): the law's constants, Lambda_d^-1 (1 / Lambda_d, or the inverse
  * of Lambda_d_matrix after the numpy check "Lambda_d must be symmetric positive definite"), and a state
  * with no orientation held. Refuses nv outside 1 .. IMPEDANCE_MAX_JOINTS. */
 NativeStatus impedance_init(const ImpedanceParams *params, int nv, int orientation, ImpedanceLaw *law,
                             ImpedanceState *state, char *why, size_t why_size);
 
-/* _ReferenceLaw.reset: forget the held orientation (the next torque latches R0 = R). */
+/* _ReadableLaw.reset: forget the held orientation (the next torque latches R0 = R). */
 void impedance_reset(ImpedanceState *state);
 
-/* _ReferenceLaw.hold_orientation: hold R0 (row-major), w_r = 0. */
+/* _ReadableLaw.hold_orientation: hold R0 (row-major), w_r = 0. */
 void impedance_hold_orientation(ImpedanceState *state, const double R0[9]);
 
-/* _ReferenceLaw.track_orientation: track R_r (row-major) with the angular velocity w_r (world axes). */
+/* _ReadableLaw.track_orientation: track R_r (row-major) with the angular velocity w_r (world axes). */
 void impedance_track_orientation(ImpedanceState *state, const double R_r[9], const double w_r[3]);
 
-/* _ReferenceLaw._orientation_moment: m_o = K_o log3(R0 R^T) - D_o (w - w_r), computed as
+/* _ReadableLaw._orientation_moment: m_o = K_o log3(R0 R^T) - D_o (w - w_r), computed as
  * -K_o log3(R R0^T) - ...; latches R0 = R when none is held. w: the angular velocity (world axes). */
 void impedance_orientation_moment(const ImpedanceLaw *law, ImpedanceState *state, const double R[9],
                                   const double w[3], double m[3]);
 
-/* The law's torque (ReferenceJacobianTransposePd.torque or ReferenceInverseDynamicsImpedance.torque)
+/* The law's torque (ReadableJacobianTransposePd.torque or ReadableInverseDynamicsImpedance.torque)
  * for the reference (y, y_dot, y_ddot; y_ddot unused by JT) at the dynamics dyn; may latch R0 = R first,
  * as the numpy law does. Refuses, with the numpy message "task-space matrix is not positive definite
  * (singular configuration?), Cholesky info <k>", when J J^T (JT) or J_p M^-1 J_p^T (ID) is not. */
@@ -114,7 +114,7 @@ NativeStatus impedance_torque(const ImpedanceLaw *law, ImpedanceState *state, co
                               ImpedanceOutput *out, char *why, size_t why_size);
 
 /* x = A^-1 b for a symmetric positive definite n x n A (n <= 6) by Cholesky, LAPACK dposv semantics
- * (fmu_sources.kernels.impedance.spd_solve): only the upper triangle of A (row-major) is read;
+ * (fmu_sources.compiled.impedance.spd_solve): only the upper triangle of A (row-major) is read;
  * returns 0, or k when the leading minor of order k is not positive definite (LAPACK's info). */
 int impedance_spd_solve(const double *A, const double *b, int n, double *x);
 

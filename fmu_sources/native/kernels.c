@@ -1,4 +1,4 @@
-/* Reproduces fmu_sources/dmp/kernels.py (and the compiled sum of fmu_sources/kernels/dmp.py):
+/* Reproduces fmu_sources/dmp/kernels.py (and the compiled sum of fmu_sources/compiled/dmp.py):
  * the Gaussian kernels and the normalised forcing sum of eq. (4). See kernels.h. */
 #include "kernels.h"
 
@@ -51,12 +51,12 @@ NativeStatus dmp_kernels_init(DmpKernels *k, const double *centers, const double
     return NATIVE_OK;
 }
 
-/* KernelEvaluator.evaluate_into's branch test (fmu_sources.kernels.dmp.outside). */
+/* KernelEvaluator.evaluate_into's branch test (fmu_sources.compiled.dmp.outside). */
 int dmp_kernels_outside(const DmpKernels *k, double x0, double x1) {
     return fmin(x0, x1) < k->safe_lo || fmax(x0, x1) > k->safe_hi;
 }
 
-/* KernelEvaluator.evaluate_into for one phase (fmu_sources.kernels.dmp.kernel_sum):
+/* KernelEvaluator.evaluate_into for one phase (fmu_sources.compiled.dmp.kernel_sum):
  * gain * sum_i w_i psi_i / sum_i psi_i, eq. (4). */
 void dmp_kernel_sum(const DmpKernels *k, const double *weights, double x, double gain, int rescale, double out[3]) {
     const int n = k->n;

@@ -1,7 +1,7 @@
 /* Gaussian kernels and the normalised forcing sum of the paper's eq. (4).
  *
  * Reproduces fmu_sources/dmp/kernels.py (kernel_widths, GaussianKernels, safe_span, kernel_table,
- * KernelEvaluator) and the compiled sum fmu_sources/kernels/dmp.py (kernel_sum).
+ * KernelEvaluator) and the compiled sum fmu_sources/compiled/dmp.py (kernel_sum).
  *
  *   psi_i(x) = exp(-h_i (x - c_i)^2),   phi(x) = sum_i w_i psi_i(x) / sum_i psi_i(x)     (4)
  *
@@ -16,13 +16,13 @@
 
 #include "native.h"
 
-/* Largest number of kernels (fmu_sources.reference.MAX_KERNELS). */
+/* Largest number of kernels (fmu_sources.cores.coupled_dmp.MAX_KERNELS). */
 #define DMP_MAX_KERNELS 1000
 
 /* fmu_sources.dmp.kernels.SAFE_EXPONENT: below it a kernel's activation may underflow. */
 #define DMP_SAFE_EXPONENT (-600.0)
 
-/* exp(x) rounds to 0.0 for every x below this (fmu_sources.kernels.dmp.UNDERFLOW). */
+/* exp(x) rounds to 0.0 for every x below this (fmu_sources.compiled.dmp.UNDERFLOW). */
 #define DMP_UNDERFLOW (-746.0)
 /* A kernel whose exponent is this far below the largest one (psi_i < 2e-22 psi_max) is left out of
  * the sums of eq. (4): that changes the normalised sum by less than n 2e-22 max|w|, and skipping

@@ -1,11 +1,11 @@
 /* The model behind a standalone FMU: what the FMI layer's native backend
  * (co_sim/export/fmi_layer/backend_native.c) calls. One glue file per FMU kind implements it
  * (fmu_sources/native/fmu_<kind>.c) over the kind's C core, as a Python skin
- * (fmu_sources/slaves/) does over the numpy core.
+ * (fmu_sources/skins/) does over the numpy core.
  *
  * The backend owns the values and checks every parameter against its declaration before
  * model_build (the generated table MODEL_VARIABLES: kind, min/max, exclusive bounds, choices;
- * the same check and message as fmu_sources.checks.check_value). The glue reads parameters and
+ * the same check and message as fmu_sources.interface.checks.check_value). The glue reads parameters and
  * inputs from io->real / io->integer / io->string by the generated value references (VR_<name>,
  * the first element of a vector; SLOT_<name> for a String) and writes the outputs into io->real.
  * io->core is the kind's own plain-old-data state (model_core_size() bytes, no pointers): the FMU

@@ -3,7 +3,7 @@
  * Three implementations, one specification. For every core:
  *   - the numpy code (fmu_sources/..., plant/...) is the specification: readable, with the paper's
  *     equations in its docstrings;
- *   - the numba kernels (fmu_sources/kernels/) and this C code (fmu_sources/native/, plant/native/)
+ *   - the numba kernels (fmu_sources/compiled/) and this C code (fmu_sources/native/, plant/native/)
  *     reproduce it, and tests compare each with it to 1e-12 (tests/unit/test_native_*.py for the C).
  * Each C file names, at its top, the numpy module it reproduces, and each function its numpy
  * counterpart and equation.

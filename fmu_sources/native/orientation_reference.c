@@ -1,5 +1,5 @@
-/* Reproduces fmu_sources/orientation_reference.py (OrientationReference) and the orientation half of
- * fmu_sources/controller.py (ControllerCore._track, _step_pose). See orientation_reference.h.
+/* Reproduces fmu_sources/cores/orientation_reference.py (OrientationReference) and the orientation half of
+ * fmu_sources/cores/controller.py (ControllerCore._track, _step_pose). See orientation_reference.h.
  *
  * unit_quaternion is applied as often as the numpy code applies it (every QuaternionDmpModel built by
  * with_start, with_goal or with_tau normalises its start and goal again), so the starts and goals are

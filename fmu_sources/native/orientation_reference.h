@@ -1,6 +1,6 @@
 /* The orientation half of a pose reference: the quaternion DMPs beside the position reference generator.
  *
- * Reproduces fmu_sources/orientation_reference.py (OrientationReference; the numpy specification is
+ * Reproduces fmu_sources/cores/orientation_reference.py (OrientationReference; the numpy specification is
  * its docstring). With orientation = dmp the controller runs, beside the position DMPs, the desired
  * and virtual unit-quaternion DMPs of pose_dmp.h on the position DMP's phase (eq. 3), gains k, d and
  * tau, the virtual one coupled by -k e_o (eq. 9 on the orientation; none without coupling: q_r = q_d).
@@ -14,7 +14,7 @@
  * g_o * q_0, g_o the rotation from q_0 to the goal (an input: read until the latch, then fixed, or
  * followed online through the goal filter on the sphere when goal_input).
  *
- * How ControllerCore (fmu_sources/controller.py) combines the two, per communication point:
+ * How ControllerCore (fmu_sources/cores/controller.py) combines the two, per communication point:
  *
  *   outputs: q_m = quat_from_matrix(R(q));
  *            orientation_reference_measure(r, s, q_m, g_o, latched, &stop_error);

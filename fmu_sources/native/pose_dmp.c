@@ -1,5 +1,5 @@
-/* Reproduces fmu_sources/dmp/quaternion.py: the coupled unit-quaternion DMP (CoupledQuaternionDmpReference,
- * compiled as fmu_sources/kernels/pose.py), QuaternionDmpModel's checks and the learning
+/* Reproduces fmu_sources/dmp/quaternion.py: the coupled unit-quaternion DMP (ReadableCoupledQuaternionDmp,
+ * compiled as fmu_sources/compiled/pose.py), QuaternionDmpModel's checks and the learning
  * (orientation_demonstration, minimum_jerk_slerp, learn_orientation). See pose_dmp.h. */
 #include "pose_dmp.h"
 
@@ -400,7 +400,7 @@ NativeStatus quat_learn_slerp(const double start[4], const double goal[4], doubl
     return quat_dmp_model_check(model, why, why_size);
 }
 
-/* ---- CoupledQuaternionDmpReference ----------------------------------------------------------------------- */
+/* ---- ReadableCoupledQuaternionDmp ----------------------------------------------------------------------- */
 
 /* _forcing: f(x) = u phi(x) (eq. 4, 3 weight rows), or u phi(x) 2 log(goal * q_0^-1) per axis with span weights. */
 static void forcing(const QuatDmp *dmp, const QuatDmpState *s, double x, double u, const double goal[4],

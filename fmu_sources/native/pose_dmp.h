@@ -1,7 +1,7 @@
 /* The coupled unit-quaternion DMP (Ude et al. 2014) and its learning.
  *
- * Reproduces fmu_sources/dmp/quaternion.py: CoupledQuaternionDmpReference (the specification; the
- * compiled CoupledQuaternionDmp with fmu_sources/kernels/pose.py does the same), QuaternionDmpModel's
+ * Reproduces fmu_sources/dmp/quaternion.py: ReadableCoupledQuaternionDmp (the specification; the
+ * compiled CoupledQuaternionDmp with fmu_sources/compiled/pose.py does the same), QuaternionDmpModel's
  * checks, orientation_demonstration, minimum_jerk_slerp and learn_orientation. The equations are in
  * that module's docstring; in short, with k = alpha_z beta_z, d = alpha_z and the position DMP's
  * phase x (eq. 3) and tau_a (eq. 8):
@@ -85,7 +85,7 @@ NativeStatus quat_learn_slerp(const double start[4], const double goal[4], doubl
                               int n_kernels, DmpClock canonical_clock, double k, double d, double alpha_s,
                               const double *tau, double *work, QuatDmpModel *model, char *why, size_t why_size);
 
-/* ---- the online desired + virtual pair (CoupledQuaternionDmpReference) ------------------------- */
+/* ---- the online desired + virtual pair (ReadableCoupledQuaternionDmp) ------------------------- */
 
 /* Constants: set by quat_dmp_init. */
 typedef struct {
@@ -108,7 +108,7 @@ typedef struct {
     double weights[3 * DMP_MAX_KERNELS];           /* the model's weights (kernel-major) */
 } QuatDmpState;
 
-/* CoupledQuaternionDmpReference(model, coupling, alpha_g, span_weights): alpha_g NULL for no goal
+/* ReadableCoupledQuaternionDmp(model, coupling, alpha_g, span_weights): alpha_g NULL for no goal
  * filter (else checked > 0), span_weights NULL or n_kernels x 3 (kernel-major); then set_model(model).
  * The model is taken as it is (quat_dmp_model_check is what constructing it checks). */
 NativeStatus quat_dmp_init(QuatDmp *dmp, QuatDmpState *s, const QuatDmpModel *model, int coupling,

@@ -1,4 +1,4 @@
-/* Reproduces fmu_sources/reference.py: ReferenceGenerator (outputs, step, the start latch, the goal
+/* Reproduces fmu_sources/cores/coupled_dmp.py: ReferenceGenerator (outputs, step, the start latch, the goal
  * input), DmpSource (learning at initialization, spatial and temporal scaling) and the choices of
  * parse_reference_parameters. */
 #include "reference_generator.h"

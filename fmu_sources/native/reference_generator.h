@@ -1,6 +1,6 @@
 /* The CoupledDmp FMU's core: the reference generator of the paper's Fig. 1 (left block).
  *
- * Reproduces fmu_sources/reference.py (ReferenceGenerator, DmpSource, the parameters of
+ * Reproduces fmu_sources/cores/coupled_dmp.py (ReferenceGenerator, DmpSource, the parameters of
  * parse_reference_parameters): the desired DMP (8) and the virtual DMP with the -k e coupling (9)
  * (coupled_dmp.h), learned once at initialization from demo_file (a CSV, demonstration.h) or from a
  * synthetic minimum-jerk motion, and placed at the start the robot is at.
@@ -24,7 +24,7 @@
 #include "coupled_dmp.h"
 #include "native.h"
 
-/* fmu_sources.reference.SYNTHETIC_SAMPLES and MAX_KERNELS */
+/* fmu_sources.cores.coupled_dmp.SYNTHETIC_SAMPLES and MAX_KERNELS */
 #define REFERENCE_SYNTHETIC_SAMPLES 2001
 #define REFERENCE_MAX_KERNELS DMP_MAX_KERNELS
 #define REFERENCE_OUTPUTS 17

@@ -1,15 +1,15 @@
 /* Reading the reference generator's (and the orientation reference's) parameters and goal inputs from
  * a standalone FMU's values (model.h: ModelIo, by the generated VR_* / SLOT_*) into the C cores'
  * parameter structs. Shared by every glue whose FMU declares the reference parameters under their
- * names (fmu_sources/reference.py reference_parameters: CoupledDmp, CoupledDmpController_<robot>);
+ * names (fmu_sources/cores/coupled_dmp.py reference_parameters: CoupledDmp, CoupledDmpController_<robot>);
  * the orientation part exists when the FMU declares `orientation` (orientation_parameters and the
- * g_o input of fmu_sources/orientation_reference.py: the controllers).
+ * g_o input of fmu_sources/cores/orientation_reference.py: the controllers).
  *
  * The backend has checked every parameter against its declaration before model_build (bounds,
  * choices); the cores check the rest (learning, demo_file) with the Python's words.
  *
  * Initial goals: as in the Python flavour, where a core is built from the *parameters* only
- * (CoreSlave.parameters() holds no input), the cores' params.g / g_o are the declared start values of
+ * (CoreSkin.parameters() holds no input), the cores' params.g / g_o are the declared start values of
  * the g / g_o inputs (split_goal, split_orientation_goal); the current input values reach the cores
  * through u at each outputs/step call (reference_io_inputs), before the start latch placing the
  * motion with them.

@@ -1,5 +1,5 @@
 /* Reproduces fmu_sources/dmp/quaternion.py (its quaternion algebra) and the compiled
- * fmu_sources/kernels/quaternion.py and fmu_sources/kernels/rotation.py (log3). See rotation.h. */
+ * fmu_sources/compiled/quaternion.py and fmu_sources/compiled/rotation.py (log3). See rotation.h. */
 #include "rotation.h"
 
 #include <float.h>

@@ -2,7 +2,7 @@
  *
  * Reproduces the quaternion algebra of fmu_sources/dmp/quaternion.py (unit_quaternion, multiply,
  * conjugate, log, exp, rotation_vector, normalise, from_matrix, to_matrix, goal_filter_step) and the
- * compiled fmu_sources/kernels/quaternion.py and fmu_sources/kernels/rotation.py (log3, equal to
+ * compiled fmu_sources/compiled/quaternion.py and fmu_sources/compiled/rotation.py (log3, equal to
  * pinocchio.log3). The same operations in the same order, so the numbers are bit-equal to the
  * Python ones where libm gives the same sqrt, sin, cos, atan2, acos (it does on Linux).
  *
@@ -55,7 +55,7 @@ void quat_to_matrix(const double q[4], double R[9]);
 NativeStatus quat_goal_filter_step(const double goal[4], const double target[4], double alpha_g, double dt,
                                    double out[4], char *why, size_t why_size);
 
-/* fmu_sources.kernels.rotation.log3 (= pinocchio.log3): the rotation vector theta * axis of a
+/* fmu_sources.compiled.rotation.log3 (= pinocchio.log3): the rotation vector theta * axis of a
  * rotation matrix, renormalised first, with Pinocchio's expansions near 0 and pi. */
 void rot_log3(const double R[9], double out[3]);
 

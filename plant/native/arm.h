@@ -1,6 +1,6 @@
 /* The Arm FMU's plant core in plain C: reproduces plant/arm.py (ArmModel, compiled=False: the numpy
  * reference), with plant/integrator.py (FixedStepRK4), plant/end_stops.py (end_stops.h) and the
- * friction of plant/arm.py (friction.h). The numba twin is fmu_sources/kernels/arm.py.
+ * friction of plant/arm.py (friction.h). The numba twin is fmu_sources/compiled/arm.py.
  *
  * States x = (q, qd), inputs u = (tau, F_ext, M_ext), outputs y = (q, qd, p, v, at_limit, limit_torque):
  *     M(q) qdd + C(q, qd) qd + g(q) = tau + tau_f + tau_stop + J_p(q)^T F_ext + J_w(q)^T M_ext

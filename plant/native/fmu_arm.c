@@ -1,5 +1,5 @@
 /* The Arm_<robot> FMU's glue (fmu_sources/native/model.h) over the C plant core arm.c: what the skin
- * fmu_sources/slaves/arm.py (ArmSlave over fmu_sources/slaves/robot_slave.py) is to plant/arm.py
+ * fmu_sources/skins/arm.py (ArmSkin over fmu_sources/skins/robot_skin.py) is to plant/arm.py
  * (ArmModel). The robot is compiled in: its generated rigid-body functions (<robot>_dynamics.c,
  * dynamics_size.h: DYN_NQ joints, plant/native/codegen.py) and the variable table generated from
  * ArmModel.declarations(robot) (model_variables.h: VR_<name>, N_<name>).
@@ -7,7 +7,7 @@
  * Parameters (fixed, as in the Python flavour): payload_mass, q0, qd0, viscous_friction,
  * coulomb_friction, coulomb_velocity, joint_limits, q_min, q_max, limit_stiffness, limit_damping,
  * h_max. The backend checks each against its declaration first (the words of
- * fmu_sources.checks.check_value); arm_init then refuses q_min[i] >= q_max[i] with ArmModel's message.
+ * fmu_sources.interface.checks.check_value); arm_init then refuses q_min[i] >= q_max[i] with ArmModel's message.
  * q0 may lie beyond q_min / q_max (declared so: the end stop then pushes back).
  * Inputs tau, F_ext, M_ext, held over each doStep (RK4 in sub-steps of at most h_max); outputs q, qd,
  * p, v, at_limit, limit_torque. No direct feedthrough: the outputs for t + h are computed right

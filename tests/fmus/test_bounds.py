@@ -18,9 +18,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
 from co_sim.simulation.declarations import fmu_declarations
-from fmu_sources import catalogue
-from fmu_sources.checks import check_value
-from fmu_sources.declarations import Variable, real
+from fmu_sources.interface import catalogue
+from fmu_sources.interface.checks import check_value
+from fmu_sources.interface.declarations import Variable, real
 from tests.fmu_fixtures import build_all
 
 MODELS = tuple(entry.model_name for entry in catalogue.fmus())  # every FMU of the catalogue

@@ -1,4 +1,4 @@
-"""The catalogue (fmu_sources.catalogue) is the one list of robots and FMUs: the build, the in-process
+"""The catalogue (fmu_sources.interface.catalogue) is the one list of robots and FMUs: the build, the in-process
 runner, the CLI and the scenarios agree with it, a new robot entry reaches all of them, and an unknown
 model or robot is an error naming it."""
 
@@ -20,9 +20,9 @@ from co_sim.export.targets import targets
 from co_sim.simulation.inprocess import core_of, simulate_in_process
 from co_sim.simulation.run import robots_of
 from co_sim.simulation.scenarios import load_scenario
-from fmu_sources import catalogue
-from fmu_sources.controller import ControllerCore, controller_defaults
-from fmu_sources.slaves.skin import CoreSlave
+from fmu_sources.cores.controller import ControllerCore, controller_defaults
+from fmu_sources.interface import catalogue
+from fmu_sources.skins.skin import CoreSkin
 from plant.robots import load_robot
 from tests.fmu_fixtures import ROOT, build_all
 
@@ -68,14 +68,14 @@ def test_every_built_fmu_is_in_the_catalogue_and_every_catalogue_fmu_is_built(fm
                 n for n in z.namelist() if re.fullmatch(rf"resources/dmpcosim_{name.lower()}_[0-9a-f]{{12}}\.py", n)
             ]
             script = z.read(script_name).decode()
-        assert f"from {entry.slave_module} import {entry.slave_name}" in script
+        assert f"from {entry.skin_module} import {entry.skin_name}" in script
         assert f'robot_name = "{entry.robot}"' in script if entry.robot else "robot_name" not in script
         assert repr(entry.requires) in script
 
 
 def test_the_build_targets_are_the_catalogue_entries():
     assert [(t.model_name, t.module, t.base_class, t.robot, t.requires) for t in targets()] == [
-        (e.model_name, e.slave_module, e.slave_name, e.robot, e.requires) for e in catalogue.fmus()
+        (e.model_name, e.skin_module, e.skin_name, e.robot, e.requires) for e in catalogue.fmus()
     ]
     assert [t.model_name for t in targets(("panda",))] == [e.model_name for e in catalogue.fmus(["panda"])]
     assert catalogue.fmus(["panda", "panda"]) == catalogue.fmus(["panda"])
@@ -90,8 +90,8 @@ def test_the_build_targets_are_the_catalogue_entries():
 def test_the_in_process_core_is_the_catalogue_core_with_the_built_fmus_variables(fmu_paths, entry):
     core, declarations, feedthrough = core_of(entry.model_name, {})
     assert type(core) is entry.core_class()
-    slave = entry.slave_class()
-    assert issubclass(slave, CoreSlave)
+    slave = entry.skin_class()
+    assert issubclass(slave, CoreSkin)
     if entry.robot:  # a robot FMU's skin builds the same core (a robot-independent one: make_core)
         assert slave.core_class is entry.core_class()
     md = read_model_description(str(fmu_paths[entry.model_name]))
@@ -113,8 +113,8 @@ def test_every_robot_has_the_same_controller_defaults_all_declared_by_the_contro
 
 
 def test_the_catalogue_imports_neither_pythonfmu_nor_fmpy_nor_a_core():
-    heavy = ("pythonfmu", "fmpy", "pinocchio", "numpy", "plant", "fmu_sources.controller", "fmu_sources.slaves")
-    code = f"import sys, fmu_sources.catalogue; print([m for m in {heavy!r} if m in sys.modules])"
+    heavy = ("pythonfmu", "fmpy", "pinocchio", "numpy", "plant", "fmu_sources.cores.controller", "fmu_sources.skins")
+    code = f"import sys, fmu_sources.interface.catalogue; print([m for m in {heavy!r} if m in sys.modules])"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert done.stdout.strip() == "[]"
 

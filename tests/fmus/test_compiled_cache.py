@@ -1,4 +1,4 @@
-"""The compiled cores' cache (fmu_sources.kernels.jit) as users meet it: built FMUs in a plain fmpy host.
+"""The compiled cores' cache (fmu_sources.compiled.jit) as users meet it: built FMUs in a plain fmpy host.
 
 Each run is a new Python process that never imports the project (fmpy only, a clean environment, its
 own working folder), with DMP_COSIM_CACHE pointing at a folder of the test. The first run with an
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from fmu_sources.kernels import jit
+from fmu_sources.compiled import jit
 from tests.fmu_fixtures import build_all
 
 #: FMUs whose cores hold the DMP, impedance-law and arm kernels

@@ -16,8 +16,8 @@ import pytest
 from co_sim.export.crosscheck import q_signal
 from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
 from fmu_sources import dmp
+from fmu_sources.cores.coupled_dmp import SYNTHETIC_SAMPLES, ReferenceGenerator
 from fmu_sources.dmp.canonical import LINEAR_CLOCK_GATING_DECAY
-from fmu_sources.reference import SYNTHETIC_SAMPLES, ReferenceGenerator
 from tests.conftest import GOAL, P0, TAU
 from tests.fmu_fixtures import H, build_all, run_fmu
 from tests.unit.test_dmp_coupled import paper_rk4_step

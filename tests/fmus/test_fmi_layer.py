@@ -275,8 +275,8 @@ def test_fmpy_simulate_fmu_raises_on_a_bad_start_value_and_takes_an_input_start_
     assert len(rows) == 11 and np.isfinite(rows["e[1]"]).all()
 
 
-_FAULTY_SLAVE = '''from fmu_sources.declarations import real
-from fmu_sources.slaves.skin import CoreSlave
+_FAULTY_SLAVE = '''from fmu_sources.interface.declarations import real
+from fmu_sources.skins.skin import CoreSkin
 
 
 class _Core:
@@ -298,7 +298,7 @@ class _Core:
         self.steps = int(state[0])
 
 
-class Faulty(CoreSlave):
+class Faulty(CoreSkin):
     """A core that raises from its step when its input exceeds 1 (dmp-cosim's FMI layer tests)."""
 
     def declarations(self):

@@ -20,10 +20,10 @@ from co_sim.export.crosscheck import p_signal as _p_signal
 from co_sim.export.crosscheck import pv_signal as _pv_signal
 from co_sim.export.crosscheck import q_signal as _q_signal
 from co_sim.simulation.fmu_instance import ExtractedFmu, FmuError, FmuInstance
-from fmu_sources import catalogue
-from fmu_sources.controller import ControllerCore
-from fmu_sources.disturbance import DisturbanceSource
-from fmu_sources.reference import ReferenceGenerator
+from fmu_sources.cores.controller import ControllerCore
+from fmu_sources.cores.coupled_dmp import ReferenceGenerator
+from fmu_sources.cores.disturbance import DisturbanceSource
+from fmu_sources.interface import catalogue
 from plant.arm import ArmModel
 from plant.robots import load_robot
 from tests.fmu_fixtures import H, build_all, run_fmu
@@ -259,7 +259,7 @@ def test_a_host_without_the_project_runs_the_sources_inside_the_fmu(fmu_paths, t
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout.strip().splitlines()[-1])
     origin = Path(report["origin"])
-    assert origin.parts[-4:] == ("resources", "fmu_sources", "slaves", "export_adapter.py"), origin
+    assert origin.parts[-4:] == ("resources", "fmu_sources", "skins", "export_adapter.py"), origin
     assert Path(__file__).resolve().parents[2] not in origin.parents
     here = fmpy.simulate_fmu(str(fmu_paths[name]), stop_time=0.05, output_interval=1e-3)
     assert tuple(report["names"]) == here.dtype.names

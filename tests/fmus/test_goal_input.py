@@ -21,10 +21,10 @@ from co_sim.simulation.metrics import goal_schedule
 from co_sim.simulation.run import run_scenario
 from co_sim.simulation.scenarios import load_scenario, run_scheme
 from co_sim.simulation.system import load_system
+from fmu_sources.cores.coupled_dmp import ReferenceGenerator
 from fmu_sources.dmp.coupled import CoupledDmp
 from fmu_sources.dmp.demonstration import minimum_jerk
 from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
-from fmu_sources.reference import ReferenceGenerator
 from tests.fmu_fixtures import FMU_DIR, H, build_all
 
 P0 = np.array([0.0, -0.2, -0.2])

@@ -1,4 +1,4 @@
-"""The goal source GoalStep (fmu_sources.goal_source): its step on the communication grid, its
+"""The goal source GoalStep (fmu_sources.cores.goal_step): its step on the communication grid, its
 checks, the built FMU, and panda-moving-goal through it: run, exported to SSP and to a system FMU.
 
 g = g_start for t < t_switch, g_end from the first communication point t_k >= t_switch (as the
@@ -17,12 +17,12 @@ import pytest
 from fmpy.util import read_csv
 
 from co_sim.cli import main
-from co_sim.export.ssp import validate_ssp
 from co_sim.simulation.master import Master
 from co_sim.simulation.metrics import goal_schedule
 from co_sim.simulation.scenarios import load_scenario
 from co_sim.simulation.system import Connection, Event
-from fmu_sources.goal_source import TIME_TOLERANCE, GoalStep
+from co_sim.system_export.ssp import validate_ssp
+from fmu_sources.cores.goal_step import TIME_TOLERANCE, GoalStep
 from tests.fmu_fixtures import FMU_DIR, H, build_all, run_fmu
 from tests.fmus.test_goal_input import EVENT_FORM  # panda-moving-goal written with an [[events]] entry
 

@@ -11,7 +11,7 @@ import pytest
 from co_sim.export.crosscheck import open_loop_arm_signal
 from co_sim.simulation.master import Master
 from co_sim.simulation.system import Component, Connection, System
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 from plant import robots
 from plant.arm import ArmModel, apparent_inertia
 from plant.end_stops import (

@@ -21,7 +21,7 @@ import pytest
 from fmpy import read_model_description
 
 from co_sim.cli import main
-from fmu_sources.controller import TASK_GAINS, ControllerCore
+from fmu_sources.cores.controller import TASK_GAINS, ControllerCore
 from tests.fmu_fixtures import ROOT, build_all
 
 ELEMENT = re.compile(r"^(?P<base>.+)\[\d+\]$")

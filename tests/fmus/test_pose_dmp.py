@@ -16,10 +16,10 @@ import pinocchio as pin
 import pytest
 
 from fmu_sources import dmp
-from fmu_sources.controller import ControllerCore
+from fmu_sources.cores.controller import ControllerCore
+from fmu_sources.cores.orientation_reference import ORIENTATION_STATE_SIZE
 from fmu_sources.dmp import quaternion as quat
 from fmu_sources.dmp.phase_stop import adaptive_tau
-from fmu_sources.orientation_reference import ORIENTATION_STATE_SIZE
 from plant.arm import ArmModel
 
 H = 1e-3

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from co_sim.export.crosscheck import q_signal
-from fmu_sources.controller import ControllerCore
+from fmu_sources.cores.controller import ControllerCore
+from fmu_sources.cores.orientation_reference import ORIENTATION_STATE_SIZE, OrientationReference
 from fmu_sources.dmp import quaternion as quat
-from fmu_sources.orientation_reference import ORIENTATION_STATE_SIZE, OrientationReference
 from tests.fmu_fixtures import FMU_DIR, H, build_all
 
 TAU = 4.0

@@ -14,7 +14,7 @@ import pytest
 
 from co_sim.simulation.replay import COMPARISON, FIGURE, OUTPUT_COLUMNS, REPLAYED, replay
 from fmu_sources import dmp
-from fmu_sources.reference import AUTO_CLOCK, REFERENCE_DEFAULTS
+from fmu_sources.cores.coupled_dmp import AUTO_CLOCK, REFERENCE_DEFAULTS
 from tests.fmu_fixtures import FMU_DIR, ROOT
 
 START = np.array([0.05, -0.2, -0.1])

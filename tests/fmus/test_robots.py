@@ -21,8 +21,8 @@ from co_sim.simulation.inprocess import simulate_in_process
 from co_sim.simulation.run import robots_of, run_scenario
 from co_sim.simulation.scenarios import load_scenario
 from co_sim.simulation.system import system_from_dict
-from fmu_sources import catalogue
-from fmu_sources.controller import controller_defaults
+from fmu_sources.cores.controller import controller_defaults
+from fmu_sources.interface import catalogue
 from plant import posture
 from plant.robots import check_serial, load_robot, read_urdf, robot_from_urdf, urdf_path
 from tests.fmu_fixtures import FMU_DIR, run_fmu

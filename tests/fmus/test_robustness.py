@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from co_sim.cli import main
-from co_sim.paper import figures
+from co_sim.simulation import figures
 from co_sim.simulation import master as master_module
 from co_sim.simulation import outputs as outputs_module
 from co_sim.simulation.outputs import MANIFEST, MARKER, STAGING_PREFIX, OutputSet
@@ -32,8 +32,8 @@ from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import load_scenario
 from co_sim.sweep import plan as plan_module
 from co_sim.sweep.plan import MAX_CASES
-from fmu_sources import catalogue
-from fmu_sources.controller import controller_defaults
+from fmu_sources.cores.controller import controller_defaults
+from fmu_sources.interface import catalogue
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 #: a short run of the paper's Sec. IV system (0.3 s: 300 steps), into which the tests write their lines

@@ -1,5 +1,5 @@
 """The standalone Arm_<robot> FMUs (plant/native/fmu_arm.c over arm.c, end_stops.c, friction.c and the robot's
-generated dynamics) against the Python core they reproduce (plant.arm.ArmModel, skin fmu_sources/slaves/arm.py).
+generated dynamics) against the Python core they reproduce (plant.arm.ArmModel, skin fmu_sources/skins/arm.py).
 
 Each run drives the FMU and ArmModel with the same seeded random inputs tau, F_ext, M_ext, held over steps of
 several sizes (some above h_max, so RK4 takes sub-steps); the outputs q, qd, p, v, at_limit, limit_torque at
@@ -301,7 +301,7 @@ def test_compiled_core_too(unzipped, robot):
 
 # ---- bad parameters ---------------------------------------------------------------------------------------
 def python_message(robot: str, params: dict) -> str:
-    """What the Python flavour's skin logs for params (CoreSlave._build_core)."""
+    """What the Python flavour's skin logs for params (CoreSkin._build_core)."""
     try:
         ArmModel(robot, skin_params(params))
     except ValueError as err:

@@ -1,5 +1,5 @@
 """The standalone CoupledDmpController_<robot> FMUs (fmu_sources/native/fmu_controller.c over controller.c and
-the robot's generated dynamics) against the Python core they reproduce (fmu_sources.controller.ControllerCore).
+the robot's generated dynamics) against the Python core they reproduce (fmu_sources.cores.controller.ControllerCore).
 
 The inputs q, qd, g, g_o of each run come from a closed loop of the Python core with the arm's forward
 dynamics (Pinocchio's ABA, a payload the controller does not know); the FMU, fed the same inputs, must give
@@ -26,7 +26,7 @@ from fmpy.validation import validate_fmu
 
 from co_sim.export import driver
 from co_sim.export.standalone import build_standalone
-from fmu_sources.controller import ControllerCore, controller_defaults, nominal_model
+from fmu_sources.cores.controller import ControllerCore, controller_defaults, nominal_model
 from plant.robots import load_robot
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs
@@ -289,7 +289,7 @@ def test_demo_file_with_orientations(unzipped, demo, orientation):
 
 # ---- errors --------------------------------------------------------------------------------------------
 def python_message(robot: str, params: dict) -> str:
-    """What the Python flavour's skin logs for params (CoreSlave._build_core)."""
+    """What the Python flavour's skin logs for params (CoreSkin._build_core)."""
     try:
         ControllerCore(robot, params)
     except ValueError as err:

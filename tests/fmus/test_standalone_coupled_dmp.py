@@ -1,5 +1,5 @@
 """The standalone CoupledDmp FMU (fmu_sources/native/fmu_coupled_dmp.c over reference_generator.c) against the
-Python core it reproduces (fmu_sources.reference.ReferenceGenerator), driven with the same inputs.
+Python core it reproduces (fmu_sources.cores.coupled_dmp.ReferenceGenerator), driven with the same inputs.
 
 Every parameter of the Python flavour: both formulations and clocks, both regressions (the synthetic motion
 and a demo_file), both integrators, coupling on and off, goal_input off (g latched, a later change warned
@@ -24,8 +24,8 @@ from fmpy.validation import validate_fmu
 from co_sim.export import driver
 from co_sim.export.standalone import build_standalone
 from co_sim.simulation.scenarios import SCENARIO_DIR, load_scenario
-from fmu_sources.controller import controller_defaults
-from fmu_sources.reference import REFERENCE_DEFAULTS, ReferenceGenerator
+from fmu_sources.cores.controller import controller_defaults
+from fmu_sources.cores.coupled_dmp import REFERENCE_DEFAULTS, ReferenceGenerator
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs
 MODEL = "CoupledDmp"
@@ -406,7 +406,7 @@ def test_scenarios_found():
 
 # ---- errors --------------------------------------------------------------------------------------------
 def python_message(params: dict) -> str:
-    """What the Python flavour's skin logs for params (CoreSlave._build_core)."""
+    """What the Python flavour's skin logs for params (CoreSkin._build_core)."""
     try:
         ReferenceGenerator(params)
     except ValueError as err:
@@ -474,7 +474,7 @@ def test_bad_demo_file(unzipped, demos, name):
 
 
 def test_fixed_parameter_refused_after_initialization(unzipped):
-    """CoupledDmp's parameters are fixed (CoupledDmpSlave.tunable_parameters is False): setting one after
+    """CoupledDmp's parameters are fixed (CoupledDmpSkin.tunable_parameters is False): setting one after
     initialization is an error, as in the Python flavour (the shared FMI layer's message)."""
     inst = Instance(unzipped)
     try:

@@ -1,11 +1,11 @@
-"""The standalone (plain C) Disturbance FMU against the Python flavour (fmu_sources/slaves/disturbance.py).
+"""The standalone (plain C) Disturbance FMU against the Python flavour (fmu_sources/skins/disturbance.py).
 
 The FMU is built once for linux64 (``co_sim.export.standalone.build_standalone``) and run in fmpy
 (``simulate_fmu``; ``FMU2Slave`` through ``co_sim.simulation.fmu_instance.FmuInstance`` for the
 state, the errors and the retune) and in the plain C driver (``co_sim.export.driver``). Every
 reference comes from the Python code run here: the core ``DisturbanceSource`` (compiled and the
 numpy ``compiled=False``) sampled as the hosts sample an FMU (``co_sim.export.crosscheck.reference_run``),
-the slave ``DisturbanceSlave`` driven through its own API for a retune, and the ValueErrors the core
+the slave ``DisturbanceSkin`` driven through its own API for a retune, and the ValueErrors the core
 raises for the messages. The force table is a path read as the Python flavour reads it (the String
 value, absolute or relative to the working folder); the standalone FMU holds at most
 DISTURBANCE_TABLE_MAX_ROWS rows and refuses a larger table, naming the limit.
@@ -26,8 +26,8 @@ from co_sim.export import driver
 from co_sim.export.crosscheck import pv_signal, reference_run
 from co_sim.export.standalone import build_standalone
 from co_sim.simulation.fmu_instance import FmuError, FmuInstance
-from fmu_sources.disturbance import DisturbanceSource
-from fmu_sources.slaves.disturbance import DisturbanceSlave
+from fmu_sources.cores.disturbance import DisturbanceSource
+from fmu_sources.skins.disturbance import DisturbanceSkin
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs
 H = 1e-3
@@ -210,7 +210,7 @@ def test_fmpy_validates_the_fmu(fmu):
 def test_the_interface_is_the_python_flavours(fmu):
     """Names, causality, variability and starts of the modelDescription: the slave's declarations."""
     md = fmpy.read_model_description(str(fmu))
-    slave = DisturbanceSlave(instance_name="interface", resources=str(fmu.parent))
+    slave = DisturbanceSkin(instance_name="interface", resources=str(fmu.parent))
     assert [v.name for v in md.modelVariables] == list(slave._names)
     assert [v.valueReference for v in md.modelVariables] == list(range(len(slave._names)))
     assert [v.causality for v in md.modelVariables] == list(slave._causality)
@@ -432,15 +432,15 @@ def test_fmu_state_get_set_and_serialize_reproduce_the_continuation(fmu, folder,
 # ---- retune: the Python slave's behaviour -----------------------------------------------------------
 
 
-def slave_vrs(slave: DisturbanceSlave, names: list[str]) -> list[int]:
+def slave_vrs(slave: DisturbanceSkin, names: list[str]) -> list[int]:
     return [slave._names.index(n) for n in names]
 
 
 class PythonFlavour:
-    """DisturbanceSlave driven through its own API, as the FMI layer drives it."""
+    """DisturbanceSkin driven through its own API, as the FMI layer drives it."""
 
     def __init__(self, params: dict) -> None:
-        self.slave = DisturbanceSlave(instance_name="python", resources="")
+        self.slave = DisturbanceSkin(instance_name="python", resources="")
         self.slave.setup_experiment(0.0, None, None)
         self.slave.enter_initialization_mode()
         self.set(start_values(params))

@@ -17,7 +17,7 @@ from fmpy.validation import validate_fmu
 
 from co_sim.export import driver
 from co_sim.export.crosscheck import run_crosscheck
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 from plant.robots import urdf_path
 
 pytestmark = pytest.mark.slow  # a build per robot

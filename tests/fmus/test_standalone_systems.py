@@ -23,9 +23,9 @@ from fmpy.util import read_csv
 from co_sim.cli import main
 from co_sim.conformance.hosts import ecos_executable, read_ecos_csv, run_jacobi, ssp_experiment
 from co_sim.export.standalone import build_standalone
-from co_sim.export.system_fmu import platforms_of
 from co_sim.paper.reproduce import PAPER_SCENARIOS
 from co_sim.simulation.scenarios import load_scenario, run_scheme
+from co_sim.system_export.system_fmu import platforms_of
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs

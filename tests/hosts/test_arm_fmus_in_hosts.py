@@ -19,7 +19,7 @@ from fmpy.validation import validate_fmu
 from co_sim import conformance
 from co_sim.conformance.hosts import ecos_executable, read_ecos_csv
 from co_sim.export.fmu_build import build_fmus
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 from tests.fmu_fixtures import FMU_DIR
 from tests.hosts.test_interop import host_environment
 

@@ -96,7 +96,7 @@ def test_two_builds_of_one_fmu_each_run_their_own_code(tmp_path):
     sources = tmp_path / "other_checkout"
     for package in PACKAGES:
         shutil.copytree(ROOT / package, sources / package, ignore=shutil.ignore_patterns("__pycache__"))
-    core = sources / "fmu_sources" / "goal_source.py"
+    core = sources / "fmu_sources" / "cores" / "goal_step.py"
     line = "        y[:] = self._after_y if t >= self._threshold else self._before_y\n"
     assert line in core.read_text()
     core.write_text(core.read_text().replace(line, line + "        y *= 2.0  # the second build's change\n"))

@@ -6,7 +6,7 @@ most 100 kB per 100 cycles after the first ten.
 Where it went before (3 MB per 100 cycles for a robot's FMU): the slave's pythonfmu variables refer
 back to it, and its core keeps bound methods of itself, so each instance, with its robot's Pinocchio
 model (C++ memory the garbage collector does not see), lived until a full collection. The export
-adapter now breaks those cycles at fmi2FreeInstance (fmu_sources.slaves.export_adapter.Adapter.free).
+adapter now breaks those cycles at fmi2FreeInstance (fmu_sources.skins.export_adapter.Adapter.free).
 
 The rest (110-140 kB per 100 cycles for the controllers) was no leak but two caches of CPython that
 fill up: the type attribute cache keeps each attribute name it looks up and is keyed on the name

@@ -37,13 +37,13 @@ from co_sim.conformance.hosts import (
     run_jacobi,
     run_libcosim,
 )
-from co_sim.export.ssp import NS, validate_ssp
-from co_sim.export.system_fmu import fix_connection_types, platforms_of
 from co_sim.export.targets import targets
 from co_sim.simulation.fmu_instance import FmuInstance
 from co_sim.simulation.master import Master
 from co_sim.simulation.results import Results
 from co_sim.simulation.scenarios import load_scenario, run_scheme
+from co_sim.system_export.ssp import NS, validate_ssp
+from co_sim.system_export.system_fmu import fix_connection_types, platforms_of
 from tests.fmu_fixtures import FMU_DIR, ROOT, build_all
 
 SCENARIO = "paper-bounded"

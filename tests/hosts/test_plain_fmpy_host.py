@@ -123,7 +123,7 @@ for path in sys.argv[1:]:  # each one simulated, freed and its extraction folder
 
 def test_different_fmus_simulated_one_after_the_other_in_one_plain_process(tmp_path):
     """A notebook's use: fmpy.simulate_fmu of a controller, then of an arm and a disturbance, in one
-    process. The later FMUs import submodules the first did not (fmu_sources.slaves.arm), from their own
+    process. The later FMUs import submodules the first did not (fmu_sources.skins.arm), from their own
     folder: the first FMU's folder, where its packages were found, is gone."""
     fmus = build_all()
     names = ["CoupledDmpController_panda", "Arm_panda", "Disturbance", "GoalStep", "CoupledDmp"]

@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from co_sim.export.fmu_docs import markdown_pages, target_slave_class, variable_rows
+from co_sim.export.fmu_docs import markdown_pages, target_skin_class, variable_rows
 from co_sim.export.targets import targets
-from fmu_sources.declarations import real, vector
-from fmu_sources.slaves.skin import CoreSlave
+from fmu_sources.interface.declarations import real, vector
+from fmu_sources.skins.skin import CoreSkin
 from tests.fmu_fixtures import ROOT, build_all
 
 DOCS = ROOT / "docs"
@@ -36,7 +36,7 @@ def test_the_fmu_pages_are_what_the_generator_writes():
 def test_each_fmu_page_lists_every_declared_variable_with_its_unit():
     pages = markdown_pages(targets())
     for target in targets():
-        cls = target_slave_class(target)
+        cls = target_skin_class(target)
         page = pages[f"{target.model_name}.md"]
         for d in cls(instance_name="test").declarations():
             name = f"{d.name}[1..{d.size}]" if d.size else d.name
@@ -113,7 +113,7 @@ def _expected_metadata() -> dict[str, str]:
 
 def test_every_model_description_carries_the_license_and_version_of_pyproject():
     """pyproject.toml is the one place: the skin keeps no license, version or author of its own."""
-    assert not {"license", "version", "author"} & set(vars(CoreSlave))
+    assert not {"license", "version", "author"} & set(vars(CoreSkin))
     expected = _expected_metadata()
     for name, path in build_all().items():
         description = read_model_description(str(path))
@@ -126,7 +126,7 @@ def test_each_fmu_documentation_inside_lists_its_declared_variables():
     for target in targets():
         with zipfile.ZipFile(built[target.model_name]) as z:
             page = z.read("documentation/index.html").decode()
-        for d in target_slave_class(target)(instance_name="test").declarations():
+        for d in target_skin_class(target)(instance_name="test").declarations():
             for name, unit in zip(d.element_names(), d.element_units()):
                 assert f"<tr><td>{name}</td><td>{d.causality}</td><td>{d.kind}</td><td>{unit}</td>" in page, name
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from co_sim.paper import figures
-from co_sim.paper.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
+from co_sim.simulation import figures
+from co_sim.simulation.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
 from co_sim.simulation.metrics import tracking_error
 from co_sim.simulation.results import Results
 from co_sim.simulation.run import run_scenario

@@ -1,4 +1,4 @@
-"""The arm's compiled hot path (fmu_sources.kernels.arm, plant.arm) against its numpy reference.
+"""The arm's compiled hot path (fmu_sources.compiled.arm, plant.arm) against its numpy reference.
 
 The reference is ``ArmModel(..., compiled=False)``: FixedStepRK4 over the derivative closure, numpy
 end stops and friction, Pinocchio's ABA and forward kinematics. Every catalogue arm (the general
@@ -18,8 +18,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fmu_sources import catalogue
-from fmu_sources.kernels.arm import params_layout, prismatic_derivative, work_layout
+from fmu_sources.compiled.arm import params_layout, prismatic_derivative, work_layout
+from fmu_sources.interface import catalogue
 from plant.arm import ArmModel
 from plant.robots import RobotModel, load_robot, read_urdf
 

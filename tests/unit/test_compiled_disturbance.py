@@ -1,4 +1,4 @@
-"""The disturbance source's compiled outputs (fmu_sources.kernels.disturbance) against its reference.
+"""The disturbance source's compiled outputs (fmu_sources.compiled.disturbance) against its reference.
 
 The reference is ``DisturbanceSource(..., compiled=False)``: the terms' own ``add`` on Python floats.
 Random parameter sets (each term on or off, zero gains, a random CSV force table) are evaluated at
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_sources.disturbance import DisturbanceSource
+from fmu_sources.cores.disturbance import DisturbanceSource
 
 RTOL = 1e-12
 

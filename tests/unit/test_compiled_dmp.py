@@ -1,4 +1,4 @@
-"""The compiled CoupledDmp (fmu_sources.kernels.dmp) against its numpy reference, CoupledDmpReference.
+"""The compiled CoupledDmp (fmu_sources.compiled.dmp) against its numpy reference, ReadableCoupledDmp.
 
 Random models (bio and classic, exponential phase and linear clock, 2 to 60 kernels, random gains,
 weights, start and goal), every option (coupling, phase stop, rk4 / euler, goal filter with and
@@ -13,15 +13,15 @@ import math
 import numpy as np
 import pytest
 
+from fmu_sources.compiled import dmp as kd
+from fmu_sources.compiled.jit import is_compiled
+from fmu_sources.cores.coupled_dmp import ReferenceGenerator
 from fmu_sources.dmp import phase_stop
 from fmu_sources.dmp.canonical import make_canonical
 from fmu_sources.dmp.coupled import CoupledDmp
-from fmu_sources.dmp.coupled_reference import CoupledDmpReference
+from fmu_sources.dmp.coupled_readable import ReadableCoupledDmp
 from fmu_sources.dmp.kernels import KernelEvaluator, kernel_widths
 from fmu_sources.dmp.model import DmpModel
-from fmu_sources.kernels import dmp as kd
-from fmu_sources.kernels.jit import is_compiled
-from fmu_sources.reference import ReferenceGenerator
 
 TOL = 1e-12
 #: weights of the size learning gives (a minimum-jerk motion of 0.4 m: bio ~0.5 m, classic ~3000)
@@ -72,10 +72,10 @@ def pair(rng: np.random.Generator, case: int):
         alpha_g=float(rng.uniform(1.0, 60.0)) if filtered else None,
         span_weights=rng.normal(0.0, 1.0, (3, model.n_kernels)) if filtered and case % 2 == 0 else None,
     )
-    return CoupledDmp(model, **options), CoupledDmpReference(model, **options), options
+    return CoupledDmp(model, **options), ReadableCoupledDmp(model, **options), options
 
 
-def forcing_scale(dmp: CoupledDmpReference) -> float:
+def forcing_scale(dmp: ReadableCoupledDmp) -> float:
     """The largest summand of the forcing sum of eq. (4), |a + b w_i| (bio k (|w| + |g - y0|) with
     |g - y0| <= 1 here, classic |g - y0| |w|): rounding in f and y_ddot is relative to it, since the
     reference sums in BLAS's order and the kernel in index order."""
@@ -86,7 +86,7 @@ def forcing_scale(dmp: CoupledDmpReference) -> float:
     return dmp.model.k * (w + 1.0) if dmp.model.formulation == "bio" else w
 
 
-def assert_same(ours: CoupledDmp, ref: CoupledDmpReference, where) -> None:
+def assert_same(ours: CoupledDmp, ref: ReadableCoupledDmp, where) -> None:
     """Every state and output to 1e-12: relative (absolute below 1); the forcing part f and y_ddot
     relative to the size of the terms they sum (:func:`forcing_scale`), tau_a times the condition
     number of eq. (8)."""
@@ -199,7 +199,7 @@ def test_adaptive_tau_with_its_cap_and_the_non_finite_error():
     assert math.exp(kd.UNDERFLOW) == 0.0
     rng = np.random.default_rng(3)
     model = random_model(rng, "bio", "exponential")
-    ours, ref = CoupledDmp(model, a_sig=500.0, c_sig=0.05), CoupledDmpReference(model, a_sig=500.0, c_sig=0.05)
+    ours, ref = CoupledDmp(model, a_sig=500.0, c_sig=0.05), ReadableCoupledDmp(model, a_sig=500.0, c_sig=0.05)
     state, par = ours._state, ours._par
     for error in (0.0, 0.05, 0.1, 0.5, 1.6, 3.0, 1e3, 1e100):
         for stop_error in (0.0, 0.07, 2.0):
@@ -262,14 +262,14 @@ def test_step_reports_an_ignored_target():
 @pytest.mark.parametrize("goal_input", [False, True])
 def test_reference_generator_outputs_are_its_dmp(goal_input):
     """ReferenceGenerator.outputs writes y, y_dot, y_ddot, y_d, e, s, tau_a of its CoupledDmp, and
-    steps equal a CoupledDmpReference placed at the latched start (the goal moving with goal_input)."""
+    steps equal a ReadableCoupledDmp placed at the latched start (the goal moving with goal_input)."""
     core = ReferenceGenerator({"goal_input": goal_input, "tau_dmp": 2.0})
     u = np.array([0.05, -0.1, 0.1, 0.4, 0.2, 0.2])
     y = np.zeros(17)
     core.outputs(0.0, u, y)
     core.step(0.0, 1e-3, u)
     dmp = core.dmp
-    ref = CoupledDmpReference(
+    ref = ReadableCoupledDmp(
         dmp.model, a_sig=dmp.a_sig, c_sig=dmp.c_sig, alpha_g=dmp.alpha_g, span_weights=dmp.span_weights
     )
     ref.goal_target[:] = u[3:6]

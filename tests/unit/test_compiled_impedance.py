@@ -1,7 +1,7 @@
 """The compiled impedance laws, log3, quaternion helpers and controller outputs against their references.
 
 References: ``pinocchio.log3``; ``fmu_sources.dmp.quaternion.from_matrix`` / ``rotation_vector``;
-``fmu_sources.impedance.ReferenceJacobianTransposePd`` / ``ReferenceInverseDynamicsImpedance`` (numpy,
+``fmu_sources.cores.impedance.ReadableJacobianTransposePd`` / ``ReadableInverseDynamicsImpedance`` (numpy,
 LAPACK dposv); the controller's outputs assembled from those. Random states and parameters from
 seeded generators; torques to 1e-12 relative to max(1, |tau|).
 
@@ -16,17 +16,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fmu_sources.controller import ControllerCore, nominal_model
-from fmu_sources.dmp import quaternion
-from fmu_sources.impedance import (
+from fmu_sources.compiled import impedance as kernels
+from fmu_sources.compiled import quaternion as compiled_quaternion
+from fmu_sources.compiled import rotation
+from fmu_sources.cores.controller import ControllerCore, nominal_model
+from fmu_sources.cores.impedance import (
     InverseDynamicsImpedance,
     JacobianTransposePd,
-    ReferenceInverseDynamicsImpedance,
-    ReferenceJacobianTransposePd,
+    ReadableInverseDynamicsImpedance,
+    ReadableJacobianTransposePd,
 )
-from fmu_sources.kernels import impedance as kernels
-from fmu_sources.kernels import quaternion as compiled_quaternion
-from fmu_sources.kernels import rotation
+from fmu_sources.dmp import quaternion
 from plant.robots import load_robot
 
 WORLD = pin.LOCAL_WORLD_ALIGNED
@@ -118,11 +118,11 @@ def law_pair(robot, name: str, rng, D_null: float, zero_gains: bool):
     K_o, D_o = (0.0, 0.0) if zero_gains else (rng.uniform(0.0, 80.0), rng.uniform(0.0, 8.0))
     if name == "jacobian_transpose":
         kw = dict(K_p=gains(400.0), D_p=gains(60.0), K_o=K_o, D_o=D_o, D_null=D_null)
-        return JacobianTransposePd(robot, **kw), ReferenceJacobianTransposePd(robot, **kw)
+        return JacobianTransposePd(robot, **kw), ReadableJacobianTransposePd(robot, **kw)
     B = rng.standard_normal((3, 3))
     lam = B @ B.T + 0.5 * np.eye(3) if rng.uniform() < 0.5 else rng.uniform(0.3, 3.0, 3)
     kw = dict(K_d=gains(400.0), D_d=gains(60.0), Lambda_d=lam, K_o=K_o, D_o=D_o, D_null=D_null)
-    return InverseDynamicsImpedance(robot, **kw), ReferenceInverseDynamicsImpedance(robot, **kw)
+    return InverseDynamicsImpedance(robot, **kw), ReadableInverseDynamicsImpedance(robot, **kw)
 
 
 def away_from_pi(rng, R: np.ndarray) -> np.ndarray:
@@ -261,7 +261,7 @@ def test_controller_outputs_equal_the_reference_assembly(robot_name, params):
     robot = load_robot(robot_name)
     core = ControllerCore(robot_name, {"tau_dmp": 2.0, **params})
     law_name = core.law_name
-    ref_cls = ReferenceJacobianTransposePd if law_name == "jacobian_transpose" else ReferenceInverseDynamicsImpedance
+    ref_cls = ReadableJacobianTransposePd if law_name == "jacobian_transpose" else ReadableInverseDynamicsImpedance
     law = core.law
     if law_name == "jacobian_transpose":
         ref_law = ref_cls(core.robot, law.K_p, law.D_p, law.K_o, law.D_o, law.D_null)

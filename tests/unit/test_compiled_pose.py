@@ -1,6 +1,6 @@
-"""The compiled quaternion DMP (fmu_sources.kernels.pose) against its Python reference.
+"""The compiled quaternion DMP (fmu_sources.compiled.pose) against its Python reference.
 
-CoupledQuaternionDmp against CoupledQuaternionDmpReference over random models (exponential phase and
+CoupledQuaternionDmp against ReadableCoupledQuaternionDmp over random models (exponential phase and
 linear clock, 2 to 50 kernels, random gains, weights, start and goal), every option (coupling, goal
 filter with a moving target, span weights) and random cycles (measured orientations near q_r and up to
 pi away, either sign, phases far outside the kernels); from_matrix and to_matrix against their
@@ -13,12 +13,12 @@ import math
 import numpy as np
 import pytest
 
+from fmu_sources.compiled import pose as kq
+from fmu_sources.compiled import quaternion as compiled_quaternion
+from fmu_sources.compiled.jit import is_compiled
 from fmu_sources.dmp import quaternion as quat
 from fmu_sources.dmp.canonical import make_canonical
 from fmu_sources.dmp.kernels import kernel_widths
-from fmu_sources.kernels import pose as kq
-from fmu_sources.kernels import quaternion as compiled_quaternion
-from fmu_sources.kernels.jit import is_compiled
 
 TOL = 1e-12
 WEIGHT_SCALE = 500.0  # the size learning gives for a turn of about a radian (k = 1600)
@@ -62,7 +62,7 @@ def pair(rng: np.random.Generator, case: int):
         alpha_g=float(rng.uniform(1.0, 60.0)) if filtered else None,
         span_weights=rng.normal(0.0, WEIGHT_SCALE, (3, model.centers.size)) if filtered and case % 2 == 0 else None,
     )
-    return quat.CoupledQuaternionDmp(model, **options), quat.CoupledQuaternionDmpReference(model, **options)
+    return quat.CoupledQuaternionDmp(model, **options), quat.ReadableCoupledQuaternionDmp(model, **options)
 
 
 def assert_same(ours, ref, where, tau_a: float) -> None:

@@ -11,9 +11,9 @@ import pinocchio as pin
 import pytest
 
 from fmu_sources import dmp
-from fmu_sources.controller import ControllerCore
-from fmu_sources.impedance import InverseDynamicsImpedance, JacobianTransposePd, operational_inertia
-from fmu_sources.reference import SYNTHETIC_SAMPLES, ReferenceGenerator
+from fmu_sources.cores.controller import ControllerCore
+from fmu_sources.cores.coupled_dmp import SYNTHETIC_SAMPLES, ReferenceGenerator
+from fmu_sources.cores.impedance import InverseDynamicsImpedance, JacobianTransposePd, operational_inertia
 from plant.robots import load_robot
 from tests.conftest import GOAL, P0, TAU
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fmu_sources.disturbance import DisturbanceSource, ForceTable, load_force_table
+from fmu_sources.cores.disturbance import DisturbanceSource, ForceTable, load_force_table
 
 P = np.array([0.1, -0.2, 0.3])
 V = np.array([0.05, 0.02, -0.1])

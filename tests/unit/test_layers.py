@@ -1,10 +1,9 @@
 """The import layers of docs/architecture.md, checked from the sources' imports (issue 23).
 
 Every module of fmu_sources, plant and co_sim belongs to one layer of :data:`LAYERS` (the longest
-prefix that names it). A module imports only from its own layer or the layers below, at module
-level or inside a function alike, and no modules import each other in a cycle. The imports that
-still point upwards are listed in :data:`KNOWN_UPWARD`; the test fails on any other, and on a listed
-one that is gone (remove it from the list).
+prefix that names it: its folder). A module imports only from its own layer or the layers below,
+at module level or inside a function alike; no modules import each other in a cycle, and no folders
+do either (``fmu_sources/dmp`` and ``plant`` share a layer, and only one may use the other).
 """
 
 from __future__ import annotations
@@ -15,26 +14,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("fmu_sources", "plant", "co_sim")
 
-#: bottom to top: (layer, the module prefixes in it)
+#: bottom to top: (layer, its folders). A module's layer is that of its folder (the longest prefix).
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("compiled kernels", ("fmu_sources.kernels",)),
-    (
-        "declarations, units, checks, catalogue",
-        ("fmu_sources.units", "fmu_sources.checks", "fmu_sources.declarations", "fmu_sources.catalogue"),
-    ),  # fmt: skip
+    ("compiled kernels", ("fmu_sources.compiled", "fmu_sources")),  # the root package: a docstring only
+    ("interface: declarations, units, checks, catalogue", ("fmu_sources.interface",)),
     ("models: the DMP, the plant", ("fmu_sources.dmp", "plant")),
-    ("laws and cores", ("fmu_sources",)),  # reference, controller, impedance, disturbance, goal source
-    ("FMU skins", ("fmu_sources.slaves",)),
-    ("co-simulation library: running and exporting", ("co_sim.simulation", "co_sim.export")),
+    ("laws and cores", ("fmu_sources.cores",)),
+    ("FMU skins", ("fmu_sources.skins",)),
+    ("building FMUs: both flavours, their docs and cross-checks", ("co_sim.export",)),
+    ("co-simulation: running a system", ("co_sim.simulation",)),
+    ("exporting a system: SSP, system FMU", ("co_sim.system_export",)),
     ("analyses and tools", ("co_sim.paper", "co_sim.sweep", "co_sim.conformance", "co_sim.bench", "co_sim.examples")),
     ("commands", ("co_sim",)),
 ]
-
-#: (importer, imported) pairs that still point upwards: the figures a run writes are the paper's
-KNOWN_UPWARD = {
-    ("co_sim.simulation.run", "co_sim.paper.figures"),
-    ("co_sim.simulation.replay", "co_sim.paper.figures"),
-}
 
 
 def _modules() -> dict[str, Path]:
@@ -123,9 +115,8 @@ def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 def test_every_module_imports_only_its_own_layer_or_below():
     edges = _imports(_modules())
     upward = {(a, b) for a, targets in edges.items() for b in targets if _layer(b) > _layer(a)}
-    described = {f"{a} ({LAYERS[_layer(a)][0]}) imports {b} ({LAYERS[_layer(b)][0]})" for a, b in upward - KNOWN_UPWARD}
+    described = {f"{a} ({LAYERS[_layer(a)][0]}) imports {b} ({LAYERS[_layer(b)][0]})" for a, b in upward}
     assert not described, "imports that point upwards:\n" + "\n".join(sorted(described))
-    assert not KNOWN_UPWARD - upward, f"gone, remove from KNOWN_UPWARD: {sorted(KNOWN_UPWARD - upward)}"
 
 
 def test_no_modules_import_each_other_in_a_cycle():
@@ -133,8 +124,31 @@ def test_no_modules_import_each_other_in_a_cycle():
     assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
 
 
+def _folder(module: str, modules: dict[str, Path]) -> str:
+    path = modules[module]
+    return module if path.name == "__init__.py" else module.rpartition(".")[0]
+
+
+def test_no_folders_import_each_other_in_a_cycle():
+    modules = _modules()
+    folders: dict[str, set[str]] = {}
+    for a, targets in _imports(modules).items():
+        folders.setdefault(_folder(a, modules), set()).update(_folder(b, modules) for b in targets)
+    for folder, targets in folders.items():
+        targets.discard(folder)
+    cycles = _cycles(folders)
+    assert not cycles, "folders importing each other: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_the_fmu_sources_root_holds_only_its_docstring():
+    """Every module of fmu_sources sits in a layer's folder; the root package imports nothing."""
+    loose = sorted(p.name for p in (ROOT / "fmu_sources").glob("*.py") if p.name != "__init__.py")
+    assert not loose, f"modules outside the layer folders of fmu_sources: {loose}"
+    assert not _imports(_modules())["fmu_sources"]
+
+
 def test_the_checker_sees_an_upward_import_and_a_cycle():
     """The two checks on a made-up graph: a kernel importing a skin, and two modules importing each other."""
-    assert _layer("fmu_sources.kernels.dmp") < _layer("fmu_sources.slaves.skin") < _layer("co_sim.cli")
-    assert _layer("fmu_sources.checks") < _layer("plant.arm") < _layer("fmu_sources.controller")
+    assert _layer("fmu_sources.compiled.dmp") < _layer("fmu_sources.skins.skin") < _layer("co_sim.cli")
+    assert _layer("fmu_sources.interface.checks") < _layer("plant.arm") < _layer("fmu_sources.cores.controller")
     assert _cycles({"a": {"b"}, "b": {"a", "c"}, "c": set()}) == [["a", "b"]]

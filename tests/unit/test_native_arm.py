@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fmu_sources import catalogue
+from fmu_sources.interface import catalogue
 from plant import end_stops
 from plant.arm import ArmModel, apparent_inertia
 from plant.friction import PANDA_PHI1, PANDA_PHI2, panda_friction
@@ -289,7 +289,7 @@ def carm(request, tmp_path_factory) -> CArm:
 
 def checked(robot, params: dict) -> dict:
     """Every declared parameter's value as ArmModel sees it (its start unless given)."""
-    from fmu_sources import checks
+    from fmu_sources.interface import checks
 
     return checks.checked_parameters(ArmModel.declarations(robot), params)
 

@@ -1,4 +1,4 @@
-"""The C controller core (fmu_sources/native/controller.c) against the numpy core fmu_sources.controller.
+"""The C controller core (fmu_sources/native/controller.c) against the numpy core fmu_sources.cores.controller.
 
 ``ControllerCore`` is the specification: both are driven by the same inputs u = [q, qd, g, g_o], in a
 closed loop through the nominal arm's forward dynamics (Pinocchio's ABA, with a payload the controller
@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fmu_sources.controller import ControllerCore, controller_defaults, nominal_model
+from fmu_sources.cores.controller import ControllerCore, controller_defaults, nominal_model
 from plant.native.codegen import generate
 from plant.robots import load_robot
 from tests.native_lib import NATIVE, ROOT, compile_library, pointer

@@ -1,8 +1,8 @@
 """The C disturbance source and goal step (fmu_sources/native/disturbance.c, goal_step.c) against numpy.
 
-References: ``DisturbanceSource(params, compiled=False)`` (fmu_sources/disturbance/source.py, the
-terms' own ``add`` of fmu_sources/disturbance/terms.py), ``load_force_table`` / ``ForceTable`` for
-the CSV file, and ``GoalStep`` (fmu_sources/goal_source.py). The C gets the parameters as the FMU
+References: ``DisturbanceSource(params, compiled=False)`` (fmu_sources/cores/disturbance/source.py, the
+terms' own ``add`` of fmu_sources/cores/disturbance/terms.py), ``load_force_table`` / ``ForceTable`` for
+the CSV file, and ``GoalStep`` (fmu_sources/cores/goal_step.py). The C gets the parameters as the FMU
 glue will: checked against their declarations first (``checks.checked_parameters``). Outputs agree to
 1e-12 relative to max(1, |reference|) over seeded random parameters, times and inputs; the table's
 samples, the hand's latch, the states and every refusal's message are equal.
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_sources import checks
-from fmu_sources.disturbance import DisturbanceSource, ForceTable, load_force_table
-from fmu_sources.goal_source import TIME_TOLERANCE, GoalStep
+from fmu_sources.cores.disturbance import DisturbanceSource, ForceTable, load_force_table
+from fmu_sources.cores.goal_step import TIME_TOLERANCE, GoalStep
+from fmu_sources.interface import checks
 from tests.native_lib import NATIVE, compile_library
 
 RTOL = 1e-12

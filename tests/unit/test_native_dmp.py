@@ -5,8 +5,8 @@ Each C function is compiled with the FMU build's flags (tests/native_lib.py) and
 numpy reference on seeded random parameters, states and inputs, to 1e-12 relative (the error
 divided by max(|reference|, 1)): the kernel sum of eq. (4) (KernelEvaluator), the canonical systems
 (eq. 3 and the linear clock), single evaluate/step calls of the coupled pair (eqs. 8, 9, the phase
-stop of eq. 8, the goal filter) against CoupledDmpReference for every option, and whole rollouts of
-the reference generator against fmu_sources.reference.ReferenceGenerator. Refusals must carry the
+stop of eq. 8, the goal filter) against ReadableCoupledDmp for every option, and whole rollouts of
+the reference generator against fmu_sources.cores.coupled_dmp.ReferenceGenerator. Refusals must carry the
 Python's message. The CSV reader, the minimum-jerk motion and the learning are in
 tests/unit/test_native_learning.py.
 """
@@ -20,13 +20,13 @@ import re
 import numpy as np
 import pytest
 
+from fmu_sources.compiled.phase_stop import MAX_EXPONENT
+from fmu_sources.cores.coupled_dmp import ReferenceGenerator
 from fmu_sources.dmp.canonical import ExponentialPhase, LinearClock
 from fmu_sources.dmp.coupled import rk4_split_polynomials, rk4_stage_polynomials
-from fmu_sources.dmp.coupled_reference import CoupledDmpReference
+from fmu_sources.dmp.coupled_readable import ReadableCoupledDmp
 from fmu_sources.dmp.kernels import GaussianKernels, KernelEvaluator, kernel_widths, safe_span
 from fmu_sources.dmp.model import DmpModel
-from fmu_sources.kernels.phase_stop import MAX_EXPONENT
-from fmu_sources.reference import ReferenceGenerator
 from tests.native_lib import NATIVE, compile_library, pointer
 
 TOL = 1e-12
@@ -306,7 +306,7 @@ def random_kernels(rng, n, clock):
 
 
 def test_the_phase_stop_cap_is_the_pythons():
-    """DMP_MAX_EXPONENT of the C (eq. 8's cap) is fmu_sources.kernels.phase_stop.MAX_EXPONENT."""
+    """DMP_MAX_EXPONENT of the C (eq. 8's cap) is fmu_sources.compiled.phase_stop.MAX_EXPONENT."""
     header = (NATIVE / "coupled_dmp.h").read_text()
     found = re.search(r"#define DMP_MAX_EXPONENT (\S+)", header)
     assert found and float(found.group(1)) == MAX_EXPONENT
@@ -452,12 +452,12 @@ def random_model(rng, formulation, clock, n=None) -> DmpModel:
 
 
 def make_pair(lib, model, coupling, phase_stop, integrator, goal, rng):
-    """The numpy CoupledDmpReference and the C CoupledDmp with the same options; goal: 'fixed',
+    """The numpy ReadableCoupledDmp and the C CoupledDmp with the same options; goal: 'fixed',
     'filter' (alpha_g) or 'span' (alpha_g and span weights)."""
     a_sig, c_sig = rng.uniform(0.0, 600.0), rng.uniform(0.01, 0.5)
     alpha_g = rng.uniform(1.0, 80.0) if goal != "fixed" else None
     span = rng.normal(0.0, 1.0, (3, model.n_kernels)) if goal == "span" else None
-    ref = CoupledDmpReference(model, a_sig, c_sig, coupling, phase_stop, integrator, alpha_g, span)
+    ref = ReadableCoupledDmp(model, a_sig, c_sig, coupling, phase_stop, integrator, alpha_g, span)
     buf = ctypes.create_string_buffer(ctypes.sizeof(Coupled) + 4096)
     dmp = Coupled.from_buffer(buf)
     why = why_buffer()
@@ -516,7 +516,7 @@ OPTIONS = [
 def test_coupled_single_steps(lib, coupling, phase_stop, integrator, goal, formulation, clock):
     """evaluate (e, tau_a of eq. 8, y_dot = z / tau_a, y_ddot of eq. 9) and one step (RK4 or Euler of
     eqs. 3, 8, 9, with the goal filter (G) and span weights) from random states and inputs, against
-    CoupledDmpReference; the phase stop saturated (|e| >> c_sig) and phases far outside the kernels
+    ReadableCoupledDmp; the phase stop saturated (|e| >> c_sig) and phases far outside the kernels
     included; the state after the step (y_d, y, z_d, z, phase, f, g_f) and the outputs compared."""
     seed = OPTIONS.index((coupling, phase_stop, integrator, goal, formulation, clock))
     rng = np.random.default_rng(1000 + seed)
@@ -581,7 +581,7 @@ def test_coupled_single_steps(lib, coupling, phase_stop, integrator, goal, formu
 
 def test_coupled_goal_and_start(lib):
     """set_goal (spatial scaling online, the goal filter's g_f jumps too) and reset(start) against
-    CoupledDmpReference, then steps."""
+    ReadableCoupledDmp, then steps."""
     rng = np.random.default_rng(21)
     for goal_mode in ("fixed", "filter", "span"):
         model = random_model(rng, "bio", "exponential", 30)
@@ -643,7 +643,7 @@ def test_coupled_refusals(lib):
         ag = None if alpha_g is None else ctypes.byref(D(alpha_g))
         assert lib.coupled_dmp_init(buf, ctypes.byref(m), a_sig, c_sig, 1, 1, 0, ag, None, why, len(why)) == 1
         with pytest.raises(ValueError) as err:
-            CoupledDmpReference(model, a_sig, c_sig, alpha_g=alpha_g)
+            ReadableCoupledDmp(model, a_sig, c_sig, alpha_g=alpha_g)
         assert why.value.decode() == str(err.value)
     state = np.zeros(19)
     state[4] = math.nan
@@ -669,7 +669,7 @@ def test_stop_error(lib):
 def c_params(params: dict, keep: list) -> ReferenceParams:
     """ReferenceParams from a ReferenceGenerator params dict (the defaults for the missing ones);
     ``keep`` holds the byte strings alive."""
-    from fmu_sources.reference import REFERENCE_DEFAULTS
+    from fmu_sources.cores.coupled_dmp import REFERENCE_DEFAULTS
 
     v = {**REFERENCE_DEFAULTS, **params}
     strings = [v[name].encode() for name in ("demo_file", "formulation", "canonical_clock", "regression", "integrator")]
@@ -738,7 +738,7 @@ ROLLOUTS = [
 
 @pytest.mark.parametrize("case", range(len(ROLLOUTS)))
 def test_reference_rollout(lib, tmp_path, case):
-    """A whole run of the C reference generator against fmu_sources.reference.ReferenceGenerator driven
+    """A whole run of the C reference generator against fmu_sources.cores.coupled_dmp.ReferenceGenerator driven
     with the same inputs: outputs() before the latch at moving p and g (placed at rest there), the
     latch at the first step, a robot that lags (the phase stop of eq. 8 acts), a goal change after the
     latch (ignored with one warning, or followed by the goal filter), every output compared each step."""

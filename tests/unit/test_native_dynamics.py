@@ -19,8 +19,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fmu_sources import catalogue
-from fmu_sources.catalogue import Robot, RobotSpec
+from fmu_sources.interface import catalogue
+from fmu_sources.interface.catalogue import Robot, RobotSpec
 from plant.native import codegen
 from plant.robots import RobotModel, add_payload, check_serial, load_robot, read_urdf, robot_from_urdf, urdf_path
 from tests.native_lib import compile_library, pointer

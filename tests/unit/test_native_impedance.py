@@ -1,7 +1,7 @@
 """The C impedance laws (fmu_sources/native/impedance.c) against their numpy references.
 
-References: ``fmu_sources.impedance.ReferenceJacobianTransposePd`` (paper Sec. V) and
-``ReferenceInverseDynamicsImpedance`` (paper eq. 10), with ``pinocchio.log3`` and LAPACK ``dposv``.
+References: ``fmu_sources.cores.impedance.ReadableJacobianTransposePd`` (paper Sec. V) and
+``ReadableInverseDynamicsImpedance`` (paper eq. 10), with ``pinocchio.log3`` and LAPACK ``dposv``.
 The C laws are fed the dynamics quantities Pinocchio computes here for the same (q, qd): p, R, J
 (LOCAL_WORLD_ALIGNED), g or h = C qd + g, M^-1 and Jdot_p qd. Random states, references and gains
 from seeded generators on every catalogue arm; torques to 1e-12 relative to max(1, |tau|).
@@ -18,9 +18,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fmu_sources import catalogue
-from fmu_sources.controller import nominal_model
-from fmu_sources.impedance import ReferenceInverseDynamicsImpedance, ReferenceJacobianTransposePd
+from fmu_sources.cores.controller import nominal_model
+from fmu_sources.cores.impedance import ReadableInverseDynamicsImpedance, ReadableJacobianTransposePd
+from fmu_sources.interface import catalogue
 from plant.robots import load_robot
 from tests.native_lib import NATIVE, compile_library, pointer
 
@@ -178,13 +178,13 @@ def law_pair(lib, robot, law: str, rng, D_null: float, zero_gains: bool, full_la
     orientation = not all(robot.prismatic)
     if law == "jacobian_transpose":
         K_p, D_p = gains(400.0), gains(60.0)
-        ref = ReferenceJacobianTransposePd(robot, K_p=K_p, D_p=D_p, K_o=K_o, D_o=D_o, D_null=D_null)
+        ref = ReadableJacobianTransposePd(robot, K_p=K_p, D_p=D_p, K_o=K_o, D_o=D_o, D_null=D_null)
         kw = dict(K_p=K_p, D_p=D_p, K_o=K_o, D_o=D_o, D_null=D_null)
         return CLaw(lib, law, robot.nq, orientation, **kw), ref
     B = rng.standard_normal((3, 3))
     lam = B @ B.T + 0.5 * np.eye(3) if full_lambda else rng.uniform(0.3, 3.0, 3)
     kw = dict(K_d=gains(400.0), D_d=gains(60.0), Lambda_d=lam, K_o=K_o, D_o=D_o, D_null=D_null)
-    return CLaw(lib, law, robot.nq, orientation, **kw), ReferenceInverseDynamicsImpedance(robot, **kw)
+    return CLaw(lib, law, robot.nq, orientation, **kw), ReadableInverseDynamicsImpedance(robot, **kw)
 
 
 WORST = {}  # the largest error seen per law, over max(1, |tau|)
@@ -317,7 +317,7 @@ def test_a_full_lambda_d_that_is_not_spd_is_refused_in_the_same_words(lib, Lambd
     """Eq. (10)'s Lambda_d as a full 3 x 3 must be symmetric positive definite (_lambda_inverse)."""
     robot = load_robot("panda")
     with pytest.raises(ValueError, match="symmetric positive definite") as err:
-        ReferenceInverseDynamicsImpedance(robot, Lambda_d=np.array(Lambda_d))
+        ReadableInverseDynamicsImpedance(robot, Lambda_d=np.array(Lambda_d))
     c = CLaw(lib, "inverse_dynamics", 7, True, Lambda_d=np.array(Lambda_d))
     assert c.status == 1
     assert c.why.value.decode() == str(err.value)

@@ -12,9 +12,9 @@ reference on seeded random inputs to 1e-12 relative (the error divided by max(|r
   least squares; a rank-deficient demonstration too);
 * the coupled quaternion DMP (the module docstring of fmu_sources.dmp.quaternion: the DMP with the
   -k_c e_o coupling of eq. (9) on the orientation, the kernel sum of eq. (4), the goal filter, span
-  weights) against CoupledQuaternionDmpReference call by call;
+  weights) against ReadableCoupledQuaternionDmp call by call;
 * whole rollouts of the orientation reference (one phase stop on max(|e|, w_o |e_o|), eq. (8))
-  against fmu_sources.orientation_reference.OrientationReference, driven as ControllerCore drives it.
+  against fmu_sources.cores.orientation_reference.OrientationReference, driven as ControllerCore drives it.
 
 Every refusal must carry the Python's message.
 """
@@ -32,12 +32,12 @@ import pinocchio as pin
 import pytest
 from scipy.linalg.lapack import dgejsv
 
+from fmu_sources.compiled import rotation
+from fmu_sources.cores.orientation_reference import OrientationReference
 from fmu_sources.dmp import quaternion as quat
 from fmu_sources.dmp.canonical import make_canonical
 from fmu_sources.dmp.demonstration import Demonstration, from_csv, to_csv
 from fmu_sources.dmp.kernels import kernel_widths
-from fmu_sources.kernels import rotation
-from fmu_sources.orientation_reference import OrientationReference
 from tests.native_lib import NATIVE, compile_library, pointer
 
 TOL = 1e-12
@@ -408,7 +408,7 @@ def log3_cases() -> list[np.ndarray]:
 
 def test_log3_equals_pinocchio_and_the_numba_log3_bit_for_bit_near_0_and_pi():
     """log3: theta axis of R (Pinocchio's log3_impl): acos, its expansions within eps^(1/3) of 0 and of
-    pi (the axis from the largest diagonal entry); bit-equal to fmu_sources.kernels.rotation.log3."""
+    pi (the axis from the largest diagonal entry); bit-equal to fmu_sources.compiled.rotation.log3."""
     numba_out = np.zeros(3)
     near_pi = near_0 = 0
     for R in log3_cases():
@@ -702,7 +702,7 @@ def random_model(rng: np.random.Generator, clock: str) -> quat.QuaternionDmpMode
 
 
 class CQuatDmp:
-    """The C CoupledQuaternionDmpReference: QuatDmp + QuatDmpState with the methods of the Python."""
+    """The C ReadableCoupledQuaternionDmp: QuatDmp + QuatDmpState with the methods of the Python."""
 
     def __init__(self, model: quat.QuaternionDmpModel, coupling=True, alpha_g=None, span_weights=None) -> None:
         self.dmp, self.s = QuatDmp(), QuatDmpState()
@@ -741,7 +741,7 @@ class CQuatDmp:
 NAMES = ("q_d", "eta_d", "q_r", "eta", "goal", "goal_target", "e_o", "omega_r", "omega_d", "q_m")
 
 
-def assert_same_dmp(ours: CQuatDmp, py: quat.CoupledQuaternionDmpReference, where, tau_a: float) -> float:
+def assert_same_dmp(ours: CQuatDmp, py: quat.ReadableCoupledQuaternionDmp, where, tau_a: float) -> float:
     """Every state and output to 1e-12; f and omega_r_dot relative to the size of their terms."""
     errors = [0.0]
     for name in NAMES:
@@ -769,7 +769,7 @@ def dmp_pair(rng: np.random.Generator, case: int):
         alpha_g=float(rng.uniform(1.0, 60.0)) if filtered else None,
         span_weights=rng.normal(0.0, WEIGHT_SCALE, (3, model.centers.size)) if filtered and case % 2 == 0 else None,
     )
-    return CQuatDmp(model, **options), quat.CoupledQuaternionDmpReference(model, **options)
+    return CQuatDmp(model, **options), quat.ReadableCoupledQuaternionDmp(model, **options)
 
 
 @pytest.mark.parametrize("case", range(12))
@@ -870,7 +870,7 @@ def test_far_phases_reset_set_model_goals_and_state(case):
     )
     model = c_model(py.model)
     refused(
-        lambda: quat.CoupledQuaternionDmpReference(py.model, alpha_g=0.0),
+        lambda: quat.ReadableCoupledQuaternionDmp(py.model, alpha_g=0.0),
         lambda why, n: LIB.quat_dmp_init(ref(QuatDmp()), ref(QuatDmpState()), ref(model), 1, vec([0.0]), None, why, n),
     )
 

@@ -1,4 +1,4 @@
-"""Eq. (8)'s phase stop in its one home (fmu_sources.kernels.phase_stop), and the figures' use of it.
+"""Eq. (8)'s phase stop in its one home (fmu_sources.compiled.phase_stop), and the figures' use of it.
 
 tau_a = tau (1 + exp(min(a_sig (max(|e|, w_o |e_o|) - c_sig), 500)))
 """
@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from co_sim.paper.figures import stop_term
+from co_sim.simulation.figures import stop_term
+from fmu_sources.compiled.phase_stop import MAX_EXPONENT, stop_exponent, stop_length
+from fmu_sources.cores.coupled_dmp import ReferenceGenerator
 from fmu_sources.dmp.phase_stop import adaptive_tau
-from fmu_sources.kernels.phase_stop import MAX_EXPONENT, stop_exponent, stop_length
-from fmu_sources.reference import ReferenceGenerator
 
 A_SIG, C_SIG = 500.0, 0.05
 

@@ -1,12 +1,12 @@
 /* The native backend of dmp-cosim's FMI layer (fmi2_layer.h): the model behind the FMI functions
  * is C (the standalone flavour of every FMU), through the glue of fmu_sources/native/model.h.
  *
- * It does for a C model what the Python skin (fmu_sources/slaves/skin.py) does for a numpy core,
+ * It does for a C model what the Python skin (fmu_sources/skins/skin.py) does for a numpy core,
  * with the same messages:
  * - the variable table, GUID and start values are compiled in (model_variables.c, generated
  *   from the declarations by co_sim/export/standalone.py);
  * - at exitInitializationMode every parameter is checked against its declaration (kind, min/max,
- *   exclusive bounds, choices: fmu_sources.checks.check_value), then the model is built; a bad one
+ *   exclusive bounds, choices: fmu_sources.interface.checks.check_value), then the model is built; a bad one
  *   is logged as "bad parameter: <name> must be <allowed>, got <value>" and answered fmi2Error;
  * - in Initialization Mode the outputs are computed from a provisional model (silently);
  * - tunable parameters set between steps rebuild the model with its state kept, or are refused
@@ -69,7 +69,7 @@ static void repr_double(double x, char *out, size_t size) {
     if (decimals <= 0) strncat(out, ".0", size - strlen(out) - 1);
 }
 
-/* ---- the declared check of every parameter (fmu_sources.checks.check_value) --------------- */
+/* ---- the declared check of every parameter (fmu_sources.interface.checks.check_value) --------------- */
 static int in_bounds(const ModelVariable *d, double x) {
     if (d->has_min && (d->min_exclusive ? x <= d->min : x < d->min)) return 0;
     if (d->has_max && (d->max_exclusive ? x >= d->max : x > d->max)) return 0;

@@ -1,6 +1,6 @@
 /* The Python backend of dmp-cosim's FMI layer (fmi2_layer.h): the model behind the FMI functions is
  * a pythonfmu slave class (the Python flavour of every FMU), reached through
- * fmu_sources/slaves/export_adapter.py.
+ * fmu_sources/skins/export_adapter.py.
  *
  * - resources/dmpcosim_fmi.txt (written at build time) gives the GUID, the variable table, the
  *   slave's module and class, and the Python to embed in a host without one;
@@ -442,7 +442,7 @@ int backend_instantiate(Instance *c, const char *folder, int visible, char *why,
         PyObject *factory = script ? attr(script, "dmpcosim_instantiate") : NULL;
         if (script && !factory) { /* a slave script of one's own (package_fmu): the adapter on sys.path */
             py.ErrClear();
-            adapter_module = py.ImportModule("fmu_sources.slaves.export_adapter");
+            adapter_module = py.ImportModule("fmu_sources.skins.export_adapter");
             factory = adapter_module ? attr(adapter_module, "instantiate") : NULL;
         }
         PyObject *module = name_object(pc->module), *class_name = name_object(pc->class_name);

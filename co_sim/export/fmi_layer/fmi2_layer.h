@@ -17,7 +17,7 @@
 #define GUID_CHARS 64
 #define MESSAGE_CHARS 2048
 
-/* codes a backend answers (the Python adapter, fmu_sources/slaves/export_adapter.py, uses the same) */
+/* codes a backend answers (the Python adapter, fmu_sources/skins/export_adapter.py, uses the same) */
 enum { A_OK = 0, A_WARNING = 1, A_DISCARD = 2, A_ERROR = 3, A_FATAL = 4, A_STEP_FAILED = 6, A_MESSAGES = 0x100 };
 
 /* ---- the variable table ------------------------------------------------------------------- */

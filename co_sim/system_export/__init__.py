@@ -1,0 +1,1 @@
+"""Exporting a co-simulated system: an SSP package of its FMUs and connections, or one system FMU."""

@@ -1,0 +1,1 @@
+"""The bottom layer: declarations, units, argument checks and the catalogue (data only)."""
