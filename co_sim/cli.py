@@ -172,7 +172,7 @@ def _add_flavour(parser: argparse.ArgumentParser) -> None:
 
 
 def _cmd_run(args) -> int:
-    from co_sim.simulation.run import run_scenario
+    from co_sim.simulation.scenario_run import run_scenario
     from co_sim.simulation.system import parse_assignment
 
     overrides = dict(parse_assignment(text) for text in args.set or [])
@@ -220,7 +220,7 @@ def _cmd_sweep(args) -> int:
 
     if args.dry_run:
         from co_sim.export.fmu_build import build_fmus
-        from co_sim.simulation.run import robots_of
+        from co_sim.simulation.scenario_run import robots_of
         from co_sim.simulation.scenarios import load_scenario
         from co_sim.sweep.plan import plan_sweep
         from co_sim.sweep.spec import load_spec

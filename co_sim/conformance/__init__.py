@@ -37,15 +37,15 @@ has its own process. FMUs differ in how strictly they follow the state machine, 
 set of states an instance may be in (see :class:`Replay`).
 
 The modules: :mod:`~co_sim.conformance.states` (the state machine and the legality of a call),
-:mod:`~co_sim.conformance.facts` (what is read from an FMU), :mod:`~co_sim.conformance.plan` (the case
+:mod:`~co_sim.conformance.facts` (what is read from an FMU), :mod:`~co_sim.conformance.call_plan` (the case
 families and the fuzz), :mod:`~co_sim.conformance.runner` (the child processes),
 :mod:`~co_sim.conformance.judge` (judging the records), :mod:`~co_sim.conformance.report` (the whole
 check, the table and the JSON) and :mod:`~co_sim.conformance.case` (the case runner).
 """
 
-from co_sim.conformance.facts import Facts, Variable, read_facts, unpack
+from co_sim.conformance.call_plan import BAD_REALS, CheckOptions, Job, Program, Segment, fuzz_segment, host_jobs
+from co_sim.conformance.facts import DescribedVariable, Facts, read_facts, unpack
 from co_sim.conformance.judge import KINDS, OUTCOMES, CaseResult, Replay, finding_text, judge_segment
-from co_sim.conformance.plan import BAD_REALS, CheckOptions, Job, Program, Segment, fuzz_segment, host_jobs
 from co_sim.conformance.report import (
     FmuReport,
     check_fmu,
@@ -90,7 +90,7 @@ __all__ = [
     "Program",
     "Replay",
     "Segment",
-    "Variable",
+    "DescribedVariable",
     "argument_error",
     "check_fmu",
     "check_fmus",

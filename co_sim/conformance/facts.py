@@ -10,7 +10,7 @@ from pathlib import Path
 
 # -- what the model description says ------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Variable:
+class DescribedVariable:
     """A scalar variable: ``type`` is Real, Integer (also for Enumeration), Boolean or String."""
 
     name: str
@@ -32,7 +32,7 @@ class Facts:
     unpacked: Path
     model_identifier: str
     guid: str
-    variables: tuple[Variable, ...]
+    variables: tuple[DescribedVariable, ...]
     can_get_set: bool = False
     can_serialize: bool = False
     provides_directional_derivative: bool = False
@@ -51,7 +51,7 @@ class Facts:
     def resource_uri(self) -> str:
         return (self.unpacked / "resources").as_uri()
 
-    def of_type(self, kind: str) -> dict[int, Variable]:
+    def of_type(self, kind: str) -> dict[int, DescribedVariable]:
         return {v.vr: v for v in self.variables if v.type == kind}
 
     def where(self, kind: str = "Real", causality: str | None = None, variability: str | None = None) -> list:
@@ -64,11 +64,11 @@ class Facts:
         ]
 
     @property
-    def inputs(self) -> list[Variable]:
+    def inputs(self) -> list[DescribedVariable]:
         return self.where("Real", "input")
 
     @property
-    def outputs(self) -> list[Variable]:
+    def outputs(self) -> list[DescribedVariable]:
         return self.where("Real", "output")
 
     @property
@@ -112,7 +112,7 @@ def read_facts(fmu: str | Path, unpacked: str | Path) -> Facts:
         low = v.min if v.min is not None else getattr(declared, "min", None)
         high = v.max if v.max is not None else getattr(declared, "max", None)
         variables.append(
-            Variable(
+            DescribedVariable(
                 v.name,
                 int(v.valueReference),
                 kind,

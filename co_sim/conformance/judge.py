@@ -16,8 +16,8 @@ import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from co_sim.conformance.call_plan import Segment
 from co_sim.conformance.facts import Facts
-from co_sim.conformance.plan import Segment
 from co_sim.conformance.states import (
     _ALL,
     MAY_DISCARD,

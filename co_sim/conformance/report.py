@@ -11,9 +11,9 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from co_sim.conformance.call_plan import CheckOptions, Job, plan
 from co_sim.conformance.facts import unpack
 from co_sim.conformance.judge import KINDS, OUTCOMES, CaseResult, finding_text
-from co_sim.conformance.plan import CheckOptions, Job, plan
 from co_sim.conformance.runner import run_job
 from co_sim.conformance.states import CLASSES
 

@@ -12,9 +12,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from co_sim.conformance.call_plan import Job
 from co_sim.conformance.facts import Facts
 from co_sim.conformance.judge import CaseResult, _fmi, judge_segment
-from co_sim.conformance.plan import Job
 
 RUNNER = Path(__file__).with_name("case.py")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from co_sim.conformance.facts import Facts, Variable
+from co_sim.conformance.facts import DescribedVariable, Facts
 
 # -- the FMI 2.0 Co-Simulation state machine -----------------------------------------------------------------
 STATES = ("instantiated", "initializationMode", "stepComplete", "stepFailed", "terminated", "error", "fatal")
@@ -109,7 +109,7 @@ RULES = {
 
 
 # -- legality of a call ---------------------------------------------------------------------------------------
-def settable_states(var: Variable) -> frozenset[str]:
+def settable_states(var: DescribedVariable) -> frozenset[str]:
     """Where fmi2Set<type> may set ``var`` (FMI 2.0 sec. 4.2.4 table, conditions 1, 3 and 6):
     instantiated: initial exact or approx (and inputs, whose start value fmpy sets there; FMI 3.0 lists
     them); initializationMode: initial exact, or an input; stepComplete: an input, or a tunable parameter.
@@ -212,14 +212,14 @@ def liberty_states(op: dict, facts: Facts) -> frozenset[str]:
     return _ALL - legal_states(op, facts)
 
 
-def is_bad_parameter(var: Variable, value: float) -> bool:
+def is_bad_parameter(var: DescribedVariable, value: float) -> bool:
     """A non-finite value, or one outside the declared min/max, for a Real parameter."""
     if var.causality != "parameter" or var.type != "Real":
         return False
     return not math.isfinite(value) or is_out_of_range(var, value)
 
 
-def is_out_of_range(var: Variable, value: float) -> bool:
+def is_out_of_range(var: DescribedVariable, value: float) -> bool:
     """A finite value outside the declared min/max of ``var``."""
     if not math.isfinite(value):
         return False

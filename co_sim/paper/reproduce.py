@@ -30,7 +30,7 @@ from co_sim.paper.claims import (
 from co_sim.paper.ringing import ringing_finding, ringing_study
 from co_sim.simulation.outputs import OutputSet
 from co_sim.simulation.results import Results
-from co_sim.simulation.run import run_scenario
+from co_sim.simulation.scenario_run import run_scenario
 from co_sim.simulation.scenarios import PAPER_SCENARIOS, load_scenario, run_scheme, scenario_path, write_json
 from co_sim.simulation.system import read_toml
 from fmu_sources.cores.controller import TASK_GAINS

@@ -18,7 +18,7 @@ Events set inputs that no connection feeds at given times (a goal moved during t
 
 Connections go from an output to an input; a vector is written ``p[1..3]`` (or ``p[2]`` for one
 element). Parameter values are numbers, booleans, strings or lists (vectors), each checked against
-the declaration of its FMU's parameter (``co_sim.simulation.declarations``, the generic check
+the declaration of its FMU's parameter (``co_sim.simulation.component_declarations``, the generic check
 ``fmu_sources.interface.checks.check_value``) when the system is read and when overrides are applied: a Boolean
 is true or false (on the command line also 1 or 0), an Integer integral, a vector a list of its size
 or one number for every element, every value within its declared bounds; an error names the source
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from co_sim.simulation.declarations import fmu_declarations
+from co_sim.simulation.component_declarations import fmu_declarations
 from fmu_sources.interface import catalogue
 from fmu_sources.interface.checks import check_value
 

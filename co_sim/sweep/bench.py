@@ -30,7 +30,7 @@ def bench_sweep(
     efficiency measured with 2 workers.
     """
     from co_sim.export.fmu_build import build_fmus
-    from co_sim.simulation.run import robots_of
+    from co_sim.simulation.scenario_run import robots_of
     from co_sim.simulation.scenarios import load_scenario
 
     build_fmus(fmu_dir, robots=robots_of(load_scenario(scenario)), progress=lambda message: None)

@@ -43,7 +43,7 @@ def run_sweep(
     """
     from co_sim.export.fmu_build import build_fmus
     from co_sim.simulation.outputs import OutputSet
-    from co_sim.simulation.run import build_notice, robots_of
+    from co_sim.simulation.scenario_run import build_notice, robots_of
     from co_sim.simulation.scenarios import load_scenario
 
     spec = spec if isinstance(spec, SweepSpec) else load_spec(spec)

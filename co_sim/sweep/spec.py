@@ -42,8 +42,8 @@ import numpy as np
 
 from co_sim.simulation.system import System, check_keys, read_toml, split_endpoint
 
-#: the shipped specs (package data: co_sim/sweeps/*.toml)
-SWEEP_DIR = Path(__file__).parent.parent / "sweeps"
+#: the shipped specs (package data: co_sim/sweep/specs/*.toml)
+SWEEP_DIR = Path(__file__).parent / "specs"
 #: the metrics of a case, in table order (SI units in the names)
 METRICS = (
     "max_tracking_error_m",

@@ -248,7 +248,7 @@ def prepare_export(
     ``<scenario>-<scheme>`` for a scheme other than the default one.
     """
     from co_sim.export import flavour
-    from co_sim.simulation.run import robots_of
+    from co_sim.simulation.scenario_run import robots_of
     from co_sim.simulation.scenarios import load_scenario
 
     scenario = load_scenario(scenario_name)

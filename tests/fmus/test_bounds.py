@@ -17,7 +17,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 
-from co_sim.simulation.declarations import fmu_declarations
+from co_sim.simulation.component_declarations import fmu_declarations
 from fmu_sources.interface import catalogue
 from fmu_sources.interface.checks import check_value
 from fmu_sources.interface.declarations import Variable, real

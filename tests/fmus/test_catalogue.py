@@ -18,7 +18,7 @@ from fmpy import read_model_description
 from co_sim.cli import main
 from co_sim.export.targets import targets
 from co_sim.simulation.inprocess import core_of, simulate_in_process
-from co_sim.simulation.run import robots_of
+from co_sim.simulation.scenario_run import robots_of
 from co_sim.simulation.scenarios import load_scenario
 from fmu_sources.cores.controller import ControllerCore, controller_defaults
 from fmu_sources.interface import catalogue

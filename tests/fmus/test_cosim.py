@@ -254,7 +254,7 @@ def test_fmpy_simulate_of_one_fmu_with_an_input_csv(tmp_path):
 def test_cli_run_records_its_overrides_and_keeps_the_default_results(tmp_path, monkeypatch):
     """A run with --set and no --out writes to its own folder and records the overrides it ran."""
     from co_sim.cli import main
-    from co_sim.simulation.run import default_out_dir
+    from co_sim.simulation.scenario_run import default_out_dir
 
     monkeypatch.chdir(tmp_path)
     args = ["run", "experiment-payload", "--no-plots", "--fmu-dir", str(FMU_DIR), "--set", "Arm.payload_mass=1.0"]

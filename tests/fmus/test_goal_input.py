@@ -18,7 +18,7 @@ from co_sim.simulation.fmu_instance import FmuInstance
 from co_sim.simulation.inprocess import simulate_in_process
 from co_sim.simulation.master import Master
 from co_sim.simulation.metrics import goal_schedule
-from co_sim.simulation.run import run_scenario
+from co_sim.simulation.scenario_run import run_scenario
 from co_sim.simulation.scenarios import load_scenario, run_scheme
 from co_sim.simulation.system import load_system
 from fmu_sources.cores.coupled_dmp import ReferenceGenerator

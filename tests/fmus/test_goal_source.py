@@ -160,7 +160,7 @@ def test_the_goal_source_moves_the_goal_as_the_event_did_bit_for_bit(fmu_paths, 
 
 def test_run_ends_at_the_moved_goal_and_the_fixed_goal_at_the_first(fmu_paths, tmp_path):
     """``dmp-cosim run panda-moving-goal``: moving-goal ends within 2 mm of g_end, fixed-goal of g_start."""
-    from co_sim.simulation.run import run_scenario
+    from co_sim.simulation.scenario_run import run_scenario
 
     done = run_scenario(SCENARIO, out_dir=tmp_path / "out", fmu_dir=FMU_DIR, progress=False)
     moving, fixed = done["runs"]["moving-goal"], done["runs"]["fixed-goal"]

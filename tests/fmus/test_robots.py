@@ -18,7 +18,7 @@ from co_sim.export.fmu_build import build_fmus
 from co_sim.export.targets import robot_listing
 from co_sim.simulation.fmu_instance import ExtractedFmu
 from co_sim.simulation.inprocess import simulate_in_process
-from co_sim.simulation.run import robots_of, run_scenario
+from co_sim.simulation.scenario_run import robots_of, run_scenario
 from co_sim.simulation.scenarios import load_scenario
 from co_sim.simulation.system import system_from_dict
 from fmu_sources.cores.controller import controller_defaults

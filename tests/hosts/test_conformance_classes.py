@@ -18,7 +18,15 @@ from pathlib import Path
 import pytest
 
 from co_sim import conformance
-from co_sim.conformance import CheckOptions, Program, Segment, Variable, check_fmu, judge_segment, settable_states
+from co_sim.conformance import (
+    CheckOptions,
+    DescribedVariable,
+    Program,
+    Segment,
+    check_fmu,
+    judge_segment,
+    settable_states,
+)
 from tests.hosts.test_conformance import build_fmu, failing
 
 QUICK = CheckOptions(fuzz=12, timeout=20.0, cycles=8)
@@ -69,9 +77,9 @@ def classes(result: conformance.CaseResult) -> list[tuple[str, str]]:
 def test_initial_exact_and_approx_variables_are_settable_before_initialization():
     """FMI 2.0 sec. 4.2.4, conditions 1 and 3: initial exact or approx in instantiated, exact also in
     initialization mode, whatever the causality (an output too)."""
-    exact = Variable("x", 1, "Real", "output", "continuous", "exact", 1.0)
-    approx = Variable("x", 1, "Real", "output", "continuous", "approx", 1.0)
-    calculated = Variable("y", 2, "Real", "output", "continuous", "calculated", 0.0)
+    exact = DescribedVariable("x", 1, "Real", "output", "continuous", "exact", 1.0)
+    approx = DescribedVariable("x", 1, "Real", "output", "continuous", "approx", 1.0)
+    calculated = DescribedVariable("y", 2, "Real", "output", "continuous", "calculated", 0.0)
     assert settable_states(exact) == {"instantiated", "initializationMode"}
     assert settable_states(approx) == {"instantiated"}
     assert settable_states(calculated) == set()

@@ -1,6 +1,6 @@
 """The figures users get from ``dmp-cosim run`` and ``sweep``, and the external-force estimate they show.
 
-The scenarios are co-simulated once per module through :func:`co_sim.simulation.run.run_scenario` on the built
+The scenarios are co-simulated once per module through :func:`co_sim.simulation.scenario_run.run_scenario` on the built
 FMUs (which also writes the PNGs); the figure functions are then inspected as matplotlib objects.
 """
 
@@ -17,7 +17,7 @@ from co_sim.simulation import figures
 from co_sim.simulation.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
 from co_sim.simulation.metrics import tracking_error
 from co_sim.simulation.results import Results
-from co_sim.simulation.run import run_scenario
+from co_sim.simulation.scenario_run import run_scenario
 from co_sim.simulation.scenarios import load_scenario, run_scheme
 from co_sim.sweep import GRAVITY, load_spec, plan_sweep, read_table, reference_marks, sweep_figure
 from plant.robots import load_robot

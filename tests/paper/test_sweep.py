@@ -184,7 +184,7 @@ def test_linear_analysis_predicts_the_co_simulated_error_and_where_coupling_stop
     """The shipped frequency spec at two frequencies, co-simulated, against eq. (17): below
     omega_n2 / sqrt(2) the proposed scheme attenuates the sinusoid, above it the conventional
     scheme's error is the smaller."""
-    text = (ROOT / "co_sim" / "sweeps" / "frequency.toml").read_text()
+    text = (ROOT / "co_sim" / "sweep" / "specs" / "frequency.toml").read_text()
     axis = next(line for line in text.splitlines() if line.startswith('"Disturbance.omega"'))
     spec_file = tmp_path / "two-frequencies.toml"
     spec_file.write_text(text.replace(axis, '"Disturbance.omega" = [1.0, 15.0]'))

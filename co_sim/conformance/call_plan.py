@@ -8,7 +8,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from co_sim.conformance.facts import Facts, Variable, _start
+from co_sim.conformance.facts import DescribedVariable, Facts, _start
 from co_sim.conformance.states import FMI_TYPES, RULES, is_bad_parameter, legal_states, settable_states
 
 BAD_REALS = (math.nan, math.inf, -math.inf, 1e308)
@@ -116,9 +116,9 @@ _REACH: dict[str, Callable[[Program], Program]] = {
 }
 
 
-def _variable_classes(facts: Facts, kind: str) -> list[tuple[str, Variable]]:
+def _variable_classes(facts: Facts, kind: str) -> list[tuple[str, DescribedVariable]]:
     """One variable of type ``kind`` per kind of variable (causality, variability)."""
-    seen: dict[str, Variable] = {}
+    seen: dict[str, DescribedVariable] = {}
     for v in facts.where(kind):
         label = v.causality if v.causality != "parameter" else f"{v.variability} parameter"
         seen.setdefault(label, v)
@@ -335,7 +335,7 @@ def _family_instantiate(facts: Facts) -> Job:
     return Job("instantiate", segments, grouped=True)
 
 
-def _outside(var: Variable) -> list[tuple[str, float]]:
+def _outside(var: DescribedVariable) -> list[tuple[str, float]]:
     values = [("NaN", math.nan), ("+inf", math.inf), ("-inf", -math.inf)]
     if var.min is not None:
         values.append((f"below min {var.min!r}", var.min - max(1.0, 0.5 * abs(var.min))))
