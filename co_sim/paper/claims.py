@@ -110,8 +110,8 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
     bounded = load_scenario("paper-bounded").system
     c = bounded.component("Controller").parameters
     dist = bounded.component("Disturbance").parameters
-    F0, A, K = (np.asarray(v, dtype=float) for v in (dist["F0"], dist["A"], c["K_d"]))
-    omega, phi, T = float(dist["omega"]), float(dist.get("phi", 0.0)), bounded.stop_time
+    F0, A, K = (np.asarray(v, dtype=float) for v in (dist["sine_F0"], dist["sine_A"], c["K_d"]))
+    omega, phi, T = float(dist["sine_omega"]), float(dist.get("sine_phi", 0.0)), bounded.stop_time
     dmp = error_dynamics.VirtualDmpError.of_controller(c)
     lag = abs(dmp.coupled_response(1j * omega))
     panda = load_scenario("experiment-payload").system
@@ -127,7 +127,7 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
         "Kp": Kp,
         "Kp_1_4": 1.4 * Kp,
         "Kd_1_4": 1.4 * float(K[0]),
-        "omega": omega,
+        "sine_omega": omega,
         "wn2": dmp.omega_n2,
         "dmp_lag": lag,
         "collision_stop_s": _stop_time("paper-collision"),

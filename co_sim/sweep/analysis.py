@@ -38,9 +38,9 @@ def linear_rms_prediction(system: System, coupling: bool, omega: float, rms_afte
     c = controller_parameters(system)
     d = system.component("Disturbance").parameters
     impedance = TargetImpedance.of_controller(c)
-    f0 = np.asarray(d.get("F0", [0.0] * 3), dtype=float)
-    a = np.asarray(d.get("A", [0.0] * 3), dtype=float)
-    phi = float(d.get("phi", 0.0))
+    f0 = np.asarray(d.get("sine_F0", [0.0] * 3), dtype=float)
+    a = np.asarray(d.get("sine_A", [0.0] * 3), dtype=float)
+    phi = float(d.get("sine_phi", 0.0))
     s = 1j * omega
     g1 = impedance.response(s)
     if coupling:
@@ -60,7 +60,7 @@ def reference_marks(plan: Plan) -> list[tuple[float, str, str]]:
     system = next(iter(plan.base.values()))
     c = system.component("Controller").parameters
     marks = []
-    if x == "Disturbance.omega":
+    if x == "Disturbance.sine_omega":
         wn = natural_frequencies(system)
         if math.isclose(wn["omega_n1"], wn["omega_n2"]):
             marks.append((wn["omega_n1"], f"ω_n1 = √(K_d/Λ_d) = ω_n2 = √k/τ = {wn['omega_n1']:.3g} rad/s", "k"))

@@ -38,7 +38,7 @@ def bench_sweep(
         {
             "scenario": scenario,
             "schemes": ["proposed"],
-            "axes": {"Disturbance.omega": {"start": 0.5, "stop": 5.0, "num": cases}},
+            "axes": {"Disturbance.sine_omega": {"start": 0.5, "stop": 5.0, "num": cases}},
         },
         name="bench",
     )

@@ -24,7 +24,7 @@ METRIC_LABELS = {
 
 
 def _axis_label(plan: Plan, key: str) -> str:
-    """``Disturbance.omega [rad/s]``: the axis key with the FMU's unit and description."""
+    """``Disturbance.sine_omega [rad/s]``: the axis key with the FMU's unit and description."""
     axis = next(a for a in plan.spec.axes if a.key == key)
     c = next(iter(plan.base.values())).component(axis.component)
     variables = _variables(plan.fmu_dir, c.fmu)
@@ -49,7 +49,7 @@ def sweep_figure(plan: Plan, rows: list[dict]) -> object:
     spec, ps = plan.spec, plan.spec.plot
     others = [k for k in spec.axis_keys if k != ps.x]
     theory = (
-        ps.x == "Disturbance.omega"
+        ps.x == "Disturbance.sine_omega"
         and all(s.component("Controller").parameters.get("law") == "inverse_dynamics" for s in plan.base.values())
         and set(plan.schemes) >= {"proposed", "conventional"}
     )

@@ -9,7 +9,7 @@ A sweep spec (TOML) names a scenario, the schemes to compare and parameter axes:
     rms_after = 12.0                         # RMS of |e_t| over t > rms_after (default 0.6 stop_time)
 
     [set]                                    # optional: fixed overrides for every case
-    "Disturbance.F0" = [0.0, 0.0, 0.0]
+    "Disturbance.sine_F0" = [0.0, 0.0, 0.0]
 
     [sampling]
     method = "grid"                          # the product of the axes; or "random": `samples` draws, `seed`

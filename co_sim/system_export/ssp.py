@@ -41,7 +41,7 @@ NS = {
 }
 SSD_FILE = "SystemStructure.ssd"
 DEFAULT_OUT = Path("build") / "ssp"
-_FILE_PARAMETERS = ("demo_file", "force_table")
+_FILE_PARAMETERS = ("demo_file", "table_file")
 
 
 def _q(tag: str) -> str:
@@ -182,7 +182,7 @@ def system_structure(system: System, fmus: dict[str, FmuInterface], sources: dic
             base = unit.baseUnit
             attrs = {}
             if base is not None:
-                for key in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+                for key in ("kg", "m", "s", "sine_A", "K", "mol", "cd", "rad"):
                     if getattr(base, key, 0):
                         attrs[key] = str(getattr(base, key))
                 if getattr(base, "factor", 1.0) != 1.0:

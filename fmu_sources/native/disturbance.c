@@ -155,11 +155,11 @@ static void text_repr_str(Text *m, const char *s, size_t n) {
 void disturbance_default_params(DisturbanceParams *p) {
     memset(p, 0, sizeof *p);
     p->pulse_duration = 1.0;
-    p->gravity = 9.81;
+    p->weight_g = 9.81;
     p->hand_off = DISTURBANCE_NEVER;
     p->wall_normal[2] = 1.0;
-    p->force_table = "";
-    p->M_off = DISTURBANCE_NEVER;
+    p->table_file = "";
+    p->moment_off = DISTURBANCE_NEVER;
 }
 
 static int any3(const double x[3]) { return x[0] != 0.0 || x[1] != 0.0 || x[2] != 0.0; }
@@ -324,9 +324,9 @@ static void posix_path(const char *path, char *out) {
     out[j] = '\0';
 }
 
-/* The refusal "force_table '<path>': <problem>" begun (the problem is appended by the caller). */
+/* The refusal "table_file '<path>': <problem>" begun (the problem is appended by the caller). */
 static void where(Text *m, const char *path) {
-    text_put(m, "force_table ", 12);
+    text_put(m, "table_file ", 11);
     text_repr_str(m, path, strlen(path));
 }
 
@@ -627,7 +627,7 @@ static void table_file_free(TableFile *f) {
 static NativeStatus table_file_check(TableFile *f, const char *given, Text *m) {
     memset(f, 0, sizeof *f);
     f->path = malloc(strlen(given) + 3);
-    if (!f->path) return native_refuse(m->s, m->cap, NATIVE_REFUSED, "force_table: out of memory");
+    if (!f->path) return native_refuse(m->s, m->cap, NATIVE_REFUSED, "table_file: out of memory");
     posix_path(given, f->path);
     NativeStatus status = read_file(f->path, &f->text, &f->len, m);
     if (status == NATIVE_OK && !utf8_valid((const unsigned char *)f->text, f->len, &(Text){0})) {
@@ -661,7 +661,7 @@ NativeStatus disturbance_load_force_table(DisturbanceTable *table, const char *p
     return NATIVE_OK;
 }
 
-/* Whether the force_table parameter is set: str(table).strip() != "". */
+/* Whether the table_file parameter is set: str(table).strip() != "". */
 static int table_given(const char *path) {
     if (!path) return 0;
     size_t a = 0, b = strlen(path);
@@ -693,14 +693,14 @@ NativeStatus disturbance_init(Disturbance *d, const DisturbanceParams *p, char *
         norm = 1.0;
     }
     TableFile file;
-    int table_on = table_given(p->force_table);
-    if (table_on && table_file_check(&file, p->force_table, &m) != NATIVE_OK) return NATIVE_REFUSED;
-    if (!(p->M_off > p->M_on)) { /* SwitchedMoment */
+    int table_on = table_given(p->table_file);
+    if (table_on && table_file_check(&file, p->table_file, &m) != NATIVE_OK) return NATIVE_REFUSED;
+    if (!(p->moment_off > p->moment_on)) { /* SwitchedMoment */
         if (table_on) table_file_free(&file);
-        text_put(&m, "M_off must be > M_on = ", 23);
-        text_repr_double(&m, p->M_on);
+        text_put(&m, "moment_off must be > moment_on = ", 33);
+        text_repr_double(&m, p->moment_on);
         text_put(&m, ", got ", 6);
-        text_repr_double(&m, p->M_off);
+        text_repr_double(&m, p->moment_off);
         return NATIVE_REFUSED;
     }
     /* every check passed: fill *d */
@@ -709,16 +709,16 @@ NativeStatus disturbance_init(Disturbance *d, const DisturbanceParams *p, char *
     else
         d->table.rows = 0;
     DisturbanceSinusoid *s = &d->sinusoid;
-    s->oscillates = any3(p->A);
-    s->on = s->oscillates || any3(p->F0);
-    s->omega = p->omega;
-    s->phi = p->phi;
+    s->oscillates = any3(p->sine_A);
+    s->on = s->oscillates || any3(p->sine_F0);
+    s->omega = p->sine_omega;
+    s->phi = p->sine_phi;
     DisturbancePulse *pulse = &d->pulse;
     pulse->on = any3(p->pulse_F);
-    pulse->start = p->pulse_start;
-    pulse->end = p->pulse_start + p->pulse_duration;
+    pulse->start = p->pulse_on;
+    pulse->end = p->pulse_on + p->pulse_duration;
     pulse->rate = PI / p->pulse_duration;
-    d->weight.fz = -p->weight_mass * p->gravity;
+    d->weight.fz = -p->weight_mass * p->weight_g;
     d->weight.on = d->weight.fz != 0.0;
     d->weight.t_on = p->weight_on;
     d->hand.on = p->hand_stiffness > 0.0 || p->hand_damping > 0.0;
@@ -730,15 +730,15 @@ NativeStatus disturbance_init(Disturbance *d, const DisturbanceParams *p, char *
     w->on = wall_on;
     w->K = p->wall_stiffness;
     w->D = p->wall_damping;
-    d->moment.on = any3(p->M0);
-    d->moment.t_on = p->M_on;
-    d->moment.t_off = p->M_off;
+    d->moment.on = any3(p->moment_M0);
+    d->moment.t_on = p->moment_on;
+    d->moment.t_off = p->moment_off;
     for (int r = 0; r < 3; r++) {
-        s->F0[r] = p->F0[r];
-        s->A[r] = p->A[r];
+        s->F0[r] = p->sine_F0[r];
+        s->A[r] = p->sine_A[r];
         pulse->peak[r] = p->pulse_F[r];
         w->n[r] = nw[r] / norm; /* normal / norm */
-        d->moment.M0[r] = p->M0[r];
+        d->moment.M0[r] = p->moment_M0[r];
     }
     w->pn = p->wall_point[0] * w->n[0] + p->wall_point[1] * w->n[1] + p->wall_point[2] * w->n[2]; /* p_w . n */
     return NATIVE_OK;
@@ -838,7 +838,7 @@ void disturbance_outputs(const Disturbance *d, DisturbanceState *state, double t
     y[0] = f[0];
     y[1] = f[1];
     y[2] = f[2];
-    const DisturbanceMoment *mo = &d->moment; /* SwitchedMoment.add: M0 for M_on <= t < M_off */
+    const DisturbanceMoment *mo = &d->moment; /* SwitchedMoment.add: M0 for moment_on <= t < moment_off */
     int moment = mo->on && mo->t_on <= t && t < mo->t_off;
     for (int r = 0; r < 3; r++) y[3 + r] = moment ? 0.0 + mo->M0[r] : 0.0;
 }

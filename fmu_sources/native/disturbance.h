@@ -10,7 +10,7 @@
  *     - K_h (p - p_grab) - D_h v          for hand_on <= t < hand_off           HoldingHand (Figs. 11-12)
  *     + max(K_w d - D_w v.n, 0) n         while d = (p_w - p).n > 0             Wall (Figs. 13-15)
  *     + table(t)                          linear, held outside its range        ForceTable (CSV file)
- *   M = M0                                for M_on <= t < M_off                 SwitchedMoment
+ *   M = M0                          for moment_on <= t < moment_off                 SwitchedMoment
  *
  * Inputs u = (p[3], v[3]) (m, m/s), outputs y = (F[3], M[3]) (N, N.m), world frame. F depends
  * directly on p and v (direct feedthrough), M on t only. p_grab is latched: the position p of the
@@ -43,21 +43,21 @@
 /* Python's csv module's default field size limit (csv.field_size_limit()), in characters. */
 #define DISTURBANCE_CSV_FIELD_LIMIT 131072L
 
-/* source.NEVER: a time far beyond any simulation, the default hand_off and M_off (s). */
+/* source.NEVER: a time far beyond any simulation, the default hand_off and moment_off (s). */
 #define DISTURBANCE_NEVER 1.0e9
 
 /* The parameters by their declared names (DisturbanceSource.declarations), already checked
- * against their declarations (finite; omega, weight_mass, gravity, the stiffnesses and dampings
- * >= 0; pulse_duration > 0). disturbance_init checks the rest: hand_off > hand_on, a non-zero
- * wall_normal when wall_stiffness > 0, M_off > M_on and the force table's file. */
+ * against their declarations (finite; sine_omega, weight_mass, weight_g, the stiffnesses and
+ * dampings >= 0; pulse_duration > 0). disturbance_init checks the rest: hand_off > hand_on, a
+ * non-zero wall_normal when wall_stiffness > 0, moment_off > moment_on and the table_file. */
 typedef struct {
-    double F0[3], A[3], omega, phi;             /* 1. constant + sinusoid */
-    double pulse_F[3], pulse_start, pulse_duration; /* 2. half-sine pulse */
-    double weight_mass, weight_on, gravity;     /* 3. switched weight */
+    double sine_F0[3], sine_A[3], sine_omega, sine_phi;     /* 1. constant + sinusoid */
+    double pulse_F[3], pulse_on, pulse_duration;            /* 2. half-sine pulse */
+    double weight_mass, weight_on, weight_g;                /* 3. switched weight */
     double hand_stiffness, hand_damping, hand_on, hand_off; /* 4. holding hand */
     double wall_stiffness, wall_damping, wall_point[3], wall_normal[3]; /* 5. wall */
-    const char *force_table;                    /* 6. CSV file t,Fx,Fy,Fz; NULL, "" or blank: off */
-    double M0[3], M_on, M_off;                  /* 7. switched moment */
+    const char *table_file;                                 /* 6. CSV file t,Fx,Fy,Fz; NULL, "" or blank: off */
+    double moment_M0[3], moment_on, moment_off;             /* 7. switched moment */
 } DisturbanceParams;
 
 /* Sinusoid: F0 + A sin(omega t + phi). */

@@ -3,7 +3,7 @@
  *
  * Inputs p[1..3], v[1..3]; outputs F[1..3] (direct feedthrough of p and v) and M[1..3]; every
  * parameter tunable (the core is rebuilt, the hand's latch and grab point kept, as the skin's
- * set_state(get_state())). The force_table parameter is a path read as the Python flavour reads it:
+ * set_state(get_state())). The table_file parameter is a path read as the Python flavour reads it:
  * the String value itself (absolute, or relative to the host process's working folder), not a file
  * of the FMU's resources. Its samples live in io->core (fixed-size arrays, plain old data): a table
  * of more than DISTURBANCE_TABLE_MAX_ROWS data rows (or a file over DISTURBANCE_TABLE_MAX_BYTES) is
@@ -21,8 +21,8 @@ typedef struct {
 } DisturbanceCore;
 
 /* The declared sizes the glue reads (a compile error if a declaration changes). */
-typedef char disturbance_sizes_checked[(N_p == 3 && N_v == 3 && N_F == 3 && N_M == 3 && N_F0 == 3 && N_A == 3 &&
-                                        N_pulse_F == 3 && N_wall_point == 3 && N_wall_normal == 3 && N_M0 == 3)
+typedef char disturbance_sizes_checked[(N_p == 3 && N_v == 3 && N_F == 3 && N_M == 3 && N_sine_F0 == 3 && N_sine_A == 3 &&
+                                        N_pulse_F == 3 && N_wall_point == 3 && N_wall_normal == 3 && N_moment_M0 == 3)
                                            ? 1
                                            : -1];
 
@@ -32,16 +32,16 @@ size_t model_core_size(void) { return sizeof(DisturbanceCore); }
 static void read_params(const ModelIo *io, DisturbanceParams *p) {
     const double *r = io->real;
     disturbance_default_params(p);
-    memcpy(p->F0, &r[VR_F0], sizeof p->F0);
-    memcpy(p->A, &r[VR_A], sizeof p->A);
-    p->omega = r[VR_omega];
-    p->phi = r[VR_phi];
+    memcpy(p->sine_F0, &r[VR_sine_F0], sizeof p->sine_F0);
+    memcpy(p->sine_A, &r[VR_sine_A], sizeof p->sine_A);
+    p->sine_omega = r[VR_sine_omega];
+    p->sine_phi = r[VR_sine_phi];
     memcpy(p->pulse_F, &r[VR_pulse_F], sizeof p->pulse_F);
-    p->pulse_start = r[VR_pulse_start];
+    p->pulse_on = r[VR_pulse_on];
     p->pulse_duration = r[VR_pulse_duration];
     p->weight_mass = r[VR_weight_mass];
     p->weight_on = r[VR_weight_on];
-    p->gravity = r[VR_gravity];
+    p->weight_g = r[VR_weight_g];
     p->hand_stiffness = r[VR_hand_stiffness];
     p->hand_damping = r[VR_hand_damping];
     p->hand_on = r[VR_hand_on];
@@ -50,10 +50,10 @@ static void read_params(const ModelIo *io, DisturbanceParams *p) {
     p->wall_damping = r[VR_wall_damping];
     memcpy(p->wall_point, &r[VR_wall_point], sizeof p->wall_point);
     memcpy(p->wall_normal, &r[VR_wall_normal], sizeof p->wall_normal);
-    p->force_table = io->string[SLOT_force_table]; /* the path as given, as ForceTable.from_csv(table) */
-    memcpy(p->M0, &r[VR_M0], sizeof p->M0);
-    p->M_on = r[VR_M_on];
-    p->M_off = r[VR_M_off];
+    p->table_file = io->string[SLOT_table_file]; /* the path as given, as ForceTable.from_csv(table) */
+    memcpy(p->moment_M0, &r[VR_moment_M0], sizeof p->moment_M0);
+    p->moment_on = r[VR_moment_on];
+    p->moment_off = r[VR_moment_off];
 }
 
 /* u = (p, v) from the inputs. */

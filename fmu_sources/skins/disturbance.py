@@ -9,16 +9,21 @@ from fmu_sources.skins.skin import CoreSkin
 class DisturbanceSkin(CoreSkin):
     """Disturbance and contact forces and moments on the end effector: the sums of the enabled terms.
 
-        F = F0 + A sin(omega t + phi)                             constant + sinusoid (paper Fig. 2)
-          + pulse_F sin(pi (t - t0) / T)     for t0 <= t < t0 + T  half-sine force pulse (Figs. 6, 13)
-          + (0, 0, -m g)                     for t >= weight_on    payload weight put on (Fig. 11)
-          - K_h (p - p_grab) - D_h v         for hand_on <= t < hand_off: a hand holding the robot at
-                                                the point p_grab where it grabbed (Figs. 11-12)
-          + (K_w d - D_w v.n) n              wall contact while the penetration d > 0 (never pulls)
-          + table(t)                         CSV force table t,Fx,Fy,Fz, linear, held outside its range
+        F = sine_F0 + sine_A sin(sine_omega t + sine_phi)             constant + sinusoid (paper Fig. 2)
+          + pulse_F sin(pi (t - pulse_on) / pulse_duration)          half-sine force pulse (Figs. 6, 13)
+                                 for pulse_on <= t < pulse_on + pulse_duration
+          + (0, 0, -weight_mass weight_g)     for t >= weight_on    payload weight put on (Fig. 11)
+          - hand_stiffness (p - p_grab) - hand_damping v
+                                 for hand_on <= t < hand_off: a hand holding the robot at the
+                                 point p_grab where it grabbed (Figs. 11-12)
+          + (wall_stiffness d - wall_damping v.n) n   wall contact while the penetration d > 0
+                                 (n = wall_normal, d from wall_point; never pulls)
+          + table(t)                         the CSV file table_file (t,Fx,Fy,Fz), linear, held outside
 
-        M = M0                               for M_on <= t < M_off: a constant moment, world axes
+        M = moment_M0                        for moment_on <= t < moment_off: a constant moment, world axes
 
+    Every parameter is named ``<term>_<quantity>``, its switching times ``<term>_on`` and
+    ``<term>_off`` (the terms: ``fmu_sources.cores.disturbance.source.TERMS``).
     A term with zero amplitude, stiffness, mass, moment or an empty file name is off. Parameters are
     tunable between steps. Inputs p, v are the end effector's position and velocity (direct
     feedthrough); M depends on t only.

@@ -182,11 +182,11 @@ def test_system_description_in_python_and_toml(tmp_path):
     toml.write_text(
         'stop_time = 0.2\nconnections = [["Dist.F[1..3]", "Arm.F_ext[1..3]"]]\n'
         '[components.Arm]\nfmu = "Arm_cartesian3"\n[components.Dist]\nfmu = "Disturbance"\n'
-        "parameters = { F0 = [0.0, 0.0, 9.81] }\n"
+        "parameters = { sine_F0 = [0.0, 0.0, 9.81] }\n"
     )
     system = load_system(toml)
     built_in_python = System(
-        (Component("Arm", "Arm_cartesian3"), Component("Dist", "Disturbance", {"F0": [0.0, 0.0, 9.81]})),
+        (Component("Arm", "Arm_cartesian3"), Component("Dist", "Disturbance", {"sine_F0": [0.0, 0.0, 9.81]})),
         (Connection("Dist.F[1..3]", "Arm.F_ext[1..3]"),),
         stop_time=0.2,
     )
@@ -304,7 +304,7 @@ def test_a_scenario_anywhere_extends_a_shipped_base_by_name(tmp_path):
     scenario = load_scenario(str(path))
     assert scenario.system.stop_time == 2.0 and scenario.system.step_size == 1e-3
     assert set(scenario.schemes) == {"proposed", "conventional", "stiff"}
-    assert scenario.system.component("Disturbance").parameters["omega"] == 0.785
+    assert scenario.system.component("Disturbance").parameters["sine_omega"] == 0.785
     (tmp_path / "system-cartesian3.toml").write_text('stop_time = 3.0\n[components.Arm]\nfmu = "Arm_cartesian3"\n')
     local = tmp_path / "local.toml"
     local.write_text('extends = "system-cartesian3.toml"\n')

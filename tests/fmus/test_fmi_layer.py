@@ -149,7 +149,7 @@ def test_value_references_and_types_are_checked_and_outputs_and_fixed_parameters
 
 def test_a_bad_tunable_value_is_refused_and_the_old_one_kept(fmus):
     with FmuInstance(fmus["Disturbance"], "tunable") as inst:
-        inst.initialize({"F0": [1.0, 2.0, 3.0]})
+        inst.initialize({"sine_F0": [1.0, 2.0, 3.0]})
         with pytest.raises(FMICallException, match="fmi2SetReal"):
             inst.set("pulse_duration", -1.0)
         assert "setReal refused, old value kept: pulse_duration" in inst.messages[-1]
@@ -159,9 +159,9 @@ def test_a_bad_tunable_value_is_refused_and_the_old_one_kept(fmus):
 
 def test_a_tunable_value_that_is_good_changes_the_next_step(fmus):
     with FmuInstance(fmus["Disturbance"], "tunable") as inst:
-        inst.initialize({"F0": [1.0, 2.0, 3.0]})
+        inst.initialize({"sine_F0": [1.0, 2.0, 3.0]})
         inst.step(H)
-        inst.set("F0", [4.0, 5.0, 6.0])
+        inst.set("sine_F0", [4.0, 5.0, 6.0])
         assert np.array_equal(inst.get("F"), [4.0, 5.0, 6.0])
 
 

@@ -77,11 +77,11 @@ def test_model_description_is_complete(fmu_paths, name):
 # -- each FMU alone equals its core ---------------------------------------------------------------
 
 DISTURBANCE_PARAMS = {
-    "F0": [0.4, 0.4, 1.0],
-    "A": [0.2, 0.2, 0.8],
-    "omega": 0.785,
+    "sine_F0": [0.4, 0.4, 1.0],
+    "sine_A": [0.2, 0.2, 0.8],
+    "sine_omega": 0.785,
     "pulse_F": [0.0, 0.0, -50.0],
-    "pulse_start": 0.2,
+    "pulse_on": 0.2,
     "pulse_duration": 0.3,
     "hand_stiffness": 5000.0,
     "hand_damping": 200.0,
@@ -283,7 +283,7 @@ def test_arm_held_by_gravity_torque_stays_still(fmus):
     """tau = Pinocchio's gravity torque g(q) of the measured q, 10 s at 1 ms: p moves < 1e-6 m."""
     model = load_robot("panda")
     data = model.model.createData()
-    inst = FmuInstance(fmus["Arm_panda"], "gravity")
+    inst = FmuInstance(fmus["Arm_panda"], "weight_g")
     try:
         inst.initialize({})
         tau, q, p = inst.port("tau"), inst.port("q"), inst.port("p")
@@ -391,7 +391,7 @@ def test_log_messages_reach_the_instance_they_are_about(fmus):
     [
         ("Disturbance", "hand_stiffness", -1.0),
         ("Disturbance", "pulse_duration", 0.0),
-        ("Disturbance", "force_table", "/nonexistent/forces.csv"),
+        ("Disturbance", "table_file", "/nonexistent/forces.csv"),
         ("Arm_panda", "payload_mass", -0.5),
         ("Arm_panda", "h_max", 0.0),
         ("Arm_panda", "viscous_friction[2]", -1.0),

@@ -368,7 +368,9 @@ def test_master_records_the_flag_and_the_moment(fmus, tmp_path):
     system = System(
         (
             Component("Arm", "Arm_cartesian3", {"q_max": [0.1, 2.0, 2.0]}),
-            Component("Dist", "Disturbance", {"F0": [50.0, 0.0, 9.81], "M0": [0.0, 0.0, 2.0], "M_on": 0.2}),
+            Component(
+                "Dist", "Disturbance", {"sine_F0": [50.0, 0.0, 9.81], "moment_M0": [0.0, 0.0, 2.0], "moment_on": 0.2}
+            ),
         ),
         (Connection("Dist.F[1..3]", "Arm.F_ext[1..3]"), Connection("Dist.M[1..3]", "Arm.M_ext[1..3]")),
         stop_time=1.0,

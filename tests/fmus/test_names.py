@@ -104,7 +104,8 @@ def test_renamed_parameters_are_in_the_built_fmus(component_descriptions):
     for robot in ("cartesian3", "panda"):
         controller = names[f"CoupledDmpController_{robot}"]
         assert {"tau_dmp", "tau[1]", "K_d[1]", "D_d[1]", "K_p[1]", "D_p[1]"} <= controller and "tau" not in controller
-    assert "gravity" in names["Disturbance"] and "g" not in names["Disturbance"]
+    assert "weight_g" in names["Disturbance"] and "g" not in names["Disturbance"]
+    assert "sine_omega" in names["Disturbance"] and "omega" not in names["Disturbance"]
 
 
 @pytest.mark.parametrize("law", sorted(TASK_GAINS))
@@ -132,5 +133,11 @@ def test_each_law_reads_the_gains_named_for_it(law):
 
 def test_the_changelog_maps_every_renamed_name():
     text = (Path(ROOT) / "docs" / "CHANGELOG.md").read_text()
-    for old, new in (("`tau`", "`tau_dmp`"), ("`g`", "`gravity`"), ("`K_d", "`K_p"), ("`D_d", "`D_p")):
+    for old, new in (
+        ("`tau`", "`tau_dmp`"),
+        ("`g`", "`gravity`"),
+        ("`K_d", "`K_p"),
+        ("`D_d", "`D_p"),
+        ("`omega`", "`sine_omega`"),
+    ):
         assert old in text and new in text

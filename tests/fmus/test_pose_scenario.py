@@ -34,7 +34,7 @@ def test_conventional_keeps_m_over_k_o_and_proposed_reaches_the_goal_orientation
     system = load_scenario(SCENARIO).scheme_system("conventional", None)
     params = controller_parameters(system)
     disturbance = next(c for c in system.components if c.name == "Disturbance").parameters
-    offset = float(np.linalg.norm(disturbance["M0"])) / float(params["K_o"])  # |M| / K_o, rad
+    offset = float(np.linalg.norm(disturbance["moment_M0"])) / float(params["K_o"])  # |M| / K_o, rad
     assert conventional["final_orientation_error_rad"] == pytest.approx(offset, rel=0.02)
     assert proposed["final_orientation_error_rad"] < 0.02 * offset
     for scheme in (proposed, conventional):  # the position still reaches its goal (no force disturbance)

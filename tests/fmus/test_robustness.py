@@ -237,14 +237,14 @@ def test_an_interrupted_run_leaves_the_previous_outputs_as_they_were(tmp_path, c
         return saved[-1]
 
     monkeypatch.setattr(figures, "_save", save_then_interrupt)
-    assert main([*argv, "--set", "Disturbance.F0=[1.0, 0.0, 0.0]"]) == 130
+    assert main([*argv, "--set", "Disturbance.sine_F0=[1.0, 0.0, 0.0]"]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert saved  # the new CSVs and one new figure were written before the interrupt ...
     assert _snapshot(out) == before  # ... yet the folder holds the previous set, byte for byte
     assert not list(out.glob(f"{STAGING_PREFIX}*")) and not (out / MARKER).exists()
 
     monkeypatch.setattr(figures, "_save", real_save)
-    assert main([*argv, "--set", "Disturbance.F0=[1.0, 0.0, 0.0]", "--no-plots"]) == 0
+    assert main([*argv, "--set", "Disturbance.sine_F0=[1.0, 0.0, 0.0]", "--no-plots"]) == 0
     after = _snapshot(out)
     assert after["default.csv"] != before["default.csv"]
     assert not any(name.endswith(".png") for name in after)  # no new CSVs beside old figures
@@ -345,12 +345,13 @@ def _sweep_spec(folder: Path, scenario: Path, extra: str) -> Path:
     ("axes", "count"),
     [
         (
-            '[axes]\n"Disturbance.omega" = { start = 0.1, stop = 1.0, num = 100000 }\n'
+            '[axes]\n"Disturbance.sine_omega" = { start = 0.1, stop = 1.0, num = 100000 }\n'
             '"Controller.k" = { start = 100.0, stop = 2000.0, num = 100000 }\n',
             10**10,
         ),
         (
-            '[sampling]\nmethod = "random"\nsamples = 10000000000\nseed = 1\n[axes]\n"Disturbance.omega" = [1.0]\n',
+            '[sampling]\nmethod = "random"\nsamples = 10000000000\nseed = 1\n'
+            '[axes]\n"Disturbance.sine_omega" = [1.0]\n',
             10**10,
         ),
     ],
@@ -370,7 +371,9 @@ def test_a_sweep_of_too_many_cases_is_refused_by_its_size(tmp_path, capsys, monk
 
 def test_a_sweep_too_large_for_memory_is_refused_before_its_cases_run(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("co_sim.sweep.run.dask_client", lambda *a: pytest.fail("the cluster started"))
-    spec = _sweep_spec(tmp_path, _scenario(tmp_path, SHORT), 'stop_time = 1e9\n[axes]\n"Disturbance.omega" = [1.0]\n')
+    spec = _sweep_spec(
+        tmp_path, _scenario(tmp_path, SHORT), 'stop_time = 1e9\n[axes]\n"Disturbance.sine_omega" = [1.0]\n'
+    )
     assert main(["sweep", str(spec), "--out", str(tmp_path / "out"), "--fmu-dir", str(FMU_DIR)]) == 2
     assert "exceed the available memory" in _error_line(capsys)
 
@@ -382,16 +385,18 @@ def test_sweep_run_json_records_the_resolved_overrides(tmp_path):
     )
     fixed = [0.5, 0.0, 0.25]
     spec = _sweep_spec(
-        tmp_path, scenario, f'rms_after = 0.1\n[set]\n"Disturbance.F0" = {fixed}\n[axes]\n"Disturbance.omega" = [1.0]\n'
+        tmp_path,
+        scenario,
+        f'rms_after = 0.1\n[set]\n"Disturbance.sine_F0" = {fixed}\n[axes]\n"Disturbance.sine_omega" = [1.0]\n',
     )
     out = tmp_path / "out"
     command = _cli("sweep", str(spec), "--out", str(out), "--workers", "1", "--fmu-dir", str(FMU_DIR), "--no-plots")
     done = subprocess.run(command, cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     run = _strict_json((out / "run.json").read_text())
-    assert run["overrides"] == {"Disturbance.F0": fixed}
+    assert run["overrides"] == {"Disturbance.sine_F0": fixed}
     schemes = load_scenario(str(scenario)).schemes
-    assert run["scheme_overrides"] == {name: {**own, "Disturbance.F0": fixed} for name, own in schemes.items()}
+    assert run["scheme_overrides"] == {name: {**own, "Disturbance.sine_F0": fixed} for name, own in schemes.items()}
     assert run["stop_time_s"] == 0.3 and run["step_size_s"] == 1e-3
     assert run["status"]["ok"] == 2
 

@@ -87,11 +87,11 @@ def case_params(case: str, folder: Path) -> dict:
     table = [[0.1, 1.0, -2.0, 3.0], [0.15, 4.0, 0.5, -1.0], [250 * k, 0.0, 0.0, 5.0], [0.4, -3.0, 2.0, 0.0]]
     table += [[0.8, 2.5, -1.5, 1.0]]
     cases = {
-        "sinusoid": {"F0": [1.0, -2.0, 0.5], "A": [3.0, 0.0, -4.0], "omega": 7.5, "phi": 0.3},
-        "constant": {"F0": [0.0, 2.5, -1.0], "omega": 3.0},  # A = 0: F0 alone
-        "pulse": {"pulse_F": [0.0, 10.0, -50.0], "pulse_start": 200 * k, "pulse_duration": 0.3},
-        "pulse_at_start": {"pulse_F": [5.0, 0.0, 1.0], "pulse_start": -0.25, "pulse_duration": 0.5},
-        "weight": {"weight_mass": 2.3, "weight_on": 400 * k, "gravity": 9.7},
+        "sinusoid": {"sine_F0": [1.0, -2.0, 0.5], "sine_A": [3.0, 0.0, -4.0], "sine_omega": 7.5, "sine_phi": 0.3},
+        "constant": {"sine_F0": [0.0, 2.5, -1.0], "sine_omega": 3.0},  # A = 0: F0 alone
+        "pulse": {"pulse_F": [0.0, 10.0, -50.0], "pulse_on": 200 * k, "pulse_duration": 0.3},
+        "pulse_at_start": {"pulse_F": [5.0, 0.0, 1.0], "pulse_on": -0.25, "pulse_duration": 0.5},
+        "weight": {"weight_mass": 2.3, "weight_on": 400 * k, "weight_g": 9.7},
         "hand": {"hand_stiffness": 500.0, "hand_damping": 20.0, "hand_on": 250 * k, "hand_off": 0.7123},
         "hand_damping_only": {"hand_damping": 30.0, "hand_on": 0.3},
         "hand_from_before": {"hand_stiffness": 800.0, "hand_on": -1.0},  # latched at t_0
@@ -107,21 +107,21 @@ def case_params(case: str, folder: Path) -> dict:
             "wall_point": [0.05, -0.2, -1.0],
             "wall_normal": [1.0, 0.2, 0.0],
         },
-        "table": {"force_table": write_table(folder / "table.csv", table)},
-        "blank_table": {"force_table": " \t ", "F0": [0.0, 1.5, 0.0]},  # blank: off (str(table).strip())
-        "table_one_row": {"force_table": write_table(folder / "one.csv", [[0.5, 1.0, 2.0, 3.0]], header=False)},
-        "moment": {"M0": [0.5, -0.2, 1.5], "M_on": 300 * k, "M_off": 0.6},
+        "table": {"table_file": write_table(folder / "table.csv", table)},
+        "blank_table": {"table_file": " \t ", "sine_F0": [0.0, 1.5, 0.0]},  # blank: off (str(table).strip())
+        "table_one_row": {"table_file": write_table(folder / "one.csv", [[0.5, 1.0, 2.0, 3.0]], header=False)},
+        "moment": {"moment_M0": [0.5, -0.2, 1.5], "moment_on": 300 * k, "moment_off": 0.6},
         "everything": {
-            "F0": [0.2, 0.0, -0.1],
-            "A": [1.0, 1.0, 1.0],
-            "omega": 12.0,
-            "phi": -1.0,
+            "sine_F0": [0.2, 0.0, -0.1],
+            "sine_A": [1.0, 1.0, 1.0],
+            "sine_omega": 12.0,
+            "sine_phi": -1.0,
             "pulse_F": [-20.0, 0.0, 5.0],
-            "pulse_start": 0.05,
+            "pulse_on": 0.05,
             "pulse_duration": 0.2,
             "weight_mass": 1.0,
             "weight_on": 0.5,
-            "gravity": 9.81,
+            "weight_g": 9.81,
             "hand_stiffness": 300.0,
             "hand_damping": 5.0,
             "hand_on": 0.1,
@@ -130,10 +130,10 @@ def case_params(case: str, folder: Path) -> dict:
             "wall_damping": 10.0,
             "wall_point": [0.0, 0.0, 0.05],
             "wall_normal": [0.0, 0.1, -1.0],
-            "force_table": write_table(folder / "everything.csv", table, header=False, comment=False),
-            "M0": [0.0, 0.0, -2.0],
-            "M_on": 0.2,
-            "M_off": 0.45,
+            "table_file": write_table(folder / "everything.csv", table, header=False, comment=False),
+            "moment_M0": [0.0, 0.0, -2.0],
+            "moment_on": 0.2,
+            "moment_off": 0.45,
         },
     }
     return cases[case]
@@ -246,11 +246,11 @@ def test_every_term_and_option_is_exercised(folder):
     assert everything.enabled_terms == ["sinusoid", "pulse", "weight", "hand", "wall", "table", "moment"]
     times = np.arange(STEPS + 1) * H
     pv = np.array([pv_signal(t) for t in times])
-    wall = DisturbanceSource(case_params("wall_never_pulls", folder), compiled=False).wall
+    wall = DisturbanceSource(case_params("wall_never_pulls", folder), compiled=False).terms["wall"]
     depth = wall._pn - pv[:, :3] @ wall.normal
     push = wall.stiffness * depth - wall.damping * (pv[:, 3:] @ wall.normal)
     assert np.any((depth > 0) & (push > 0)) and np.any((depth > 0) & (push <= 0)) and np.any(depth <= 0)
-    assert not DisturbanceSource(case_params("constant", folder), compiled=False).sinusoid._oscillates
+    assert not DisturbanceSource(case_params("constant", folder), compiled=False).terms["sinusoid"]._oscillates
 
 
 def test_outputs_in_the_c_driver_equal_the_python_core(fmu, folder):
@@ -265,10 +265,10 @@ def test_outputs_in_the_c_driver_equal_the_python_core(fmu, folder):
 def test_a_relative_force_table_path_is_read_from_the_working_folder(fmu, folder, monkeypatch):
     """As ForceTable.from_csv(table): the path as given, relative to the process's working folder."""
     params = case_params("table", folder)
-    monkeypatch.chdir(Path(params["force_table"]).parent)
-    relative = {"force_table": Path(params["force_table"]).name, "F0": [0.0, 0.0, 1.0]}
+    monkeypatch.chdir(Path(params["table_file"]).parent)
+    relative = {"table_file": Path(params["table_file"]).name, "sine_F0": [0.0, 0.0, 1.0]}
     ref = python_reference(relative)
-    assert_close(ref, python_reference(params | {"F0": [0.0, 0.0, 1.0]}))
+    assert_close(ref, python_reference(params | {"sine_F0": [0.0, 0.0, 1.0]}))
     assert_close(simulate(fmu, relative), ref)
 
 
@@ -278,7 +278,7 @@ def test_the_largest_table_the_standalone_fmu_holds(fmu, folder):
     times = np.linspace(-0.1, 1.1, n)
     rng = np.random.default_rng(7)
     path = write_table(folder / "largest.csv", np.column_stack([times, rng.normal(0, 5, (n, 3))]))
-    params = {"force_table": path}
+    params = {"table_file": path}
     assert_close(simulate(fmu, params), python_reference(params))
 
 
@@ -302,28 +302,30 @@ def _text(path: Path, text: str | bytes) -> str:
 BAD_CASES = {
     "negative stiffness": lambda folder: {"hand_stiffness": -1.0},
     "zero pulse duration (exclusive bound)": lambda folder: {"pulse_duration": 0.0},
-    "negative omega": lambda folder: {"omega": -2.0},
-    "negative gravity": lambda folder: {"gravity": -9.81},
+    "negative omega": lambda folder: {"sine_omega": -2.0},
+    "negative gravity": lambda folder: {"weight_g": -9.81},
     "negative weight mass": lambda folder: {"weight_mass": -0.5},
-    "non-finite phase": lambda folder: {"phi": float("nan")},
-    "infinite vector element": lambda folder: {"F0": [0.0, float("inf"), 0.0]},
+    "non-finite phase": lambda folder: {"sine_phi": float("nan")},
+    "infinite vector element": lambda folder: {"sine_F0": [0.0, float("inf"), 0.0]},
     "hand_off not after hand_on": lambda folder: {"hand_stiffness": 10.0, "hand_on": 2.0, "hand_off": 2.0},
     "zero wall normal": lambda folder: {"wall_stiffness": 1.0, "wall_normal": [0.0, 0.0, 0.0]},
-    "M_off not after M_on": lambda folder: {"M0": [0.0, 0.0, 1.0], "M_on": 1.0, "M_off": 0.5},
-    "missing table": lambda folder: {"force_table": str(folder / "bad" / "missing.csv")},
+    "moment_off not after moment_on": lambda folder: {
+        "moment_M0": [0.0, 0.0, 1.0],
+        "moment_on": 1.0,
+        "moment_off": 0.5,
+    },
+    "missing table": lambda folder: {"table_file": str(folder / "bad" / "missing.csv")},
     "table time not increasing": lambda folder: {
-        "force_table": _text(folder / "bad" / "order.csv", "0,1,2,3\n0,1,1,1\n")
+        "table_file": _text(folder / "bad" / "order.csv", "0,1,2,3\n0,1,1,1\n")
     },
-    "table with 3 columns": lambda folder: {"force_table": _text(folder / "bad" / "cols.csv", "t,Fx,Fy\n0,1,2\n")},
+    "table with 3 columns": lambda folder: {"table_file": _text(folder / "bad" / "cols.csv", "t,Fx,Fy\n0,1,2\n")},
     "table with a word": lambda folder: {
-        "force_table": _text(folder / "bad" / "word.csv", "t,Fx,Fy,Fz\n0,1,2,3\n1,x,2,3\n")
+        "table_file": _text(folder / "bad" / "word.csv", "t,Fx,Fy,Fz\n0,1,2,3\n1,x,2,3\n")
     },
-    "table with no rows": lambda folder: {
-        "force_table": _text(folder / "bad" / "empty.csv", "t,Fx,Fy,Fz\n# nothing\n")
-    },
-    "table with nan": lambda folder: {"force_table": _text(folder / "bad" / "nan.csv", "0,1,2,3\n1,nan,2,3\n")},
-    "table not UTF-8": lambda folder: {"force_table": _text(folder / "bad" / "latin.csv", b"# \xe9\n0,1,2,3\n")},
-    "first refusal wins": lambda folder: {"hand_on": 1.0, "hand_off": 0.0, "M_off": -1.0},
+    "table with no rows": lambda folder: {"table_file": _text(folder / "bad" / "empty.csv", "t,Fx,Fy,Fz\n# nothing\n")},
+    "table with nan": lambda folder: {"table_file": _text(folder / "bad" / "nan.csv", "0,1,2,3\n1,nan,2,3\n")},
+    "table not UTF-8": lambda folder: {"table_file": _text(folder / "bad" / "latin.csv", b"# \xe9\n0,1,2,3\n")},
+    "first refusal wins": lambda folder: {"hand_on": 1.0, "hand_off": 0.0, "moment_off": -1.0},
 }
 
 
@@ -355,10 +357,10 @@ def test_a_table_larger_than_the_standalone_limit_is_refused_naming_it(fmu, fold
     """The Python flavour takes any table; the standalone one refuses more than DISTURBANCE_TABLE_MAX_ROWS."""
     n = max_rows() + 1
     path = write_table(folder / "too_large.csv", np.column_stack([np.arange(n) * 1e-3, np.ones((n, 3))]))
-    assert DisturbanceSource({"force_table": path}).table.t.size == n  # the Python core reads it
-    errors = initialize_expecting_error(fmu, {"force_table": path})
+    assert DisturbanceSource({"table_file": path}).terms["table"].t.size == n  # the Python core reads it
+    errors = initialize_expecting_error(fmu, {"table_file": path})
     assert errors and errors[0] == (
-        f"[error] bad: bad parameter: force_table {path!r}: more than {n - 1} data rows, the most a standalone FMU "
+        f"[error] bad: bad parameter: table_file {path!r}: more than {n - 1} data rows, the most a standalone FMU "
         "holds (DISTURBANCE_TABLE_MAX_ROWS)"
     )
 
@@ -370,13 +372,11 @@ def test_a_force_table_path_longer_than_the_string_limit_is_refused(fmu):
     inst = FmuInstance(fmu, "long", logging=True)
     try:
         inst.enter_initialization()
-        inst.set("force_table", "/" + "a" * (limit - 2))  # the longest that fits
+        inst.set("table_file", "/" + "a" * (limit - 2))  # the longest that fits
         with pytest.raises(Exception, match="fmi2SetString"):
-            inst.set("force_table", "/" + "a" * (limit - 1))
+            inst.set("table_file", "/" + "a" * (limit - 1))
         errors = [m for m in inst.messages if m.startswith("[error]")]
-        assert errors == [
-            f"[error] long: fmi2SetString: the value of force_table is longer than {limit - 1} characters"
-        ]
+        assert errors == [f"[error] long: fmi2SetString: the value of table_file is longer than {limit - 1} characters"]
     finally:
         inst.free()
 
@@ -399,8 +399,8 @@ def drive(inst: FmuInstance, start: int, stop: int, record: bool = True) -> np.n
 def test_fmu_state_get_set_and_serialize_reproduce_the_continuation(fmu, folder, tmp_path):
     """A state taken mid-run (the hand latched, the table read) continues bit for bit, set back into
     the instance, deserialized into it, and deserialized into a fresh instance after the file is gone."""
-    path = shutil.copy(case_params("table", folder)["force_table"], tmp_path / "state.csv")
-    params = case_params("everything", folder) | {"force_table": str(path)}
+    path = shutil.copy(case_params("table", folder)["table_file"], tmp_path / "state.csv")
+    params = case_params("everything", folder) | {"table_file": str(path)}
     inst = FmuInstance(fmu, "state", logging=True)
     try:
         inst.initialize(start_values(params))
@@ -492,18 +492,18 @@ def retune_run(fmu: Path, params: dict, change: dict, at: int) -> tuple[np.ndarr
     "change",
     [
         {"hand_stiffness": 2000.0, "hand_damping": 1.0},  # the latched grab point kept
-        {"A[2]": 9.0, "omega": 20.0, "phi": 1.0},  # the sinusoid changed mid-run
+        {"sine_A[2]": 9.0, "sine_omega": 20.0, "sine_phi": 1.0},  # the sinusoid changed mid-run
         {"wall_normal[2]": 1.0, "wall_normal[3]": -0.2},
-        {"force_table": "OTHER"},  # another file read
-        {"force_table": "", "M_off": 0.8},  # the table off
+        {"table_file": "OTHER"},  # another file read
+        {"table_file": "", "moment_off": 0.8},  # the table off
         {"hand_off": 0.95, "hand_on": 0.9},  # the hand released (an evaluation before hand_on)
     ],
 )
 def test_retune_mid_run_equals_the_python_flavour(fmu, folder, change):
     params = case_params("everything", folder)
-    if change.get("force_table") == "OTHER":
+    if change.get("table_file") == "OTHER":
         rows = [[0.3, -4.0, 1.0, 2.0], [0.55, 6.0, -2.0, 0.5], [0.9, 0.0, 3.0, -8.0]]
-        change = {"force_table": write_table(folder / "other.csv", rows)}
+        change = {"table_file": write_table(folder / "other.csv", rows)}
     out, ref = retune_run(fmu, params, change, 500)
     assert_close(out, ref)
     unchanged = python_reference(params)[1:, 1:]
@@ -517,7 +517,7 @@ def test_retune_mid_run_equals_the_python_flavour(fmu, folder, change):
         {"hand_off": 0.05},  # HoldingHand's check
         {"pulse_duration": -1.0},  # a declared bound
         {"wall_normal[1]": 0.0, "wall_normal[2]": 0.0, "wall_normal[3]": 0.0},  # Wall's check, at the last element
-        {"force_table": "/nonexistent/retune.csv"},
+        {"table_file": "/nonexistent/retune.csv"},
     ],
 )
 def test_a_refused_retune_keeps_the_old_values_as_the_python_flavour(fmu, folder, change):
@@ -579,7 +579,7 @@ def test_win64_binary_equals_linux64(folder):
     times = np.arange(STEPS + 1) * H
     u = np.column_stack([times, [pv_signal(t) for t in times]])
     linux, _ = driver.run(fmu, "linux64", INPUTS, u, OUTPUTS, STEPS, H, start_values(params))
-    windows = params | {"force_table": driver._host_path(Path(params["force_table"]), "win64")}
+    windows = params | {"table_file": driver._host_path(Path(params["table_file"]), "win64")}
     win, _ = driver.run(fmu, "win64", INPUTS, u, OUTPUTS, STEPS, H, start_values(windows))
     assert_close(win, linux)
     assert_close(win, python_reference(params))

@@ -76,7 +76,7 @@ ROWS = {
     "vector list": ("set", "Controller.K_d=[1,2,3]", ("ok", "Controller.K_d", [1.0, 2.0, 3.0])),
     "vector too short": ("set", "Controller.K_d=[1,2]", ["Controller.K_d", "[1, 2]", "a list of 3"]),
     "vector element below min": ("set", "Controller.K_d=[1,-2,3]", ["Controller.K_d", "K_d[2]", "-2", ">= 0"]),
-    "Real abc": ("set", "Disturbance.omega=abc", ["Disturbance.omega", "'abc'", "a finite number"]),
+    "Real abc": ("set", "Disturbance.sine_omega=abc", ["Disturbance.sine_omega", "'abc'", "a finite number"]),
     "Real below min": ("set", "Arm.payload_mass=-0.5", ["Arm.payload_mass", "-0.5", ">= 0"]),
     "Real on an exclusive min": ("set", "Disturbance.pulse_duration=0", ["Disturbance.pulse_duration", "got 0", "> 0"]),
     "Real below min in TOML": (
@@ -92,8 +92,8 @@ ROWS = {
     "sweep vector too long": ("sweep", '"Controller.K_d" = [[1, 2, 3, 4]]', ["Controller.K_d", "[1, 2, 3, 4]"]),
     "sweep below min": (
         "sweep",
-        '"Disturbance.omega" = { start = -1.0, stop = 2.0, num = 3 }',
-        ["Disturbance.omega", "-1.0", ">= 0"],
+        '"Disturbance.sine_omega" = { start = -1.0, stop = 2.0, num = 3 }',
+        ["Disturbance.sine_omega", "-1.0", ">= 0"],
     ),
     "sweep element below min": ("sweep", '"Controller.K_d[2]" = [1.0, -1.0]', ["Controller.K_d[2]", "-1.0", ">= 0"]),
     "sweep broadcast and lists": (

@@ -127,7 +127,7 @@ def test_export_ssp_writes_a_valid_package_with_parameters_units_and_experiment(
         and params["Controller", "coupling"].get("value") == "true"
     )
     assert params["Controller", "law"].get("value") == "inverse_dynamics"
-    assert params["Disturbance", "omega"].get("unit") == "rad/s"
+    assert params["Disturbance", "sine_omega"].get("unit") == "rad/s"
     assert {u.get("name") for u in root.iterfind("ssd:Units/ssc:Unit", NS)} >= {"m", "N", "N/m", "rad/s"}
     experiment = root.find("ssd:DefaultExperiment", NS)
     assert float(experiment.get("stopTime")) == 10.0

@@ -42,8 +42,8 @@ stop_time = 1.0
 rms_after = 0.5
 
 [axes]
-"Disturbance.force_table" = ["", "{missing}", "{huge}"]
-"Disturbance.omega" = [0.785, 5.0]
+"Disturbance.table_file" = ["", "{missing}", "{huge}"]
+"Disturbance.sine_omega" = [0.785, 5.0]
 """
 
 
@@ -78,7 +78,7 @@ def reference(small_spec, tmp_path_factory) -> Path:
 
 
 def _doc(**extra) -> dict:
-    doc = {"scenario": "paper-bounded", "axes": {"Disturbance.omega": [1.0, 2.0]}}
+    doc = {"scenario": "paper-bounded", "axes": {"Disturbance.sine_omega": [1.0, 2.0]}}
     doc.update(extra)
     return doc
 
@@ -86,15 +86,15 @@ def _doc(**extra) -> dict:
 @pytest.mark.parametrize(
     ("doc", "message"),
     [
-        ({"axes": {"Disturbance.omega": [1.0]}}, "scenario"),
+        ({"axes": {"Disturbance.sine_omega": [1.0]}}, "scenario"),
         (_doc(axes={}), "axes"),
         (_doc(color="red"), "unknown key 'color'"),
-        (_doc(axes={"omega": [1.0]}), "axes.'omega'"),
-        (_doc(axes={"Disturbance.omega": []}), r"axes.'Disturbance.omega'.values"),
-        (_doc(axes={"Disturbance.omega": {"start": 1.0, "stop": 2.0}}), "'start', 'stop', 'num'"),
-        (_doc(axes={"Disturbance.omega": {"start": 0.0, "stop": 2.0, "num": 3, "scale": "log"}}), "log scale"),
-        (_doc(axes={"Disturbance.omega": {"start": 1, "stop": 2, "num": 3, "scale": "cubic"}}), "scale"),
-        (_doc(axes={"Disturbance.omega": {"start": 1, "stop": 2, "num": 2.5}}), "num: must be an integer"),
+        (_doc(axes={"sine_omega": [1.0]}), "axes.'sine_omega'"),
+        (_doc(axes={"Disturbance.sine_omega": []}), r"axes.'Disturbance.sine_omega'.values"),
+        (_doc(axes={"Disturbance.sine_omega": {"start": 1.0, "stop": 2.0}}), "'start', 'stop', 'num'"),
+        (_doc(axes={"Disturbance.sine_omega": {"start": 0.0, "stop": 2.0, "num": 3, "scale": "log"}}), "log scale"),
+        (_doc(axes={"Disturbance.sine_omega": {"start": 1, "stop": 2, "num": 3, "scale": "cubic"}}), "scale"),
+        (_doc(axes={"Disturbance.sine_omega": {"start": 1, "stop": 2, "num": 2.5}}), "num: must be an integer"),
         (_doc(sampling={"method": "random", "samples": 3}), "'seed'"),
         (_doc(sampling={"method": "latin"}), "sampling.method"),
         (_doc(sampling={"method": "grid", "seed": 1}), "for method 'random'"),
@@ -102,7 +102,7 @@ def _doc(**extra) -> dict:
         (_doc(stop_time=2.0, rms_after=3.0), "rms_after"),
         (_doc(plot={"x": "Arm.payload_mass"}), "plot.x"),
         (_doc(plot={"y": ["speed"]}), "unknown metric 'speed'"),
-        (_doc(set={"Disturbance.omega": 1.0}), "also in [set]"),
+        (_doc(set={"Disturbance.sine_omega": 1.0}), "also in [set]"),
     ],
 )
 def test_a_bad_spec_is_a_value_error_naming_the_key(doc, message):
@@ -131,7 +131,7 @@ def test_grid_cases_are_the_product_of_the_axes_times_the_schemes():
     spec = spec_from_dict(
         _doc(
             axes={
-                "Disturbance.omega": {"start": 0.1, "stop": 10.0, "num": 3, "scale": "log"},
+                "Disturbance.sine_omega": {"start": 0.1, "stop": 10.0, "num": 3, "scale": "log"},
                 "Arm.payload_mass": [0, 1],
             }
         )
@@ -145,7 +145,7 @@ def test_grid_cases_are_the_product_of_the_axes_times_the_schemes():
 
 def test_random_cases_are_reproducible_from_the_seed():
     def spec(seed):
-        axes = {"Disturbance.omega": {"low": 0.1, "high": 20.0, "scale": "log"}, "Controller.K_d": [100.0, 200.0]}
+        axes = {"Disturbance.sine_omega": {"low": 0.1, "high": 20.0, "scale": "log"}, "Controller.K_d": [100.0, 200.0]}
         return spec_from_dict(_doc(axes=axes, sampling={"method": "random", "samples": 50, "seed": seed}))
 
     a, b, c = points(spec(7)), points(spec(7)), points(spec(8))
@@ -155,11 +155,11 @@ def test_random_cases_are_reproducible_from_the_seed():
 
 
 def test_a_vector_parameter_takes_a_number_for_every_element_or_one_element():
-    spec = spec_from_dict(_doc(axes={"Controller.K_d": [200.0], "Disturbance.A[3]": [0.5]}))
+    spec = spec_from_dict(_doc(axes={"Controller.K_d": [200.0], "Disturbance.sine_A[3]": [0.5]}))
     plan = plan_sweep(spec, FMU_DIR)
     system = plan.system(plan.cases[0])
     assert system.component("Controller").parameters["K_d"] == [200.0, 200.0, 200.0]
-    assert system.component("Disturbance").parameters["A"] == [0.2, 0.2, 0.5]  # paper-bounded's A, z replaced
+    assert system.component("Disturbance").parameters["sine_A"] == [0.2, 0.2, 0.5]  # paper-bounded's A, z replaced
     assert system.component("Controller").parameters["coupling"] is True  # the scheme's override stays
 
 
@@ -185,9 +185,9 @@ def test_linear_analysis_predicts_the_co_simulated_error_and_where_coupling_stop
     omega_n2 / sqrt(2) the proposed scheme attenuates the sinusoid, above it the conventional
     scheme's error is the smaller."""
     text = (ROOT / "co_sim" / "sweep" / "specs" / "frequency.toml").read_text()
-    axis = next(line for line in text.splitlines() if line.startswith('"Disturbance.omega"'))
+    axis = next(line for line in text.splitlines() if line.startswith('"Disturbance.sine_omega"'))
     spec_file = tmp_path / "two-frequencies.toml"
-    spec_file.write_text(text.replace(axis, '"Disturbance.omega" = [1.0, 15.0]'))
+    spec_file.write_text(text.replace(axis, '"Disturbance.sine_omega" = [1.0, 15.0]'))
     out = tmp_path / "out"
     command = _cli("sweep", str(spec_file), "--out", str(out), "--workers", "2", "--fmu-dir", str(FMU_DIR))
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
@@ -196,8 +196,8 @@ def test_linear_analysis_predicts_the_co_simulated_error_and_where_coupling_stop
     rms = {}
     for row in read_table(out / "cases.csv"):
         assert row["status"] == "ok", row["error"]
-        omega, scheme = row["Disturbance.omega"], row["scheme"]
-        system = plan.base[scheme].with_parameters({"Disturbance.omega": omega})
+        omega, scheme = row["Disturbance.sine_omega"], row["scheme"]
+        system = plan.base[scheme].with_parameters({"Disturbance.sine_omega": omega})
         predicted = linear_rms_prediction(system, scheme == "proposed", omega, plan.rms_after)
         rms[omega, scheme] = row["rms_tracking_error_m"]
         assert rms[omega, scheme] == pytest.approx(predicted, rel=0.02), (omega, scheme)
@@ -211,18 +211,18 @@ def test_sweep_records_failed_cases_and_goes_on(reference):
     assert [r["case"] for r in rows] == list(range(12))
     by_table = {}
     for r in rows:
-        by_table.setdefault(Path(r["Disturbance.force_table"] or "none").name, set()).add(r["status"])
+        by_table.setdefault(Path(r["Disturbance.table_file"] or "none").name, set()).add(r["status"])
     assert by_table == {"none": {"ok"}, "missing.csv": {"error"}, "huge.csv": {"diverged"}}
     for r in rows:
         if r["status"] == "error":
-            assert "force_table" in r["error"] and "missing.csv" in r["error"]
+            assert "table_file" in r["error"] and "missing.csv" in r["error"]
             assert all(r[m] is None for m in METRICS)
         if r["status"] == "diverged":
             assert "non-finite" in r["error"]
         if r["status"] == "ok":
             assert r["error"] is None
             assert all(isinstance(r[m], float) for m in METRICS)
-    ok = {(r["scheme"], r["Disturbance.omega"]): r for r in rows if r["status"] == "ok"}
+    ok = {(r["scheme"], r["Disturbance.sine_omega"]): r for r in rows if r["status"] == "ok"}
     # 1 s of paper-bounded: the proposed scheme already tracks better than the conventional
     assert ok[("proposed", 0.785)]["rms_tracking_error_m"] < ok[("conventional", 0.785)]["rms_tracking_error_m"]
     doc = json.loads((reference / "cases.json").read_text())

@@ -26,16 +26,20 @@ def random_params(rng: np.random.Generator, folder: Path, case: int) -> dict:
         on[:] = False
     params: dict = {}
     if on[0]:
-        params |= {"F0": rng.normal(0, 5, 3), "A": rng.normal(0, 5, 3) * (case % 3 != 0), "omega": rng.uniform(0, 10)}
-        params["phi"] = rng.uniform(-3, 3)
+        params |= {
+            "sine_F0": rng.normal(0, 5, 3),
+            "sine_A": rng.normal(0, 5, 3) * (case % 3 != 0),
+            "sine_omega": rng.uniform(0, 10),
+        }
+        params["sine_phi"] = rng.uniform(-3, 3)
     if on[1]:
         params |= {
             "pulse_F": rng.normal(0, 30, 3),
-            "pulse_start": rng.uniform(0, 2),
+            "pulse_on": rng.uniform(0, 2),
             "pulse_duration": rng.uniform(0.1, 1),
         }
     if on[2]:
-        params |= {"weight_mass": rng.uniform(0, 2), "weight_on": rng.uniform(0, 2), "gravity": rng.uniform(9, 10)}
+        params |= {"weight_mass": rng.uniform(0, 2), "weight_on": rng.uniform(0, 2), "weight_g": rng.uniform(9, 10)}
     if on[3]:
         hand_on = rng.uniform(0, 2)
         params |= {"hand_stiffness": rng.uniform(0, 1e3), "hand_damping": rng.uniform(0, 50), "hand_on": hand_on}
@@ -52,20 +56,20 @@ def random_params(rng: np.random.Generator, folder: Path, case: int) -> dict:
             "t,Fx,Fy,Fz\n"
             + "".join(",".join(map(repr, row)) + "\n" for row in np.column_stack([times, forces]).tolist())
         )
-        params["force_table"] = str(path)
+        params["table_file"] = str(path)
     if on[6]:
         m_on = rng.uniform(0, 2)
-        params |= {"M0": rng.normal(0, 2, 3), "M_on": m_on, "M_off": m_on + rng.uniform(0.1, 2)}
+        params |= {"moment_M0": rng.normal(0, 2, 3), "moment_on": m_on, "moment_off": m_on + rng.uniform(0.1, 2)}
     return params
 
 
 def switching_times(params: dict) -> list[float]:
     """Every instant where a term switches (hit exactly), and the table's rows."""
-    times = [params.get(k, 0.0) for k in ("pulse_start", "weight_on", "hand_on", "hand_off", "M_on", "M_off")]
-    if "pulse_start" in params:
-        times.append(params["pulse_start"] + params["pulse_duration"])
-    if "force_table" in params:
-        times += [float(line.split(",")[0]) for line in Path(params["force_table"]).read_text().splitlines()[1:]]
+    times = [params.get(k, 0.0) for k in ("pulse_on", "weight_on", "hand_on", "hand_off", "moment_on", "moment_off")]
+    if "pulse_on" in params:
+        times.append(params["pulse_on"] + params["pulse_duration"])
+    if "table_file" in params:
+        times += [float(line.split(",")[0]) for line in Path(params["table_file"]).read_text().splitlines()[1:]]
     return times
 
 
@@ -112,7 +116,7 @@ def test_the_hand_latches_in_step_and_outputs_alike():
 
 
 def test_bad_input_sizes_are_refused():
-    src = DisturbanceSource({"A": [0.0, 0.0, 1.0], "omega": 1.0})
+    src = DisturbanceSource({"sine_A": [0.0, 0.0, 1.0], "sine_omega": 1.0})
     with pytest.raises(ValueError, match="disturbance input u must have 6 entries .*, got 5"):
         src.outputs(0.0, np.zeros(5), np.zeros(6))
     with pytest.raises(ValueError, match="disturbance output y must have 3 .* entries, got 2"):

@@ -27,10 +27,12 @@ def test_declarations_names_units_and_defaults_all_off():
     assert [v.causality for v in decls[:4]] == ["input", "input", "output", "output"]
     assert all(v.unit and v.description for v in decls)
     units = {v.name: v.unit for v in decls}
-    assert units["F"] == "N" and units["M"] == "N.m" and units["hand_damping"] == "N.s/m" and units["gravity"] == "m/s2"
+    assert (
+        units["F"] == "N" and units["M"] == "N.m" and units["hand_damping"] == "N.s/m" and units["weight_g"] == "m/s2"
+    )
     defaults = DisturbanceSource.default_params()
     assert set(defaults) == set(names[4:])
-    assert defaults["gravity"] == 9.81 and defaults["force_table"] == ""
+    assert defaults["weight_g"] == 9.81 and defaults["table_file"] == ""
     np.testing.assert_array_equal(defaults["wall_normal"], [0.0, 0.0, 1.0])
     src = DisturbanceSource()
     assert src.enabled_terms == []
@@ -42,11 +44,11 @@ def test_declarations_names_units_and_defaults_all_off():
 
 def test_constant_plus_sinusoid():
     F0, A, omega, phi = np.array([0.4, 0.4, 1.0]), np.array([0.2, 0.2, 0.8]), 0.785, 0.3
-    src = DisturbanceSource({"F0": F0, "A": A, "omega": omega, "phi": phi})
+    src = DisturbanceSource({"sine_F0": F0, "sine_A": A, "sine_omega": omega, "sine_phi": phi})
     for t in (0.0, 1.3, 7.9):
         np.testing.assert_allclose(evaluate(src, t), F0 + A * math.sin(omega * t + phi), rtol=0, atol=1e-14)
     # constant only
-    src = DisturbanceSource({"F0": [1.0, -2.0, 3.0]})
+    src = DisturbanceSource({"sine_F0": [1.0, -2.0, 3.0]})
     np.testing.assert_array_equal(evaluate(src, 5.0), [1.0, -2.0, 3.0])
 
 
@@ -54,7 +56,7 @@ def test_constant_plus_sinusoid():
 
 
 def test_half_sine_pulse_peak_shape_and_window():
-    src = DisturbanceSource({"pulse_F": [0.0, 0.0, -50.0], "pulse_start": 2.0, "pulse_duration": 1.0})
+    src = DisturbanceSource({"pulse_F": [0.0, 0.0, -50.0], "pulse_on": 2.0, "pulse_duration": 1.0})
     np.testing.assert_allclose(evaluate(src, 2.5), [0.0, 0.0, -50.0], atol=1e-12)  # peak at mid-window
     np.testing.assert_allclose(evaluate(src, 2.25)[2], -50.0 * math.sin(math.pi / 4), atol=1e-12)
     for t in (0.0, 1.999, 3.0, 3.5):
@@ -66,7 +68,7 @@ def test_half_sine_pulse_peak_shape_and_window():
 
 
 def test_weight_switched_on():
-    src = DisturbanceSource({"weight_mass": 0.5, "weight_on": 8.0, "gravity": 9.81})
+    src = DisturbanceSource({"weight_mass": 0.5, "weight_on": 8.0, "weight_g": 9.81})
     np.testing.assert_array_equal(evaluate(src, 7.999), 0.0)
     np.testing.assert_allclose(evaluate(src, 8.0), [0.0, 0.0, -0.5 * 9.81])
     np.testing.assert_allclose(evaluate(src, 20.0), [0.0, 0.0, -0.5 * 9.81])
@@ -156,7 +158,7 @@ def test_force_table_interpolates_and_holds(tmp_path):
     path.write_text("t,Fx,Fy,Fz\n0.0,0,0,0\n1.0,10,-2,4\n\n# comment\n3.0,0,2,4\n")
     t, F = load_force_table(path)
     np.testing.assert_array_equal(t, [0.0, 1.0, 3.0])
-    src = DisturbanceSource({"force_table": str(path)})
+    src = DisturbanceSource({"table_file": str(path)})
     np.testing.assert_allclose(evaluate(src, 0.25), [2.5, -0.5, 1.0])
     np.testing.assert_allclose(evaluate(src, 2.5), [2.5, 1.0, 4.0])
     np.testing.assert_allclose(evaluate(src, 0.5), [5.0, -1.0, 2.0])  # backwards: the search hint is reset
@@ -193,13 +195,13 @@ def test_force_table_without_header_and_single_row(tmp_path):
 def test_force_table_malformed(tmp_path, text, problem):
     path = tmp_path / "bad.csv"
     path.write_text(text)
-    with pytest.raises(ValueError, match=r"force_table '.*bad\.csv'(, |: )" + problem):
-        DisturbanceSource({"force_table": str(path)})
+    with pytest.raises(ValueError, match=r"table_file '.*bad\.csv'(, |: )" + problem):
+        DisturbanceSource({"table_file": str(path)})
 
 
 def test_force_table_missing_file(tmp_path):
-    with pytest.raises(ValueError, match=r"force_table '.*nope\.csv': file does not exist"):
-        DisturbanceSource({"force_table": str(tmp_path / "nope.csv")})
+    with pytest.raises(ValueError, match=r"table_file '.*nope\.csv': file does not exist"):
+        DisturbanceSource({"table_file": str(tmp_path / "nope.csv")})
 
 
 # --- 7. constant moment switched on and off -------------------------------------------------------
@@ -213,7 +215,7 @@ def evaluate_both(src: DisturbanceSource, t: float, p=P, v=V) -> np.ndarray:
 
 def test_moment_on_in_its_window_only_and_force_unchanged():
     M0 = [0.0, 0.0, 1.5]
-    src = DisturbanceSource({"M0": M0, "M_on": 2.0, "M_off": 3.0, "F0": [1.0, 2.0, 3.0]})
+    src = DisturbanceSource({"moment_M0": M0, "moment_on": 2.0, "moment_off": 3.0, "sine_F0": [1.0, 2.0, 3.0]})
     assert src.enabled_terms == ["sinusoid", "moment"]
     for t in (0.0, 1.999, 3.0, 3.5):
         np.testing.assert_array_equal(evaluate_both(src, t), [1.0, 2.0, 3.0, 0.0, 0.0, 0.0])
@@ -222,26 +224,26 @@ def test_moment_on_in_its_window_only_and_force_unchanged():
         np.testing.assert_array_equal(src.moment_at(t), M0)
     np.testing.assert_array_equal(evaluate(src, 2.5), [1.0, 2.0, 3.0])  # y of 3 entries: F alone
     # defaults: on from t = 0, never off; zero moment: off
-    src = DisturbanceSource({"M0": [0.1, -0.2, 0.3]})
+    src = DisturbanceSource({"moment_M0": [0.1, -0.2, 0.3]})
     np.testing.assert_array_equal(evaluate_both(src, 1e6)[3:], [0.1, -0.2, 0.3])
     assert DisturbanceSource().enabled_terms == []
     np.testing.assert_array_equal(evaluate_both(DisturbanceSource(), 1.0), 0.0)
 
 
 def test_moment_bad_parameters():
-    with pytest.raises(ValueError, match=r"M_off must be > M_on = 4.0, got 4.0"):
-        DisturbanceSource({"M0": [0.0, 0.0, 1.0], "M_on": 4.0, "M_off": 4.0})
+    with pytest.raises(ValueError, match=r"moment_off must be > moment_on = 4.0, got 4.0"):
+        DisturbanceSource({"moment_M0": [0.0, 0.0, 1.0], "moment_on": 4.0, "moment_off": 4.0})
     with pytest.raises(ValueError, match=r"M0\[3\] must be a finite number, got nan"):
-        DisturbanceSource({"M0": [0.0, 0.0, math.nan]})
-    with pytest.raises(ValueError, match=r"M_on must be a finite number, got inf"):
-        DisturbanceSource({"M_on": math.inf})
+        DisturbanceSource({"moment_M0": [0.0, 0.0, math.nan]})
+    with pytest.raises(ValueError, match=r"moment_on must be a finite number, got inf"):
+        DisturbanceSource({"moment_on": math.inf})
 
 
 # --- the sum, and bad parameters ----------------------------------------------------------------
 
 
 def test_terms_add_up():
-    params = {"F0": [1.0, 0.0, 0.0], "weight_mass": 2.0, "weight_on": 0.0, **HAND, "hand_on": 0.0}
+    params = {"sine_F0": [1.0, 0.0, 0.0], "weight_mass": 2.0, "weight_on": 0.0, **HAND, "hand_on": 0.0}
     src = DisturbanceSource(params)
     evaluate(src, 0.0, np.zeros(3), np.zeros(3))  # grab at the origin
     want = np.array([1.0, 0.0, -2.0 * 9.81]) - 5000.0 * P - 200.0 * V
@@ -261,11 +263,11 @@ def test_terms_add_up():
         ({"wall_damping": -5.0}, r"wall_damping must be a finite number >= 0, got -5.0"),
         ({"weight_mass": -0.5}, r"weight_mass must be a finite number >= 0, got -0.5"),
         ({"weight_on": math.inf}, r"weight_on must be a finite number, got inf"),
-        ({"omega": math.inf}, r"omega must be a finite number >= 0, got inf"),
-        ({"F0": [1.0, 2.0]}, r"F0 must be 3 finite numbers .*, got \[1.0, 2.0\]"),
-        ({"A": [0.0, math.nan, 0.0]}, r"A\[2\] must be a finite number, got nan"),
+        ({"sine_omega": math.inf}, r"sine_omega must be a finite number >= 0, got inf"),
+        ({"sine_F0": [1.0, 2.0]}, r"sine_F0 must be 3 finite numbers .*, got \[1.0, 2.0\]"),
+        ({"sine_A": [0.0, math.nan, 0.0]}, r"sine_A\[2\] must be a finite number, got nan"),
         ({"wall_stiffness": 10.0, "wall_normal": [0, 0, 0]}, r"wall_normal must be a non-zero vector"),
-        ({"force_table": 3}, r"force_table must be a string, got 3"),
+        ({"table_file": 3}, r"table_file must be a string, got 3"),
         ({"F_0": [1.0, 0.0, 0.0]}, r"unknown parameter 'F_0'"),
     ],
 )

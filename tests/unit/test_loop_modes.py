@@ -17,8 +17,8 @@ from plant.friction import PANDA_PHI1, PANDA_PHI2, panda_friction
 #: paper-bounded without its disturbance, under the Jacobian-transpose PD: the point mass at the goal
 POINT_MASS_JT = {
     "Controller.law": "jacobian_transpose",
-    "Disturbance.F0": [0.0, 0.0, 0.0],
-    "Disturbance.A": [0.0, 0.0, 0.0],
+    "Disturbance.sine_F0": [0.0, 0.0, 0.0],
+    "Disturbance.sine_A": [0.0, 0.0, 0.0],
 }
 
 

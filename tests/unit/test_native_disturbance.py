@@ -37,16 +37,16 @@ class Params(ctypes.Structure):
     """DisturbanceParams."""
 
     _fields_ = [
-        ("F0", D3),
-        ("A", D3),
-        ("omega", DOUBLE),
-        ("phi", DOUBLE),
+        ("sine_F0", D3),
+        ("sine_A", D3),
+        ("sine_omega", DOUBLE),
+        ("sine_phi", DOUBLE),
         ("pulse_F", D3),
-        ("pulse_start", DOUBLE),
+        ("pulse_on", DOUBLE),
         ("pulse_duration", DOUBLE),
         ("weight_mass", DOUBLE),
         ("weight_on", DOUBLE),
-        ("gravity", DOUBLE),
+        ("weight_g", DOUBLE),
         ("hand_stiffness", DOUBLE),
         ("hand_damping", DOUBLE),
         ("hand_on", DOUBLE),
@@ -55,10 +55,10 @@ class Params(ctypes.Structure):
         ("wall_damping", DOUBLE),
         ("wall_point", D3),
         ("wall_normal", D3),
-        ("force_table", ctypes.c_char_p),
-        ("M0", D3),
-        ("M_on", DOUBLE),
-        ("M_off", DOUBLE),
+        ("table_file", ctypes.c_char_p),
+        ("moment_M0", D3),
+        ("moment_on", DOUBLE),
+        ("moment_off", DOUBLE),
     ]
 
 
@@ -171,11 +171,11 @@ def doubles(values) -> ctypes.Array:
 
 
 def c_params(p: dict) -> Params:
-    """DisturbanceParams of checked parameters (the force_table's bytes kept alive by the struct's owner)."""
+    """DisturbanceParams of checked parameters (the table_file's bytes kept alive by the struct's owner)."""
     c = Params()
     for name, _ in Params._fields_:
-        if name == "force_table":
-            c.force_table = p[name].encode()
+        if name == "table_file":
+            c.table_file = p[name].encode()
         elif isinstance(p[name], np.ndarray):
             getattr(c, name)[:] = p[name].tolist()
         else:
@@ -247,13 +247,13 @@ def random_params(rng: np.random.Generator, folder: Path, case: int) -> dict:
     on[:] = False if case % 5 == 0 else True if case % 7 == 0 else on
     params: dict = {}
     if on[0]:
-        params |= {"F0": rng.normal(0, 5, 3) * (case % 4 != 1), "A": rng.normal(0, 5, 3) * (case % 3 != 0)}
-        params |= {"omega": rng.uniform(0, 10), "phi": rng.uniform(-3, 3)}
+        params |= {"sine_F0": rng.normal(0, 5, 3) * (case % 4 != 1), "sine_A": rng.normal(0, 5, 3) * (case % 3 != 0)}
+        params |= {"sine_omega": rng.uniform(0, 10), "sine_phi": rng.uniform(-3, 3)}
     if on[1]:
-        params |= {"pulse_F": rng.normal(0, 30, 3), "pulse_start": rng.uniform(-1, 2)}
+        params |= {"pulse_F": rng.normal(0, 30, 3), "pulse_on": rng.uniform(-1, 2)}
         params["pulse_duration"] = rng.uniform(0.1, 1)
     if on[2]:
-        params |= {"weight_mass": rng.uniform(0, 2), "weight_on": rng.uniform(0, 2), "gravity": rng.uniform(9, 10)}
+        params |= {"weight_mass": rng.uniform(0, 2), "weight_on": rng.uniform(0, 2), "weight_g": rng.uniform(9, 10)}
     if on[3]:
         hand_on = rng.uniform(0, 2)
         gains = rng.uniform(0, 1e3), rng.uniform(0, 50) * (case % 3 != 2)
@@ -268,20 +268,20 @@ def random_params(rng: np.random.Generator, folder: Path, case: int) -> dict:
         rows = int(rng.integers(1, 12))
         times = np.cumsum(rng.uniform(0.05, 0.5, rows)) - 0.3
         table = np.column_stack([times, rng.normal(0, 10, (rows, 3))])
-        params["force_table"] = write_table(folder / f"table{case}.csv", table, header=case % 2 == 0)
+        params["table_file"] = write_table(folder / f"table{case}.csv", table, header=case % 2 == 0)
     if on[6]:
         m_on = rng.uniform(0, 2)
-        params |= {"M0": rng.normal(0, 2, 3), "M_on": m_on, "M_off": m_on + rng.uniform(0.1, 2)}
+        params |= {"moment_M0": rng.normal(0, 2, 3), "moment_on": m_on, "moment_off": m_on + rng.uniform(0.1, 2)}
     return params
 
 
 def switching_times(params: dict) -> list[float]:
     """Every instant where a term switches (hit exactly), and the table's rows."""
-    times = [params.get(k, 0.0) for k in ("pulse_start", "weight_on", "hand_on", "hand_off", "M_on", "M_off")]
-    if "pulse_start" in params:
-        times.append(params["pulse_start"] + params["pulse_duration"])
-    if "force_table" in params:
-        times += load_force_table(params["force_table"])[0].tolist()
+    times = [params.get(k, 0.0) for k in ("pulse_on", "weight_on", "hand_on", "hand_off", "moment_on", "moment_off")]
+    if "pulse_on" in params:
+        times.append(params["pulse_on"] + params["pulse_duration"])
+    if "table_file" in params:
+        times += load_force_table(params["table_file"])[0].tolist()
     return times
 
 
@@ -299,7 +299,7 @@ def test_default_params_are_the_declared_starts(native):
     p = Params()
     native.lib.disturbance_default_params(ctypes.byref(p))
     for name, start in DisturbanceSource.default_params().items():
-        value = p.force_table.decode() if name == "force_table" else getattr(p, name)
+        value = p.table_file.decode() if name == "table_file" else getattr(p, name)
         assert (list(value) if isinstance(start, np.ndarray) else value) == (
             start.tolist() if isinstance(start, np.ndarray) else start
         ), name
@@ -352,32 +352,32 @@ def test_outputs_equal_the_reference(native, tmp_path, case):
 
 
 TERMS = {
-    "sinusoid": {"F0": [1.0, -2.0, 0.5], "A": [0.3, 0.0, -4.0], "omega": 3.0, "phi": 0.4},
-    "constant": {"F0": [1.0, -2.0, 0.5]},
-    "pulse": {"pulse_F": [0.0, 20.0, -5.0], "pulse_start": 0.5, "pulse_duration": 0.7},
-    "weight": {"weight_mass": 1.5, "weight_on": 0.8, "gravity": 9.7},
+    "sinusoid": {"sine_F0": [1.0, -2.0, 0.5], "sine_A": [0.3, 0.0, -4.0], "sine_omega": 3.0, "sine_phi": 0.4},
+    "constant": {"sine_F0": [1.0, -2.0, 0.5]},
+    "pulse": {"pulse_F": [0.0, 20.0, -5.0], "pulse_on": 0.5, "pulse_duration": 0.7},
+    "weight": {"weight_mass": 1.5, "weight_on": 0.8, "weight_g": 9.7},
     "hand": {"hand_stiffness": 500.0, "hand_damping": 20.0, "hand_on": 0.5, "hand_off": 1.5},
     "hand_damping_only": {"hand_damping": 20.0, "hand_on": 0.5},
     "wall": {"wall_stiffness": 2e3, "wall_damping": 50.0, "wall_point": [0.0, 0.0, 0.1], "wall_normal": [0, 1, 2]},
-    "table": {"force_table": "TABLE"},
-    "moment": {"M0": [0.0, 0.0, 1.5], "M_on": 0.3, "M_off": 1.2},
+    "table": {"table_file": "TABLE"},
+    "moment": {"moment_M0": [0.0, 0.0, 1.5], "moment_on": 0.3, "moment_off": 1.2},
 }
 OFF = {  # each term's parameters given, its strength zero: off
-    "sinusoid": {"F0": [0.0, -0.0, 0.0], "A": [0.0, 0.0, 0.0], "omega": 3.0, "phi": 0.4},
-    "pulse": {"pulse_F": [0.0, 0.0, 0.0], "pulse_start": 0.5, "pulse_duration": 0.7},
+    "sinusoid": {"sine_F0": [0.0, -0.0, 0.0], "sine_A": [0.0, 0.0, 0.0], "sine_omega": 3.0, "sine_phi": 0.4},
+    "pulse": {"pulse_F": [0.0, 0.0, 0.0], "pulse_on": 0.5, "pulse_duration": 0.7},
     "weight": {"weight_mass": 0.0, "weight_on": 0.8},
-    "weight_no_gravity": {"weight_mass": 2.0, "gravity": 0.0},
+    "weight_no_gravity": {"weight_mass": 2.0, "weight_g": 0.0},
     "hand": {"hand_stiffness": 0.0, "hand_damping": 0.0, "hand_on": 0.5, "hand_off": 1.5},
     "wall": {"wall_stiffness": 0.0, "wall_damping": 50.0, "wall_normal": [0.0, 0.0, 0.0]},
-    "table": {"force_table": " \t "},
-    "moment": {"M0": [0.0, -0.0, 0.0], "M_on": 0.3, "M_off": 1.2},
+    "table": {"table_file": " \t "},
+    "moment": {"moment_M0": [0.0, -0.0, 0.0], "moment_on": 0.3, "moment_off": 1.2},
 }
 
 
 def term_params(params: dict, folder: Path) -> dict:
-    if params.get("force_table") == "TABLE":
+    if params.get("table_file") == "TABLE":
         table = np.array([[0.2, 1.0, -2.0, 3.0], [0.9, -4.0, 0.5, 0.0], [1.1, 2.0, 2.0, -1.0]])
-        params = params | {"force_table": write_table(folder / "term.csv", table)}
+        params = params | {"table_file": write_table(folder / "term.csv", table)}
     return params
 
 
@@ -482,16 +482,22 @@ def test_bad_states_are_refused_alike(native, state):
         {"hand_on": 1e9},  # the default hand_off is NEVER = 1e9: refused even with the hand off
         {"wall_stiffness": 10.0, "wall_normal": [0.0, -0.0, 0.0]},
         {"wall_stiffness": 10.0, "wall_normal": [1e-200, 0.0, 0.0]},  # |n|^2 underflows: zero too
-        {"M0": [0.0, 0.0, 1.0], "M_on": 4.0, "M_off": 4.0},
-        {"M_on": 0.1, "M_off": 0.015},
-        {"hand_on": 3.0, "hand_off": 1.0, "wall_stiffness": 1.0, "wall_normal": [0, 0, 0], "M_off": -1.0},  # hand first
-        {"wall_stiffness": 1.0, "wall_normal": [0, 0, 0], "M_off": -1.0},  # then the wall
-        {"force_table": "/nonexistent/table.csv", "M_off": -1.0},  # then the table, then the moment
+        {"moment_M0": [0.0, 0.0, 1.0], "moment_on": 4.0, "moment_off": 4.0},
+        {"moment_on": 0.1, "moment_off": 0.015},
+        {
+            "hand_on": 3.0,
+            "hand_off": 1.0,
+            "wall_stiffness": 1.0,
+            "wall_normal": [0, 0, 0],
+            "moment_off": -1.0,
+        },  # hand first
+        {"wall_stiffness": 1.0, "wall_normal": [0, 0, 0], "moment_off": -1.0},  # then the wall
+        {"table_file": "/nonexistent/table.csv", "moment_off": -1.0},  # then the table, then the moment
     ],
 )
 def test_bad_parameters_are_refused_alike(native, params):
     """The constructor's own checks, in its order: hand_off > hand_on, a non-zero wall_normal when the wall
-    is on, the table file, M_off > M_on; the same message, and the Disturbance left as it was."""
+    is on, the table file, moment_off > moment_on; the same message, and the Disturbance left as it was."""
     c = NativeSource(native, TERMS["sinusoid"])
     before = c.d.raw
     p = checks.checked_parameters(DisturbanceSource.declarations(), params)
@@ -547,7 +553,7 @@ def test_table_interpolates_and_holds(native, tmp_path):
     LinearSegments, HoldLastPoint); the search hint reset by a step backwards."""
     path = tmp_path / "f.csv"
     path.write_text("t,Fx,Fy,Fz\n0.0,0,0,0\n1.0,10,-2,4\n\n# comment\n3.0,0,2,4\n")
-    c, reference = NativeSource(native, {"force_table": str(path)}), DisturbanceSource({"force_table": str(path)})
+    c, reference = NativeSource(native, {"table_file": str(path)}), DisturbanceSource({"table_file": str(path)})
     assert c.status == 0, c.why
     u = np.zeros(6)
     for t in [0.25, 2.5, 0.5, -1.0, 9.0, 1.0, 0.0, 3.0, 2.999, 1e-300, -0.0, *np.linspace(-1, 4, 101).tolist()]:
@@ -630,8 +636,8 @@ def test_bad_table_files_are_refused_alike(native, tmp_path, name):
     path = tmp_path / "bad.csv"
     path.write_bytes(BAD_FILES[name].encode())
     assert assert_same_table(native, path)[0] == 1
-    c = NativeSource(native, {"force_table": str(path)})
-    assert (c.status, c.why) == (1, numpy_refusal(lambda: DisturbanceSource({"force_table": str(path)})))
+    c = NativeSource(native, {"table_file": str(path)})
+    assert (c.status, c.why) == (1, numpy_refusal(lambda: DisturbanceSource({"table_file": str(path)})))
 
 
 @pytest.mark.parametrize(
@@ -666,7 +672,7 @@ def test_missing_files_and_folders_are_refused_alike(native, tmp_path):
             assert assert_same_table(native, path) == (1, numpy_refusal(lambda path=path: load_force_table(path))), path
         for path in ["./f.csv", "sub/../f.csv", "f.csv/", ".//f.csv", str(tmp_path) + "//f.csv"]:
             assert assert_same_table(native, path)[0] == 0, path
-            assert NativeSource(native, {"force_table": path}).status == 0
+            assert NativeSource(native, {"table_file": path}).status == 0
     finally:
         os.chdir(here)
 
@@ -690,7 +696,7 @@ def test_the_table_limits_are_refused_naming_them(small, tmp_path):
     status, why, _ = load(small, path)
     assert (status, why) == (
         1,
-        f"force_table {str(path)!r}: more than 8 data rows, the most a standalone FMU holds"
+        f"table_file {str(path)!r}: more than 8 data rows, the most a standalone FMU holds"
         " (DISTURBANCE_TABLE_MAX_ROWS)",
     )
     path.write_text(path.read_text() + "8,0,0,0\n")  # time 8 again: numpy's refusal wins
@@ -699,10 +705,10 @@ def test_the_table_limits_are_refused_naming_them(small, tmp_path):
     status, why, _ = load(small, path)
     assert (status, why) == (
         1,
-        f"force_table {str(path)!r}: larger than 4096 bytes, the most a standalone FMU reads"
+        f"table_file {str(path)!r}: larger than 4096 bytes, the most a standalone FMU reads"
         " (DISTURBANCE_TABLE_MAX_BYTES)",
     )
-    assert NativeSource(small, {"force_table": str(path)}).why == why
+    assert NativeSource(small, {"table_file": str(path)}).why == why
 
 
 FLOAT_SYNTAX = [

@@ -5,7 +5,7 @@ pulse (Figs. 6, 13), a weight switched on (Fig. 11), a holding hand (Figs. 11-12
 wall and a CSV force table; M = a constant moment switched on and off. Typical use::
 
     from fmu_sources.cores.disturbance import DisturbanceSource
-    src = DisturbanceSource({"pulse_F": [0, 0, -50], "pulse_start": 2.0, "pulse_duration": 1.0})
+    src = DisturbanceSource({"pulse_F": [0, 0, -50], "pulse_on": 2.0, "pulse_duration": 1.0})
     src.outputs(t, u, y)  # u = (p, v), y = (F, M), in place
 """
 

@@ -9,6 +9,9 @@ whose reference is the terms' own ``add`` (``compiled=False``): the same numbers
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from fmu_sources.compiled.disturbance import (
@@ -37,6 +40,206 @@ from fmu_sources.interface.declarations import Variable, real, string, vector
 
 #: A time far beyond any simulation: the default release time of the hand (s).
 NEVER = 1.0e9
+
+
+@dataclass(frozen=True)
+class Term:
+    """One term of the disturbance: its name, the class that computes it (built from its parameters'
+    values, in this order), its declared parameters (``<term>_<quantity>``, switching times
+    ``<term>_on`` / ``<term>_off``), the offset of its constants in the compiled kernel's work array
+    (:mod:`fmu_sources.compiled.disturbance`) and the output it adds to (``F`` or ``M``).
+
+    A new term is one entry of :data:`TERMS` here, its ``add``/``packed`` class in ``terms``, and its
+    arithmetic in the compiled kernel and in ``fmu_sources/native/disturbance.c``.
+    """
+
+    name: str
+    make: Callable[..., object]
+    parameters: tuple[Variable, ...]
+    offset: int
+    output: str
+
+
+#: every term, in the order of the FMU's parameters
+TERMS: tuple[Term, ...] = (
+    Term(
+        "sinusoid",  # constant + sinusoid F0 + A sin(omega t + phi) (paper Fig. 2)
+        Sinusoid,
+        (
+            vector(
+                "sine_F0",
+                "parameter",
+                3,
+                "Constant force F0 of F0 + A sin(omega t + phi)",
+                "N",
+                unbounded="a force in the world frame, either sign",
+            ),
+            vector(
+                "sine_A",
+                "parameter",
+                3,
+                "Sinusoid amplitude A of F0 + A sin(omega t + phi)",
+                "N",
+                unbounded="a force in the world frame, either sign",
+            ),
+            real("sine_omega", "parameter", "Sinusoid angular frequency omega", "rad/s", 0.0, min=0.0),
+            real("sine_phi", "parameter", "Sinusoid phase phi", "rad", 0.0, unbounded="a phase: any angle"),
+        ),
+        SINUSOID,
+        "F",
+    ),
+    Term(
+        "pulse",  # half-sine force pulse (paper Figs. 6, 13)
+        HalfSinePulse,
+        (
+            vector(
+                "pulse_F",
+                "parameter",
+                3,
+                "Peak of the half-sine pulse F sin(pi (t - t0) / T) (zero: off)",
+                "N",
+                unbounded="a force in the world frame, either sign",
+            ),
+            real(
+                "pulse_on",
+                "parameter",
+                "Pulse start time t0",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real("pulse_duration", "parameter", "Pulse duration T (> 0)", "s", 1.0, min=0.0, min_exclusive=True),
+        ),
+        PULSE,
+        "F",
+    ),
+    Term(
+        "weight",  # payload weight -m g along z, switched on (paper Fig. 11)
+        SwitchedWeight,
+        (
+            real(
+                "weight_mass", "parameter", "Mass whose weight -m g along z acts from weight_on (0: off)", "kg", min=0.0
+            ),
+            real(
+                "weight_on",
+                "parameter",
+                "Time the weight is put on",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real(
+                "weight_g",
+                "parameter",
+                "Gravitational acceleration g for the weight m g",
+                "m/s2",
+                9.81,
+                min=0.0,
+                nominal=9.81,
+            ),
+        ),
+        WEIGHT,
+        "F",
+    ),
+    Term(
+        "hand",  # holding hand: a spring-damper to the grab point (paper Figs. 11-12)
+        HoldingHand,
+        (
+            real(
+                "hand_stiffness",
+                "parameter",
+                "Hand spring to the grab point (0 with zero damping: off)",
+                "N/m",
+                min=0.0,
+            ),
+            real("hand_damping", "parameter", "Hand damping", "N.s/m", min=0.0),
+            real(
+                "hand_on",
+                "parameter",
+                "Time the hand grabs (latches the grab point p)",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real(
+                "hand_off",
+                "parameter",
+                "Time the hand lets go (> hand_on)",
+                "s",
+                NEVER,
+                unbounded="a time after hand_on",
+            ),
+        ),
+        HAND,
+        "F",
+    ),
+    Term(
+        "wall",  # wall: unilateral contact with a plane
+        Wall,
+        (
+            real("wall_stiffness", "parameter", "Wall contact stiffness (0: off)", "N/m", min=0.0),
+            real("wall_damping", "parameter", "Wall contact damping", "N.s/m", min=0.0),
+            vector(
+                "wall_point",
+                "parameter",
+                3,
+                "A point on the wall plane",
+                "m",
+                unbounded="a position in the world frame",
+            ),
+            vector(
+                "wall_normal",
+                "parameter",
+                3,
+                "Wall normal, into free space (normalized)",
+                "1",
+                (0.0, 0.0, 1.0),
+                unbounded="a direction, normalized: any non-zero vector",
+            ),
+        ),
+        WALL,
+        "F",
+    ),
+    Term(
+        "table",  # CSV table t,Fx,Fy,Fz, linear interpolation
+        ForceTable.from_file,
+        (string("table_file", "CSV file t,Fx,Fy,Fz (s, N), linear interpolation, held outside (empty: off)"),),
+        TABLE,
+        "F",
+    ),
+    Term(
+        "moment",  # constant moment switched on and off
+        SwitchedMoment,
+        (
+            vector(
+                "moment_M0",
+                "parameter",
+                3,
+                "Constant moment M0 on the end effector, world axes, for moment_on <= t < moment_off (zero: off)",
+                "N.m",
+                unbounded="a moment in the world frame, either sign",
+            ),
+            real(
+                "moment_on",
+                "parameter",
+                "Time the moment M0 is switched on",
+                "s",
+                0.0,
+                unbounded="a time: any instant, before or after the run",
+            ),
+            real(
+                "moment_off",
+                "parameter",
+                "Time the moment M0 is switched off (> moment_on)",
+                "s",
+                NEVER,
+                unbounded="a time after moment_on",
+            ),
+        ),
+        MOMENT,
+        "M",
+    ),
+)
 
 
 def default_params(declarations: list[Variable]) -> dict:
@@ -68,136 +271,7 @@ class DisturbanceSource:
             vector("v", "input", 3, "End-effector linear velocity, world frame", "m/s"),
             vector("F", "output", 3, "Force on the end effector, world frame (sum of the enabled terms)", "N"),
             vector("M", "output", 3, "Moment on the end effector, world axes (sum of the enabled moment terms)", "N.m"),
-            # 1. constant + sinusoid (Fig. 2)
-            vector(
-                "F0",
-                "parameter",
-                3,
-                "Constant force F0 of F0 + A sin(omega t + phi)",
-                "N",
-                unbounded="a force in the world frame, either sign",
-            ),
-            vector(
-                "A",
-                "parameter",
-                3,
-                "Sinusoid amplitude A of F0 + A sin(omega t + phi)",
-                "N",
-                unbounded="a force in the world frame, either sign",
-            ),
-            real("omega", "parameter", "Sinusoid angular frequency omega", "rad/s", 0.0, min=0.0),
-            real("phi", "parameter", "Sinusoid phase phi", "rad", 0.0, unbounded="a phase: any angle"),
-            # 2. half-sine force pulse (Figs. 6, 13)
-            vector(
-                "pulse_F",
-                "parameter",
-                3,
-                "Peak of the half-sine pulse F sin(pi (t - t0) / T) (zero: off)",
-                "N",
-                unbounded="a force in the world frame, either sign",
-            ),
-            real(
-                "pulse_start",
-                "parameter",
-                "Pulse start time t0",
-                "s",
-                0.0,
-                unbounded="a time: any instant, before or after the run",
-            ),
-            real("pulse_duration", "parameter", "Pulse duration T (> 0)", "s", 1.0, min=0.0, min_exclusive=True),
-            # 3. payload weight switched on (Fig. 11)
-            real(
-                "weight_mass", "parameter", "Mass whose weight -m g along z acts from weight_on (0: off)", "kg", min=0.0
-            ),
-            real(
-                "weight_on",
-                "parameter",
-                "Time the weight is put on",
-                "s",
-                0.0,
-                unbounded="a time: any instant, before or after the run",
-            ),
-            real(
-                "gravity",
-                "parameter",
-                "Gravitational acceleration g for the weight m g",
-                "m/s2",
-                9.81,
-                min=0.0,
-                nominal=9.81,
-            ),
-            # 4. holding hand (Figs. 11-12)
-            real(
-                "hand_stiffness",
-                "parameter",
-                "Hand spring to the grab point (0 with zero damping: off)",
-                "N/m",
-                min=0.0,
-            ),
-            real("hand_damping", "parameter", "Hand damping", "N.s/m", min=0.0),
-            real(
-                "hand_on",
-                "parameter",
-                "Time the hand grabs (latches the grab point p)",
-                "s",
-                0.0,
-                unbounded="a time: any instant, before or after the run",
-            ),
-            real(
-                "hand_off",
-                "parameter",
-                "Time the hand lets go (> hand_on)",
-                "s",
-                NEVER,
-                unbounded="a time after hand_on",
-            ),
-            # 5. wall (unilateral contact)
-            real("wall_stiffness", "parameter", "Wall contact stiffness (0: off)", "N/m", min=0.0),
-            real("wall_damping", "parameter", "Wall contact damping", "N.s/m", min=0.0),
-            vector(
-                "wall_point",
-                "parameter",
-                3,
-                "A point on the wall plane",
-                "m",
-                unbounded="a position in the world frame",
-            ),
-            vector(
-                "wall_normal",
-                "parameter",
-                3,
-                "Wall normal, into free space (normalized)",
-                "1",
-                (0.0, 0.0, 1.0),
-                unbounded="a direction, normalized: any non-zero vector",
-            ),
-            # 6. CSV force table
-            string("force_table", "CSV file t,Fx,Fy,Fz (s, N), linear interpolation, held outside (empty: off)"),
-            # 7. constant moment switched on and off
-            vector(
-                "M0",
-                "parameter",
-                3,
-                "Constant moment M0 on the end effector, world axes, for M_on <= t < M_off (zero: off)",
-                "N.m",
-                unbounded="a moment in the world frame, either sign",
-            ),
-            real(
-                "M_on",
-                "parameter",
-                "Time the moment M0 is switched on",
-                "s",
-                0.0,
-                unbounded="a time: any instant, before or after the run",
-            ),
-            real(
-                "M_off",
-                "parameter",
-                "Time the moment M0 is switched off (> M_on)",
-                "s",
-                NEVER,
-                unbounded="a time after M_on",
-            ),
+            *(var for term in TERMS for var in term.parameters),
         ]
 
     @classmethod
@@ -208,17 +282,13 @@ class DisturbanceSource:
     def __init__(self, params: dict | None = None, *, compiled: bool = True) -> None:
         p = checks.checked_parameters(self.declarations(), params or {})
         self.params = p
-        self.sinusoid = Sinusoid(p["F0"], p["A"], p["omega"], p["phi"])
-        self.pulse = HalfSinePulse(p["pulse_F"], p["pulse_start"], p["pulse_duration"])
-        self.weight = SwitchedWeight(p["weight_mass"], p["weight_on"], p["gravity"])
-        self.hand = HoldingHand(p["hand_stiffness"], p["hand_damping"], p["hand_on"], p["hand_off"])
-        self.wall = Wall(p["wall_stiffness"], p["wall_damping"], p["wall_point"], p["wall_normal"])
-        table = p["force_table"]
-        self.table = ForceTable.from_csv(table) if str(table).strip() else None
-        terms = (self.sinusoid, self.pulse, self.weight, self.hand, self.wall, self.table)
-        self._adders = tuple(term.add for term in terms if term is not None and term.enabled)
-        self.moment = SwitchedMoment(p["M0"], p["M_on"], p["M_off"])
-        self._moment_adders = tuple(term.add for term in (self.moment,) if term.enabled)
+        #: {term name: the term, None for a table that is off}, in the order of :data:`TERMS`
+        self.terms = {term.name: term.make(*(p[var.name] for var in term.parameters)) for term in TERMS}
+        on = [(term, self.terms[term.name]) for term in TERMS if self.terms[term.name] is not None]
+        on = [(term, made) for term, made in on if made.enabled]
+        self._adders = tuple(made.add for term, made in on if term.output == "F")
+        self._moment_adders = tuple(made.add for term, made in on if term.output == "M")
+        self.hand = self.terms["hand"]
         self._hand_on = self.hand.enabled
         self._f = [0.0, 0.0, 0.0]
         self._m = [0.0, 0.0, 0.0]
@@ -228,28 +298,20 @@ class DisturbanceSource:
         self._hand_t_on = self.hand.on
 
     def _packed(self) -> np.ndarray:
-        """The state (zero) then every term's ``packed()`` at its offset of
-        :mod:`fmu_sources.compiled.disturbance` (no table: off)."""
-        table = self.table.packed() if self.table is not None else [0.0, 0.0]
-        packed = np.zeros(TABLE + len(table))
-        for offset, term in (
-            (SINUSOID, self.sinusoid),
-            (PULSE, self.pulse),
-            (WEIGHT, self.weight),
-            (HAND, self.hand),
-            (WALL, self.wall),
-            (MOMENT, self.moment),
-        ):
-            values = term.packed()
-            packed[offset : offset + len(values)] = values
-        packed[TABLE:] = table
+        """The state (zero) then every term's ``packed()`` at its offset (a table that is off: [0, 0])."""
+        values = {term.offset: made.packed() if made is not None else [0.0, 0.0] for term, made in self._made()}
+        packed = np.zeros(max(offset + len(v) for offset, v in values.items()))
+        for offset, v in values.items():
+            packed[offset : offset + len(v)] = v
         return packed
+
+    def _made(self) -> list[tuple[Term, object]]:
+        return [(term, self.terms[term.name]) for term in TERMS]
 
     @property
     def enabled_terms(self) -> list[str]:
         """Names of the terms that contribute."""
-        names = ("sinusoid", "pulse", "weight", "hand", "wall", "table", "moment")
-        return [n for n in names if getattr(self, n) is not None and getattr(self, n).enabled]
+        return [term.name for term, made in self._made() if made is not None and made.enabled]
 
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone); latches the hand's grab

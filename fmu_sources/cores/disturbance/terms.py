@@ -5,7 +5,7 @@ Every term has the same hot-path method ``add(t, pv, f)``: it adds its world-fra
 moment term (:class:`SwitchedMoment`) adds its moment (N.m) the same way.
 Parameters come checked against their declarations (``DisturbanceSource`` builds the terms through
 ``fmu_sources.interface.checks.checked_parameters``); what is not a bound of one parameter (hand_off > hand_on,
-a non-zero wall normal, M_off > M_on) is checked here, and everything is precomputed in
+a non-zero wall normal, moment_off > moment_on) is checked here, and everything is precomputed in
 ``__init__``; ``enabled`` says whether the term contributes at all (zero amplitude / stiffness /
 mass / moment or no table: off), so the source can skip it. ``add`` allocates nothing. ``packed()``
 gives a term's constants in the layout of the compiled source (:mod:`fmu_sources.compiled.disturbance`),
@@ -116,7 +116,7 @@ class SwitchedMoment:
         self.on = float(on)
         self.off = float(off)
         if not self.off > self.on:
-            raise ValueError(f"M_off must be > M_on = {self.on!r}, got {self.off!r}")
+            raise ValueError(f"moment_off must be > moment_on = {self.on!r}, got {self.off!r}")
         self._m0 = self.M0.tolist()
         self.enabled = any(self._m0)
 
@@ -239,7 +239,7 @@ def load_force_table(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     problem and its line number.
     """
     path = Path(path)
-    where = f"force_table {str(path)!r}"
+    where = f"table_file {str(path)!r}"
     if not path.is_file():
         raise ValueError(f"{where}: file does not exist")
     try:
@@ -299,6 +299,11 @@ class ForceTable:
     @classmethod
     def from_csv(cls, path: str | os.PathLike) -> ForceTable:
         return cls(*load_force_table(path))
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike) -> ForceTable | None:
+        """The table of the ``table_file`` parameter: None (off) for an empty or blank path."""
+        return cls.from_csv(path) if str(path).strip() else None
 
     def add(self, t: float, pv: list[float], f: list[float]) -> None:
         ts = self._t
