@@ -127,7 +127,7 @@ def scenario_facts(runs: dict[str, dict[str, Results]]) -> dict[str, float]:
         "Kp": Kp,
         "Kp_1_4": 1.4 * Kp,
         "Kd_1_4": 1.4 * float(K[0]),
-        "sine_omega": omega,
+        "omega": omega,
         "wn2": dmp.omega_n2,
         "dmp_lag": lag,
         "collision_stop_s": _stop_time("paper-collision"),

@@ -182,7 +182,7 @@ def system_structure(system: System, fmus: dict[str, FmuInterface], sources: dic
             base = unit.baseUnit
             attrs = {}
             if base is not None:
-                for key in ("kg", "m", "s", "sine_A", "K", "mol", "cd", "rad"):
+                for key in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
                     if getattr(base, key, 0):
                         attrs[key] = str(getattr(base, key))
                 if getattr(base, "factor", 1.0) != 1.0:

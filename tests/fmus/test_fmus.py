@@ -283,7 +283,7 @@ def test_arm_held_by_gravity_torque_stays_still(fmus):
     """tau = Pinocchio's gravity torque g(q) of the measured q, 10 s at 1 ms: p moves < 1e-6 m."""
     model = load_robot("panda")
     data = model.model.createData()
-    inst = FmuInstance(fmus["Arm_panda"], "weight_g")
+    inst = FmuInstance(fmus["Arm_panda"], "gravity")
     try:
         inst.initialize({})
         tau, q, p = inst.port("tau"), inst.port("q"), inst.port("p")
