@@ -82,7 +82,7 @@ def _cmd_bench(args) -> int:
             )
         print(
             "(the second run of each; the first run of a process also loaded the compiled cores: "
-            + ", ".join(f"{name} +{r['first_run_extra_s']:.2f} s" for name, r in runs.items())
+            + ", ".join(f"{name} {r['first_run_extra_s']:+.2f} s" for name, r in runs.items())
             + ")"
         )
         print(f"machine calibration: one small numpy call {bench.numpy_call_us():8.2f} us (np.add of two 3-vectors)")
@@ -268,7 +268,10 @@ def _cmd_export_fmu(args) -> int:
         overrides=_overrides(args),
         standalone=args.standalone,
     )
-    print(f"written: {path} (run it: fmpy simulate {path} --output-interval 0.001)")
+    from fmpy import read_model_description
+
+    step = read_model_description(str(path)).defaultExperiment.stepSize  # the system's communication step
+    print(f"written: {path} (run it: {installed_command('fmpy')} simulate {path} --output-interval {step})")
     return 0
 
 
@@ -304,7 +307,10 @@ def _cmd_replay(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dmp-cosim", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="dmp-cosim",
+        description="Build, run, sweep and check the coupled-DMP FMUs of dmp-cosim (README.md, docs/).",
+    )
     parser.add_argument("--version", action="version", version=f"dmp-cosim {metadata.version('dmp-cosim')}")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -435,6 +441,21 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--fmu-dir", default="build/fmus", help="where the FMUs are built (default: build/fmus)")
     replay.set_defaults(func=_cmd_replay)
     return parser
+
+
+def installed_command(name: str) -> str:
+    """How to call the console script ``name`` of this interpreter's environment from the current
+    folder: ``.venv/bin/fmpy`` when the venv is not activated, ``fmpy`` when it is on PATH."""
+    import os
+    import shutil
+
+    script = Path(sys.executable).with_name(name)
+    if not script.is_file() or shutil.which(name) == str(script):
+        return name
+    try:
+        return os.path.relpath(script)
+    except ValueError:  # another drive (Windows)
+        return str(script)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -170,14 +170,25 @@ def test_run_ends_at_the_moved_goal_and_the_fixed_goal_at_the_first(fmu_paths, t
     assert (tmp_path / "out" / f"{SCENARIO}-goal.png").is_file()
 
 
-def test_the_scenario_exports_to_a_valid_ssp_and_a_system_fmu_that_reproduces_the_master(fmu_paths, tmp_path):
-    """export-ssp (validated) and export-fmu of the moving-goal scheme (the default: the first); the
-    system FMU in fmpy simulate gives the master's run (3 s, across the goal's step), to 1e-12."""
+def test_the_scenario_exports_to_a_valid_ssp_and_a_system_fmu_that_reproduces_the_master(fmu_paths, tmp_path, capsys):
+    """export-ssp (validated) and export-fmu of the moving-goal scheme (the default: the first), whose
+    suggested command runs as printed without an activated venv; the system FMU in fmpy simulate
+    gives the master's run (3 s, across the goal's step), to 1e-12."""
+    import os
+    import shlex
+
     ssp, system_fmu = tmp_path / "goal.ssp", tmp_path / "goal.fmu"
     where = [SCENARIO, "--scheme", "moving-goal", "--fmu-dir", str(FMU_DIR)]
     assert main(["export-ssp", *where, "--out", str(ssp)]) == 0
     assert validate_ssp(ssp) == []
+    capsys.readouterr()
     assert main(["export-fmu", *where, "--out", str(system_fmu)]) == 0
+    suggested = capsys.readouterr().out.split("(run it: ", 1)[1].rsplit(")", 1)[0]
+    plain = {**os.environ, "PATH": "/usr/bin:/bin"}
+    printed = subprocess.run(
+        shlex.split(suggested) + ["--stop-time", "0.01"], env=plain, capture_output=True, timeout=300
+    )
+    assert printed.returncode == 0, (suggested, printed.stderr[-2000:])
     subprocess.run([FMPY, "validate", str(system_fmu)], check=True, capture_output=True, timeout=120)
     step = "0.002"
     out = tmp_path / "out.csv"

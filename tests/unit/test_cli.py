@@ -79,3 +79,30 @@ def test_run_a_scenario_without_an_arm_is_refused_in_one_line_before_any_work(tm
     assert len(err) == 1
     assert err[0].endswith("the metrics need components named Arm and Controller; it has no Arm (it has Controller)")
     assert not out.exists()
+
+
+def test_help_is_plain_text(capsys):
+    """``dmp-cosim --help`` prints no reStructuredText markup (issue 24)."""
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "``" not in capsys.readouterr().out
+
+
+def test_a_suggested_console_script_runs_as_printed(tmp_path, monkeypatch):
+    """The command a message suggests (``fmpy ...`` after export-fmu) runs from the current folder as
+    printed, also when the venv is not activated (PATH without its bin folder)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from co_sim.cli import installed_command
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")
+    command = installed_command("fmpy")
+    assert command != "fmpy" and Path(command).is_file()
+    done = subprocess.run([command, "--help"], capture_output=True, text=True, env={**os.environ}, timeout=60)
+    assert done.returncode == 0 and "simulate" in done.stdout
+    monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}/usr/bin:/bin")
+    assert installed_command("fmpy") == "fmpy"  # on PATH (an activated venv): the bare name
