@@ -145,13 +145,27 @@ def run_ecos(
             timings["process_s"] = time.perf_counter() - t0
             timings["stepping_s"] = ecos_stepping_s(done.stdout + done.stderr)
         csv = Path(tmp) / f"{ssp.stem}.csv"
-        if done.returncode != 0 or not csv.is_file():
-            raise RuntimeError(
-                f"ecos simulate failed (exit code {done.returncode}): {(done.stderr or done.stdout)[-2000:]}"
-            )
+        failures = fmu_failures(done.stdout + done.stderr)
+        if done.returncode != 0 or not csv.is_file() or failures:
+            why = "\n".join(failures) if failures else (done.stderr or done.stdout)[-2000:]
+            raise RuntimeError(f"ecos simulate failed (exit code {done.returncode}): {why}")
         results = read_ecos_csv(csv, exp.outputs or None)
     keep = results.time <= stop + 0.5 * step
     return Results(results.names, results.data[keep])
+
+
+#: what an FMU of this project writes to stderr when fmi2Instantiate fails (whatever the host's logger does)
+INSTANTIATE_FAILED = "dmp-cosim FMU "
+#: an error or fatal message of any FMU as hosts print them: "[error] ...", "fmi2Error", "fmi2Fatal"
+_FMU_ERROR = re.compile(r"\[(error|fatal)\]|\bfmi2(Error|Fatal)\b", re.IGNORECASE)
+
+
+def fmu_failures(log: str) -> list[str]:
+    """The lines of a host's output that say an FMU failed: a project FMU's failed fmi2Instantiate
+    (:data:`INSTANTIATE_FAILED`), or an error or fatal message of any FMU. A host that goes on
+    after one (Ecos exits 0 with a CSV of zeros when an instance was not made) has not run the system.
+    """
+    return [line.strip() for line in log.splitlines() if line.startswith(INSTANTIATE_FAILED) or _FMU_ERROR.search(line)]
 
 
 def ecos_stepping_s(log: str) -> float | None:
@@ -221,8 +235,10 @@ def run_libcosim(
         command = [sys.executable, "-m", "co_sim.conformance.hosts", "libcosim", str(ssp), "--out", str(out)]
         command += ["--stop-time", repr(stop), "--step-size", repr(step)]
         done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
-        if done.returncode != 0 or not out.is_file():
-            raise RuntimeError(f"libcosim failed (exit code {done.returncode}): {(done.stderr or done.stdout)[-2000:]}")
+        failures = fmu_failures(done.stderr)
+        if done.returncode != 0 or not out.is_file() or failures:
+            why = "\n".join(failures) if failures else (done.stderr or done.stdout)[-2000:]
+            raise RuntimeError(f"libcosim failed (exit code {done.returncode}): {why}")
         if timings is not None:
             timings["simulate_s"] = float(out.with_suffix(".seconds").read_text())
         return Results.from_csv(out)
@@ -333,11 +349,20 @@ def main(argv: list[str] | None = None) -> int:
     exp = ssp_experiment(args.ssp)
     stop = exp.stop_time if args.stop_time is None else args.stop_time
     step = exp.step_size if args.step_size is None else args.step_size
+    print(f"running {args.ssp} in {args.host}: {stop} s in steps of {step} s", file=sys.stderr)
     if args.host == "libcosim":
         seconds = _libcosim_simulate(args.ssp.resolve(), args.out, stop, step)
         args.out.with_suffix(".seconds").write_text(repr(seconds))  # read by run_libcosim's timings
+        rows = sum(1 for _ in args.out.open()) - 1
     else:
-        run_ecos(args.ssp, stop, step).to_csv(args.out)
+        try:
+            results = run_ecos(args.ssp, stop, step)
+        except (RuntimeError, ValueError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 1
+        results.to_csv(args.out)
+        rows = results.time.size
+    print(f"wrote {args.out}: {rows} rows", file=sys.stderr)
     return 0
 
 

@@ -192,6 +192,57 @@ def test_libcosim_runs_the_package_and_agrees_with_the_master(ssp, master, jacob
         assert np.allclose(cosim[name], jacobi.after_step[name], rtol=1e-9, atol=1e-9), name
 
 
+def _without_slave_script(ssp: Path, model: str, out: Path) -> Path:
+    """A copy of the package whose FMU ``model`` lost its slave script: its fmi2Instantiate fails."""
+    with zipfile.ZipFile(ssp) as package, zipfile.ZipFile(out, "w") as copy:
+        for item in package.infolist():
+            data = package.read(item)
+            if item.filename == f"resources/{model}.fmu":
+                buffer = io.BytesIO()
+                with zipfile.ZipFile(io.BytesIO(data)) as fmu, zipfile.ZipFile(buffer, "w") as broken:
+                    for entry in fmu.infolist():
+                        if not (entry.filename.startswith("resources/dmpcosim_") and entry.filename.endswith(".py")):
+                            broken.writestr(entry, fmu.read(entry))
+                data = buffer.getvalue()
+            copy.writestr(item, data)
+    return out
+
+
+def test_a_host_run_whose_instance_failed_is_a_failure_with_the_fmus_message(ssp, tmp_path, monkeypatch, capsys):
+    """Ecos may go on after a failed fmi2Instantiate (exit 0, a CSV of zeros): the wrapper reports the
+    run as failed, with the FMU's message, for Ecos, libcosim and its command line."""
+    from co_sim.conformance import hosts
+
+    broken = _without_slave_script(ssp, "Disturbance", tmp_path / "broken.ssp")
+    for run in (run_ecos, run_libcosim):
+        with pytest.raises(RuntimeError, match="fmi2Instantiate: the Python slave .* could not be made"):
+            run(broken, stop_time=0.05)
+    assert hosts.main(["ecos", str(broken), "--out", str(tmp_path / "x.csv"), "--stop-time", "0.05"]) == 1
+    assert "fmi2Instantiate" in capsys.readouterr().err and not (tmp_path / "x.csv").exists()
+    # a host that exits 0 and writes zeros after the FMU's message: still a failure
+    fake = tmp_path / "ecos"
+    fake.write_text(
+        "#!/bin/sh\necho 'dmp-cosim FMU Disturbance.fmu: fmi2Instantiate: no instance' >&2\n"
+        "printf 'time, Arm::p[1][REAL]\\n0.0, 0.0\\n0.001, 0.0\\n' > broken.csv\nexit 0\n"
+    )
+    fake.chmod(0o755)
+    monkeypatch.setattr(hosts, "ecos_executable", lambda: fake)
+    with pytest.raises(RuntimeError, match="exit code 0.*fmi2Instantiate: no instance"):
+        run_ecos(broken, stop_time=0.05)
+    assert hosts.fmu_failures("[error] Controller: exitInitializationMode: bad K_d\nsimulated 1 s") == [
+        "[error] Controller: exitInitializationMode: bad K_d"
+    ]
+
+
+def test_the_hosts_command_line_says_what_it_ran_and_wrote(ssp, tmp_path, capsys):
+    from co_sim.conformance import hosts
+
+    out = tmp_path / "host.csv"
+    assert hosts.main(["ecos", str(ssp), "--out", str(out), "--stop-time", "0.05"]) == 0
+    err = capsys.readouterr().err
+    assert f"running {ssp} in ecos: 0.05 s" in err and f"wrote {out}: 51 rows" in err
+
+
 def test_both_hosts_apply_the_boolean_binding_of_the_conventional_scheme(fmu_paths, tmp_path):
     out = tmp_path / "conventional.ssp"
     assert main(["export-ssp", SCENARIO, "--scheme", "conventional", "--out", str(out)]) == 0
