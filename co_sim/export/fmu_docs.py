@@ -117,8 +117,7 @@ def _slave(cls: type, resources: Path | None):
     return cls(instance_name="documentation", resources=str(resources) if resources else None)
 
 
-#: import name -> pip name of the packages an FMU of the Python flavour may import
-PIP_NAMES = {"numpy": "numpy", "scipy": "scipy", "numba": "numba", "pinocchio": "pin"}
+from fmu_sources.skins.environment import PIP_NAMES  # noqa: E402 (beside its use)
 
 
 def python_runtime(requires: tuple[str, ...]) -> str:

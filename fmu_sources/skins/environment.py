@@ -10,7 +10,9 @@ FMU script):
 
 1. adds the builder's site-packages (``resources/dmpcosim_environment.json``, written at build
    time) to ``sys.path`` right after the FMU's resources, with their ``.pth`` files;
-2. imports the packages the FMU needs; the first that fails is named in the returned message.
+2. imports the packages the FMU needs; every one that fails is named in the returned message, by
+   its pip name, with the interpreter that tried and the one command that installs them all (the
+   versions the build had).
 
 Only standard-library modules, so that the check itself cannot fail for a missing package.
 
@@ -28,6 +30,21 @@ import sys
 import sysconfig
 
 ENVIRONMENT_FILE = "dmpcosim_environment.json"
+#: import name -> pip name of the packages an FMU of the Python flavour may import
+PIP_NAMES = {"numpy": "numpy", "scipy": "scipy", "numba": "numba", "pinocchio": "pin"}
+
+
+def pinned_packages() -> dict[str, str]:
+    """{import name: ``pip name==version``} of :data:`PIP_NAMES` as installed here (the build)."""
+    from importlib import metadata
+
+    pinned = {}
+    for name, pip in PIP_NAMES.items():
+        try:
+            pinned[name] = f"{pip}=={metadata.version(pip)}"
+        except metadata.PackageNotFoundError:
+            pinned[name] = pip
+    return pinned
 
 
 def builder_environment() -> dict:
@@ -42,6 +59,7 @@ def builder_environment() -> dict:
         "executable": sys.executable,
         "site_packages": site_packages,
         "libpython": shared_libpython() or "",
+        "packages": pinned_packages(),
     }
 
 
@@ -79,24 +97,56 @@ def _add_site_packages(resources: str, site_packages: list) -> None:
 
 
 def prepare(script_file: str, model: str, requires: tuple[str, ...]) -> str:
-    """Make the FMU's packages importable; '' when all of ``requires`` import, else what is missing."""
+    """Make the FMU's packages importable; '' when all of ``requires`` import, else one message naming
+    every missing package by its pip name, the interpreter that tried, and the command that installs them."""
     resources = os.path.dirname(os.path.abspath(script_file))
     try:
         env = _read_environment(resources)
         _add_site_packages(resources, env.get("site_packages", []))
-        running = f"{sys.version_info.major}.{sys.version_info.minor}"
-        built = env.get("python", running)
+        missing = {}
         for name in requires:
             try:
                 importlib.import_module(name)
             except Exception as err:  # ImportError, or a broken build of the package
-                version = f"Python {running}" + (f", FMU built with Python {built}" if built != running else "")
-                return (
-                    f"dmp-cosim FMU {model} needs the Python package '{name}' (not importable from "
-                    f"{sys.executable}, {version}; searched {os.pathsep.join(sys.path)}): "
-                    f"{type(err).__name__}: {err}. Install it there, or run the FMU on the machine and in "
-                    f"the Python environment it was built with ({env.get('executable', 'unknown')})."
-                )
+                missing[name] = f"{type(err).__name__}: {err}"
+        if missing:
+            return missing_message(model, missing, env)
     except Exception as err:  # never let the check itself fail the instantiation
         return f"dmp-cosim FMU {model}: the environment check failed: {type(err).__name__}: {err}"
     return ""
+
+
+def running_interpreter() -> tuple[str, str]:
+    """(what runs this code, its python executable): ``CPython 3.11.7 at <prefix>`` and the prefix's
+    ``bin/python3.11``. In a C host the interpreter is embedded, and ``sys.executable`` is only a
+    guess from PATH, so the prefix is what is named."""
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    python = os.path.join(sys.prefix, "bin", f"python{version}")
+    if not os.path.isfile(python):
+        python = sys.executable or python
+    implementation = "CPython" if sys.implementation.name == "cpython" else sys.implementation.name
+    return f"{implementation} {sys.version.split()[0]} at {sys.prefix}", python
+
+
+def missing_message(model: str, missing: dict[str, str], env: dict) -> str:
+    """One message for every missing package (``missing``: import name -> the import's error)."""
+    pinned = env.get("packages") or {}
+    pips = [pinned.get(name, PIP_NAMES.get(name, name)) for name in missing]
+    names = ", ".join(
+        pip.split("==")[0] + (f" (import {name})" if pip.split("==")[0] != name else "")
+        for name, pip in zip(missing, pips)
+    )
+    running, python = running_interpreter()
+    built = env.get("python", "")
+    mismatch = (
+        f"; the FMU was built with Python {built}"
+        if built and built != f"{sys.version_info.major}.{sys.version_info.minor}"
+        else ""
+    )
+    errors = "; ".join(f"{name}: {error}" for name, error in missing.items())
+    return (
+        f"dmp-cosim FMU {model} needs the Python packages {names}, missing from the interpreter this host runs "
+        f"({running}{mismatch}). Install them with: {python} -m pip install {' '.join(pips)} "
+        f"(or run the FMU in the Python environment it was built in, {env.get('executable', 'unknown')}). "
+        f"Searched {os.pathsep.join(sys.path)}. {errors}"
+    )

@@ -17,6 +17,7 @@ import dataclasses
 import io
 import json
 import os
+import re
 import subprocess
 import sys
 import zipfile
@@ -390,21 +391,35 @@ def test_a_missing_package_is_named_in_a_cpp_host(fmu_paths, tmp_path, name, hid
     cmd = [str(ecos_executable()), "simulate", "--path", str(fmu_paths[name]), "--stepSize", "0.001"]
     cmd += ["--stopTime", "0.0105"]
     done = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert f"dmp-cosim FMU {name} needs the Python package '{hidden}'" in done.stderr
+    pip = {"pinocchio": "pin (import pinocchio)"}.get(hidden, hidden)
+    assert f"dmp-cosim FMU {name} needs the Python packages {pip}" in done.stderr  # numpy: scipy, numba too
+    # the embedded interpreter is the builder's base Python (its prefix), not whatever python3 is on PATH
+    base = Path(sys.base_prefix)
+    assert f"CPython {sys.version.split()[0]} at {base}" in done.stderr
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    pinned = "pin==" if hidden == "pinocchio" else "numpy=="
+    assert f"Install them with: {base / 'bin' / f'python{version}'} -m pip install {pinned}" in done.stderr
 
 
 def test_a_missing_package_is_named_in_a_python_host(fmu_paths, tmp_path):
     (tmp_path / "shim").mkdir()
     (tmp_path / "shim" / "sitecustomize.py").write_text(HIDE_SHIM)
-    env = {**os.environ, "PYTHONPATH": str(tmp_path / "shim"), "DMPCOSIM_HIDE": "scipy"}
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "shim"), "DMPCOSIM_HIDE": "scipy,numba,pinocchio"}
     fmu = fmu_paths["CoupledDmpController_cartesian3"]
     cmd = [FMPY, "simulate", str(fmu), "--output-interval", "0.001", "--stop-time", "0.01", "--debug-logging"]
     cmd += ["--output-file", str(tmp_path / "out.csv")]
     done = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode != 0 and done.returncode > 0  # fmpy reports the failed instantiation; no crash
-    message = "dmp-cosim FMU CoupledDmpController_cartesian3 needs the Python package 'scipy'"
+    message = (  # every missing package in one message, by pip name, with one install command
+        "dmp-cosim FMU CoupledDmpController_cartesian3 needs the Python packages scipy, numba, pin (import"
+        " pinocchio), missing from the interpreter"
+    )
     assert message in done.stdout + done.stderr  # fmi2Instantiate logs it and returns NULL
     assert "Failed to instantiate" in done.stdout + done.stderr
+    install = re.search(
+        r"Install them with: (\S+) -m pip install (scipy==\S+ numba==\S+ pin==\S+) ", done.stdout + done.stderr
+    )
+    assert install and Path(install[1]).is_file(), done.stdout + done.stderr
     assert not (tmp_path / "out.csv").exists()  # no made-up outputs
 
 
