@@ -96,9 +96,62 @@ def _distinct(runs: Mapping[str, Results], column: str) -> list[tuple[list[str],
     return groups
 
 
-def _legend_above(ax, ncol: int) -> None:
-    """The legend in a row just above the axes, where it covers no curve."""
-    ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=ncol, frameon=False, borderaxespad=0)
+def _legend_above(ax, ncol: int, panels=None) -> None:
+    """The legend in a row just above the axes, where it covers no curve: the labelled lines of ``ax``,
+    or of every axes in ``panels``, each label once (a panel may lack a curve that is zero there, or
+    draw it on its own scale)."""
+    handles: dict[str, object] = {}
+    for panel in panels or [ax]:
+        for line in panel.get_lines():
+            label = line.get_label()
+            if not label.startswith("_"):
+                handles.setdefault(label.removesuffix(RIGHT_SCALE), line)
+    ax.legend(
+        list(handles.values()),
+        list(handles),
+        fontsize=8,
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.01),
+        ncol=ncol,
+        frameon=False,
+        borderaxespad=0,
+    )
+
+
+#: how the label of a curve drawn on a panel's right-hand scale ends
+RIGHT_SCALE = " (right scale)"
+#: curves whose peaks differ by more than this factor get their own scales
+SCALE_RATIO = 10.0
+
+
+def note(ax, text: str) -> None:
+    """A note across the panel in place of curves that would show nothing (``gid="note"``, for tests)."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=9, gid="note",
+            bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "0.6"})  # fmt: skip
+
+
+def _draw_panel(ax, curves: list[tuple[np.ndarray, np.ndarray, dict, str]], quantity: str, unit: str) -> None:
+    """``curves`` [(t, y, style, label)] on one panel, each readable: none drawn but a note when all are
+    zero throughout; a curve whose peak is more than :data:`SCALE_RATIO` times below the largest on
+    a scale of its own on the right (a bounded force beside a pulse)."""
+    ax.grid(True)
+    ax.set(ylabel=f"{quantity} [{unit}]")
+    peaks = [float(np.abs(y).max()) if len(y) else 0.0 for _, y, _, _ in curves]
+    if not any(peaks):
+        note(ax, f"{quantity} = 0 {unit} throughout" + (" (every run)" if len(curves) > 1 else ""))
+        ax.set_ylim(-1.0, 1.0)
+        ax.set_yticks([0.0])
+        return
+    small = [0.0 < peak < max(peaks) / SCALE_RATIO for peak in peaks]
+    right = ax.twinx() if any(small) else None
+    for (t, y, style, label), own_scale in zip(curves, small):
+        if own_scale:
+            right.plot(t, y, **style, label=label + RIGHT_SCALE)
+        else:
+            ax.plot(t, y, **style, label=label)
+    if right is not None:
+        names = ", ".join(label for (_, _, _, label), own in zip(curves, small) if own)
+        right.set_ylabel(f"{quantity} [{unit}], right: {names}", fontsize=8)
 
 
 def disturbance_figure(
@@ -114,21 +167,18 @@ def disturbance_figure(
     applied_zero = all(not np.any(r["Disturbance.F"]) for r in runs.values())
     show_applied = not (estimates and applied_zero)
     for i, ax in enumerate(axes):
-        n = 0
+        curves = []
         for name, f in (estimates or {}).items():
-            ax.plot(runs[name].time, f[:, i], **_style(n, name), label=f"F_hat: {name}")
-            n += 1
+            curves.append((runs[name].time, f[:, i], _style(len(curves), name), f"F_hat: {name}"))
         if show_applied:
             for names, r in groups:
-                style = _style(n, names[0])
+                style = _style(len(curves), names[0])
                 if estimates:
                     style.update(lw=1.0, ls=(0, (3, 2)), zorder=10)
-                ax.plot(r.time, r["Disturbance.F"][:, i], **style, label=f"applied: {', '.join(names)}")
-                n += 1
-        ax.set(ylabel=f"F_{AXES[i]} [N]")
-        ax.grid(True)
+                curves.append((r.time, r["Disturbance.F"][:, i], style, f"applied: {', '.join(names)}"))
+        _draw_panel(ax, curves, f"F_{AXES[i]}", "N")
     axes[-1].set(xlabel="t [s]")
-    _legend_above(axes[0], 2 if estimates else 3)
+    _legend_above(axes[0], 2 if estimates else 3, panels=fig.axes)
     if not estimates:
         what = "Applied disturbance force Disturbance.F (what the controller sees: Lambda_p = I, exact model)"
     elif applied_zero:
@@ -186,13 +236,19 @@ def tracking_figure(runs: Mapping[str, Results], title: str, inset_from: float |
     y-limits from that window's data, the window marked on the main axes."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
+    fig.suptitle(f"Tracking error\n{title}", fontsize=10)
+    if "proposed" not in runs:  # no zoom: a small error beside a large one gets a scale of its own
+        curves = [(r.time, 1e3 * tracking_error(r), _style(j, n), n) for j, (n, r) in enumerate(runs.items())]
+        _draw_panel(ax, curves, "|e_t| = |p - y_d|", "mm")
+        ax.set(xlabel="t [s]")
+        _legend_above(ax, len(runs), panels=fig.axes)
+        return fig
     lines = []
     for j, (name, r) in enumerate(runs.items()):
         lines += ax.plot(r.time, 1e3 * tracking_error(r), **_style(j, name), label=name)
     ax.set(xlabel="t [s]", ylabel="|e_t| = |p - y_d| [mm]")
     ax.grid(True)
     _legend_above(ax, len(runs))
-    fig.suptitle(f"Tracking error\n{title}", fontsize=10)
     if "proposed" in runs:
         r = runs["proposed"]
         start = zoom_start(r) if inset_from is None else inset_from
@@ -233,14 +289,14 @@ def contact_response_figure(runs: Mapping[str, Results], axis: int, title: str) 
     without contact wide and pale underneath, so both show where they coincide."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 4.0), layout="constrained")
-    for name, label, look in (
-        ("undisturbed", "without contact", {"lw": 2.8, "alpha": 0.45}),
-        ("proposed", "with contact", {"lw": 1.3}),
+    for name, label, look, p_dashes, y_dashes in (
+        ("undisturbed", "without contact", {"lw": 3.0, "alpha": 0.5}, (0, (6, 3)), (0, (1.0, 2.0))),
+        ("proposed", "with contact", {"lw": 1.3}, "-", "-."),
     ):
-        if name in runs:
+        if name in runs:  # p and y of one run coincide where it tracks: a dash pattern each tells them apart
             r = runs[name]
-            ax.plot(r.time, r["Arm.p"][:, axis], color="C0", **look, label=f"p ({label})")
-            ax.plot(r.time, r["Controller.y"][:, axis], color="C1", **look, label=f"y ({label})")
+            ax.plot(r.time, r["Arm.p"][:, axis], color="C0", ls=p_dashes, **look, label=f"p ({label})")
+            ax.plot(r.time, r["Controller.y"][:, axis], color="C1", ls=y_dashes, **look, label=f"y ({label})")
     r = next(iter(runs.values()))
     ax.plot(r.time, r["Controller.y_d"][:, axis], **DESIRED, label="y_d")
     ax.set(xlabel="t [s]", ylabel=f"{AXES[axis]} [m]")
@@ -266,26 +322,39 @@ def stop_term(r: Results, controller: Mapping[str, object]) -> np.ndarray:
     return np.exp(np.clip(exponent, np.log(1e-300), np.log(1e300)))
 
 
+#: below this largest tau_a / tau - 1 the phase panel notes that the phase stop never acted
+PHASE_STOP_VISIBLE = 1e-3
+
+
 def phase_figure(runs: Mapping[str, Results], title: str, controllers: Mapping[str, Mapping[str, object]]) -> Figure:
     """The phase s and the phase stop tau_a / tau - 1 = exp(a_sig (|e| - c_sig)) (eq. 8) on a log axis,
     each scheme; ``controllers`` gives each scheme's a_sig and c_sig. Above 1 (|e| > c_sig) tau_a
     exceeds 2 tau: the phase practically stops."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 5.6), sharex=True, layout="constrained")
-    lo, hi = 1.0, 1.0
+    terms = {name: stop_term(r, controllers[name]) for name, r in runs.items()}
     for j, (name, r) in enumerate(runs.items()):
         a1.plot(r.time, r["Controller.s"], **_style(j, name), label=name)
-        term = stop_term(r, controllers[name])
-        a2.semilogy(r.time, term, **_style(j, name), label=name)
-        lo, hi = min(lo, float(term.min())), max(hi, float(term.max()))
-    stop = a2.axhline(1.0, color="0.3", lw=1.0, ls=":", label="|e| = c_sig: tau_a = 2 tau")
-    a2.set_ylim(max(lo / 10.0, 1e-300), min(hi * 10.0, 1e300))
     a1.set(ylabel="phase s")
     a2.set(xlabel="t [s]", ylabel="tau_a / tau - 1\n= exp(a_sig (|e| - c_sig))")
     for ax in (a1, a2):
         ax.grid(True)
     _legend_above(a1, len(runs))
-    a2.legend(handles=[stop], fontsize=8, loc="best")
+    largest = max(float(term.max()) for term in terms.values())
+    if largest < PHASE_STOP_VISIBLE:  # tau_a = tau to the eye: a flat line at exp(-a_sig c_sig) says nothing
+        errors = max(float(np.linalg.norm(r["Controller.e"], axis=1).max()) for r in runs.values())
+        c_sig = min(float(c["c_sig"]) for c in controllers.values())
+        note(a2, f"tau_a / tau - 1 stays below {largest:.0e} in every run: the phase stop never slowed the\n"
+                 f"phase (|e| at most {1e3 * errors:.2f} mm, c_sig = {1e3 * c_sig:.0f} mm)")  # fmt: skip
+        a2.set_yticks([])
+    else:
+        lo, hi = 1.0, 1.0
+        for j, (name, r) in enumerate(runs.items()):
+            a2.semilogy(r.time, terms[name], **_style(j, name), label=name)
+            lo, hi = min(lo, float(terms[name].min())), max(hi, float(terms[name].max()))
+        stop = a2.axhline(1.0, color="0.3", lw=1.0, ls=":", label="|e| = c_sig: tau_a = 2 tau")
+        a2.set_ylim(max(lo / 10.0, 1e-300), min(hi * 10.0, 1e300))
+        a2.legend(handles=[stop], fontsize=8, loc="best")
     fig.suptitle(f"Phase and phase stopping (eq. 8)\n{title}", fontsize=10)
     return fig
 

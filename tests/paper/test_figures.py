@@ -17,7 +17,7 @@ from co_sim.simulation import figures
 from co_sim.simulation.force_estimate import DEFAULT_GAIN, estimated_force, momentum_observer, tip_force
 from co_sim.simulation.metrics import tracking_error
 from co_sim.simulation.results import Results
-from co_sim.simulation.scenario_run import run_scenario
+from co_sim.simulation.scenario_run import CONTACT_AXIS, run_scenario
 from co_sim.simulation.scenarios import load_scenario, run_scheme
 from co_sim.sweep import GRAVITY, load_spec, plan_sweep, read_table, reference_marks, sweep_figure
 from plant.robots import load_robot
@@ -167,12 +167,84 @@ def test_cartesian3_disturbance_figure_keeps_the_applied_force(done):
 
 
 def test_stiff_conventional_disturbance_figure_shows_the_collision_pulse(done):
+    """The -50 N pulse on the z panel's scale, the bounded 0.2-1.8 N on a scale of its own (right)."""
     d = done["paper-stiff-conventional"]
     fig = figures.disturbance_figure(_main(d), "t")
-    z = _lines(fig.axes[2])
-    assert set(z) == {"applied: bounded", "applied: collision"}
+    z, z_right = _lines(fig.axes[2]), _lines(fig.axes[3])
+    assert set(z) == {"applied: collision"} and set(z_right) == {"applied: bounded" + figures.RIGHT_SCALE}
     assert z["applied: collision"].get_ydata().min() == pytest.approx(-50.0, rel=1e-3)
-    assert z["applied: bounded"].get_ydata().min() > 0.0
+    assert z_right["applied: bounded" + figures.RIGHT_SCALE].get_ydata().min() > 0.0
+    assert fig.axes[3].get_shared_x_axes().joined(fig.axes[3], fig.axes[2])
+
+
+def _noted(ax) -> bool:
+    return any(text.get_gid() == "note" for text in ax.texts)
+
+
+def _fraction_of_axis(ax, y: np.ndarray) -> float:
+    """How much of the axes' visible range a curve spans (in decades on a log axis)."""
+    lo, hi = ax.get_ylim()
+    if ax.get_yscale() == "log":
+        y = y[y > 0]
+        return float(np.log10(y.max() / y.min()) / np.log10(hi / lo)) if y.size else 0.0
+    return float((y.max() - y.min()) / (hi - lo))
+
+
+def assert_every_panel_shows_something(fig, what: str) -> None:
+    """Each panel (twin scales included) either carries a note or shows its data: some curve is not
+    zero throughout, and every curve that varies spans at least 5 % of its axis (not squashed flat
+    by a larger one on the same scale)."""
+    fig.canvas.draw()
+    for k, ax in enumerate(fig.axes):
+        curves = [np.asarray(line.get_ydata(), float) for line in ax.get_lines() if len(line.get_ydata()) > 2]
+        if _noted(ax) or not curves and any(a is not ax and a.bbox.bounds == ax.bbox.bounds for a in fig.axes):
+            continue
+        assert curves, f"{what}, panel {k}: empty, without a note"
+        assert any(np.any(y != 0.0) for y in curves), f"{what}, panel {k}: zero throughout, without a note"
+        for y in curves:
+            if np.ptp(y) > 0.0:
+                assert _fraction_of_axis(ax, y) >= 0.05, f"{what}, panel {k}: a curve squashed flat by its scale"
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_every_figure_shows_what_its_title_says(done, name):
+    """No empty panel, no panel of zeros, no curve squashed by another's scale, no flat phase-stop
+    panel, without a note saying what it would have shown (issue 24)."""
+    d = done[name]
+    main = _main(d)
+    robot = "cartesian3" if name.startswith("paper") else "panda"
+    built = {
+        "disturbance": figures.disturbance_figure(main, "t", figures.force_estimates(main, robot, d["controllers"])),
+        "position": figures.position_figure(main, "t"),
+        "tracking-error": figures.tracking_figure(main, "t"),
+        "phase": figures.phase_figure(main, "t", d["controllers"]),
+    }
+    if "proposed" in main:
+        built["error-decomposition"] = figures.decomposition_figure(main["proposed"], "t")
+    if "undisturbed" in d["runs"] and name in CONTACT_AXIS:
+        built["contact-response"] = figures.contact_response_figure(d["runs"], CONTACT_AXIS[name], "t")
+    for kind, fig in built.items():
+        assert_every_panel_shows_something(fig, f"{name} {kind}")
+    terms = [figures.stop_term(r, d["controllers"][s]).max() for s, r in main.items()]
+    assert _noted(built["phase"].axes[1]) == (max(terms) < figures.PHASE_STOP_VISIBLE)
+
+
+def test_the_panel_check_fails_on_the_figures_it_was_written_for():
+    """A panel of zeros, and a bounded force on a pulse's scale, fail the check; noted, they pass."""
+    import matplotlib.pyplot as plt
+
+    t = np.linspace(0.0, 10.0, 101)
+    fig, ax = plt.subplots()
+    ax.plot(t, np.zeros_like(t))
+    with pytest.raises(AssertionError, match="zero throughout"):
+        assert_every_panel_shows_something(fig, "zeros")
+    figures.note(ax, "F_x = 0 N throughout")
+    assert_every_panel_shows_something(fig, "zeros, noted")
+    fig, ax = plt.subplots()
+    ax.plot(t, -50.0 * np.sin(np.pi * t / 10.0))
+    ax.plot(t, 1.0 + 0.8 * np.sin(t))
+    with pytest.raises(AssertionError, match="squashed"):
+        assert_every_panel_shows_something(fig, "pulse and bounded")
 
 
 # ---- tau_a, insets, overlapping curves ----------------------------------------------------------
@@ -187,6 +259,9 @@ def test_phase_stop_axis_reads(done, name):
     fig = figures.phase_figure(main, "t", d["controllers"])
     fig.canvas.draw()
     ax = fig.axes[1]
+    if _noted(ax):  # the phase stop never acted: nothing drawn (test_every_figure_shows_what_its_title_says)
+        assert not ax.get_lines()
+        return
     lo, hi = ax.get_ylim()
     labels = [t.get_text() for t in ax.get_yticklabels() if lo <= t.get_position()[1] <= hi and t.get_text()]
     assert len(labels) >= 2 and len(labels) == len(set(labels)), labels
