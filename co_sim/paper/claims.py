@@ -64,6 +64,9 @@ class Claim:
     claim: str
     mechanism: tuple[str, ...]
     paper: str  # may name facts: "{mg_over_Kp_mm:.1f}"
+    #: where the paper's value comes from: "text (Sec. …: '…')", "figure N (read off the plot)" or
+    #: "inferred (how)"
+    source: str
     tolerance: str
     unit: str
     measure: Callable[[Evidence], float]
@@ -219,6 +222,7 @@ def _gain_claim(metric: str) -> Claim:
         f"K_d the conventional scheme needs to match the proposed's {what} (found by search, D_d ∝ √K_d)",
         ("coupling",),
         "25000 (raised from 200; 'the same magnitude of tracking errors')",
+        "text (Sec. IV: 'we had to increase the robot control gain from 200 to 25000')",
         "within a factor 2 of 25000",
         "N/m",
         _gain(metric),
@@ -228,7 +232,8 @@ def _gain_claim(metric: str) -> Claim:
             "|1 - H2(jω)| = {dmp_lag:.2f} of the F/K_d error (eq. 17, ω_n2 = √k/τ = {wn2:g} rad/s), not zero, "
             f"so the least gain that matches it is the {{gain_{metric}_linear:.0f}} N/m the linear dynamics "
             "(10), (17) give; the paper's 25000 overshoots it (the stiff row below is far more accurate than the "
-            "proposed)."
+            "proposed). A consistency check only: under inverse dynamics on its exact model the cartesian3 plant "
+            "is that linear model, so the search and the linear gain agree by construction."
         ),
         explained=_near(f"gain_{metric}_linear", 0.10),
     )
@@ -240,6 +245,7 @@ CLAIMS = (
         "proposed: final tracking error |p - y_d|",
         ("coupling",),
         "≈ 0.4 mm",
+        "figure 4 (its zoom, read off the plot; the text: 'practically a zero tracking error')",
         "< 1 mm",
         "mm",
         _final_et("paper-bounded", "proposed"),
@@ -250,6 +256,8 @@ CLAIMS = (
         f"proposed: RMS tracking error for t > {TRANSIENT_END:g} s",
         ("coupling",),
         "≲ 1 mm after a fast transient",
+        "figure 4 (read off the plot); the text (Sec. IV): 'practically a zero tracking error is achieved after a"
+        " fast transient'",
         "< 2 mm",
         "mm",
         _rms_after("paper-bounded", "proposed"),
@@ -260,6 +268,7 @@ CLAIMS = (
         "conventional: final tracking error, the low stiffness's F/K_d",
         ("compliance",),
         "≈ 20 mm (Fig. 4); |F(T)|/K_d = {F_T_over_Kd_mm:.1f} mm",
+        "figure 4 (read off the plot; the text gives no number)",
         "15–25 mm (Fig. 4 read to ±25 %)",
         "mm",
         _final_et("paper-bounded", "conventional"),
@@ -272,6 +281,7 @@ CLAIMS = (
         "scheme, which no ablation changes)",
         ("baseline",),
         "same magnitude as the proposed",
+        "text (Sec. IV: 'To achieve the same magnitude of tracking errors')",
         "< 2 mm (the proposed's bound)",
         "mm",
         _rms_after("paper-stiff-conventional", "bounded"),
@@ -282,6 +292,7 @@ CLAIMS = (
         "conventional with K_d = 25000 under the 50 N collision: K_a (baseline: the stiff scheme)",
         ("baseline",),
         "non-compliant robot",
+        "text (Sec. IV: 'resulting to a non-compliant robot under collisions')",
         "> 10 × the compliant K_d: > {stiff_Ka_min:.0f} N/m",
         "N/m",
         _ka("paper-stiff-conventional", "collision"),
@@ -292,6 +303,7 @@ CLAIMS = (
         "proposed: apparent stiffness K_a = max|F| / max|e_t|; without the phase stop the coupling stiffens it",
         ("phase stopping", "compliance"),
         "≈ 119 N/m (≈ K_d = {Kd:.0f})",
+        "text (Sec. IV: 'approximately K_a = 119N/m')",
         "K_d to 1.4 K_d: {Kd:.0f}–{Kd_1_4:.0f} N/m",
         "N/m",
         _ka("paper-collision", "proposed"),
@@ -302,6 +314,8 @@ CLAIMS = (
         "proposed: delay of the phase s behind the undisturbed run (y waits while pushed, then resumes)",
         ("phase stopping",),
         "y slows down during the force (Fig. 8); |F|/K_d > c_sig for {collision_stop_s:.2f} s",
+        "figure 8 and the text (Sec. IV: 'the evolution of y slows down during the external force exertion');"
+        " no number",
         "0.5–1.5 × {collision_stop_s:.2f} s",
         "s",
         _delay("paper-collision"),
@@ -312,6 +326,7 @@ CLAIMS = (
         "proposed: steady-state error with an unknown {payload:g} kg",
         ("coupling",),
         "< 5 mm",
+        "text (Sec. V: 'the low tracking error (< 5mm) at steady state')",
         "< 5 mm",
         "mm",
         _final_to_goal("experiment-payload", "proposed"),
@@ -322,15 +337,18 @@ CLAIMS = (
         "conventional: steady-state error with an unknown {payload:g} kg, the low stiffness's m g / K_p",
         ("compliance",),
         "≈ 45 mm (KUKA)",
+        "text (Sec. V: 'the conventional scheme with errors in the range of 4.5 cm')",
         "within 25 % of 45 mm",
         "mm",
         _final_to_goal("experiment-payload", "conventional"),
         _within(0.75 * 45.0, 1.25 * 45.0),
         why=(
-            "At rest our plant's only unknown is the payload (its joint friction vanishes at rest), so the "
-            "conventional error is its weight over the gain, "
-            "m g / K_p = {mg_over_Kp_mm:.1f} mm (checked within 5 %); the KUKA's 4.5 cm also carried its "
-            "uncompensated arm dynamics (Fig. 9: the x and y disturbances)."
+            "The paper says the x and y disturbances of Fig. 9 'are mainly due to the robot's uncompensated "
+            "dynamics' and that the conventional scheme, 'with errors in the range of 4.5 cm', collides 'with the "
+            "target tin'. Our Panda model has the unknown payload and joint friction (zero at rest), exact arm "
+            "dynamics otherwise and no tin, so at rest its error is the payload's weight over the gain, "
+            "m g / K_p = {mg_over_Kp_mm:.1f} mm (checked within 5 %). Conjecture, not shown by the model: the "
+            "rest of the 4.5 cm is the KUKA's uncompensated dynamics and the collision."
         ),
         explained=_near("mg_over_Kp_mm", 0.05),
     ),
@@ -339,6 +357,7 @@ CLAIMS = (
         "proposed: change of s from |e| > c_sig until the hand lets go",
         ("phase stopping",),
         "phase stops (Fig. 12)",
+        "figure 12 and the text (Sec. V: 'Notice the phase stopping effect'); no number",
         "< 5 % of s (free: ≈ 80 %)",
         "%",
         _human_stop,
@@ -349,6 +368,7 @@ CLAIMS = (
         "proposed: final distance to the goal with the {payload:g} kg weight on",
         ("coupling",),
         "target reached accurately",
+        "text (Sec. V: 'reaching accurately the target (Figure 12)'); no number",
         "< 2 mm",
         "mm",
         _final_to_goal("experiment-human-stop", "proposed"),
@@ -359,6 +379,7 @@ CLAIMS = (
         "proposed: peak end-effector speed after the hand lets go (the motion resumes where it stopped)",
         ("phase stopping",),
         "the robot resumes its motion (Fig. 12); planned peak speed {planned_speed:.3f} m/s",
+        "figure 12 and the text (Sec. V: 'the response is following the desired'); no number",
         "< 3 × the planned peak speed: < {planned_speed_3:.2f} m/s",
         "m/s",
         _speed_after_release,
@@ -369,6 +390,7 @@ CLAIMS = (
         "proposed: apparent stiffness under the 30 N push (the joint friction resists it too)",
         ("compliance",),
         "≈ 236 N/m (K_p = {Kp:.0f})",
+        "text (Sec. V: 'approximately at K_a = 236N/m')",
         "K_p to 1.4 K_p, as the simulation's row: {Kp:.0f}–{Kp_1_4:.0f} N/m",
         "N/m",
         _ka("experiment-contact", "proposed"),
@@ -379,6 +401,7 @@ CLAIMS = (
         "proposed: delay of the phase s behind the undisturbed run (the phase stops while pushed)",
         ("phase stopping",),
         "phase stopping effect (Fig. 14); |F|/K_p > c_sig for {contact_stop_s:.2f} s",
+        "figure 14 and the text (Sec. V: 'Notice the phase stopping effect'); no number",
         "0.5–1.5 × {contact_stop_s:.2f} s",
         "s",
         _delay("experiment-contact"),
@@ -388,7 +411,7 @@ CLAIMS = (
 
 
 def evaluate_claims(evidence: Evidence) -> list[dict]:
-    """One row per claim: scenario, claim, mechanism, paper, ours, unit, tolerance, result, why."""
+    """One row per claim: scenario, claim, mechanism, paper, source, ours, unit, tolerance, result, why."""
     facts = evidence.facts
     rows = []
     for c in CLAIMS:
@@ -405,6 +428,7 @@ def evaluate_claims(evidence: Evidence) -> list[dict]:
                 "claim": c.claim.format(**facts),
                 "mechanism": ", ".join(c.mechanism),
                 "paper": c.paper.format(**facts),
+                "source": c.source,
                 "ours": value,
                 "unit": c.unit,
                 "tolerance": c.tolerance.format(**facts),
@@ -437,11 +461,11 @@ def summary_markdown(
     if ablation:
         lines += [f"**Ablation: {ablation} removed** (every scheme); the rows about it must fail.", ""]
     lines += [
-        "| scenario | claim | mechanism | paper | ours | tolerance | result | why |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scenario | claim | mechanism | paper | paper's value from | ours | tolerance | result | why |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        cells = [str(r[k]).replace("|", "\\|") for k in ("scenario", "claim", "mechanism", "paper")]
+        cells = [str(r[k]).replace("|", "\\|") for k in ("scenario", "claim", "mechanism", "paper", "source")]
         cells.append(f"{r['ours']:.4g} {r['unit']}")
         cells.append(str(r["tolerance"]).replace("|", "\\|"))
         cells.append({"pass": "pass", "differs": "differs"}.get(r["result"], "**FAIL**"))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -200,12 +201,32 @@ def test_the_search_keeps_the_damping_rule_of_paper_stiff_conventional():
     assert np.allclose([math.sqrt(scale) * d for d in runs.D0], stiff["D_d"])
 
 
+PAPER_TEXT = Path(__file__).resolve().parents[3] / "shared" / "paper" / "vlachos-doulgeri-coupled-dmp.md"
+
+
+def test_every_claim_says_where_its_paper_value_comes_from():
+    """Each row's source is the text (its quotation found in the paper), a figure (numbered), or
+    inferred; a number the text does not give is never cited as if it did (issue 24)."""
+    for c in claims.CLAIMS:
+        assert re.match(r"^(text \(Sec\. (IV|V): '.+'\)|figure \d+ |inferred)", c.source), c.source
+        paper_numbers = re.findall(r"\d+(?:\.\d+)?", re.sub(r"\{[^}]*\}|Fig\. \d+", "", c.paper))
+        if c.source.startswith("figure"):  # read off a plot: the quotation, if any, gives no such number
+            quoted = " ".join(re.findall(r"'([^']*)'", c.source))
+            assert not any(n in quoted for n in paper_numbers), c.source
+    if PAPER_TEXT.is_file():  # the paper beside the checkout: every quotation is the paper's
+        text = re.sub(r"\s+", " ", PAPER_TEXT.read_text()).replace("$", "")
+        for c in claims.CLAIMS:
+            for quoted in re.findall(r"'([^']*)'", c.source):
+                assert quoted.replace(" ", "") in text.replace(" ", ""), quoted
+
+
 def test_summary_markdown_takes_a_findings_section():
     row = {
         "scenario": "s",
         "claim": "a | b",
         "mechanism": "coupling",
         "paper": "p",
+        "source": "text (Sec. IV: 'q')",
         "ours": 1.0,
         "unit": "mm",
         "tolerance": "< 2 mm",
