@@ -15,6 +15,7 @@ import html
 import importlib
 import importlib.util
 import inspect
+import platform
 import sys
 from collections.abc import Iterable
 from pathlib import Path
@@ -133,10 +134,13 @@ def python_runtime(requires: tuple[str, ...]) -> str:
         except metadata.PackageNotFoundError:
             packages.append(pip)
     python = f"{sys.version_info.major}.{sys.version_info.minor}"
+    libc, libc_version = platform.libc_ver()
+    glibc = f" with {libc} {libc_version} or newer (the builder's)" if libc == "glibc" else ""
     return (
-        f"Python flavour (pythonfmu): runs in CPython {python} (the Python it was built with), linux64, with the"
-        f" pip packages {' '.join(packages)} installed in the environment it was built in; the standalone"
-        " flavour of the same model (dmp-cosim build --standalone) needs no Python."
+        f"Python flavour (pythonfmu): runs in CPython {python} exactly (the Python it was built with), on"
+        f" linux64{glibc}, with the pip packages {' '.join(packages)} installed in the environment it was built"
+        f" in (elsewhere: python{python} -m pip install {' '.join(packages)}); the standalone flavour of the same"
+        " model (dmp-cosim build --standalone) needs no Python."
     )
 
 

@@ -505,3 +505,25 @@ def test_bench_counts_the_pinocchio_calls_of_a_step():
     assert pinocchio_calls("Arm_cartesian3", steps=20, calls=10) == {"us": 0.0, "per_step": {}}
     controller = pinocchio_calls("CoupledDmpController_panda", steps=20, calls=10)["per_step"]
     assert controller["computeFrameJacobian"] == 1.0 and controller["computeGeneralizedGravity"] == 1.0
+
+
+@pytest.mark.parametrize("name", ["CoupledDmp", "Arm_panda"])
+def test_the_fmu_says_what_a_host_needs_and_how_to_install_it(fmu_paths, name):
+    """The modelDescription's description and documentation/index.html of a Python-flavour FMU give
+    the Python version, the glibc, and the one pip command with the build's versions, by pip name."""
+    import platform
+    import sys
+    import zipfile
+    from importlib import metadata
+
+    from fmpy import read_model_description
+
+    version = f"{sys.version_info.major}.{sys.version_info.minor}"
+    pins = ["numpy", "scipy", "numba"] + (["pin"] if name.startswith("Arm") else [])
+    command = f"python{version} -m pip install " + " ".join(f"{p}=={metadata.version(p)}" for p in pins)
+    with zipfile.ZipFile(fmu_paths[name]) as fmu:
+        page = fmu.read("documentation/index.html").decode()
+    description = read_model_description(str(fmu_paths[name])).description
+    for text in (description, page):
+        assert f"CPython {version} exactly" in text and command in text, text[-600:]
+        assert f"glibc {platform.libc_ver()[1]} or newer" in text
