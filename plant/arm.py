@@ -19,9 +19,10 @@ private copy of the robot model that carries the payload; the solver is classic 
 (:class:`plant.integrator.FixedStepRK4`). No FMI import: a skin maps FMI variables onto this core
 (the core protocol of :mod:`fmu_sources.interface.declarations`).
 
-Two implementations of the same step and outputs: the reference (``compiled=False``: numpy,
-:class:`~plant.integrator.FixedStepRK4` over the derivative closure, :class:`~plant.end_stops.EndStops`)
-and the default compiled path (:mod:`fmu_sources.compiled.arm`): the RK4 stages, friction and end
+Two implementations of the same step and outputs, twins (docs/compiled-cores.md): the readable
+:class:`ReadableArmModel` (numpy, :class:`~plant.integrator.FixedStepRK4` over the derivative
+closure, :class:`~plant.end_stops.EndStops`) and :class:`ArmModel`, its compiled subclass
+(:mod:`fmu_sources.compiled.arm`): the RK4 stages, friction and end
 stops compiled around the Pinocchio calls, with the reference's arithmetic (bit for bit but the
 ulps of tanh in Coulomb friction). For a chain of prismatic joints (cartesian3) the compiled path
 needs no Pinocchio call at all: M, g and J are constant there (``ArmModel._packed_params`` says why),
@@ -88,12 +89,13 @@ def _limits(robot: RobotModel) -> tuple[tuple[float, ...], tuple[float, ...]]:
     return tuple(lower.tolist()), tuple(upper.tolist())
 
 
-class ArmModel:
+class ReadableArmModel:
     """Arm plant core: ``der`` (dx/dt), ``outputs``, ``step`` (RK4 sub-steps <= h_max), state I/O.
 
-    ``ArmModel(robot, params)``: ``robot`` is a :class:`~plant.robots.RobotModel` or a catalogue
-    name; ``params`` maps the parameter names of :meth:`declarations` to values (vectors as arrays
-    of n entries); missing ones take their declared start. The payload is added to a private copy
+    ``ReadableArmModel(robot, params)``, and its compiled twin ``ArmModel(robot, params)``: ``robot``
+    is a :class:`~plant.robots.RobotModel` or a catalogue name; ``params`` maps the parameter names
+    of :meth:`declarations` to values (vectors as arrays of n entries); missing ones take their
+    declared start. The payload is added to a private copy
     of the model, so the caller's ``robot`` is left unchanged.
 
     Flat layouts (declaration order): u = [tau[1..n], F_ext[1..3], M_ext[1..3]],
@@ -106,9 +108,9 @@ class ArmModel:
     (a Real 0/1 flag: the co-simulation reads and records Real outputs), and ``limit_torque`` is
     tau_stop at the current state (0 with the stops off).
 
-    ``compiled`` (default True) takes the compiled path of :mod:`fmu_sources.compiled.arm`; False the
-    numpy reference (module docstring). ``der`` is always the reference derivative, and a caller that
-    replaces ``integrator.der`` (to watch the stages) gets the reference step.
+    This class steps by the readable path (module docstring); :class:`ArmModel` by the compiled one.
+    ``der`` is always the readable derivative, and a caller that replaces ``integrator.der`` (to
+    watch the stages) gets the readable step.
     """
 
     # ---- declarations ----------------------------------------------------------------------
@@ -250,9 +252,7 @@ class ArmModel:
         ]
 
     # ---- construction ----------------------------------------------------------------------
-    def __init__(
-        self, robot: RobotModel | str, params: Mapping[str, object] | None = None, *, compiled: bool = True
-    ) -> None:
+    def __init__(self, robot: RobotModel | str, params: Mapping[str, object] | None = None) -> None:
         robot = _robot(robot)
         model = robot.model
         if model.nq != model.nv:
@@ -337,17 +337,11 @@ class ArmModel:
 
         #: prismatic chain: constant M, g and J, the whole step and the outputs in one kernel call each
         self.prismatic_chain = self._fixed_jp is not None
-        self._params = self._packed_params()
-        self._dt = math.nan  # sub-step length of the tableau in the work array
-        #: the arguments of every ABA call: the stage state and torque, views into the work array
-        self._aba_args = (self._model, self._data, self._q_stage, self._qd_stage, self._tau_stage)
-        self.compiled = bool(compiled)
-        if not self.compiled:
-            self._step_now, self._outputs_now = self._reference_step, self._reference_outputs
-        elif self.prismatic_chain:
-            self._step_now, self._outputs_now = self._prismatic_step, self._prismatic_outputs
-        else:
-            self._step_now, self._outputs_now = self._aba_step, self._aba_outputs
+        self._step_now, self._outputs_now = self._paths()
+
+    def _paths(self):
+        """(step, outputs) of this implementation: the readable path."""
+        return self._reference_step, self._reference_outputs
 
     @property
     def q(self) -> np.ndarray:
@@ -378,7 +372,7 @@ class ArmModel:
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Advance (q, qd) over [t, t + h] with u held: RK4 in ceil(h / h_max) equal sub-steps.
 
-        The compiled path (default) and the reference (``compiled=False``, or when a caller has
+        The compiled path (:class:`ArmModel`) and the readable one (this class, or when a caller has
         replaced ``integrator.der`` to watch the stages) take the same sub-steps. A step that makes
         the state non-finite is undone and raises ValueError naming the inputs.
         """
@@ -467,6 +461,100 @@ class ArmModel:
             y[:] = c
         else:
             y[:] = c[: y.shape[0]]
+
+    # ---- hot path ------------------------------------------------------------------------------
+    def _load_inputs(self, u: np.ndarray) -> None:
+        u_held = self._u
+        n = self.n
+        size = len(u)
+        if size == n + 6:
+            u_held[:] = u
+        elif size == n + 3:  # [tau, F_ext]: no moment
+            self._u_no_moment[:] = u
+            self._M[:] = 0.0
+        else:
+            raise ValueError(f"arm input u must have {n + 6} entries (tau, F_ext, M_ext), got {size}")
+        force = u_held[n] != 0.0 or u_held[n + 1] != 0.0 or u_held[n + 2] != 0.0
+        moment = self._moment_moves and (u_held[n + 3] != 0.0 or u_held[n + 4] != 0.0 or u_held[n + 5] != 0.0)
+        self._f_on = (force or moment) and self._fixed_jp is None
+        self._tau_held = self._tau_in
+        if self._f_on:
+            self._wrench[:3] = self._F
+            self._wrench[3:] = self._M
+        elif force or moment:  # fixed J: the generalized force J^T (F_ext, M_ext) is the same at every stage
+            tau_ext = self._tau_ext
+            if force:
+                self._F.dot(self._fixed_jp, out=tau_ext)
+            else:
+                tau_ext[:] = 0.0
+            if moment:
+                tau_ext += self._M.dot(self._fixed_jw)
+            self._tau_held = np.add(self._tau_in, tau_ext, out=tau_ext)
+
+    def _make_derivative(self):
+        """dx/dt with the inputs held by :meth:`_load_inputs` (its u and t are not read again).
+
+        A closure over preallocated buffers: no allocation beyond Pinocchio's returned arrays,
+        no attribute lookup but the held torque and the input flag, and the J^T (F_ext, M_ext) and
+        friction terms skipped when they are zero (J^T (F_ext, M_ext) is in the held torque when J is
+        fixed). The end stops cost one clamp and a count of non-zero penetrations per stage
+        (:meth:`~plant.end_stops.EndStops.penetrating`); their torque is computed and added only while a
+        joint is beyond a limit.
+        """
+        n = self.n
+        model, data, fid = self._model, self._data, self._fid
+        wrench = self._wrench = np.zeros(6)  # (F_ext, M_ext): J^T wrench = J_p^T F_ext + J_w^T M_ext
+        tau_buf, tmp, stop_buf = np.zeros(n), np.zeros(n), np.zeros(n)
+        b, f_c, inv_vs = self.viscous_friction, self.coulomb_friction, 1.0 / self.coulomb_velocity
+        viscous_on, coulomb_on = self._viscous_on, self._coulomb_on
+        stops_on, penetrating, stop_torque = self._stops_on, self.end_stops.penetrating, self.end_stops.torque
+        aba, jacobian, add, sub, mul, tanh = (
+            pin.aba,
+            pin.computeFrameJacobian,
+            np.add,
+            np.subtract,
+            np.multiply,
+            np.tanh,
+        )
+        arm = self
+
+        def derivative(x: np.ndarray, u: np.ndarray, t: float, out: np.ndarray) -> None:
+            q = x[:n]
+            qd = x[n:]
+            tau = arm._tau_held
+            if arm._f_on:  # tau + J_p(q)^T F_ext + J_w(q)^T M_ext
+                wrench.dot(jacobian(model, data, q, fid, _LWA), out=tmp)
+                tau = add(tau, tmp, out=tau_buf)
+            if viscous_on:  # - b qd
+                mul(b, qd, out=tmp)
+                tau = sub(tau, tmp, out=tau_buf)
+            if coulomb_on:  # - f_c tanh(qd / v_s)
+                mul(qd, inv_vs, out=tmp)
+                tanh(tmp, out=tmp)
+                mul(f_c, tmp, out=tmp)
+                tau = sub(tau, tmp, out=tau_buf)
+            if stops_on and penetrating(q):  # + tau_stop (plant.end_stops), only beyond a limit
+                tau = add(tau, stop_torque(qd, stop_buf), out=tau_buf)
+            out[:n] = qd
+            out[n:] = aba(model, data, q, qd, tau)
+
+        return derivative
+
+
+class ArmModel(ReadableArmModel):
+    """The arm of :class:`ReadableArmModel`, stepped by the compiled path (:mod:`fmu_sources.compiled.arm`):
+    the RK4 stages, friction and end stops compiled around Pinocchio's ABA, or for a prismatic chain
+    the whole step in one kernel. Construction, validation, state and ``der`` are the readable twin's."""
+
+    def _paths(self):
+        """(step, outputs) of the compiled path, its parameters packed once."""
+        self._params = self._packed_params()
+        self._dt = math.nan  # sub-step length of the tableau in the work array
+        #: the arguments of every ABA call: the stage state and torque, views into the work array
+        self._aba_args = (self._model, self._data, self._q_stage, self._qd_stage, self._tau_stage)
+        if self.prismatic_chain:
+            return self._prismatic_step, self._prismatic_outputs
+        return self._aba_step, self._aba_outputs
 
     # ---- the compiled path (fmu_sources.compiled.arm) -------------------------------------------------
     def _packed_params(self) -> np.ndarray:
@@ -565,81 +653,3 @@ class ArmModel:
         position = pin.updateFramePlacement(m, d, fid).translation
         velocity = pin.getFrameVelocity(m, d, fid, _LWA).linear
         arm_outputs(self.n, self._work, self._params, position, velocity, y)
-
-    # ---- hot path ------------------------------------------------------------------------------
-    def _load_inputs(self, u: np.ndarray) -> None:
-        u_held = self._u
-        n = self.n
-        size = len(u)
-        if size == n + 6:
-            u_held[:] = u
-        elif size == n + 3:  # [tau, F_ext]: no moment
-            self._u_no_moment[:] = u
-            self._M[:] = 0.0
-        else:
-            raise ValueError(f"arm input u must have {n + 6} entries (tau, F_ext, M_ext), got {size}")
-        force = u_held[n] != 0.0 or u_held[n + 1] != 0.0 or u_held[n + 2] != 0.0
-        moment = self._moment_moves and (u_held[n + 3] != 0.0 or u_held[n + 4] != 0.0 or u_held[n + 5] != 0.0)
-        self._f_on = (force or moment) and self._fixed_jp is None
-        self._tau_held = self._tau_in
-        if self._f_on:
-            self._wrench[:3] = self._F
-            self._wrench[3:] = self._M
-        elif force or moment:  # fixed J: the generalized force J^T (F_ext, M_ext) is the same at every stage
-            tau_ext = self._tau_ext
-            if force:
-                self._F.dot(self._fixed_jp, out=tau_ext)
-            else:
-                tau_ext[:] = 0.0
-            if moment:
-                tau_ext += self._M.dot(self._fixed_jw)
-            self._tau_held = np.add(self._tau_in, tau_ext, out=tau_ext)
-
-    def _make_derivative(self):
-        """dx/dt with the inputs held by :meth:`_load_inputs` (its u and t are not read again).
-
-        A closure over preallocated buffers: no allocation beyond Pinocchio's returned arrays,
-        no attribute lookup but the held torque and the input flag, and the J^T (F_ext, M_ext) and
-        friction terms skipped when they are zero (J^T (F_ext, M_ext) is in the held torque when J is
-        fixed). The end stops cost one clamp and a count of non-zero penetrations per stage
-        (:meth:`~plant.end_stops.EndStops.penetrating`); their torque is computed and added only while a
-        joint is beyond a limit.
-        """
-        n = self.n
-        model, data, fid = self._model, self._data, self._fid
-        wrench = self._wrench = np.zeros(6)  # (F_ext, M_ext): J^T wrench = J_p^T F_ext + J_w^T M_ext
-        tau_buf, tmp, stop_buf = np.zeros(n), np.zeros(n), np.zeros(n)
-        b, f_c, inv_vs = self.viscous_friction, self.coulomb_friction, 1.0 / self.coulomb_velocity
-        viscous_on, coulomb_on = self._viscous_on, self._coulomb_on
-        stops_on, penetrating, stop_torque = self._stops_on, self.end_stops.penetrating, self.end_stops.torque
-        aba, jacobian, add, sub, mul, tanh = (
-            pin.aba,
-            pin.computeFrameJacobian,
-            np.add,
-            np.subtract,
-            np.multiply,
-            np.tanh,
-        )
-        arm = self
-
-        def derivative(x: np.ndarray, u: np.ndarray, t: float, out: np.ndarray) -> None:
-            q = x[:n]
-            qd = x[n:]
-            tau = arm._tau_held
-            if arm._f_on:  # tau + J_p(q)^T F_ext + J_w(q)^T M_ext
-                wrench.dot(jacobian(model, data, q, fid, _LWA), out=tmp)
-                tau = add(tau, tmp, out=tau_buf)
-            if viscous_on:  # - b qd
-                mul(b, qd, out=tmp)
-                tau = sub(tau, tmp, out=tau_buf)
-            if coulomb_on:  # - f_c tanh(qd / v_s)
-                mul(qd, inv_vs, out=tmp)
-                tanh(tmp, out=tmp)
-                mul(f_c, tmp, out=tmp)
-                tau = sub(tau, tmp, out=tau_buf)
-            if stops_on and penetrating(q):  # + tau_stop (plant.end_stops), only beyond a limit
-                tau = add(tau, stop_torque(qd, stop_buf), out=tau_buf)
-            out[:n] = qd
-            out[n:] = aba(model, data, q, qd, tau)
-
-        return derivative

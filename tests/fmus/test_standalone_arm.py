@@ -26,7 +26,7 @@ from fmpy.validation import validate_fmu
 
 from co_sim.export import driver
 from co_sim.export.standalone import build_standalone
-from plant.arm import MIN_H_MAX, ArmModel
+from plant.arm import MIN_H_MAX, ArmModel, ReadableArmModel
 from plant.integrator import MAX_SUBSTEPS
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs
@@ -58,7 +58,7 @@ def unzipped(fmus, tmp_path_factory):
 
 # ---- inputs and the Python core ------------------------------------------------------------------------
 def defaults(robot: str) -> ArmModel:
-    return ArmModel(robot, compiled=False)
+    return ReadableArmModel(robot)
 
 
 def skin_params(params: dict) -> dict:
@@ -96,8 +96,8 @@ def drive(arm: ArmModel, table: np.ndarray, hs: list[float], t: float = 0.0) -> 
 
 
 def python_run(robot: str, params: dict, table: np.ndarray, hs: list[float], compiled: bool = False) -> np.ndarray:
-    """:func:`drive` of a new ArmModel (the reference path unless ``compiled``)."""
-    return drive(ArmModel(robot, skin_params(params), compiled=compiled), table, hs)
+    """:func:`drive` of a new ReadableArmModel (its compiled twin ArmModel with ``compiled``)."""
+    return drive((ArmModel if compiled else ReadableArmModel)(robot, skin_params(params)), table, hs)
 
 
 class Instance:
@@ -405,7 +405,7 @@ def test_refused_step_keeps_the_state(unzipped, robot, which):
     table = random_inputs(robot, 30, seed=11)
     hs = [1e-5 if which == "too many sub-steps" else 1e-3] * len(table)
     split = 10
-    arm = ArmModel(robot, skin_params(params), compiled=False)
+    arm = ReadableArmModel(robot, skin_params(params))
     drive(arm, table[:split], hs[:split])
     t = 0.0
     for h in hs[:split]:  # the FMU's time, added up as the host does

@@ -3,8 +3,9 @@
 The FMU is built once for linux64 (``co_sim.export.standalone.build_standalone``) and run in fmpy
 (``simulate_fmu``; ``FMU2Slave`` through ``co_sim.simulation.fmu_instance.FmuInstance`` for the
 state, the errors and the retune) and in the plain C driver (``co_sim.export.driver``). Every
-reference comes from the Python code run here: the core ``DisturbanceSource`` (compiled and the
-numpy ``compiled=False``) sampled as the hosts sample an FMU (``co_sim.export.crosscheck.reference_run``),
+reference comes from the Python code run here: the core ``DisturbanceSource`` (compiled) and its
+readable twin ``ReadableDisturbanceSource``, sampled as the hosts sample an FMU
+(``co_sim.export.crosscheck.reference_run``),
 the slave ``DisturbanceSkin`` driven through its own API for a retune, and the ValueErrors the core
 raises for the messages. The force table is a path read as the Python flavour reads it (the String
 value, absolute or relative to the working folder); the standalone FMU holds at most
@@ -26,7 +27,7 @@ from co_sim.export import driver
 from co_sim.export.crosscheck import pv_signal, reference_run
 from co_sim.export.standalone import build_standalone
 from co_sim.simulation.fmu_instance import FmuError, FmuInstance
-from fmu_sources.cores.disturbance import DisturbanceSource
+from fmu_sources.cores.disturbance import DisturbanceSource, ReadableDisturbanceSource
 from fmu_sources.skins.disturbance import DisturbanceSkin
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs
@@ -160,7 +161,7 @@ CASES = [
 
 def python_reference(params: dict, compiled: bool = True) -> np.ndarray:
     """(time, F, M) of the Python core for the inputs pv_signal, sampled as an FMU host samples them."""
-    core = DisturbanceSource(params, compiled=compiled)
+    core = (DisturbanceSource if compiled else ReadableDisturbanceSource)(params)
     _, y = reference_run(core, pv_signal, len(OUTPUTS), STEPS, H)
     return y
 
@@ -246,11 +247,11 @@ def test_every_term_and_option_is_exercised(folder):
     assert everything.enabled_terms == ["sinusoid", "pulse", "weight", "hand", "wall", "table", "moment"]
     times = np.arange(STEPS + 1) * H
     pv = np.array([pv_signal(t) for t in times])
-    wall = DisturbanceSource(case_params("wall_never_pulls", folder), compiled=False).terms["wall"]
+    wall = ReadableDisturbanceSource(case_params("wall_never_pulls", folder)).terms["wall"]
     depth = wall._pn - pv[:, :3] @ wall.normal
     push = wall.stiffness * depth - wall.damping * (pv[:, 3:] @ wall.normal)
     assert np.any((depth > 0) & (push > 0)) and np.any((depth > 0) & (push <= 0)) and np.any(depth <= 0)
-    assert not DisturbanceSource(case_params("constant", folder), compiled=False).terms["sinusoid"]._oscillates
+    assert not ReadableDisturbanceSource(case_params("constant", folder)).terms["sinusoid"]._oscillates
 
 
 def test_outputs_in_the_c_driver_equal_the_python_core(fmu, folder):

@@ -1,6 +1,6 @@
 """The arm's compiled hot path (fmu_sources.compiled.arm, plant.arm) against its numpy reference.
 
-The reference is ``ArmModel(..., compiled=False)``: FixedStepRK4 over the derivative closure, numpy
+The reference is ``ReadableArmModel(...)``: FixedStepRK4 over the derivative closure, numpy
 end stops and friction, Pinocchio's ABA and forward kinematics. Every catalogue arm (the general
 path: compiled stages around ABA) and two prismatic chains (one kernel per step: qdd = M^-1 (tau - g))
 are stepped from random states (joints beyond their limits, at them, at rest), with friction on and
@@ -20,7 +20,7 @@ import pytest
 
 from fmu_sources.compiled.arm import params_layout, prismatic_derivative, work_layout
 from fmu_sources.interface import catalogue
-from plant.arm import ArmModel
+from plant.arm import ArmModel, ReadableArmModel
 from plant.robots import RobotModel, load_robot, read_urdf
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -140,8 +140,8 @@ def test_compiled_step_and_outputs_equal_the_reference(robots, name):
     for p, params in enumerate(parameter_sets(robot, rng)):
         h, h_max = STEPS[p % len(STEPS)]
         params = {**params, "h_max": h_max}
-        fast, reference = ArmModel(robot, params), ArmModel(robot, params, compiled=False)
-        assert fast.compiled and not reference.compiled
+        fast, reference = ArmModel(robot, params), ReadableArmModel(robot, params)
+        assert type(reference) is ReadableArmModel and isinstance(fast, ReadableArmModel)
         assert fast.prismatic_chain == all(robot.prismatic)
         y_fast, y_reference = np.zeros(3 * n + 7), np.zeros(3 * n + 7)
         for case in range(12):

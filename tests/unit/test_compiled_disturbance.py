@@ -1,6 +1,6 @@
 """The disturbance source's compiled outputs (fmu_sources.compiled.disturbance) against its reference.
 
-The reference is ``DisturbanceSource(..., compiled=False)``: the terms' own ``add`` on Python floats.
+The reference is ``ReadableDisturbanceSource(...)``: the terms' own ``add`` on Python floats.
 Random parameter sets (each term on or off, zero gains, a random CSV force table) are evaluated at
 random times that hit every switching instant exactly, go backwards (a rollback before the hand
 grabs) and run past the table's ends, with steps, get_state / set_state and reset in between; F and
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_sources.cores.disturbance import DisturbanceSource
+from fmu_sources.cores.disturbance import DisturbanceSource, ReadableDisturbanceSource
 
 RTOL = 1e-12
 
@@ -77,8 +77,8 @@ def switching_times(params: dict) -> list[float]:
 def test_compiled_outputs_equal_the_reference(tmp_path, case):
     rng = np.random.default_rng(100 + case)
     params = random_params(rng, tmp_path, case)
-    fast, reference = DisturbanceSource(params), DisturbanceSource(params, compiled=False)
-    assert fast.compiled and not reference.compiled
+    fast, reference = DisturbanceSource(params), ReadableDisturbanceSource(params)
+    assert type(reference) is ReadableDisturbanceSource and isinstance(fast, ReadableDisturbanceSource)
     times = np.concatenate([np.sort(rng.uniform(-0.5, 4.5, 40)), switching_times(params), rng.uniform(-0.5, 4.5, 10)])
     saved = None
     for i, t in enumerate(times.tolist()):
@@ -106,7 +106,7 @@ def test_compiled_outputs_equal_the_reference(tmp_path, case):
 def test_the_hand_latches_in_step_and_outputs_alike():
     """The compiled step latches at the first t >= hand_on and releases before it, as outputs() does."""
     params = {"hand_stiffness": 100.0, "hand_damping": 2.0, "hand_on": 1.0, "hand_off": 3.0}
-    fast, reference = DisturbanceSource(params), DisturbanceSource(params, compiled=False)
+    fast, reference = DisturbanceSource(params), ReadableDisturbanceSource(params)
     for t, p in ((0.5, 0.1), (1.0, 0.2), (1.5, 0.3), (0.9, 0.4), (1.2, 0.5)):
         u = np.array([p, -p, 2 * p, 0.0, 0.0, 0.0])
         fast.step(t, 1e-3, u)
@@ -129,7 +129,7 @@ def test_bad_input_sizes_are_refused():
 def test_the_wall_never_pulls_in_both():
     """Barely in the wall, moving out or in: K d - D v.n of either sign (the wall adds only a push)."""
     params = {"wall_stiffness": 1e3, "wall_damping": 100.0, "wall_normal": [0.0, 0.0, 1.0]}
-    fast, reference = DisturbanceSource(params), DisturbanceSource(params, compiled=False)
+    fast, reference = DisturbanceSource(params), ReadableDisturbanceSource(params)
     pulled = pushed = 0
     for vz in np.linspace(-0.05, 0.05, 41).tolist():
         u = np.array([0.0, 0.0, -0.001, 0.0, 0.0, vz])

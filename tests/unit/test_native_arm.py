@@ -2,7 +2,7 @@
 
 References: ``plant.end_stops`` (the ElastoGap end-stop law), the friction terms of ``plant.arm``
 (tau_f = -b qd - f_c tanh(qd / v_s), with ``plant.friction``'s Panda parameters), and
-``plant.arm.ArmModel(compiled=False)`` (the equation of motion of the plant/arm.py docstring,
+``plant.arm.ReadableArmModel`` (the equation of motion of the plant/arm.py docstring,
 Pinocchio's ABA, RK4 of ``plant.integrator``). Seeded random parameters, states (beyond the limits
 too) and inputs; every value to 1e-12 relative to max(|reference|, 1).
 """
@@ -17,7 +17,7 @@ import pytest
 
 from fmu_sources.interface import catalogue
 from plant import end_stops
-from plant.arm import ArmModel, apparent_inertia
+from plant.arm import ArmModel, ReadableArmModel, apparent_inertia
 from plant.friction import PANDA_PHI1, PANDA_PHI2, panda_friction
 from plant.robots import load_robot
 from tests.native_lib import ROOT, compile_library, pointer
@@ -131,10 +131,10 @@ def c_friction(lib, qd, b, f_c, v_s, tau):
 
 
 def reference_stage_torques(monkeypatch, robot: str, params: dict, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """The torque ArmModel(compiled=False)'s derivative closure hands to ABA at (x, u): ABA replaced by
+    """The torque ReadableArmModel's derivative closure hands to ABA at (x, u): ABA replaced by
     the identity on tau while the closure is built (it binds pin.aba then)."""
     monkeypatch.setattr(pin, "aba", lambda model, data, q, qd, tau: np.array(tau, dtype=float))
-    arm = ArmModel(robot, params, compiled=False)
+    arm = ReadableArmModel(robot, params)
     monkeypatch.undo()
     out = np.zeros(x.size)
     arm.der(x, u, 0.0, out)
@@ -181,7 +181,7 @@ def test_friction_is_gaz_model_with_panda_parameters(laws) -> None:
         assert_close(got, -gaz, "Gaz et al. 2019")
 
 
-# ---- the plant: arm.c with the generated dynamics against ArmModel(compiled=False) ----------------
+# ---- the plant: arm.c with the generated dynamics against ReadableArmModel ----------------
 ARMS = catalogue.robot_names()  # cartesian3, panda, ur3, ur5, ur10, kinova, xarm7, z1
 OK, REFUSED = 0, 1  # NativeStatus
 MAX_SUBSTEPS = 10_000
@@ -375,7 +375,7 @@ def test_steps_and_outputs_match_the_reference(carm, case) -> None:
     friction, payload, wrench, limits = (bool(case >> bit & 1) for bit in range(4))
     rng = np.random.default_rng(100 + case)
     params = random_params(rng, carm.robot, friction, payload, limits)
-    reference = ArmModel(carm.robot, params, compiled=False)
+    reference = ReadableArmModel(carm.robot, params)
     scale = np.minimum(1.0, 50.0 * apparent_inertia(carm.robot))  # random torques of <= 50 rad/s^2 (m/s^2)
     values = checked(carm.robot, params)
     p, free, synced = carm.params(values), carm.State(), carm.State()
@@ -414,7 +414,7 @@ def test_derivative_matches_der(carm) -> None:
     rng = np.random.default_rng(7)
     for trial in range(30):
         params = random_params(rng, carm.robot, friction=True, payload=trial % 2 == 0, limits=True)
-        reference = ArmModel(carm.robot, params, compiled=False)
+        reference = ReadableArmModel(carm.robot, params)
         p = carm.params(checked(carm.robot, params))
         x = np.concatenate([params["q0"] + rng.normal(0.0, 0.1, carm.n), rng.normal(0.0, 1.0, carm.n)])
         u = random_input(rng, reference, wrench=trial % 3 != 0)

@@ -1,6 +1,6 @@
 """The C disturbance source and goal step (fmu_sources/native/disturbance.c, goal_step.c) against numpy.
 
-References: ``DisturbanceSource(params, compiled=False)`` (fmu_sources/cores/disturbance/source.py, the
+References: ``ReadableDisturbanceSource(params)`` (fmu_sources/cores/disturbance/source.py, the
 terms' own ``add`` of fmu_sources/cores/disturbance/terms.py), ``load_force_table`` / ``ForceTable`` for
 the CSV file, and ``GoalStep`` (fmu_sources/cores/goal_step.py). The C gets the parameters as the FMU
 glue will: checked against their declarations first (``checks.checked_parameters``). Outputs agree to
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_sources.cores.disturbance import DisturbanceSource, ForceTable, load_force_table
+from fmu_sources.cores.disturbance import DisturbanceSource, ForceTable, ReadableDisturbanceSource, load_force_table
 from fmu_sources.cores.goal_step import TIME_TOLERANCE, GoalStep
 from fmu_sources.interface import checks
 from tests.native_lib import NATIVE, compile_library
@@ -326,7 +326,7 @@ def test_outputs_equal_the_reference(native, tmp_path, case):
     equal."""
     rng = np.random.default_rng(2000 + case)
     params = random_params(rng, tmp_path, case)
-    c, reference = NativeSource(native, params), DisturbanceSource(params, compiled=False)
+    c, reference = NativeSource(native, params), ReadableDisturbanceSource(params)
     assert c.status == 0, c.why
     times = np.concatenate([np.sort(rng.uniform(-0.5, 4.5, 40)), switching_times(params), rng.uniform(-0.5, 4.5, 10)])
     saved = None
@@ -394,7 +394,7 @@ def test_each_term_alone_is_its_equation(native, tmp_path, term):
     """Each term on its own (the others at their starts) over a trajectory: equal to the reference and
     not zero (so the test sees the term)."""
     params = term_params(TERMS[term], tmp_path)
-    c, reference = NativeSource(native, params), DisturbanceSource(params, compiled=False)
+    c, reference = NativeSource(native, params), ReadableDisturbanceSource(params)
     assert c.status == 0, c.why
     times, inputs = trajectory(np.random.default_rng(7))
     seen = 0.0
@@ -423,7 +423,7 @@ def test_each_term_off_adds_nothing(native, term):
 def test_the_wall_never_pulls(native):
     """Barely in the wall, moving out or in: K d - D v.n of either sign; the wall adds only a push."""
     params = {"wall_stiffness": 1e3, "wall_damping": 100.0, "wall_normal": [0.0, 0.0, 1.0]}
-    c, reference = NativeSource(native, params), DisturbanceSource(params, compiled=False)
+    c, reference = NativeSource(native, params), ReadableDisturbanceSource(params)
     pulled = pushed = 0
     for vz in np.linspace(-0.05, 0.05, 41).tolist():
         u = np.array([0.0, 0.0, -0.001, 0.0, 0.0, vz])
@@ -442,7 +442,7 @@ def test_the_hand_latches_at_its_first_evaluation_from_hand_on(native):
     """HoldingHand: p_grab = p at the first t >= hand_on, by outputs or by step alike; released by an
     evaluation at t < hand_on (a rollback), grabbed again after; F = -K (p - p_grab) - D v in the window."""
     params = {"hand_stiffness": 100.0, "hand_damping": 2.0, "hand_on": 1.0, "hand_off": 3.0}
-    c, reference = NativeSource(native, params), DisturbanceSource(params, compiled=False)
+    c, reference = NativeSource(native, params), ReadableDisturbanceSource(params)
     sequence = [("step", 0.5, 0.1), ("step", 1.0, 0.2), ("out", 1.5, 0.3), ("out", 0.9, 0.4), ("out", 1.2, 0.5)]
     sequence += [("step", 1.3, 0.6), ("out", 3.0, 0.7), ("step", 0.2, 0.8), ("step", 2.0, 0.9), ("out", 2.5, 1.0)]
     for kind, t, x in sequence:
@@ -464,7 +464,7 @@ def test_the_hand_latches_at_its_first_evaluation_from_hand_on(native):
 )
 def test_bad_states_are_refused_alike(native, state):
     """HoldingHand.set_state: 4 finite values, the flag 0 or 1; the state kept on refusal."""
-    c, reference = NativeSource(native, TERMS["hand"]), DisturbanceSource(TERMS["hand"], compiled=False)
+    c, reference = NativeSource(native, TERMS["hand"]), ReadableDisturbanceSource(TERMS["hand"])
     assert c.set_state([1.0, 0.1, 0.2, 0.3]) == (0, "")
     assert c.set_state(state) == (1, numpy_refusal(lambda: reference.set_state(state)))
     assert c.get_state() == [1.0, 0.1, 0.2, 0.3]
@@ -502,7 +502,7 @@ def test_bad_parameters_are_refused_alike(native, params):
     before = c.d.raw
     p = checks.checked_parameters(DisturbanceSource.declarations(), params)
     bad = NativeSource(native, params)
-    assert (bad.status, bad.why) == (1, numpy_refusal(lambda: DisturbanceSource(params, compiled=False)))
+    assert (bad.status, bad.why) == (1, numpy_refusal(lambda: ReadableDisturbanceSource(params)))
     # refused into an existing Disturbance: unchanged
     why = ctypes.create_string_buffer(1024)
     assert native.lib.disturbance_init(c.d, ctypes.byref(c_params(p)), why, len(why)) == 1
@@ -512,7 +512,7 @@ def test_bad_parameters_are_refused_alike(native, params):
 def test_the_wall_normal_may_be_zero_with_the_wall_off(native):
     c = NativeSource(native, {"wall_damping": 3.0, "wall_normal": [0.0, 0.0, 0.0]})
     assert (c.status, c.why) == (0, "")
-    DisturbanceSource({"wall_damping": 3.0, "wall_normal": [0.0, 0.0, 0.0]}, compiled=False)
+    ReadableDisturbanceSource({"wall_damping": 3.0, "wall_normal": [0.0, 0.0, 0.0]})
 
 
 # ---- the force table -------------------------------------------------------------------------------------

@@ -9,7 +9,7 @@ wall and a CSV force table; M = a constant moment switched on and off. Typical u
     src.outputs(t, u, y)  # u = (p, v), y = (F, M), in place
 """
 
-from fmu_sources.cores.disturbance.source import DisturbanceSource, default_params
+from fmu_sources.cores.disturbance.source import DisturbanceSource, ReadableDisturbanceSource, default_params
 from fmu_sources.cores.disturbance.terms import (
     ForceTable,
     HalfSinePulse,
@@ -26,6 +26,7 @@ __all__ = [
     "ForceTable",
     "HalfSinePulse",
     "HoldingHand",
+    "ReadableDisturbanceSource",
     "Sinusoid",
     "SwitchedMoment",
     "SwitchedWeight",

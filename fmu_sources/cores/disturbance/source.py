@@ -3,8 +3,9 @@
 Inputs p[1..3] (m) and v[1..3] (m/s) of the end effector, outputs F[1..3] (N) and M[1..3] (N.m),
 the force and the moment on the end effector in world axes. F depends directly on p and v (direct
 feedthrough) and on t, M on t only; the only internal state is the holding hand's latched grab
-point. The outputs are computed by one compiled kernel (:mod:`fmu_sources.compiled.disturbance`)
-whose reference is the terms' own ``add`` (``compiled=False``): the same numbers.
+point. :class:`ReadableDisturbanceSource` computes the outputs by the terms' own ``add``, and
+:class:`DisturbanceSource`, its compiled twin, by one kernel (:mod:`fmu_sources.compiled.disturbance`):
+the same numbers (docs/compiled-cores.md).
 """
 
 from __future__ import annotations
@@ -252,12 +253,12 @@ def default_params(declarations: list[Variable]) -> dict:
     return params
 
 
-class DisturbanceSource:
+class ReadableDisturbanceSource:
     """F = F_sinusoid + F_pulse + F_weight + F_hand + F_wall + F_table, M = M_switched (each off unless set).
 
     Follows the core protocol of ``fmu_sources.interface.declarations``; u = (p, v), y = (F, M). For callers of
-    the layout before M, y may be F alone. ``compiled`` (default True): the outputs by the compiled
-    kernel; False: by the terms' ``add`` methods (the reference).
+    the layout before M, y may be F alone. The readable twin (docs/compiled-cores.md): the outputs by
+    the terms' ``add`` methods on Python floats; :class:`DisturbanceSource` computes them compiled.
     """
 
     #: Which inputs each output depends on (for the FMU's ModelStructure).
@@ -279,7 +280,7 @@ class DisturbanceSource:
         """The declared start values of every parameter: all terms off."""
         return default_params(cls.declarations())
 
-    def __init__(self, params: dict | None = None, *, compiled: bool = True) -> None:
+    def __init__(self, params: dict | None = None) -> None:
         p = checks.checked_parameters(self.declarations(), params or {})
         self.params = p
         #: {term name: the term, None for a table that is off}, in the order of :data:`TERMS`
@@ -292,18 +293,6 @@ class DisturbanceSource:
         self._hand_on = self.hand.enabled
         self._f = [0.0, 0.0, 0.0]
         self._m = [0.0, 0.0, 0.0]
-        self.compiled = bool(compiled)
-        #: [hand latched, p_grab (3), table segment hint, the terms' constants] for the compiled kernel
-        self._work = self._packed()
-        self._hand_t_on = self.hand.on
-
-    def _packed(self) -> np.ndarray:
-        """The state (zero) then every term's ``packed()`` at its offset (a table that is off: [0, 0])."""
-        values = {term.offset: made.packed() if made is not None else [0.0, 0.0] for term, made in self._made()}
-        packed = np.zeros(max(offset + len(v) for offset, v in values.items()))
-        for offset, v in values.items():
-            packed[offset : offset + len(v)] = v
-        return packed
 
     def _made(self) -> list[tuple[Term, object]]:
         return [(term, self.terms[term.name]) for term in TERMS]
@@ -314,28 +303,9 @@ class DisturbanceSource:
         return [term.name for term, made in self._made() if made is not None and made.enabled]
 
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone); latches the hand's grab
-        point at its first t >= hand_on."""
-        if self.compiled:
-            if u.__class__ is not np.ndarray or u.shape[0] != 6 or y.shape[0] < 3:
-                u = self._checked_input(u)
-                if y.shape[0] < 3:
-                    raise ValueError(f"disturbance output y must have 3 (F) or 6 (F, M) entries, got {y.shape[0]}")
-            disturbance_outputs(t, self._work, u, y)
-        else:
-            self._reference_outputs(t, u, y)
-
-    @staticmethod
-    def _checked_input(u) -> np.ndarray:
-        """u as a float array of 6 entries (p, v), else ValueError."""
-        u = np.asarray(u, dtype=float).reshape(-1)
-        if u.shape[0] != 6:
-            raise ValueError(f"disturbance input u must have 6 entries (p, v), got {u.shape[0]}")
-        return u
-
-    def _reference_outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
-        """The reference: the enabled terms' ``add`` on Python floats."""
-        pv = u.tolist()
+        """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone), by the enabled terms'
+        ``add`` on Python floats; latches the hand's grab point at its first t >= hand_on."""
+        pv = self._checked_input(u).tolist()
         f = self._f
         f[0] = f[1] = f[2] = 0.0
         for add in self._adders:
@@ -352,17 +322,18 @@ class DisturbanceSource:
             y[4] = m[1]
             y[5] = m[2]
 
+    @staticmethod
+    def _checked_input(u) -> np.ndarray:
+        """u as a float array of 6 entries (p, v), else ValueError."""
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if u.shape[0] != 6:
+            raise ValueError(f"disturbance input u must have 6 entries (p, v), got {u.shape[0]}")
+        return u
+
     def step(self, t: float, h: float, u: np.ndarray) -> None:
         """Nothing to integrate; an evaluation at (t, u) for the hand latch, as outputs() does."""
         if self._hand_on:
-            if self.compiled:
-                latched = self._work[0] != 0.0
-                if (not latched) if t >= self._hand_t_on else latched:  # the latch changes
-                    if u.__class__ is not np.ndarray or u.shape[0] != 6:
-                        u = self._checked_input(u)
-                    hand_observe(t, self._work, u)
-            else:
-                self.hand.observe(t, u.tolist())
+            self.hand.observe(t, self._checked_input(u).tolist())
 
     def force(self, t: float, p, v=(0.0, 0.0, 0.0)) -> np.ndarray:
         """F at (t, p, v) as a new array (convenience; an evaluation like outputs())."""
@@ -379,7 +350,56 @@ class DisturbanceSource:
 
     def get_state(self) -> list[float]:
         """[hand latched (0/1), p_grab x, y, z]."""
-        return self._work[:4].tolist() if self.compiled else self.hand.get_state()
+        return self.hand.get_state()
+
+    def set_state(self, state: list[float]) -> None:
+        self.hand.set_state(state)  # checks it
+
+    def reset(self) -> None:
+        """Back to the state before any evaluation (the hand not yet grabbed)."""
+        self.hand.reset()
+
+
+class DisturbanceSource(ReadableDisturbanceSource):
+    """The disturbance of :class:`ReadableDisturbanceSource`, its outputs and the hand's latch computed
+    by one compiled kernel (:mod:`fmu_sources.compiled.disturbance`) over the terms' packed constants:
+    the same numbers. Construction, validation and the terms are the readable twin's."""
+
+    def __init__(self, params: dict | None = None) -> None:
+        super().__init__(params)
+        #: [hand latched, p_grab (3), table segment hint, the terms' constants] for the compiled kernel
+        self._work = self._packed()
+        self._hand_t_on = self.hand.on
+
+    def _packed(self) -> np.ndarray:
+        """The state (zero) then every term's ``packed()`` at its offset (a table that is off: [0, 0])."""
+        values = {term.offset: made.packed() if made is not None else [0.0, 0.0] for term, made in self._made()}
+        packed = np.zeros(max(offset + len(v) for offset, v in values.items()))
+        for offset, v in values.items():
+            packed[offset : offset + len(v)] = v
+        return packed
+
+    def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
+        """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone); latches the hand's grab
+        point at its first t >= hand_on."""
+        if u.__class__ is not np.ndarray or u.shape[0] != 6 or y.shape[0] < 3:
+            u = self._checked_input(u)
+            if y.shape[0] < 3:
+                raise ValueError(f"disturbance output y must have 3 (F) or 6 (F, M) entries, got {y.shape[0]}")
+        disturbance_outputs(t, self._work, u, y)
+
+    def step(self, t: float, h: float, u: np.ndarray) -> None:
+        """Nothing to integrate; an evaluation at (t, u) for the hand latch, as outputs() does."""
+        if self._hand_on:
+            latched = self._work[0] != 0.0
+            if (not latched) if t >= self._hand_t_on else latched:  # the latch changes
+                if u.__class__ is not np.ndarray or u.shape[0] != 6:
+                    u = self._checked_input(u)
+                hand_observe(t, self._work, u)
+
+    def get_state(self) -> list[float]:
+        """[hand latched (0/1), p_grab x, y, z]."""
+        return self._work[:4].tolist()
 
     def set_state(self, state: list[float]) -> None:
         self.hand.set_state(state)  # checks it
