@@ -9,9 +9,11 @@ compiled (``fmu_sources.compiled.impedance``); one ``pin.Data`` per law, no FMI.
 * :class:`InverseDynamicsImpedance` — the target impedance (10) by inverse dynamics;
 * :class:`JacobianTransposePd` — the Jacobian-transpose PD + gravity compensation of Sec. V.
 
-Their numpy references, whose docstrings give the equations, stay here:
-:class:`ReadableInverseDynamicsImpedance`, :class:`ReadableJacobianTransposePd` (with
-``pin.log3`` and LAPACK ``dposv``); tests/unit/test_compiled_impedance.py compares the two.
+Each is the compiled twin (docs/compiled-cores.md) of a readable law whose docstring gives the
+equations, :class:`ReadableInverseDynamicsImpedance` and :class:`ReadableJacobianTransposePd` (numpy,
+``pin.log3`` and LAPACK ``dposv``): it subclasses it, inherits its checks of the gains, and
+overrides ``update``, ``torque`` and the orientation latch; tests/unit/test_compiled_impedance.py
+and test_twins.py compare the two.
 
 Conventions: p is the origin of the robot's end-effector frame (``RobotModel.end_effector_id``),
 its velocity v and the angular velocity w are world-frame (Pinocchio LOCAL_WORLD_ALIGNED), and
@@ -73,7 +75,7 @@ def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
-# ---- the laws the controller runs: Pinocchio, then one compiled kernel ------------------------------
+# ---- the kinematics of the compiled laws -------------------------------------------------------
 class EndEffectorKinematics:
     """p, R, J = [J_p; J_w] of the end-effector frame at q, nominal model; v, w = J qd from the law's kernel.
 
@@ -116,197 +118,6 @@ class EndEffectorKinematics:
         return placement.translation, placement.rotation
 
 
-class _Law:
-    """Shared parts: the packed buffer (``kernels.buffer_size``), kinematics, the held orientation R0."""
-
-    def __init__(self, robot: RobotModel, K_o: float, D_o: float, D_null: float) -> None:
-        self.robot = robot
-        nv = robot.model.nv
-        self._buf = buf = np.zeros(kernels.buffer_size(nv))
-        self.kin = kin = EndEffectorKinematics(robot, buf[kernels.TWIST : kernels.TWIST + 6])
-        self.K_o = checks.non_negative("K_o", K_o)
-        self.D_o = checks.non_negative("D_o", D_o)
-        self.D_null = checks.non_negative("D_null", D_null)
-        buf[kernels.K_O], buf[kernels.D_O], buf[kernels.D_NULL] = self.K_o, self.D_o, self.D_null
-        buf[kernels.ORIENTATION] = 1.0 if kin.orientation else 0.0
-        self.tau = buf[kernels.TAU : kernels.TAU + nv]
-        self._R0 = buf[kernels.R0 : kernels.R0 + 9].reshape(3, 3)
-        self._w_r = buf[kernels.W_R : kernels.W_R + 3]
-        self._qd = np.zeros(nv)
-        # bound once for the hot path: p and R are views refreshed in place
-        self._model, self._data, self._frame, self._constant = kin.model, kin.data, kin.frame, kin.constant
-        self._p, self._R = kin.p, kin.R
-
-    @property
-    def R0(self) -> np.ndarray | None:
-        """The held (or tracked) orientation, a view of the buffer; None before it is set."""
-        return self._R0 if self._buf[kernels.HELD] else None
-
-    def reset(self) -> None:
-        """Forget the held orientation: the next torque call latches R0 = R."""
-        self._buf[kernels.HELD] = 0.0
-
-    def hold_orientation(self, R0: np.ndarray) -> None:
-        """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
-        self._R0[:] = np.asarray(R0, dtype=float).reshape(3, 3)
-        self._w_r[:] = 0.0
-        self._buf[kernels.HELD] = 1.0
-
-    def track_orientation(self, R_r: np.ndarray, w_r) -> None:
-        """Track the orientation reference R_r (world frame) and its angular velocity w_r (rad/s, world axes).
-
-        The moment becomes K_o log3(R_r R^T) - D_o (w - w_r), as in the reference
-        (:meth:`_ReadableLaw.track_orientation`); w_r_dot is not used.
-        """
-        self._R0[:] = R_r
-        self._w_r[:] = w_r
-        self._buf[kernels.HELD] = 1.0
-
-
-class JacobianTransposePd(_Law):
-    """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V), compiled:
-
-        tau = J_p^T (-K_p (p - y) - D_p (v - y_dot)) + g_nom(q) + J_w^T (K_o log3(R0 R^T) - D_o (w - w_r))
-              + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
-
-    ``kernels.impedance.jacobian_transpose_torque``; the equations, the orientation latch and the
-    stability limit on tau (keep tau >~ 8 s on the Panda) are those of the numpy reference
-    :class:`ReadableJacobianTransposePd`. y_ddot is not used. Gains are diagonal (3 entries or a
-    scalar), K_o/D_o/D_null scalars.
-    """
-
-    def __init__(
-        self,
-        robot: RobotModel,
-        K_p=200.0,
-        D_p=40.0,
-        K_o: float = 50.0,
-        D_o: float = 5.0,
-        D_null: float = 1.0,
-    ) -> None:
-        super().__init__(robot, K_o, D_o, D_null)
-        self.K_p = _gains("K_p", K_p)
-        self.D_p = _gains("D_p", D_p)
-        buf, kin = self._buf, self.kin
-        buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_p
-        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D_p
-        buf[kernels.NULL] = 1.0 if kin.redundant and self.D_null > 0.0 else 0.0
-        self._g = pin.computeGeneralizedGravity(kin.model, kin.data, pin.neutral(kin.model))  # constant arms
-
-    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """Kinematics and nominal gravity g(q) at (q, qd): afterwards ``kin.p``, ``kin.R`` are the measured ones."""
-        if self._constant:
-            self.kin.update(q)
-        else:  # kin.update inlined: the frame Jacobian places the frame too
-            self.kin.J = pin.computeFrameJacobian(self._model, self._data, q, self._frame, _WORLD)
-            self._g = pin.computeGeneralizedGravity(self._model, self._data, q)
-        self._qd = qd
-
-    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
-        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
-        info = kernels.jacobian_transpose_torque(self.kin.J, self._R, self._p, self._qd, self._g, y, y_dot, self._buf)
-        if info:
-            raise _not_positive_definite(info)
-        return self.tau
-
-    def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
-        """The torque of :meth:`torque`, then the controller's outputs into ``out``
-        (``kernels.impedance.jacobian_transpose_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
-        info = kernels.jacobian_transpose_cycle(
-            self.kin.J, self._R, self._p, self._qd, self._g, y, y_dot, y_d, e, phase, tau_a, mode, self._buf, out
-        )
-        if info:
-            raise _not_positive_definite(info)
-
-
-class InverseDynamicsImpedance(_Law):
-    """Inverse-dynamics impedance realising the target dynamics of paper eq. (10) (Hogan 1984), compiled:
-
-        tau = J_p^T Lambda_p (a - Jdot_p qd - J_p M^-1 tau_0) + tau_0 + h(q, qd),
-        a = y_dd - Lambda_d^-1 (D_d (v - y_dot) + K_d (p - y)),   Lambda_p = (J_p M^-1 J_p^T)^-1
-
-    ``kernels.impedance.inverse_dynamics_torque``; tau_0 (orientation and null-space damping with
-    more than 3 joints) and when eq. (10) holds exactly are as in the numpy reference
-    :class:`ReadableInverseDynamicsImpedance`. ``Lambda_d`` is diagonal (3 entries or a scalar) or
-    a full symmetric positive definite 3 x 3. ``a``: the commanded acceleration of the last call.
-    """
-
-    def __init__(
-        self,
-        robot: RobotModel,
-        K_d=100.0,
-        D_d=20.0,
-        Lambda_d=1.0,
-        K_o: float = 50.0,
-        D_o: float = 5.0,
-        D_null: float = 1.0,
-    ) -> None:
-        super().__init__(robot, K_o, D_o, D_null)
-        self.K_d = _gains("K_d", K_d)
-        self.D_d = _gains("D_d", D_d)
-        self.Lambda_d, inverse = _lambda_inverse(Lambda_d)
-        buf, kin = self._buf, self.kin
-        buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_d
-        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D_d
-        buf[kernels.LAMBDA_INV : kernels.LAMBDA_INV + 9] = inverse.reshape(-1)
-        buf[kernels.NULL] = 1.0 if kin.nv > 3 else 0.0  # joints left over by the 3-D position task
-        self.a = buf[kernels.ACCEL : kernels.ACCEL + 3]
-        model, data, nv = kin.model, kin.data, kin.nv
-        self._zero = np.zeros(nv)
-        q0 = pin.neutral(model)
-        pin.forwardKinematics(model, data, q0, self._zero, self._zero)  # constant arms: h, M^-1, bias at rest
-        self._bias = pin.getFrameClassicalAcceleration(model, data, kin.frame, _WORLD).linear
-        self._h = pin.nonLinearEffects(model, data, q0, self._zero)
-        self._m_inv = pin.computeMinverse(model, data, q0)
-
-    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
-        """Kinematics, the bias acceleration Jdot_p qd (classical, world frame), h = C qd + g and M^-1 at (q, qd)."""
-        if self._constant:
-            self.kin.update(q)
-        else:
-            model, data = self._model, self._data
-            pin.forwardKinematics(model, data, q, qd, self._zero)
-            self._bias = pin.getFrameClassicalAcceleration(model, data, self._frame, _WORLD).linear
-            self.kin.J = pin.computeFrameJacobian(model, data, q, self._frame, _WORLD)  # places the frame too
-            self._h = pin.nonLinearEffects(model, data, q, qd)
-            self._m_inv = pin.computeMinverse(model, data, q)
-        self._qd = qd
-
-    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
-        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
-        info = kernels.inverse_dynamics_torque(
-            self.kin.J, self._R, self._p, self._qd, self._h, self._m_inv, self._bias, y, y_dot, y_ddot, self._buf
-        )
-        if info:
-            raise _not_positive_definite(info)
-        return self.tau
-
-    def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
-        """The torque of :meth:`torque`, then the controller's outputs into ``out``
-        (``kernels.impedance.inverse_dynamics_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
-        info = kernels.inverse_dynamics_cycle(
-            self.kin.J,
-            self._R,
-            self._p,
-            self._qd,
-            self._h,
-            self._m_inv,
-            self._bias,
-            y,
-            y_dot,
-            y_ddot,
-            y_d,
-            e,
-            phase,
-            tau_a,
-            mode,
-            self._buf,
-            out,
-        )
-        if info:
-            raise _not_positive_definite(info)
-
-
 def operational_inertia(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     """Lambda_p(q) = (J_p M^-1 J_p^T)^-1 of the nominal model (paper eq. 6), for analysis and tests."""
     model = robot.model
@@ -317,7 +128,7 @@ def operational_inertia(robot: RobotModel, q: np.ndarray) -> np.ndarray:
     return np.linalg.inv(J_p @ m_inv @ J_p.T)
 
 
-# ---- the numpy references (the equations; compared with the compiled laws by the tests) ------------
+# ---- the readable twins: the equations in numpy (the compiled twins below subclass them) ----------
 class ReadableKinematics:
     """p, R, v, w and J = [J_p; J_w] of the end-effector frame at (q, qd), nominal model (numpy reference)."""
 
@@ -361,20 +172,28 @@ class _ReadableLaw:
         self.K_o = checks.non_negative("K_o", K_o)
         self.D_o = checks.non_negative("D_o", D_o)
         self.D_null = checks.non_negative("D_null", D_null)
-        self.R0: np.ndarray | None = None
+        self._held: np.ndarray | None = None  # R0
         self._R0_T = np.eye(3)  # R0 transposed, contiguous
         self.tau = np.zeros(self.kin.nv)
         self._relative = np.zeros((3, 3))
         self._w_r = [0.0, 0.0, 0.0]  # reference angular velocity (0 while holding R0)
 
+    def _pack(self) -> None:
+        """Pack the checked parameters for the compiled kernels: nothing here (the compiled twins')."""
+
+    @property
+    def R0(self) -> np.ndarray | None:
+        """The held (or tracked) orientation; None before it is set."""
+        return self._held
+
     def reset(self) -> None:
         """Forget the held orientation: the next torque call latches R0 = R."""
-        self.R0 = None
+        self._held = None
 
     def hold_orientation(self, R0: np.ndarray) -> None:
         """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
-        self.R0 = np.array(R0, dtype=float).reshape(3, 3)
-        self._R0_T = np.ascontiguousarray(self.R0.T)
+        self._held = np.array(R0, dtype=float).reshape(3, 3)
+        self._R0_T = np.ascontiguousarray(self._held.T)
         self._w_r = [0.0, 0.0, 0.0]
 
     def track_orientation(self, R_r: np.ndarray, w_r) -> None:
@@ -384,10 +203,10 @@ class _ReadableLaw:
         q_r (``fmu_sources.cores.orientation_reference``). The laws have no angular-acceleration feed-forward
         (the orientation is a moment, not an acceleration task), so w_r_dot is not used.
         """
-        if self.R0 is None:
-            self.R0 = np.eye(3)
-        self.R0[:] = R_r
-        self._R0_T[:] = self.R0.T
+        if self._held is None:
+            self._held = np.eye(3)
+        self._held[:] = R_r
+        self._R0_T[:] = self._held.T
         wx, wy, wz = w_r
         self._w_r = [wx, wy, wz]
 
@@ -405,7 +224,7 @@ class _ReadableLaw:
         contiguous arrays.
         """
         kin = self.kin
-        if self.R0 is None:
+        if self._held is None:
             self.hold_orientation(kin.R)
         dx, dy, dz = pin.log3(kin.R.dot(self._R0_T, out=self._relative)).tolist()
         wx, wy, wz = kin.w.tolist()
@@ -455,6 +274,7 @@ class ReadableJacobianTransposePd(_ReadableLaw):
         self._jjt_rows = self._jjt.T  # the same memory, C-ordered: J J^T (symmetric) is written here
         self._d_null = np.full(self.kin.nv, self.D_null)
         self._tmp = np.zeros(self.kin.nv)
+        self._pack()
 
     def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
         """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
@@ -534,6 +354,7 @@ class ReadableInverseDynamicsImpedance(_ReadableLaw):
         self._lp_inv = np.zeros((3, 3))
         self._tau0 = np.zeros(nv)
         self.a = np.zeros(3)  # commanded operational acceleration of the last call
+        self._pack()
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> None:
         """Kinematics at (q, qd) and the bias acceleration Jdot_p qd (classical, world frame)."""
@@ -579,3 +400,172 @@ class ReadableInverseDynamicsImpedance(_ReadableLaw):
         x.dot(J_p, out=self.tau)
         self.tau += h
         return self.tau
+
+
+# ---- the compiled twins the controller runs: Pinocchio, then one compiled kernel -----------------
+class _CompiledLaw:
+    """The compiled twins' shared parts: the packed buffer (``kernels.buffer_size``), the kinematics
+    whose twist is in it, the held orientation R0; mixed in before the readable law, whose checked
+    parameters it packs (:meth:`_pack`, called at the end of the readable constructor)."""
+
+    def _pack(self) -> None:
+        nv = self.robot.model.nv
+        self._buf = buf = np.zeros(kernels.buffer_size(nv))
+        self.kin = kin = EndEffectorKinematics(self.robot, buf[kernels.TWIST : kernels.TWIST + 6])
+        buf[kernels.K_O], buf[kernels.D_O], buf[kernels.D_NULL] = self.K_o, self.D_o, self.D_null
+        buf[kernels.ORIENTATION] = 1.0 if kin.orientation else 0.0
+        self.tau = buf[kernels.TAU : kernels.TAU + nv]
+        self._R0 = buf[kernels.R0 : kernels.R0 + 9].reshape(3, 3)
+        self._w_r = buf[kernels.W_R : kernels.W_R + 3]
+        self._qd = np.zeros(nv)
+        # bound once for the hot path: p and R are views refreshed in place
+        self._model, self._data, self._frame, self._constant = kin.model, kin.data, kin.frame, kin.constant
+        self._p, self._R = kin.p, kin.R
+
+    @property
+    def R0(self) -> np.ndarray | None:
+        """The held (or tracked) orientation, a view of the buffer; None before it is set."""
+        return self._R0 if self._buf[kernels.HELD] else None
+
+    def reset(self) -> None:
+        """Forget the held orientation: the next torque call latches R0 = R."""
+        self._buf[kernels.HELD] = 0.0
+
+    def hold_orientation(self, R0: np.ndarray) -> None:
+        """Hold the end-effector orientation at ``R0`` (world frame rotation matrix)."""
+        self._R0[:] = np.asarray(R0, dtype=float).reshape(3, 3)
+        self._w_r[:] = 0.0
+        self._buf[kernels.HELD] = 1.0
+
+    def track_orientation(self, R_r: np.ndarray, w_r) -> None:
+        """Track the orientation reference R_r (world frame) and its angular velocity w_r (rad/s, world axes).
+
+        The moment becomes K_o log3(R_r R^T) - D_o (w - w_r), as in the reference
+        (:meth:`_ReadableLaw.track_orientation`); w_r_dot is not used.
+        """
+        self._R0[:] = R_r
+        self._w_r[:] = w_r
+        self._buf[kernels.HELD] = 1.0
+
+
+class JacobianTransposePd(_CompiledLaw, ReadableJacobianTransposePd):
+    """Jacobian-transpose PD on p - y with nominal gravity compensation (paper Sec. V), compiled:
+
+        tau = J_p^T (-K_p (p - y) - D_p (v - y_dot)) + g_nom(q) + J_w^T (K_o log3(R0 R^T) - D_o (w - w_r))
+              + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
+
+    ``kernels.impedance.jacobian_transpose_torque``; the equations, the orientation latch and the
+    stability limit on tau (keep tau >~ 8 s on the Panda) are those of the numpy reference
+    :class:`ReadableJacobianTransposePd`. y_ddot is not used. Gains are diagonal (3 entries or a
+    scalar), K_o/D_o/D_null scalars.
+    """
+
+    def _pack(self) -> None:
+        super()._pack()
+        buf, kin = self._buf, self.kin
+        buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_p
+        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D_p
+        buf[kernels.NULL] = 1.0 if kin.redundant and self.D_null > 0.0 else 0.0
+        self._g = pin.computeGeneralizedGravity(kin.model, kin.data, pin.neutral(kin.model))  # constant arms
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Kinematics and nominal gravity g(q) at (q, qd): afterwards ``kin.p``, ``kin.R`` are the measured ones."""
+        if self._constant:
+            self.kin.update(q)
+        else:  # kin.update inlined: the frame Jacobian places the frame too
+            self.kin.J = pin.computeFrameJacobian(self._model, self._data, q, self._frame, _WORLD)
+            self._g = pin.computeGeneralizedGravity(self._model, self._data, q)
+        self._qd = qd
+
+    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray | None = None) -> np.ndarray:
+        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
+        info = kernels.jacobian_transpose_torque(self.kin.J, self._R, self._p, self._qd, self._g, y, y_dot, self._buf)
+        if info:
+            raise _not_positive_definite(info)
+        return self.tau
+
+    def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
+        """The torque of :meth:`torque`, then the controller's outputs into ``out``
+        (``kernels.impedance.jacobian_transpose_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
+        info = kernels.jacobian_transpose_cycle(
+            self.kin.J, self._R, self._p, self._qd, self._g, y, y_dot, y_d, e, phase, tau_a, mode, self._buf, out
+        )
+        if info:
+            raise _not_positive_definite(info)
+
+
+class InverseDynamicsImpedance(_CompiledLaw, ReadableInverseDynamicsImpedance):
+    """Inverse-dynamics impedance realising the target dynamics of paper eq. (10) (Hogan 1984), compiled:
+
+        tau = J_p^T Lambda_p (a - Jdot_p qd - J_p M^-1 tau_0) + tau_0 + h(q, qd),
+        a = y_dd - Lambda_d^-1 (D_d (v - y_dot) + K_d (p - y)),   Lambda_p = (J_p M^-1 J_p^T)^-1
+
+    ``kernels.impedance.inverse_dynamics_torque``; tau_0 (orientation and null-space damping with
+    more than 3 joints) and when eq. (10) holds exactly are as in the numpy reference
+    :class:`ReadableInverseDynamicsImpedance`. ``Lambda_d`` is diagonal (3 entries or a scalar) or
+    a full symmetric positive definite 3 x 3. ``a``: the commanded acceleration of the last call.
+    """
+
+    def _pack(self) -> None:
+        super()._pack()
+        _, inverse = _lambda_inverse(self.Lambda_d)
+        buf, kin = self._buf, self.kin
+        buf[kernels.STIFFNESS : kernels.STIFFNESS + 3] = self.K_d
+        buf[kernels.DAMPING : kernels.DAMPING + 3] = self.D_d
+        buf[kernels.LAMBDA_INV : kernels.LAMBDA_INV + 9] = inverse.reshape(-1)
+        buf[kernels.NULL] = 1.0 if kin.nv > 3 else 0.0  # joints left over by the 3-D position task
+        self.a = buf[kernels.ACCEL : kernels.ACCEL + 3]
+        model, data, nv = kin.model, kin.data, kin.nv
+        self._zero = np.zeros(nv)
+        q0 = pin.neutral(model)
+        pin.forwardKinematics(model, data, q0, self._zero, self._zero)  # constant arms: h, M^-1, bias at rest
+        self._bias = pin.getFrameClassicalAcceleration(model, data, kin.frame, _WORLD).linear
+        self._h = pin.nonLinearEffects(model, data, q0, self._zero)
+        self._m_inv = pin.computeMinverse(model, data, q0)
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Kinematics, the bias acceleration Jdot_p qd (classical, world frame), h = C qd + g and M^-1 at (q, qd)."""
+        if self._constant:
+            self.kin.update(q)
+        else:
+            model, data = self._model, self._data
+            pin.forwardKinematics(model, data, q, qd, self._zero)
+            self._bias = pin.getFrameClassicalAcceleration(model, data, self._frame, _WORLD).linear
+            self.kin.J = pin.computeFrameJacobian(model, data, q, self._frame, _WORLD)  # places the frame too
+            self._h = pin.nonLinearEffects(model, data, q, qd)
+            self._m_inv = pin.computeMinverse(model, data, q)
+        self._qd = qd
+
+    def torque(self, y: np.ndarray, y_dot: np.ndarray, y_ddot: np.ndarray) -> np.ndarray:
+        """Joint torque at the state of the last :meth:`update`; returns ``self.tau`` (reused)."""
+        info = kernels.inverse_dynamics_torque(
+            self.kin.J, self._R, self._p, self._qd, self._h, self._m_inv, self._bias, y, y_dot, y_ddot, self._buf
+        )
+        if info:
+            raise _not_positive_definite(info)
+        return self.tau
+
+    def outputs(self, y, y_dot, y_ddot, y_d, e, phase: float, tau_a: float, mode: int, out: np.ndarray) -> None:
+        """The torque of :meth:`torque`, then the controller's outputs into ``out``
+        (``kernels.impedance.inverse_dynamics_cycle``; ``mode``: TRACK, HOLD, HOLD_HERE)."""
+        info = kernels.inverse_dynamics_cycle(
+            self.kin.J,
+            self._R,
+            self._p,
+            self._qd,
+            self._h,
+            self._m_inv,
+            self._bias,
+            y,
+            y_dot,
+            y_ddot,
+            y_d,
+            e,
+            phase,
+            tau_a,
+            mode,
+            self._buf,
+            out,
+        )
+        if info:
+            raise _not_positive_definite(info)

@@ -89,4 +89,4 @@ TWINS: tuple[Twins, ...] = (
 
 #: pairs still written as siblings (two classes, their validation each its own), not yet the
 #: subclass of the convention; the test fails on any other, and on a listed one that conforms
-SIBLINGS = {"coupled DMP (eqs. 3, 4, 8, 9)", "Jacobian-transpose PD (Sec. V)", "inverse-dynamics impedance (eq. 10)"}
+SIBLINGS = {"coupled DMP (eqs. 3, 4, 8, 9)"}
