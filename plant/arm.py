@@ -337,11 +337,12 @@ class ReadableArmModel:
 
         #: prismatic chain: constant M, g and J, the whole step and the outputs in one kernel call each
         self.prismatic_chain = self._fixed_jp is not None
-        self._step_now, self._outputs_now = self._paths()
+        self._pack()
 
-    def _paths(self):
-        """(step, outputs) of this implementation: the readable path."""
-        return self._reference_step, self._reference_outputs
+    def _pack(self) -> None:
+        """The step and the outputs of this implementation: the readable path (the compiled twin packs
+        the checked parameters for its kernels here)."""
+        self._step_now, self._outputs_now = self._reference_step, self._reference_outputs
 
     @property
     def q(self) -> np.ndarray:
@@ -546,15 +547,16 @@ class ArmModel(ReadableArmModel):
     the RK4 stages, friction and end stops compiled around Pinocchio's ABA, or for a prismatic chain
     the whole step in one kernel. Construction, validation, state and ``der`` are the readable twin's."""
 
-    def _paths(self):
-        """(step, outputs) of the compiled path, its parameters packed once."""
+    def _pack(self) -> None:
+        """The compiled step and outputs, the parameters packed once for their kernels."""
         self._params = self._packed_params()
         self._dt = math.nan  # sub-step length of the tableau in the work array
         #: the arguments of every ABA call: the stage state and torque, views into the work array
         self._aba_args = (self._model, self._data, self._q_stage, self._qd_stage, self._tau_stage)
         if self.prismatic_chain:
-            return self._prismatic_step, self._prismatic_outputs
-        return self._aba_step, self._aba_outputs
+            self._step_now, self._outputs_now = self._prismatic_step, self._prismatic_outputs
+        else:
+            self._step_now, self._outputs_now = self._aba_step, self._aba_outputs
 
     # ---- the compiled path (fmu_sources.compiled.arm) -------------------------------------------------
     def _packed_params(self) -> np.ndarray:

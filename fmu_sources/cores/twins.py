@@ -2,9 +2,11 @@
 
 One convention (docs/compiled-cores.md): the readable twin ``ReadableX`` (numpy and Python floats,
 the equation in its docstring) is the specification; the compiled twin ``X`` is its subclass, and
-overrides only the per-step methods (and the state they keep in packed arrays) with calls into
-``fmu_sources/compiled``. Construction and validation are the readable twin's, inherited, so the two
-cannot disagree on what they accept; the constructor and every per-step method have one signature.
+overrides only the per-step methods with calls into ``fmu_sources/compiled``, and the two hooks of
+the readable constructor: ``_allocate`` (the state arrays, before the model is set) and ``_pack``
+(the checked parameters packed for the kernels, at its end). Construction and validation are the
+readable twin's, inherited, so the two cannot disagree on what they accept; the constructor and
+every per-step method have one signature.
 The C of the standalone flavour reproduces the readable twin too (its files are named here; the
 tests drive it through ctypes).
 
@@ -48,7 +50,7 @@ TWINS: tuple[Twins, ...] = (
         ReadableCoupledDmp,
         CoupledDmp,
         ("fmu_sources/native/coupled_dmp.c", "fmu_sources/native/kernels.c", "fmu_sources/native/canonical.c"),
-        ("evaluate", "step", "set_model", "reset", "set_state"),
+        ("_allocate", "evaluate", "step", "set_model", "reset", "set_state"),
     ),
     Twins(
         "quaternion DMP pair (Ude et al. 2014, coupled like eq. 9)",
@@ -62,31 +64,27 @@ TWINS: tuple[Twins, ...] = (
         ReadableJacobianTransposePd,
         JacobianTransposePd,
         ("fmu_sources/native/impedance.c",),
-        ("update", "torque", "reset", "hold_orientation", "track_orientation"),
+        ("_pack", "update", "torque", "reset", "hold_orientation", "track_orientation"),
     ),
     Twins(
         "inverse-dynamics impedance (eq. 10)",
         ReadableInverseDynamicsImpedance,
         InverseDynamicsImpedance,
         ("fmu_sources/native/impedance.c",),
-        ("update", "torque", "reset", "hold_orientation", "track_orientation"),
+        ("_pack", "update", "torque", "reset", "hold_orientation", "track_orientation"),
     ),
     Twins(
         "arm: RK4 sub-steps, friction, end stops, ABA",
         ReadableArmModel,
         ArmModel,
         ("plant/native/arm.c", "plant/native/friction.c", "plant/native/end_stops.c"),
-        ("_paths",),
+        ("_pack",),
     ),
     Twins(
         "disturbance: the terms' force and moment",
         ReadableDisturbanceSource,
         DisturbanceSource,
         ("fmu_sources/native/disturbance.c",),
-        ("outputs", "step", "get_state", "set_state", "reset"),
+        ("_pack", "outputs", "step", "get_state", "set_state", "reset"),
     ),
 )
-
-#: pairs still written as siblings (two classes, their validation each its own), not yet the
-#: subclass of the convention; the test fails on any other, and on a listed one that conforms
-SIBLINGS = {"coupled DMP (eqs. 3, 4, 8, 9)"}

@@ -57,96 +57,21 @@ import numpy as np
 
 from fmu_sources.compiled import dmp as kd
 from fmu_sources.dmp.canonical import LinearClock
+from fmu_sources.dmp.coupled_readable import (  # the specification: the readable twin and its RK4 tables
+    INTEGRATORS,
+    STATE_SIZE,
+    ReadableCoupledDmp,
+    rk4_split_polynomials,
+    rk4_stage_polynomials,
+)
 from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
 from fmu_sources.dmp.kernels import kernel_table, safe_span, weight_table
 from fmu_sources.dmp.model import DmpModel
-from fmu_sources.dmp.phase_stop import check_phase_stop
-from fmu_sources.interface import checks
 
-#: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
-#: of the drive c(x) = k g + f(x), goal g_f (3; the fixed goal without a goal filter).
-STATE_SIZE = 19
-
-#: Integrators of :meth:`CoupledDmp.step`: classic RK4 (default) or one explicit Euler step.
-INTEGRATORS = ("rk4", "euler")
-
-#: Rows of the step stack S: the state X (4 rows), f(x0), f(x_mid), f(x1), p, k g.
-_X, _F0, _FMID, _F1, _P, _KG = slice(0, 4), 4, 5, 6, 7, 8
+__all__ = ["INTEGRATORS", "STATE_SIZE", "CoupledDmp", "rk4_split_polynomials", "rk4_stage_polynomials"]
 
 
-def _pair_system(k: float, d: float, k_c: float) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
-    """The powers A0^n (n = 0..4) and the input columns Bc, Bp of the desired + virtual pair (8), (9)
-    on one axis, X = (y_d, y, z_d, z): tau_a dX/dt = A0 X + Bc c + Bp k_c p."""
-    a0 = np.array(
-        [
-            [0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [-k, 0.0, -d, 0.0],
-            [0.0, -(k - k_c), 0.0, -d],
-        ]
-    )
-    bc = np.array([0.0, 0.0, 1.0, 1.0])
-    bp = np.array([0.0, 0.0, 0.0, -k_c])
-    return [np.linalg.matrix_power(a0, n) for n in range(5)], bc, bp
-
-
-def rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
-    """H_n (n = 0..4), each 4 x 9, such that RK4 over one step is X1 = (sum delta^n H_n) S.
-
-    X = (y_d, y, z_d, z) stacked as rows; S = (X, f0, f_mid, f1, p, k g) with the drive
-    c = k g + f at the stage phases. With dX/dt = (A0 X + Bc c(t) + Bp k_c p) / tau_a and
-    N = delta A0, RK4 gives
-        X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X
-             + delta/6 [(I + N + N^2/2 + N^3/4) Bc c0 + (4I + 2N + N^2/2) Bc c_mid
-                        + Bc c1 + (6I + 3N + N^2 + N^3/4) Bp k_c p],
-    so the column of k g is the sum of the three drive columns.
-    """
-    powers, bc, bp = _pair_system(k, d, k_c)
-    c0_coef = (1.0, 1.0, 0.5, 0.25)
-    cm_coef = (4.0, 2.0, 0.5)
-    c1_coef = (1.0,)
-    p_coef = (6.0, 3.0, 1.0, 0.25)
-    h = np.zeros((5, 4, 9))
-    for n in range(5):
-        h[n, :, :4] = powers[n] / math.factorial(n)
-        if n >= 1:
-            j = n - 1
-            for col, coef, vec in ((_F0, c0_coef, bc), (_FMID, cm_coef, bc), (_F1, c1_coef, bc), (_P, p_coef, bp)):
-                if j < len(coef):
-                    h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
-        h[n, :, _KG] = h[n, :, _F0] + h[n, :, _FMID] + h[n, :, _F1]
-    return h
-
-
-def rk4_split_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
-    """H_n (n = 0..4), each 4 x 9, with RK4 over one step X1 = (sum delta^n H_n) S for
-    S = (X, c_1, c_2, c_3, c_4, p): the drive at each of the four RK4 stages on its own column.
-
-    RK4 of dX/dt = (A0 X + Bc c_j + Bp k_c p) / tau_a at stage j gives, with N = delta A0,
-        X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X + delta/6 [(I + N + N^2/2 + N^3/4) Bc c_1
-             + (2I + N + N^2/2) Bc c_2 + (2I + N) Bc c_3 + Bc c_4 + (6I + 3N + N^2 + N^3/4) Bp k_c p]
-    (c_2 = c_3 gives the c_mid column of ``rk4_stage_polynomials``).
-    """
-    powers, bc, bp = _pair_system(k, d, k_c)
-    columns = (
-        (4, (1.0, 1.0, 0.5, 0.25), bc),
-        (5, (2.0, 1.0, 0.5), bc),
-        (6, (2.0, 1.0), bc),
-        (7, (1.0,), bc),
-        (8, (6.0, 3.0, 1.0, 0.25), bp),
-    )
-    h = np.zeros((5, 4, 9))
-    for n in range(5):
-        h[n, :, :4] = powers[n] / math.factorial(n)
-        if n >= 1:
-            j = n - 1
-            for col, coef, vec in columns:
-                if j < len(coef):
-                    h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
-    return h
-
-
-class CoupledDmp:
+class CoupledDmp(ReadableCoupledDmp):
     """Online desired + virtual DMP pair, stepped once per control cycle from a measured p.
 
     Attributes updated by :meth:`evaluate` (the outputs at the current state and input p):
@@ -160,39 +85,20 @@ class CoupledDmp:
     term then grows and shrinks with the goal as a motion learned anew for g_f (the synthetic
     minimum-jerk motion of ``fmu_sources.cores.coupled_dmp``, bio).
 
-    :meth:`evaluate` and :meth:`step` are one compiled call each (``fmu_sources.compiled.dmp``) on
-    the state array and a parameter array built by :meth:`set_model`; the numpy reference they
-    reproduce is ``fmu_sources.dmp.coupled_readable.ReadableCoupledDmp``.
+    The compiled twin of ``fmu_sources.dmp.coupled_readable.ReadableCoupledDmp`` (docs/compiled-cores.md):
+    its constructor and checks are the readable twin's; :meth:`evaluate` and :meth:`step` are one
+    compiled call each (``fmu_sources.compiled.dmp``) on the state array and a parameter array built
+    by :meth:`set_model`.
     """
 
-    def __init__(
-        self,
-        model: DmpModel,
-        a_sig: float = 300.0,
-        c_sig: float = 0.13,
-        coupling: bool = True,
-        phase_stop: bool = True,
-        integrator: str = "rk4",
-        alpha_g: float | None = None,
-        span_weights: np.ndarray | None = None,
-    ) -> None:
-        self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
-        self.alpha_g = None if alpha_g is None else checks.positive("alpha_g", alpha_g)
-        self.span_weights = None if span_weights is None else np.array(span_weights, dtype=float)
-        self.integrator = checks.one_of("integrator", integrator, INTEGRATORS)
-        self.coupling = bool(coupling)
-        self.phase_stop = bool(phase_stop)
+    def _allocate(self) -> None:
+        """The state in one array, the layout of ``fmu_sources.compiled.dmp`` (the readable twin's
+        constructor checked the arguments and calls this before :meth:`set_model`)."""
         self._state = s = np.zeros(kd.STATE_LEN)
         self._x_rows = s[kd.Y_D : kd.Z + 3].reshape(4, 3)  # y_d, y, z_d, z as rows: a view
         self.y_d, self.y, self.z_d, self.z = self._x_rows
         self.g_f = s[kd.G : kd.G + 3]  # the goal state of (G) (the model's goal when fixed)
-        self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
         self.e, self.y_dot, self.y_ddot = s[kd.E : kd.E + 3], s[kd.Y_DOT : kd.Y_DOT + 3], s[kd.Y_DDOT : kd.Y_DDOT + 3]
-        #: a second error (m) the phase stop watches besides |e|: tau_a from max(|e|, stop_error); the
-        #: pose DMP's weighted orientation error (``fmu_sources.dmp.quaternion``); 0: eq. (8) as it is
-        self.stop_error = 0.0
-        self.tau_a = model.tau
-        self.set_model(model)
 
     # ---- configuration -------------------------------------------------------------------
     def set_model(self, model: DmpModel) -> None:

@@ -1,10 +1,10 @@
-"""Today's numpy implementation of the coupled DMP pair: the reference of the compiled one.
+"""The readable twin of the coupled DMP pair (docs/compiled-cores.md): the specification.
 
 :class:`ReadableCoupledDmp` is the online desired + virtual DMP pair of
 ``fmu_sources.dmp.coupled`` (the equations and the sampled-data convention are in its module
-docstring) written in numpy and Python floats; ``fmu_sources.dmp.coupled.CoupledDmp`` runs the
-same operations compiled (``fmu_sources.compiled.dmp``), and tests/unit/test_compiled_dmp.py checks that
-the two agree to rounding.
+docstring) written in numpy and Python floats, with its RK4 tables; ``fmu_sources.dmp.coupled.CoupledDmp``
+is its compiled subclass, the same operations in ``fmu_sources.compiled.dmp``, and
+tests/unit/test_compiled_dmp.py and test_twins.py check that the two agree to rounding.
 """
 
 from __future__ import annotations
@@ -13,23 +13,93 @@ import math
 
 import numpy as np
 
-from fmu_sources.dmp.coupled import (
-    _F0,
-    _F1,
-    _FMID,
-    _KG,
-    _P,
-    _X,
-    INTEGRATORS,
-    STATE_SIZE,
-    rk4_split_polynomials,
-    rk4_stage_polynomials,
-)
 from fmu_sources.dmp.formulation import drive_coefficients, goal_coefficients
 from fmu_sources.dmp.kernels import KernelEvaluator
 from fmu_sources.dmp.model import DmpModel
 from fmu_sources.dmp.phase_stop import adaptive_tau, check_phase_stop
 from fmu_sources.interface import checks
+
+#: Layout of :attr:`CoupledDmp.state`: y_d, y, z_d, z (3 each), phase x, forcing part f(x) (3)
+#: of the drive c(x) = k g + f(x), goal g_f (3; the fixed goal without a goal filter).
+STATE_SIZE = 19
+
+#: Integrators of :meth:`CoupledDmp.step`: classic RK4 (default) or one explicit Euler step.
+INTEGRATORS = ("rk4", "euler")
+
+#: Rows of the step stack S: the state X (4 rows), f(x0), f(x_mid), f(x1), p, k g.
+_X, _F0, _FMID, _F1, _P, _KG = slice(0, 4), 4, 5, 6, 7, 8
+
+
+def _pair_system(k: float, d: float, k_c: float) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """The powers A0^n (n = 0..4) and the input columns Bc, Bp of the desired + virtual pair (8), (9)
+    on one axis, X = (y_d, y, z_d, z): tau_a dX/dt = A0 X + Bc c + Bp k_c p."""
+    a0 = np.array(
+        [
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+            [-k, 0.0, -d, 0.0],
+            [0.0, -(k - k_c), 0.0, -d],
+        ]
+    )
+    bc = np.array([0.0, 0.0, 1.0, 1.0])
+    bp = np.array([0.0, 0.0, 0.0, -k_c])
+    return [np.linalg.matrix_power(a0, n) for n in range(5)], bc, bp
+
+
+def rk4_stage_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
+    """H_n (n = 0..4), each 4 x 9, such that RK4 over one step is X1 = (sum delta^n H_n) S.
+
+    X = (y_d, y, z_d, z) stacked as rows; S = (X, f0, f_mid, f1, p, k g) with the drive
+    c = k g + f at the stage phases. With dX/dt = (A0 X + Bc c(t) + Bp k_c p) / tau_a and
+    N = delta A0, RK4 gives
+        X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X
+             + delta/6 [(I + N + N^2/2 + N^3/4) Bc c0 + (4I + 2N + N^2/2) Bc c_mid
+                        + Bc c1 + (6I + 3N + N^2 + N^3/4) Bp k_c p],
+    so the column of k g is the sum of the three drive columns.
+    """
+    powers, bc, bp = _pair_system(k, d, k_c)
+    c0_coef = (1.0, 1.0, 0.5, 0.25)
+    cm_coef = (4.0, 2.0, 0.5)
+    c1_coef = (1.0,)
+    p_coef = (6.0, 3.0, 1.0, 0.25)
+    h = np.zeros((5, 4, 9))
+    for n in range(5):
+        h[n, :, :4] = powers[n] / math.factorial(n)
+        if n >= 1:
+            j = n - 1
+            for col, coef, vec in ((_F0, c0_coef, bc), (_FMID, cm_coef, bc), (_F1, c1_coef, bc), (_P, p_coef, bp)):
+                if j < len(coef):
+                    h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
+        h[n, :, _KG] = h[n, :, _F0] + h[n, :, _FMID] + h[n, :, _F1]
+    return h
+
+
+def rk4_split_polynomials(k: float, d: float, k_c: float) -> np.ndarray:
+    """H_n (n = 0..4), each 4 x 9, with RK4 over one step X1 = (sum delta^n H_n) S for
+    S = (X, c_1, c_2, c_3, c_4, p): the drive at each of the four RK4 stages on its own column.
+
+    RK4 of dX/dt = (A0 X + Bc c_j + Bp k_c p) / tau_a at stage j gives, with N = delta A0,
+        X1 = (I + N + N^2/2 + N^3/6 + N^4/24) X + delta/6 [(I + N + N^2/2 + N^3/4) Bc c_1
+             + (2I + N + N^2/2) Bc c_2 + (2I + N) Bc c_3 + Bc c_4 + (6I + 3N + N^2 + N^3/4) Bp k_c p]
+    (c_2 = c_3 gives the c_mid column of ``rk4_stage_polynomials``).
+    """
+    powers, bc, bp = _pair_system(k, d, k_c)
+    columns = (
+        (4, (1.0, 1.0, 0.5, 0.25), bc),
+        (5, (2.0, 1.0, 0.5), bc),
+        (6, (2.0, 1.0), bc),
+        (7, (1.0,), bc),
+        (8, (6.0, 3.0, 1.0, 0.25), bp),
+    )
+    h = np.zeros((5, 4, 9))
+    for n in range(5):
+        h[n, :, :4] = powers[n] / math.factorial(n)
+        if n >= 1:
+            j = n - 1
+            for col, coef, vec in columns:
+                if j < len(coef):
+                    h[n, :, col] = coef[j] * (powers[j] @ vec) / 6.0
+    return h
 
 
 class ReadableCoupledDmp:
@@ -61,16 +131,25 @@ class ReadableCoupledDmp:
         self.a_sig, self.c_sig = check_phase_stop(a_sig, c_sig)
         self.alpha_g = None if alpha_g is None else checks.positive("alpha_g", alpha_g)
         self.span_weights = None if span_weights is None else np.array(span_weights, dtype=float)
-        self.g_f = np.zeros(3)  # the goal state of (G) (the model's goal when fixed)
+        self.integrator = checks.one_of("integrator", integrator, INTEGRATORS)
+        self.coupling = bool(coupling)
+        self.phase_stop = bool(phase_stop)
         self.goal_target = np.zeros(3)  # g_in of (G): written by the caller, read at each step
+        #: a second error (m) the phase stop watches besides |e|: tau_a from max(|e|, stop_error); the
+        #: pose DMP's weighted orientation error (``fmu_sources.dmp.quaternion``); 0: eq. (8) as it is
+        self.stop_error = 0.0
+        self.tau_a = model.tau
+        self._allocate()
+        self.set_model(model)
+
+    def _allocate(self) -> None:
+        """The state and the step's work arrays (the compiled twin keeps them in one packed array)."""
+        self.g_f = np.zeros(3)  # the goal state of (G) (the model's goal when fixed)
         self._goal_stack = np.zeros((9, 3))  # S = (X, c_1..c_4, p) of _rk4_split_polynomials
         self._goal_x = self._goal_stack[_X]
         self._goal_c = self._goal_stack[4:8].reshape(-1)
         self._goal_p = self._goal_stack[8]
         self._uphi = np.zeros(6)  # u phi(x) at the mid and end phases (goal filter)
-        self.integrator = checks.one_of("integrator", integrator, INTEGRATORS)
-        self.coupling = bool(coupling)
-        self.phase_stop = bool(phase_stop)
         self._stack = np.zeros((9, 3))
         s = self._stack
         self._x_rows = s[_X]
@@ -84,16 +163,11 @@ class ReadableCoupledDmp:
         self._x = 0.0
         self._evaluated = np.zeros(9)  # e, y_dot, y_ddot: one buffer, written by one assignment
         self.e, self.y_dot, self.y_ddot = self._evaluated[0:3], self._evaluated[3:6], self._evaluated[6:9]
-        self.error_norm = 0.0
-        #: a second error (m) the phase stop watches besides |e|: tau_a from max(|e|, stop_error); the
-        #: pose DMP's weighted orientation error (``fmu_sources.dmp.quaternion``); 0: eq. (8) as it is
-        self.stop_error = 0.0
-        self.tau_a = model.tau
+        self._error_norm = 0.0
         self._p_evaluated: list[float] | None = None  # p of the last evaluate(), None once the state moved
         self._powers = np.ones(5)
         self._g_flat = np.zeros(45)
         self._g = self._g_flat.reshape(5, 9)
-        self.set_model(model)
 
     # ---- configuration -------------------------------------------------------------------
     def set_model(self, model: DmpModel) -> None:
@@ -216,13 +290,19 @@ class ReadableCoupledDmp:
         """The phase s (exponential canonical system) or clock x (linear)."""
         return self._x
 
+    @property
+    def error_norm(self) -> float:
+        """|e| of the last :meth:`evaluate`."""
+        return self._error_norm
+
     # ---- the two calls a controller makes every cycle ---------------------------------------
-    def evaluate(self, p: np.ndarray) -> None:
+    def evaluate(self, p: np.ndarray, out: np.ndarray | None = None) -> None:
         """Outputs at the current state for the measured position ``p``: e, tau_a, y_dot, y_ddot.
 
         y_dot = z / tau_a and y_ddot = (tau_a dz/dt) / tau_a^2 from eq. (9), i.e.
         (c - (k - k_c) y - d z - k_c p) / tau_a^2 (the rate of tau_a itself is not
-        differentiated, as usual for DMPs with phase stopping).
+        differentiated, as usual for DMPs with phase stopping). ``out`` (optional, 17 floats):
+        also written with y, y_dot, y_ddot, y_d, e, phase, tau_a.
         """
         # 3-vectors in Python floats: cheaper than a numpy call per operation at this size
         p_list = p.tolist()
@@ -232,9 +312,9 @@ class ReadableCoupledDmp:
         f0, f1, f2 = self._f_now.tolist()
         g0, g1, g2 = self._kg
         e0, e1, e2 = p0 - y0, p1 - y1, p2 - y2
-        self.error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        self._error_norm = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         tau = self.model.tau
-        stop = max(self.error_norm, self.stop_error)
+        stop = max(self._error_norm, self.stop_error)
         tau_a = adaptive_tau(tau, stop, self.a_sig, self.c_sig) if self.phase_stop else tau
         self.tau_a = tau_a
         self._p_evaluated = p_list
@@ -252,17 +332,46 @@ class ReadableCoupledDmp:
             ((g1 + f1) - (k_y * y1 + d * z1 + k_c * p1)) * inv2,
             ((g2 + f2) - (k_y * y2 + d * z2 + k_c * p2)) * inv2,
         )
+        if out is not None:
+            if np.size(out) != 17:
+                raise ValueError(f"CoupledDmp: the target (3 numbers) or out (17) has the wrong size: {out!r}")
+            out[0:3] = self.y
+            out[3:6] = self.y_dot
+            out[6:9] = self.y_ddot
+            out[9:12] = self.y_d
+            out[12:15] = self.e
+            out[15] = self._x
+            out[16] = tau_a
 
     @property
     def y_d_dot(self) -> np.ndarray:
         """Desired velocity z_d / tau_a (eq. 8) at the last evaluated tau_a."""
         return self.z_d / self.tau_a
 
-    def step(self, p: np.ndarray, dt: float) -> None:
+    def step(self, p: np.ndarray, dt: float, target: np.ndarray | None = None) -> bool:
         """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc).
 
         tau_a is that of :meth:`evaluate` when it ran at this p and state (the usual cycle).
+        ``target``: g_in of the goal filter for this step (default ``goal_target``). Returns
+        whether ``target`` was ignored: True when the goal is fixed and ``target`` differs from it.
         """
+        given = self.goal_target if target is None else np.asarray(target, dtype=float)
+        if np.size(p) != 3 or np.size(given) != 3:
+            if np.size(p) != 3:
+                raise ValueError(f"CoupledDmp: p must be 3 numbers, got {p!r}")
+            raise ValueError(f"CoupledDmp: the target (3 numbers) or out (17) has the wrong size: {target!r}")
+        ignored = self.alpha_g is None and given.tolist() != self.model.goal.tolist()
+        if target is not None and self.alpha_g is not None:
+            kept, self.goal_target = self.goal_target, given
+            try:
+                self._step(p, dt)
+            finally:
+                self.goal_target = kept
+        else:
+            self._step(p, dt)
+        return ignored
+
+    def _step(self, p: np.ndarray, dt: float) -> None:
         p_list = p.tolist()
         if p_list == self._p_evaluated:
             tau_a = self.tau_a

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_sources.cores.twins import SIBLINGS, TWINS, Twins
+from fmu_sources.cores.twins import TWINS, Twins
 from fmu_sources.dmp import quaternion as quat
 from plant.robots import load_robot
 from tests.unit.test_compiled_pose import random_model
@@ -132,7 +132,6 @@ BAD = {
 
 def test_every_twin_has_a_driver_and_a_refusal():
     assert set(DRIVERS) == set(BY_NAME) == set(BAD)
-    assert SIBLINGS <= set(BY_NAME)
 
 
 @pytest.mark.parametrize("twins", TWINS, ids=lambda t: t.name)
@@ -160,18 +159,14 @@ def test_the_twins_refuse_the_same_arguments_with_the_same_message(twins: Twins,
 @pytest.mark.parametrize("twins", TWINS, ids=lambda t: t.name)
 def test_the_convention(twins: Twins):
     """The compiled twin subclasses the readable one, keeps its constructor (validation inherited) and
-    overrides its per-step methods with the same signatures; the C files exist. A pair still written as
-    siblings (SIBLINGS) has at least one constructor signature and the per-step methods' signatures."""
+    overrides its per-step methods with the same signatures; the C files exist."""
     readable, compiled = twins.readable, twins.compiled
-    assert inspect.signature(readable.__init__) == inspect.signature(compiled.__init__), twins.name
+    assert issubclass(compiled, readable), f"{twins.name}: {compiled.__name__} is a sibling of {readable.__name__}"
+    assert "__init__" not in compiled.__dict__, f"{compiled.__name__} has a constructor of its own"
     for method in twins.per_step:
         assert getattr(compiled, method) is not getattr(readable, method), f"{compiled.__name__} keeps {method}"
         ours, spec = inspect.signature(getattr(compiled, method)), inspect.signature(getattr(readable, method))
-        if twins.name not in SIBLINGS:
-            assert ours == spec, (twins.name, method, ours, spec)
-    assert issubclass(compiled, readable) == (twins.name not in SIBLINGS), (
-        f"{twins.name}: {'now a subclass: remove it from SIBLINGS' if issubclass(compiled, readable) else 'a sibling'}"
-    )
+        assert ours == spec, (twins.name, method, ours, spec)
     for path in twins.c_files:
         assert (ROOT / path).is_file(), path
 
@@ -193,6 +188,6 @@ def test_the_convention_check_fails_on_a_sibling():
         def step(self, h: float) -> None:
             pass
 
-    with pytest.raises(AssertionError, match="a sibling"):
+    with pytest.raises(AssertionError, match="is a sibling"):
         test_the_convention(Twins("made up", Spec, Fast, (), ("step",)))
     assert math.isfinite(TOL)

@@ -293,6 +293,10 @@ class ReadableDisturbanceSource:
         self._hand_on = self.hand.enabled
         self._f = [0.0, 0.0, 0.0]
         self._m = [0.0, 0.0, 0.0]
+        self._pack()
+
+    def _pack(self) -> None:
+        """Pack the checked terms for the compiled kernel: nothing here (the compiled twin's)."""
 
     def _made(self) -> list[tuple[Term, object]]:
         return [(term, self.terms[term.name]) for term in TERMS]
@@ -365,19 +369,14 @@ class DisturbanceSource(ReadableDisturbanceSource):
     by one compiled kernel (:mod:`fmu_sources.compiled.disturbance`) over the terms' packed constants:
     the same numbers. Construction, validation and the terms are the readable twin's."""
 
-    def __init__(self, params: dict | None = None) -> None:
-        super().__init__(params)
-        #: [hand latched, p_grab (3), table segment hint, the terms' constants] for the compiled kernel
-        self._work = self._packed()
-        self._hand_t_on = self.hand.on
-
-    def _packed(self) -> np.ndarray:
-        """The state (zero) then every term's ``packed()`` at its offset (a table that is off: [0, 0])."""
+    def _pack(self) -> None:
+        """``_work``: [hand latched, p_grab (3), table segment hint] (zero), then every term's
+        ``packed()`` at its offset (a table that is off: [0, 0])."""
         values = {term.offset: made.packed() if made is not None else [0.0, 0.0] for term, made in self._made()}
-        packed = np.zeros(max(offset + len(v) for offset, v in values.items()))
+        self._work = np.zeros(max(offset + len(v) for offset, v in values.items()))
         for offset, v in values.items():
-            packed[offset : offset + len(v)] = v
-        return packed
+            self._work[offset : offset + len(v)] = v
+        self._hand_t_on = self.hand.on
 
     def outputs(self, t: float, u: np.ndarray, y: np.ndarray) -> None:
         """y[:] = (F(t, p, v), M(t)) with u = (p, v) (y of 3 entries: F alone); latches the hand's grab
