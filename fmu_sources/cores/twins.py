@@ -34,14 +34,15 @@ from plant.arm import ArmModel, ReadableArmModel
 @dataclass(frozen=True)
 class Twins:
     """One core's implementations: ``readable`` (the specification), ``compiled`` (numba), the C files
-    that reproduce it (``fmu_sources/native``, ``plant/native``), and the per-step methods the
-    compiled twin overrides."""
+    that reproduce it (``fmu_sources/native``, ``plant/native``) and the test that drives them
+    against the readable twin through ctypes, and the methods the compiled twin overrides."""
 
     name: str
     readable: type
     compiled: type
     c_files: tuple[str, ...]
     per_step: tuple[str, ...]
+    c_test: str
 
 
 TWINS: tuple[Twins, ...] = (
@@ -51,6 +52,7 @@ TWINS: tuple[Twins, ...] = (
         CoupledDmp,
         ("fmu_sources/native/coupled_dmp.c", "fmu_sources/native/kernels.c", "fmu_sources/native/canonical.c"),
         ("_allocate", "evaluate", "step", "set_model", "reset", "set_state"),
+        "tests/unit/test_native_dmp.py",
     ),
     Twins(
         "quaternion DMP pair (Ude et al. 2014, coupled like eq. 9)",
@@ -58,6 +60,7 @@ TWINS: tuple[Twins, ...] = (
         CoupledQuaternionDmp,
         ("fmu_sources/native/pose_dmp.c", "fmu_sources/native/rotation.c"),
         ("measure", "rates", "step", "set_model", "reset"),
+        "tests/unit/test_native_pose.py",
     ),
     Twins(
         "Jacobian-transpose PD (Sec. V)",
@@ -65,6 +68,7 @@ TWINS: tuple[Twins, ...] = (
         JacobianTransposePd,
         ("fmu_sources/native/impedance.c",),
         ("_pack", "update", "torque", "reset", "hold_orientation", "track_orientation"),
+        "tests/unit/test_native_impedance.py",
     ),
     Twins(
         "inverse-dynamics impedance (eq. 10)",
@@ -72,6 +76,7 @@ TWINS: tuple[Twins, ...] = (
         InverseDynamicsImpedance,
         ("fmu_sources/native/impedance.c",),
         ("_pack", "update", "torque", "reset", "hold_orientation", "track_orientation"),
+        "tests/unit/test_native_impedance.py",
     ),
     Twins(
         "arm: RK4 sub-steps, friction, end stops, ABA",
@@ -79,6 +84,7 @@ TWINS: tuple[Twins, ...] = (
         ArmModel,
         ("plant/native/arm.c", "plant/native/friction.c", "plant/native/end_stops.c"),
         ("_pack",),
+        "tests/unit/test_native_arm.py",
     ),
     Twins(
         "disturbance: the terms' force and moment",
@@ -86,5 +92,6 @@ TWINS: tuple[Twins, ...] = (
         DisturbanceSource,
         ("fmu_sources/native/disturbance.c",),
         ("_pack", "outputs", "step", "get_state", "set_state", "reset"),
+        "tests/unit/test_native_disturbance.py",
     ),
 )

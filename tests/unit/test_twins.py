@@ -167,8 +167,9 @@ def test_the_convention(twins: Twins):
         assert getattr(compiled, method) is not getattr(readable, method), f"{compiled.__name__} keeps {method}"
         ours, spec = inspect.signature(getattr(compiled, method)), inspect.signature(getattr(readable, method))
         assert ours == spec, (twins.name, method, ours, spec)
-    for path in twins.c_files:
-        assert (ROOT / path).is_file(), path
+    test = (ROOT / twins.c_test).read_text()
+    for path in twins.c_files:  # the C exists and its test compiles it
+        assert (ROOT / path).is_file() and Path(path).name in test, (path, twins.c_test)
 
 
 def test_the_convention_check_fails_on_a_sibling():
@@ -189,5 +190,5 @@ def test_the_convention_check_fails_on_a_sibling():
             pass
 
     with pytest.raises(AssertionError, match="is a sibling"):
-        test_the_convention(Twins("made up", Spec, Fast, (), ("step",)))
+        test_the_convention(Twins("made up", Spec, Fast, (), ("step",), "tests/unit/test_twins.py"))
     assert math.isfinite(TOL)
