@@ -342,7 +342,7 @@ class ReadableArmModel:
     def _pack(self) -> None:
         """The step and the outputs of this implementation: the readable path (the compiled twin packs
         the checked parameters for its kernels here)."""
-        self._step_now, self._outputs_now = self._reference_step, self._reference_outputs
+        self._step_now, self._outputs_now = self._readable_step, self._readable_outputs
 
     @property
     def q(self) -> np.ndarray:
@@ -384,7 +384,7 @@ class ReadableArmModel:
         if self.integrator.der is self._derivative:
             finite = self._step_now(t, h, u)
         else:
-            finite = self._reference_step(t, h, u)
+            finite = self._readable_step(t, h, u)
         self._y_valid = False
         if not finite:
             self._load_inputs(u)
@@ -430,8 +430,8 @@ class ReadableArmModel:
         q = self._q if q is None else checks.finite_vector("q", q, self.n)
         return pin.computeFrameJacobian(self._model, self._data, q, self._fid, _LWA)[3:].copy()
 
-    # ---- the reference path: numpy and Pinocchio, FixedStepRK4 over the derivative closure -------
-    def _reference_step(self, t: float, h: float, u: np.ndarray) -> bool:
+    # ---- the readable path: numpy and Pinocchio, FixedStepRK4 over the derivative closure -------
+    def _readable_step(self, t: float, h: float, u: np.ndarray) -> bool:
         """The reference step (FixedStepRK4 over :meth:`_make_derivative`'s closure); whether x is finite."""
         x = self._x
         self._load_inputs(u)
@@ -439,7 +439,7 @@ class ReadableArmModel:
         self.integrator.integrate(x, u, t, h)
         return math.isfinite(x.dot(x))
 
-    def _reference_outputs(self, y: np.ndarray) -> None:
+    def _readable_outputs(self, y: np.ndarray) -> None:
         """The reference outputs: Pinocchio's forward kinematics, numpy end stops."""
         n, c = self.n, self._y
         q, qd = self._q, self._qd

@@ -311,7 +311,7 @@ def copy_outputs(cache: np.ndarray, y: np.ndarray) -> None:
 @jit
 def arm_outputs(n: int, work: np.ndarray, params: np.ndarray, p: np.ndarray, v: np.ndarray, y: np.ndarray) -> None:
     """The output cache (q, qd, p, v, at_limit, limit_torque) with p, v from Pinocchio's forward
-    kinematics (reference: ``ArmModel._reference_outputs``), and y its leading part."""
+    kinematics (reference: ``ArmModel._readable_outputs``), and y its leading part."""
     limit_outputs(work, params, n)
     cache = work_layout(n)[9]
     for r in range(3):

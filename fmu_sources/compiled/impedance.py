@@ -1,6 +1,6 @@
 """Compiled impedance laws and the controller's per-cycle outputs, on one packed buffer per law.
 
-Twins of the numpy references in ``fmu_sources.cores.impedance`` (``ReadableJacobianTransposePd``,
+Twins of the readable (numpy) twins in ``fmu_sources.cores.impedance`` (``ReadableJacobianTransposePd``,
 ``ReadableInverseDynamicsImpedance``: the equations are in their docstrings), operation for
 operation where the reference's order is plain Python, with loops where it calls BLAS (small
 matrix products) and a Cholesky factorisation where it calls LAPACK ``dposv``. Pinocchio's

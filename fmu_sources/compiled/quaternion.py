@@ -69,7 +69,7 @@ def normalise(q):
 @jit
 def from_elements(m):
     """The unit quaternion (w >= 0) of a rotation matrix given as 9 floats, row-major (Shepperd 1978).
-    Reference: ``quaternion.from_matrix_reference``."""
+    Reference: ``quaternion.from_matrix_readable``."""
     m00, m01, m02, m10, m11, m12, m20, m21, m22 = m
     trace = m00 + m11 + m22
     if trace >= max(m00, m11, m22):
@@ -90,7 +90,7 @@ def from_elements(m):
 
 @jit
 def from_matrix(R):
-    """:func:`from_elements` of a 3 x 3 array. Reference: ``quaternion.from_matrix_reference``."""
+    """:func:`from_elements` of a 3 x 3 array. Reference: ``quaternion.from_matrix_readable``."""
     return from_elements((R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]))
 
 

@@ -130,7 +130,7 @@ def operational_inertia(robot: RobotModel, q: np.ndarray) -> np.ndarray:
 
 # ---- the readable twins: the equations in numpy (the compiled twins below subclass them) ----------
 class ReadableKinematics:
-    """p, R, v, w and J = [J_p; J_w] of the end-effector frame at (q, qd), nominal model (numpy reference)."""
+    """p, R, v, w and J = [J_p; J_w] of the end-effector frame at (q, qd), nominal model (readable (numpy) twin)."""
 
     def __init__(self, robot: RobotModel) -> None:
         self.model = robot.model
@@ -164,7 +164,7 @@ class ReadableKinematics:
 
 
 class _ReadableLaw:
-    """Shared parts of the numpy references: kinematics, the held orientation R0, the torque buffer."""
+    """Shared parts of the readable (numpy) twins: kinematics, the held orientation R0, the torque buffer."""
 
     def __init__(self, robot: RobotModel, K_o: float, D_o: float, D_null: float) -> None:
         self.robot = robot
@@ -455,7 +455,7 @@ class JacobianTransposePd(_CompiledLaw, ReadableJacobianTransposePd):
               + (I - J^T J^T+) (-D_null qd)                             (redundant arms only)
 
     ``kernels.impedance.jacobian_transpose_torque``; the equations, the orientation latch and the
-    stability limit on tau (keep tau >~ 8 s on the Panda) are those of the numpy reference
+    stability limit on tau (keep tau >~ 8 s on the Panda) are those of the readable (numpy) twin
     :class:`ReadableJacobianTransposePd`. y_ddot is not used. Gains are diagonal (3 entries or a
     scalar), K_o/D_o/D_null scalars.
     """
@@ -501,7 +501,7 @@ class InverseDynamicsImpedance(_CompiledLaw, ReadableInverseDynamicsImpedance):
         a = y_dd - Lambda_d^-1 (D_d (v - y_dot) + K_d (p - y)),   Lambda_p = (J_p M^-1 J_p^T)^-1
 
     ``kernels.impedance.inverse_dynamics_torque``; tau_0 (orientation and null-space damping with
-    more than 3 joints) and when eq. (10) holds exactly are as in the numpy reference
+    more than 3 joints) and when eq. (10) holds exactly are as in the readable (numpy) twin
     :class:`ReadableInverseDynamicsImpedance`. ``Lambda_d`` is diagonal (3 entries or a scalar) or
     a full symmetric positive definite 3 x 3. ``a``: the commanded acceleration of the last call.
     """

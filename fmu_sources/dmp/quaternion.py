@@ -140,13 +140,13 @@ def from_matrix(R) -> tuple[float, float, float, float]:
     """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot).
 
     Compiled (``fmu_sources.compiled.quaternion.from_matrix``) for a 3 x 3 float64 array, else
-    :func:`from_matrix_reference`."""
+    :func:`from_matrix_readable`."""
     if type(R) is np.ndarray and R.shape == (3, 3) and R.dtype == np.float64:
         return compiled_quaternion.from_matrix(R)
-    return from_matrix_reference(R)
+    return from_matrix_readable(R)
 
 
-def from_matrix_reference(R) -> tuple[float, float, float, float]:
+def from_matrix_readable(R) -> tuple[float, float, float, float]:
     """The unit quaternion (w >= 0) of a rotation matrix (Shepperd 1978: the largest pivot), in Python."""
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
     trace = m00 + m11 + m22
@@ -170,14 +170,14 @@ def to_matrix(q, out: np.ndarray | None = None) -> np.ndarray:
     """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given).
 
     Compiled (``fmu_sources.compiled.quaternion.to_matrix``) for a tuple and a 3 x 3 float64 ``out``,
-    else :func:`to_matrix_reference`."""
+    else :func:`to_matrix_readable`."""
     if type(q) is tuple and type(out) is np.ndarray and out.shape == (3, 3) and out.dtype == np.float64:
         compiled_quaternion.to_matrix(q, out)
         return out
-    return to_matrix_reference(q, out)
+    return to_matrix_readable(q, out)
 
 
-def to_matrix_reference(q, out: np.ndarray | None = None) -> np.ndarray:
+def to_matrix_readable(q, out: np.ndarray | None = None) -> np.ndarray:
     """The rotation matrix of a unit quaternion (into ``out``, a 3 x 3 array, when given), in numpy."""
     w, x, y, z = q
     out = np.empty((3, 3)) if out is None else out

@@ -798,7 +798,7 @@ static void table_add(const DisturbanceTable *tab, DisturbanceState *s, double t
     }
 }
 
-/* DisturbanceSource._reference_outputs: the enabled terms' add, in order. */
+/* DisturbanceSource._readable_outputs: the enabled terms' add, in order. */
 void disturbance_outputs(const Disturbance *d, DisturbanceState *state, double t, const double u[6], double y[6]) {
     double f[3] = {0.0, 0.0, 0.0};
     const double *p = u, *v = u + 3;

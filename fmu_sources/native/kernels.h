@@ -26,7 +26,7 @@
 #define DMP_UNDERFLOW (-746.0)
 /* A kernel whose exponent is this far below the largest one (psi_i < 2e-22 psi_max) is left out of
  * the sums of eq. (4): that changes the normalised sum by less than n 2e-22 max|w|, and skipping
- * its exp() halves the cost of a DMP step at 30 kernels. The numpy reference sums every kernel;
+ * its exp() halves the cost of a DMP step at 30 kernels. The readable (numpy) twin sums every kernel;
  * tests/unit/test_native_dmp.py bounds the difference. */
 #define DMP_NEGLIGIBLE (-50.0)
 

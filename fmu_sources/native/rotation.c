@@ -99,7 +99,7 @@ NativeStatus quat_unit(const char *name, const double value[4], double out[4], c
     return NATIVE_OK;
 }
 
-/* quaternion.from_matrix_reference (kernels.quaternion.from_elements): Shepperd 1978, the largest
+/* quaternion.from_matrix_readable (kernels.quaternion.from_elements): Shepperd 1978, the largest
  * of the trace and the diagonal as pivot; normalised, on the hemisphere w >= 0. */
 void quat_from_matrix(const double R[9], double out[4]) {
     double m00 = R[0], m01 = R[1], m02 = R[2];

@@ -44,7 +44,7 @@ int quat_equal(const double a[4], const double b[4]);
  * finite or |value| <= 1e-9. */
 NativeStatus quat_unit(const char *name, const double value[4], double out[4], char *why, size_t why_size);
 
-/* from_matrix (from_matrix_reference): the unit quaternion (w >= 0) of a rotation matrix, Shepperd 1978. */
+/* from_matrix (from_matrix_readable): the unit quaternion (w >= 0) of a rotation matrix, Shepperd 1978. */
 void quat_from_matrix(const double R[9], double out[4]);
 
 /* to_matrix: the rotation matrix of a unit quaternion. */

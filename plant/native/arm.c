@@ -154,7 +154,7 @@ NativeStatus arm_init(const ArmParams *params, ArmState *state, char *why, size_
     return NATIVE_OK;
 }
 
-/* ArmModel._reference_outputs: q, qd; p the frame origin (pin.updateFramePlacement); v = J_p qd, its
+/* ArmModel._readable_outputs: q, qd; p the frame origin (pin.updateFramePlacement); v = J_p qd, its
  * LOCAL_WORLD_ALIGNED linear velocity (pin.getFrameVelocity); at_limit (EndStops.at_limit); limit_torque
  * tau_stop at the state while a joint is at a limit and the stops are on, else 0. */
 void arm_outputs(const ArmParams *params, const ArmState *state, double *y) {
@@ -198,7 +198,7 @@ double arm_substep_count(double h, double h_max) {
     return n;
 }
 
-/* ArmModel.step with ArmModel._reference_step and FixedStepRK4.integrate: per sub-step of dt = h / n
+/* ArmModel.step with ArmModel._readable_step and FixedStepRK4.integrate: per sub-step of dt = h / n
  *     k1 = f(x), k2 = f(x + dt/2 k1), k3 = f(x + dt/2 k2), k4 = f(x + dt k3),
  *     x <- x + dt/6 k1 + dt/3 k2 + dt/3 k3 + dt/6 k4
  * (Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.1), on a copy of the state committed only if x . x

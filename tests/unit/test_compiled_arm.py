@@ -1,4 +1,4 @@
-"""The arm's compiled hot path (fmu_sources.compiled.arm, plant.arm) against its numpy reference.
+"""The arm's compiled hot path (fmu_sources.compiled.arm, plant.arm) against its readable (numpy) twin.
 
 The reference is ``ReadableArmModel(...)``: FixedStepRK4 over the derivative closure, numpy
 end stops and friction, Pinocchio's ABA and forward kinematics. Every catalogue arm (the general

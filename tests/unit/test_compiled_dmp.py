@@ -1,4 +1,4 @@
-"""The compiled CoupledDmp (fmu_sources.compiled.dmp) against its numpy reference, ReadableCoupledDmp.
+"""The compiled CoupledDmp (fmu_sources.compiled.dmp) against its readable (numpy) twin, ReadableCoupledDmp.
 
 Random models (bio and classic, exponential phase and linear clock, 2 to 60 kernels, random gains,
 weights, start and goal), every option (coupling, phase stop, rk4 / euler, goal filter with and

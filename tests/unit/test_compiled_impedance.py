@@ -81,7 +81,7 @@ def test_log3_equals_pinocchio_log3_including_near_0_and_pi():
 def test_quaternion_twins_are_bit_equal_to_the_quaternion_module():
     rng = np.random.default_rng(12)
     for R in log3_cases():  # every pivot of Shepperd's method (near pi about x, y, z)
-        np.testing.assert_array_equal(compiled_quaternion.from_matrix(R), quaternion.from_matrix_reference(R))
+        np.testing.assert_array_equal(compiled_quaternion.from_matrix(R), quaternion.from_matrix_readable(R))
     for k in range(200):
         a = quaternion.normalise(tuple(rng.standard_normal(4)))
         b = a if k % 10 == 0 else quaternion.normalise(tuple(rng.standard_normal(4)))

@@ -146,8 +146,8 @@ def shepperd_branches(rng: np.random.Generator) -> list[np.ndarray]:
     for axis in np.eye(3):
         for _ in range(5):
             r = (math.pi - rng.uniform(0.0, 0.3)) * (axis + rng.normal(0.0, 0.05, 3))
-            rotations.append(quat.to_matrix_reference(quat.exp(tuple(0.5 * r))))
-    rotations += [quat.to_matrix_reference(random_quaternion(rng)) for _ in range(30)]
+            rotations.append(quat.to_matrix_readable(quat.exp(tuple(0.5 * r))))
+    rotations += [quat.to_matrix_readable(random_quaternion(rng)) for _ in range(30)]
     return rotations
 
 
@@ -156,8 +156,8 @@ def test_from_matrix_and_to_matrix_equal_their_references():
     out = np.zeros((3, 3))
     for R in shepperd_branches(rng):
         q = quat.from_matrix(R)
-        assert type(q) is tuple and q == quat.from_matrix_reference(R)
+        assert type(q) is tuple and q == quat.from_matrix_readable(R)
         assert quat.from_matrix(R.tolist()) == q  # not an array: the reference
-        assert np.array_equal(quat.to_matrix(q, out=out), quat.to_matrix_reference(q))
-        assert np.array_equal(quat.to_matrix(q), quat.to_matrix_reference(q))
+        assert np.array_equal(quat.to_matrix(q, out=out), quat.to_matrix_readable(q))
+        assert np.array_equal(quat.to_matrix(q), quat.to_matrix_readable(q))
     assert {quat.from_matrix(R)[0] >= 0.0 for R in shepperd_branches(rng)} == {True}

@@ -1,4 +1,4 @@
-"""The C arm plant (plant/native/arm.c, end_stops.c, friction.c) against its numpy reference.
+"""The C arm plant (plant/native/arm.c, end_stops.c, friction.c) against its readable (numpy) twin.
 
 References: ``plant.end_stops`` (the ElastoGap end-stop law), the friction terms of ``plant.arm``
 (tau_f = -b qd - f_c tanh(qd / v_s), with ``plant.friction``'s Panda parameters), and

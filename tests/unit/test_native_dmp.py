@@ -2,7 +2,7 @@
 against its numpy specification.
 
 Each C function is compiled with the FMU build's flags (tests/native_lib.py) and compared with the
-numpy reference on seeded random parameters, states and inputs, to 1e-12 relative (the error
+readable (numpy) twin on seeded random parameters, states and inputs, to 1e-12 relative (the error
 divided by max(|reference|, 1)): the kernel sum of eq. (4) (KernelEvaluator), the canonical systems
 (eq. 3 and the linear clock), single evaluate/step calls of the coupled pair (eqs. 8, 9, the phase
 stop of eq. 8, the goal filter) against ReadableCoupledDmp for every option, and whole rollouts of

@@ -1,4 +1,4 @@
-"""The C impedance laws (fmu_sources/native/impedance.c) against their numpy references.
+"""The C impedance laws (fmu_sources/native/impedance.c) against their readable (numpy) twins.
 
 References: ``fmu_sources.cores.impedance.ReadableJacobianTransposePd`` (paper Sec. V) and
 ``ReadableInverseDynamicsImpedance`` (paper eq. 10), with ``pinocchio.log3`` and LAPACK ``dposv``.
@@ -112,7 +112,7 @@ def close(actual, expected, tol=1e-12) -> float:
 
 
 class CLaw:
-    """The C law with its state, called like the numpy reference."""
+    """The C law with its state, called like the readable (numpy) twin."""
 
     def __init__(self, lib, law: str, nv: int, orientation: bool, **gains) -> None:
         self.lib, self.nv = lib, nv

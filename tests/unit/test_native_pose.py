@@ -320,7 +320,7 @@ def test_quaternion_algebra_is_bit_equal_to_the_quaternion_module():
         assert call4("quat_log", a, size=3) == quat.log(a)
         assert call4("quat_normalise", a) == quat.normalise(a)
         assert call4("quat_rotation_vector", a, b, size=3) == quat.rotation_vector(a, b)
-        assert call4("quat_to_matrix", a, size=9) == tuple(quat.to_matrix_reference(a).reshape(-1).tolist())
+        assert call4("quat_to_matrix", a, size=9) == tuple(quat.to_matrix_readable(a).reshape(-1).tolist())
     for scale in (0.0, 1e-300, 1e-12, 1e-9, 9.9e-9, 1.01e-8, 1e-4, 1.0, 3.0, 10.0):
         for _ in range(20):
             r = tuple(rng.normal(size=3) * scale)
@@ -333,8 +333,8 @@ def shepperd_branches(rng: np.random.Generator) -> list[np.ndarray]:
     for axis in np.eye(3):
         for _ in range(10):
             r = (math.pi - rng.uniform(0.0, 0.3)) * (axis + rng.normal(0.0, 0.05, 3))
-            rotations.append(quat.to_matrix_reference(quat.exp(tuple(0.5 * r))))
-    rotations += [quat.to_matrix_reference(random_quaternion(rng)) for _ in range(40)]
+            rotations.append(quat.to_matrix_readable(quat.exp(tuple(0.5 * r))))
+    rotations += [quat.to_matrix_readable(random_quaternion(rng)) for _ in range(40)]
     rotations += [R + 1e-7 * rng.standard_normal((3, 3)) for R in rotations[:20]]
     return rotations
 
@@ -344,7 +344,7 @@ def test_from_matrix_is_bit_equal_to_shepperds_method_on_every_pivot():
     rng = np.random.default_rng(2)
     pivots = set()
     for R in shepperd_branches(rng):
-        expected = quat.from_matrix_reference(R)
+        expected = quat.from_matrix_readable(R)
         assert call4("quat_from_matrix", R) == expected
         m = R.reshape(-1)
         trace = m[0] + m[4] + m[8]
