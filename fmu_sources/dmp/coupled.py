@@ -184,9 +184,7 @@ class CoupledDmp(ReadableCoupledDmp):
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state saved from :attr:`state` (bit-exact rollback); its goal is g_f with the
         goal filter and ignored without (the model's goal is fixed)."""
-        state = np.asarray(state, dtype=float)
-        if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
-            raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
+        state = self._checked_state(state)
         self._state[: kd.G] = state[: kd.G]
         if self.alpha_g is not None:
             self.g_f[:] = state[kd.G : STATE_SIZE]
@@ -218,11 +216,6 @@ class CoupledDmp(ReadableCoupledDmp):
         if tau_a < 0.0:
             self._refuse(-int(tau_a), p, out)
         self.tau_a = tau_a
-
-    @property
-    def y_d_dot(self) -> np.ndarray:
-        """Desired velocity z_d / tau_a (eq. 8) at the last evaluated tau_a."""
-        return self.z_d / self.tau_a
 
     def step(self, p: np.ndarray, dt: float, target: np.ndarray | None = None) -> bool:
         """Advance y_d, y, z_d, z and the phase by ``dt`` with ``p`` held (see module doc).

@@ -274,9 +274,7 @@ class ReadableCoupledDmp:
     def set_state(self, state: np.ndarray) -> None:
         """Restore a state saved from :attr:`state` (bit-exact rollback); its goal is g_f with the
         goal filter and ignored without (the model's goal is fixed)."""
-        state = np.asarray(state, dtype=float)
-        if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
-            raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
+        state = self._checked_state(state)
         self._x_rows[:] = state[:12].reshape(4, 3)
         self._x = float(state[12])
         self._f_now[:] = state[13:16]
@@ -284,6 +282,14 @@ class ReadableCoupledDmp:
             self.g_f[:] = state[16:19]
             self._kg = (self.model.k * self.g_f).tolist()
         self._p_evaluated = None
+
+    @staticmethod
+    def _checked_state(state) -> np.ndarray:
+        """``state`` as STATE_SIZE finite floats, else ValueError (both twins' :meth:`set_state`)."""
+        state = np.asarray(state, dtype=float)
+        if state.shape != (STATE_SIZE,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"a CoupledDmp state is {STATE_SIZE} finite numbers, got {state!r}")
+        return state
 
     @property
     def phase(self) -> float:
