@@ -366,18 +366,11 @@ class ReadableCoupledDmp:
             if np.size(p) != 3:
                 raise ValueError(f"CoupledDmp: p must be 3 numbers, got {p!r}")
             raise ValueError(f"CoupledDmp: the target (3 numbers) or out (17) has the wrong size: {target!r}")
-        ignored = self.alpha_g is None and given.tolist() != self.model.goal.tolist()
-        if target is not None and self.alpha_g is not None:
-            kept, self.goal_target = self.goal_target, given
-            try:
-                self._step(p, dt)
-            finally:
-                self.goal_target = kept
-        else:
-            self._step(p, dt)
-        return ignored
+        target_list = given.tolist()
+        self._step(p, dt, target_list)
+        return self.alpha_g is None and target_list != self.model.goal.tolist()
 
-    def _step(self, p: np.ndarray, dt: float) -> None:
+    def _step(self, p: np.ndarray, dt: float, target: list[float]) -> None:
         p_list = p.tolist()
         if p_list == self._p_evaluated:
             tau_a = self.tau_a
@@ -394,10 +387,10 @@ class ReadableCoupledDmp:
         self._p_evaluated = None
         delta = dt / tau_a
         if self.integrator == "euler":
-            self._euler_step(p_list, delta)
+            self._euler_step(p_list, delta, target)
             return
         if self.alpha_g is not None:
-            self._goal_rk4_step(p_list, delta)
+            self._goal_rk4_step(p_list, delta, target)
             return
         x_mid, x_end, u_mid, u_end = self.canonical.stage_phases(self._x, delta)
         self._evaluator.evaluate_into((x_mid, x_end), (u_mid, u_end), self._f_next)
@@ -414,7 +407,7 @@ class ReadableCoupledDmp:
         self._carried[:] = self._next
         self._x = x_end
 
-    def _euler_step(self, p_list: list[float], delta: float) -> None:
+    def _euler_step(self, p_list: list[float], delta: float, target: list[float]) -> None:
         """One explicit Euler step of eqs. (8), (9) and the phase over ``delta = dt / tau_a``.
 
             y_d += delta z_d,   z_d += delta (c(x) - k y_d - d z_d)                        (8)
@@ -449,13 +442,13 @@ class ReadableCoupledDmp:
             self._single.evaluate_into((x_end,), (u_end,), self._f_now)
             return
         a = delta * self.alpha_g  # (G) by Euler: g_f += delta alpha_g (g_in - g_f)
-        g = [gi + a * (ti - gi) for gi, ti in zip(self.g_f.tolist(), self.goal_target.tolist())]
+        g = [gi + a * (ti - gi) for gi, ti in zip(self.g_f.tolist(), target)]
         self.g_f[:] = g
         self._kg = [self.model.k * gi for gi in g]
         uphi = self._raw_single.evaluate_into((x_end,), (u_end,), self._uphi[:3]).tolist()
         self._f_now[:] = self._goal_forcing(u_end, g, uphi)
 
-    def _goal_rk4_step(self, p_list: list[float], delta: float) -> None:
+    def _goal_rk4_step(self, p_list: list[float], delta: float, target: list[float]) -> None:
         """RK4 of (3), (8), (9) and the goal filter (G) over ``delta = dt / tau_a``.
 
         (G)'s RK4 stages, with a = alpha_g delta: g_1 = g_f, g_2 = g_1 + a/2 (g_in - g_1),
@@ -468,7 +461,6 @@ class ReadableCoupledDmp:
         a = delta * self.alpha_g
         k = self.model.k
         g1 = self.g_f.tolist()
-        target = self.goal_target.tolist()
         g2 = [gi + 0.5 * a * (ti - gi) for gi, ti in zip(g1, target)]
         g3 = [gi + 0.5 * a * (ti - hi) for gi, ti, hi in zip(g1, target, g2)]
         g4 = [gi + a * (ti - hi) for gi, ti, hi in zip(g1, target, g3)]

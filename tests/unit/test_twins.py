@@ -6,7 +6,6 @@ the readable one, one signature, the same refusals.
 from __future__ import annotations
 
 import inspect
-import math
 from pathlib import Path
 
 import numpy as np
@@ -28,14 +27,15 @@ def _close(a, b, what) -> None:
 
 
 def _run_coupled_dmp(cls, rng, model):
-    dmp = cls(model, integrator=str(rng.choice(["rk4", "euler"])))
-    out = []
+    alpha_g = 20.0 if rng.integers(2) else None  # the goal filter on or off, a target given each step
+    dmp = cls(model, integrator=str(rng.choice(["rk4", "euler"])), alpha_g=alpha_g)
+    out, y = [], np.zeros(17)
     for _ in range(200):
         p = dmp.y + rng.normal(0.0, 0.02, 3)
-        dmp.evaluate(p)
-        out += [dmp.e.copy(), [dmp.tau_a], dmp.y_dot.copy(), dmp.y_ddot.copy()]
-        dmp.step(p, 1e-3)
-        out.append(dmp.state)
+        dmp.evaluate(p, y)
+        out += [dmp.e.copy(), [dmp.tau_a], dmp.y_dot.copy(), dmp.y_ddot.copy(), y.copy()]
+        target = model.goal + rng.normal(0.0, 0.01, 3)
+        out += [[float(dmp.step(p, 1e-3, target))], dmp.state]
     return out
 
 
@@ -191,4 +191,3 @@ def test_the_convention_check_fails_on_a_sibling():
 
     with pytest.raises(AssertionError, match="is a sibling"):
         test_the_convention(Twins("made up", Spec, Fast, (), ("step",), "tests/unit/test_twins.py"))
-    assert math.isfinite(TOL)
