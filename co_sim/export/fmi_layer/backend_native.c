@@ -1,4 +1,4 @@
-/* The native backend of dmp-cosim's FMI layer (fmi2_layer.h): the model behind the FMI functions
+/* The native backend of dmp-cosim's FMI layer (layer.h): the model behind the FMI functions
  * is C (the standalone flavour of every FMU), through the glue of fmu_sources/native/model.h.
  *
  * It does for a C model what the Python skin (fmu_sources/skins/skin.py) does for a numpy core,
@@ -19,7 +19,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "layer.h"
 #include "model.h"
 
 #define FAILURE_CHARS 1024
@@ -170,8 +170,14 @@ int backend_read_config(const char *resources, Config *cfg, char *why, size_t wh
         char *name = malloc(len);
         if (!name) { snprintf(why, why_size, "out of memory"); layer_free_config(cfg); return 0; }
         memcpy(name, d->name, len);
-        cfg->vars[vr] = (VarInfo){d->type, d->causality, d->variability, d->initial, name};
+        cfg->vars[vr] = (VarInfo){d->type, d->causality, d->variability, d->initial, name, 1};
     }
+    for (unsigned a = 0; a < MODEL_N_ARRAYS; a++)
+        if (!layer_declare_array(cfg, MODEL_ARRAYS[a][0], MODEL_ARRAYS[a][1])) {
+            snprintf(why, why_size, "the compiled variable table's array %u is not one", a);
+            layer_free_config(cfg);
+            return 0;
+        }
     return 1;
 }
 
@@ -301,7 +307,7 @@ int backend_set_values(Instance *c, char type, const fmi2ValueReference *vr, siz
     if (type == 'S')
         for (size_t i = 0; i < count; i++)
             if (strlen(((const fmi2String *)values)[i]) >= STRING_CHARS) {
-                layer_log(c, fmi2Error, "fmi2SetString: the value of %s is longer than %d characters",
+                layer_log(c, fmi2Error, "%s: the value of %s is longer than %d characters", c->function,
                           MODEL_VARIABLES[vr[i]].name, STRING_CHARS - 1);
                 return A_ERROR;
             }
@@ -313,7 +319,7 @@ int backend_set_values(Instance *c, char type, const fmi2ValueReference *vr, siz
     /* after initialization (tunable parameters): the new values must make a model, else the old stay */
     unsigned char *old = malloc(n->blob_size);
     if (!old) {
-        layer_log(c, fmi2Error, "fmi2Set: out of memory");
+        layer_log(c, fmi2Error, "%s: out of memory", c->function);
         return A_ERROR;
     }
     memcpy(old, n->blob, n->blob_size);
@@ -343,7 +349,7 @@ int backend_get_values(Instance *c, char type, const fmi2ValueReference *vr, siz
         ok = ok && layer_keep_strings(c, texts, count, (fmi2String *)values);
         free(texts);
         if (!ok) {
-            layer_log(c, fmi2Error, "fmi2GetString: out of memory");
+            layer_log(c, fmi2Error, "%s: out of memory", c->function);
             return A_ERROR;
         }
         return A_OK;
@@ -359,7 +365,7 @@ int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
     Native *n = native(c);
     *payload = malloc(n->blob_size);
     if (!*payload) {
-        layer_log(c, fmi2Error, "fmi2GetFMUstate: out of memory");
+        layer_log(c, fmi2Error, "%s: out of memory", c->function);
         return A_ERROR;
     }
     memcpy(*payload, n->blob, n->blob_size);
@@ -370,14 +376,14 @@ int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
 int backend_set_state(Instance *c, const unsigned char *payload, size_t size) {
     Native *n = native(c);
     if (size != n->blob_size) {
-        layer_log(c, fmi2Error, "fmi2SetFMUstate: refused: a state of %zu bytes, this model's has %zu", size,
+        layer_log(c, fmi2Error, "%s: refused: a state of %zu bytes, this model's has %zu", c->function, size,
                   n->blob_size);
         return A_ERROR;
     }
     const Values *v = (const Values *)payload;
     if ((v->built != 0 && v->built != 1) || (v->initializing != 0 && v->initializing != 1) ||
         !memchr(v->failed, 0, sizeof v->failed)) {
-        layer_log(c, fmi2Error, "fmi2SetFMUstate: refused: its content is not a state of this model");
+        layer_log(c, fmi2Error, "%s: refused: its content is not a state of this model", c->function);
         return A_ERROR;
     }
     memcpy(n->blob, payload, size);

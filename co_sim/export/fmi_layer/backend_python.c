@@ -1,4 +1,4 @@
-/* The Python backend of dmp-cosim's FMI layer (fmi2_layer.h): the model behind the FMI functions is
+/* The Python backend of dmp-cosim's FMI layer (layer.h): the model behind the FMI functions is
  * a pythonfmu slave class (the Python flavour of every FMU), reached through
  * fmu_sources/skins/export_adapter.py.
  *
@@ -25,7 +25,7 @@
 #include <sys/stat.h>
 #include <wchar.h>
 
-#include "fmi2_layer.h"
+#include "layer.h"
 
 /* the Python-specific lines of dmpcosim_fmi.txt */
 typedef struct {
@@ -121,7 +121,7 @@ int backend_read_config(const char *resources, Config *cfg, char *why, size_t wh
                 layer_free_config(cfg);
                 return 0;
             }
-            cfg->vars[vr] = (VarInfo){t, ca, va, in, strdup(name)};
+            cfg->vars[vr] = (VarInfo){t, ca, va, in, strdup(name), 1};
             vars_read++;
             continue;
         }
@@ -134,7 +134,16 @@ int backend_read_config(const char *resources, Config *cfg, char *why, size_t wh
         else if (!strcmp(key, "python_home")) snprintf(pc->python_home, sizeof pc->python_home, "%s", value);
         else if (!strcmp(key, "python_version"))
             snprintf(pc->python_version, sizeof pc->python_version, "%s", value);
-        else if (!strcmp(key, "variables") && !cfg->vars) {
+        else if (!strcmp(key, "array")) { /* "array <first value reference> <elements>", after the variables */
+            unsigned first, count;
+            if (!cfg->vars || vars_read != cfg->n_vars || sscanf(value, "%u %u", &first, &count) != 2 ||
+                !layer_declare_array(cfg, first, count)) {
+                snprintf(why, why_size, "%s: bad array line '%s'", path, line);
+                fclose(f);
+                layer_free_config(cfg);
+                return 0;
+            }
+        } else if (!strcmp(key, "variables") && !cfg->vars) {
             cfg->n_vars = (unsigned)strtoul(value, NULL, 10);
             cfg->vars = calloc(cfg->n_vars ? cfg->n_vars : 1, sizeof(VarInfo));
         }
@@ -456,7 +465,12 @@ int backend_instantiate(Instance *c, const char *folder, int visible, char *why,
             snprintf(why, why_size, "the Python slave %s.%s could not be made: %s", pc->module, pc->class_name, text);
         } else {
             forward_messages(c);
-            ok = attach(c, "fmi2Instantiate") && bind_methods(s);
+            if (c->standard == 3) { /* the adapter's messages in FMI 3.0's words */
+                PyObject *done = call_method(s->adapter, "set_fmi_version", "i", 3);
+                if (done) py.DecRef(done);
+                else py.ErrClear();
+            }
+            ok = attach(c, c->function) && bind_methods(s);
             if (!ok) snprintf(why, why_size, "the Python slave %s.%s has no value array", pc->module, pc->class_name);
         }
         if (factory) py.DecRef(factory);
@@ -505,48 +519,43 @@ static int call_adapter(Instance *c, const char *function, const char *method, i
 }
 
 int backend_setup_experiment(Instance *c, double start, double stop, double tolerance) {
-    return call_adapter(c, "fmi2SetupExperiment", "setup_experiment", 1, start, stop, tolerance);
+    return call_adapter(c, c->function, "setup_experiment", 1, start, stop, tolerance);
 }
 int backend_enter_initialization(Instance *c) {
-    return call_adapter(c, "fmi2EnterInitializationMode", "enter_initialization_mode", 0, 0.0, 0.0, 0.0);
+    return call_adapter(c, c->function, "enter_initialization_mode", 0, 0.0, 0.0, 0.0);
 }
 int backend_exit_initialization(Instance *c) {
-    return call_adapter(c, "fmi2ExitInitializationMode", "exit_initialization_mode", 0, 0.0, 0.0, 0.0);
+    return call_adapter(c, c->function, "exit_initialization_mode", 0, 0.0, 0.0, 0.0);
 }
-int backend_terminate(Instance *c) { return call_adapter(c, "fmi2Terminate", "terminate", 0, 0.0, 0.0, 0.0); }
+int backend_terminate(Instance *c) { return call_adapter(c, c->function, "terminate", 0, 0.0, 0.0, 0.0); }
 
 int backend_reset(Instance *c) {
     Slave *s = slave(c);
     int g = gil();
-    int code = code_of(c, "fmi2Reset", call_method(s->adapter, "reset", NULL));
-    if (code <= A_WARNING && !(attach(c, "fmi2Reset") && bind_methods(s))) code = A_ERROR;
+    int code = code_of(c, c->function, call_method(s->adapter, "reset", NULL));
+    if (code <= A_WARNING && !(attach(c, c->function) && bind_methods(s))) code = A_ERROR;
     ungil(g);
     return code;
 }
 
 int backend_refresh(Instance *c, int inputs_changed) {
     int g = gil();
-    int code = code_of(c, "fmi2GetReal", py.CallFunction(slave(c)->m_refresh, "i", inputs_changed));
+    int code = code_of(c, c->function, py.CallFunction(slave(c)->m_refresh, "i", inputs_changed));
     ungil(g);
     return code;
 }
 
 int backend_do_step(Instance *c, double t, double h, int inputs_changed) {
     int g = gil();
-    int code = code_of(c, "fmi2DoStep", py.CallFunction(slave(c)->m_do_step, "ddi", t, h, inputs_changed));
+    int code = code_of(c, c->function, py.CallFunction(slave(c)->m_do_step, "ddi", t, h, inputs_changed));
     ungil(g);
     return code;
 }
 
 /* ---- values -------------------------------------------------------------------------------- */
-static const char *function_of(char type, int set) {
-    static const char *const NAMES[2][4] = {{"fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"},
-                                            {"fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean", "fmi2SetString"}};
-    return NAMES[set][strchr(TYPE_CODES, type) - TYPE_CODES];
-}
 
 int backend_set_values(Instance *c, char type, const fmi2ValueReference *vr, size_t nvr, const void *in) {
-    const char *function = function_of(type, 1);
+    const char *function = c->function;
     int g = gil();
     PyObject *vrs = py.ListNew((Py_ssize_t_)nvr), *vals = py.ListNew((Py_ssize_t_)nvr);
     for (size_t i = 0; i < nvr; i++) {
@@ -566,7 +575,7 @@ int backend_set_values(Instance *c, char type, const fmi2ValueReference *vr, siz
 }
 
 int backend_get_values(Instance *c, char type, const fmi2ValueReference *vr, size_t nvr, void *out) {
-    const char *function = function_of(type, 0);
+    const char *function = c->function;
     int g = gil();
     PyObject *vrs = py.ListNew((Py_ssize_t_)nvr);
     for (size_t i = 0; i < nvr; i++) py.ListSetItem(vrs, (Py_ssize_t_)i, py.LongFromLong((long)vr[i]));
@@ -616,7 +625,7 @@ int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
         exception_text(text, sizeof text);
         if (bytes) py.DecRef(bytes);
         ungil(g);
-        layer_log(c, fmi2Error, "fmi2GetFMUstate: %s", text);
+        layer_log(c, fmi2Error, "%s: %s", c->function, text);
         return A_ERROR;
     }
     *payload = malloc(n ? (size_t)n : 1);
@@ -625,7 +634,7 @@ int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
     py.DecRef(bytes);
     ungil(g);
     if (!*payload) {
-        layer_log(c, fmi2Error, "fmi2GetFMUstate: out of memory");
+        layer_log(c, fmi2Error, "%s: out of memory", c->function);
         return A_ERROR;
     }
     return A_OK;
@@ -634,10 +643,10 @@ int backend_get_state(Instance *c, unsigned char **payload, size_t *size) {
 int backend_set_state(Instance *c, const unsigned char *payload, size_t size) {
     int g = gil();
     PyObject *bytes = py.BytesFromStringAndSize((const char *)payload, (Py_ssize_t_)size);
-    int code = bytes ? code_of(c, "fmi2SetFMUstate", call_method(slave(c)->adapter, "set_state", "O", bytes))
+    int code = bytes ? code_of(c, c->function, call_method(slave(c)->adapter, "set_state", "O", bytes))
                      : A_ERROR;
     if (bytes) py.DecRef(bytes);
-    if (code <= A_WARNING && !attach(c, "fmi2SetFMUstate")) code = A_ERROR;
+    if (code <= A_WARNING && !attach(c, c->function)) code = A_ERROR;
     ungil(g);
     return code;
 }

@@ -1,14 +1,9 @@
 /* A plain FMI 2.0 Co-Simulation host in C: loads one FMU binary, runs a plan, writes the outputs.
  *
  * Used to run the standalone FMUs where no Python is (a win64 binary under wine, a C host's cost
- * per step) and to compare platforms: it knows nothing of dmp-cosim. The plan is a text file that
- * co_sim/export/driver.py writes from the modelDescription:
- *
- *   guid G | resources URI | instance NAME | step H | steps N
- *   start R|I|B|S VR VALUE      (start values, set before fmi2EnterInitializationMode)
- *   inputs N VR...              (Real inputs set before each step, from the rows)
- *   outputs N VR...             (Real outputs read at every communication point)
- *   row T V1 ... VN             (the inputs from time T on; the last row holds)
+ * per step) and to compare platforms: it knows nothing of dmp-cosim. The plan (driver_plan.h) is a text
+ * file that co_sim/export/driver.py writes from the modelDescription: the GUID, the resource URI, the
+ * start values, the Real inputs (one value reference each) and their rows, the Real outputs.
  *
  * Usage: fmi2_driver BINARY PLAN OUT.csv [REPEAT]. OUT.csv gets "time,<vr>..." and one line per
  * communication point (%.17g): the outputs at t_0, then after each doStep(t_k, h) with the inputs
@@ -26,12 +21,7 @@
 #include <string.h>
 #include <time.h>
 
-#ifdef _WIN32
-#include <windows.h>
-#else
-#include <dlfcn.h>
-#endif
-
+#include "driver_plan.h"
 #include "fmi2_types.h"
 
 typedef void *(*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions *, fmi2Boolean,
@@ -49,19 +39,6 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
                    fmi2String message, ...) {
     (void)env;
     fprintf(stderr, "[%s] %s %d: %s\n", category, name, (int)status, message);
-}
-
-static void *symbol(void *lib, const char *name) {
-#ifdef _WIN32
-    void *f = (void *)GetProcAddress((HMODULE)lib, name);
-#else
-    void *f = dlsym(lib, name);
-#endif
-    if (!f) {
-        fprintf(stderr, "fmi2_driver: the binary has no %s\n", name);
-        exit(2);
-    }
-    return f;
 }
 
 static double now_ns(void) {
@@ -86,83 +63,6 @@ static double now_ns(void) {
         }                                                                                      \
     } while (0)
 
-typedef struct {
-    char guid[128], resources[4096], instance[128];
-    double h;
-    long steps;
-    size_t n_in, n_out, n_rows;
-    fmi2ValueReference *in, *out;
-    double *row_t, *rows; /* n_rows times, n_rows * n_in values */
-    size_t n_start;
-    char (*start_type);
-    fmi2ValueReference *start_vr;
-    char **start_value;
-} Plan;
-
-static char *next_token(char **p) {
-    while (**p == ' ' || **p == '\t') (*p)++;
-    if (!**p || **p == '\n') return NULL;
-    char *start = *p;
-    while (**p && **p != ' ' && **p != '\t' && **p != '\n') (*p)++;
-    if (**p) *(*p)++ = 0;
-    return start;
-}
-
-static int read_plan(const char *path, Plan *plan) {
-    FILE *f = fopen(path, "r");
-    if (!f) return 0;
-    memset(plan, 0, sizeof *plan);
-    size_t cap_rows = 0, cap_start = 0;
-    static char line[1 << 16];
-    while (fgets(line, sizeof line, f)) {
-        char *p = line, *key = next_token(&p);
-        if (!key) continue;
-        if (!strcmp(key, "guid")) snprintf(plan->guid, sizeof plan->guid, "%s", next_token(&p));
-        else if (!strcmp(key, "resources")) snprintf(plan->resources, sizeof plan->resources, "%s", next_token(&p));
-        else if (!strcmp(key, "instance")) snprintf(plan->instance, sizeof plan->instance, "%s", next_token(&p));
-        else if (!strcmp(key, "step")) plan->h = strtod(next_token(&p), NULL);
-        else if (!strcmp(key, "steps")) plan->steps = strtol(next_token(&p), NULL, 10);
-        else if (!strcmp(key, "inputs") || !strcmp(key, "outputs")) {
-            size_t n = strtoul(next_token(&p), NULL, 10);
-            fmi2ValueReference *vr = calloc(n + 1, sizeof *vr);
-            for (size_t i = 0; i < n; i++) vr[i] = (fmi2ValueReference)strtoul(next_token(&p), NULL, 10);
-            if (key[0] == 'i') plan->n_in = n, plan->in = vr;
-            else plan->n_out = n, plan->out = vr;
-        } else if (!strcmp(key, "start")) {
-            if (plan->n_start == cap_start) {
-                cap_start = cap_start ? 2 * cap_start : 16;
-                plan->start_type = realloc(plan->start_type, cap_start);
-                plan->start_vr = realloc(plan->start_vr, cap_start * sizeof *plan->start_vr);
-                plan->start_value = realloc(plan->start_value, cap_start * sizeof *plan->start_value);
-            }
-            plan->start_type[plan->n_start] = next_token(&p)[0];
-            plan->start_vr[plan->n_start] = (fmi2ValueReference)strtoul(next_token(&p), NULL, 10);
-            char *value = p; /* the rest of the line: a String may hold spaces */
-            value[strcspn(value, "\n")] = 0;
-            plan->start_value[plan->n_start] = strdup(value);
-            plan->n_start++;
-        } else if (!strcmp(key, "row")) {
-            if (plan->n_rows == cap_rows) {
-                cap_rows = cap_rows ? 2 * cap_rows : 1024;
-                plan->row_t = realloc(plan->row_t, cap_rows * sizeof(double));
-                plan->rows = realloc(plan->rows, cap_rows * (plan->n_in + 1) * sizeof(double));
-            }
-            plan->row_t[plan->n_rows] = strtod(next_token(&p), NULL);
-            for (size_t i = 0; i < plan->n_in; i++) plan->rows[plan->n_rows * plan->n_in + i] = strtod(next_token(&p), NULL);
-            plan->n_rows++;
-        }
-    }
-    fclose(f);
-    return plan->guid[0] && plan->h > 0 && plan->steps >= 0;
-}
-
-/* The inputs at time t: the last row whose time is <= t (+ a rounding tolerance). */
-static const double *inputs_at(const Plan *plan, double t, size_t *cursor) {
-    if (!plan->n_rows || !plan->n_in) return NULL;
-    while (*cursor + 1 < plan->n_rows && plan->row_t[*cursor + 1] <= t + 1e-9 * plan->h) (*cursor)++;
-    return plan->rows + *cursor * plan->n_in;
-}
-
 int main(int argc, char **argv) {
     if (argc < 4) {
         fprintf(stderr, "usage: fmi2_driver BINARY PLAN OUT.csv [REPEAT]\n");
@@ -174,27 +74,23 @@ int main(int argc, char **argv) {
         return 2;
     }
     int repeat = argc > 4 ? atoi(argv[4]) : 1;
-#ifdef _WIN32
-    void *lib = (void *)LoadLibraryA(argv[1]);
-#else
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-#endif
+    void *lib = load_library(argv[1]);
     if (!lib) {
         fprintf(stderr, "fmi2_driver: cannot load %s\n", argv[1]);
         return 2;
     }
-    Instantiate instantiate = (Instantiate)symbol(lib, "fmi2Instantiate");
-    FreeInstance free_instance = (FreeInstance)symbol(lib, "fmi2FreeInstance");
-    Setup setup = (Setup)symbol(lib, "fmi2SetupExperiment");
-    Plain enter = (Plain)symbol(lib, "fmi2EnterInitializationMode");
-    Plain exit_init = (Plain)symbol(lib, "fmi2ExitInitializationMode");
-    Plain terminate = (Plain)symbol(lib, "fmi2Terminate");
-    SetR set_real = (SetR)symbol(lib, "fmi2SetReal");
-    GetR get_real = (GetR)symbol(lib, "fmi2GetReal");
-    SetI set_integer = (SetI)symbol(lib, "fmi2SetInteger");
-    SetI set_boolean = (SetI)symbol(lib, "fmi2SetBoolean");
-    SetS set_string = (SetS)symbol(lib, "fmi2SetString");
-    Step do_step = (Step)symbol(lib, "fmi2DoStep");
+    Instantiate instantiate = (Instantiate)symbol(lib, "fmi2Instantiate", "fmi2_driver");
+    FreeInstance free_instance = (FreeInstance)symbol(lib, "fmi2FreeInstance", "fmi2_driver");
+    Setup setup = (Setup)symbol(lib, "fmi2SetupExperiment", "fmi2_driver");
+    Plain enter = (Plain)symbol(lib, "fmi2EnterInitializationMode", "fmi2_driver");
+    Plain exit_init = (Plain)symbol(lib, "fmi2ExitInitializationMode", "fmi2_driver");
+    Plain terminate = (Plain)symbol(lib, "fmi2Terminate", "fmi2_driver");
+    SetR set_real = (SetR)symbol(lib, "fmi2SetReal", "fmi2_driver");
+    GetR get_real = (GetR)symbol(lib, "fmi2GetReal", "fmi2_driver");
+    SetI set_integer = (SetI)symbol(lib, "fmi2SetInteger", "fmi2_driver");
+    SetI set_boolean = (SetI)symbol(lib, "fmi2SetBoolean", "fmi2_driver");
+    SetS set_string = (SetS)symbol(lib, "fmi2SetString", "fmi2_driver");
+    Step do_step = (Step)symbol(lib, "fmi2DoStep", "fmi2_driver");
     fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
 
     FILE *out = fopen(argv[3], "w");
@@ -202,11 +98,11 @@ int main(int argc, char **argv) {
         fprintf(stderr, "fmi2_driver: cannot write %s\n", argv[3]);
         return 2;
     }
-    double *y = calloc(plan.n_out + 1, sizeof(double));
+    double *y = calloc(plan.out.n + 1, sizeof(double));
     double best = -1.0, first_step_ns = -1.0;
     for (int run = 0; run < (repeat > 0 ? repeat : 1); run++) {
         double instantiated = now_ns();
-        void *c = instantiate(plan.instance, fmi2CoSimulation, plan.guid, plan.resources, &callbacks, fmi2False, fmi2False);
+        void *c = instantiate(plan.instance, fmi2CoSimulation, plan.token, plan.resources, &callbacks, fmi2False, fmi2False);
         if (!c) {
             fprintf(stderr, "fmi2_driver: fmi2Instantiate answered NULL\n");
             return 1;
@@ -228,33 +124,33 @@ int main(int argc, char **argv) {
         const double *u = inputs_at(&plan, 0.0, &cursor);
         CHECK(setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0), "fmi2SetupExperiment");
         CHECK(enter(c), "fmi2EnterInitializationMode");
-        if (u) CHECK(set_real(c, plan.in, plan.n_in, u), "fmi2SetReal (initial inputs)");
+        if (u) CHECK(set_real(c, plan.in.vr, plan.in.n, u), "fmi2SetReal (initial inputs)");
         CHECK(exit_init(c), "fmi2ExitInitializationMode");
         int write = run == 0;
         if (write) {
             fprintf(out, "time");
-            for (size_t i = 0; i < plan.n_out; i++) fprintf(out, ",%u", plan.out[i]);
+            for (size_t i = 0; i < plan.out.n; i++) fprintf(out, ",%u", plan.out.vr[i]);
             fprintf(out, "\n");
         }
         double start = now_ns();
         /* as the cross-check hosts sample: the outputs at t_0, then for each step the inputs u_k set,
          * doStep(t_k, h) and the outputs at t_k+1 (for the inputs u_k held) */
-        CHECK(get_real(c, plan.out, plan.n_out, y), "fmi2GetReal");
+        CHECK(get_real(c, plan.out.vr, plan.out.n, y), "fmi2GetReal");
         if (write) {
             fprintf(out, "%.17g", 0.0);
-            for (size_t i = 0; i < plan.n_out; i++) fprintf(out, ",%.17g", y[i]);
+            for (size_t i = 0; i < plan.out.n; i++) fprintf(out, ",%.17g", y[i]);
             fprintf(out, "\n");
         }
         for (long k = 0; k < plan.steps; k++) {
             double t = k * plan.h;
             u = inputs_at(&plan, t, &cursor);
-            if (u) CHECK(set_real(c, plan.in, plan.n_in, u), "fmi2SetReal");
+            if (u) CHECK(set_real(c, plan.in.vr, plan.in.n, u), "fmi2SetReal");
             CHECK(do_step(c, t, plan.h, fmi2True), "fmi2DoStep");
             if (run == 0 && k == 0) first_step_ns = now_ns() - instantiated;
-            CHECK(get_real(c, plan.out, plan.n_out, y), "fmi2GetReal");
+            CHECK(get_real(c, plan.out.vr, plan.out.n, y), "fmi2GetReal");
             if (write) {
                 fprintf(out, "%.17g", (k + 1) * plan.h);
-                for (size_t i = 0; i < plan.n_out; i++) fprintf(out, ",%.17g", y[i]);
+                for (size_t i = 0; i < plan.out.n; i++) fprintf(out, ",%.17g", y[i]);
                 fprintf(out, "\n");
             }
         }

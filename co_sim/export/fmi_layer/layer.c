@@ -1,26 +1,27 @@
-/* dmp-cosim's FMI 2.0 Co-Simulation layer, the part that faces FMI: the binary of every dmp-cosim FMU
- * is this file and one backend (fmi2_layer.h): the Python slave (backend_python.c, the pythonfmu
- * flavour) or the native C model (backend_native.c, the standalone flavour). Both flavours therefore
- * pass through the same checked entry points. What this part does:
+/* dmp-cosim's FMI layer, the part that faces FMI and is the same in both standards: the binary of every
+ * dmp-cosim FMU is this file, one entry file (fmi2_entry.c: FMI 2.0; fmi3_entry.c: FMI 3.0) and one backend
+ * (layer.h): the Python slave (backend_python.c, the pythonfmu flavour) or the native C model
+ * (backend_native.c, the standalone flavour). Both flavours and both standards therefore pass through the
+ * same checks. The entry files say which calls each state allows (their standard's state table) and turn
+ * their arguments into the calls below; this file does the rest:
  *
- * - the FMI 2.0 state machine (spec sec. 4.2.4): a call that is illegal in the instance's state
- *   returns fmi2Error and logs "fmi2X: not allowed in state S"; fmi2Error moves the instance to
- *   the error state, fmi2Fatal to the fatal state (every later call fmi2Fatal, no memory touched);
- * - value references and types checked against the variable table (backend_read_config), the GUID
- *   and the resource location checked at instantiate, fixed parameters refused after
+ * - the state machine's moves: a call that is illegal in the instance's state returns Error and logs
+ *   "<function>: not allowed in state S"; Error moves the instance to the error state, Fatal to the
+ *   fatal state (every later call Fatal, no memory touched);
+ * - value references and types checked against the variable table (backend_read_config), the GUID /
+ *   instantiation token and the resource location checked at instantiate, fixed parameters refused after
  *   initialization, outputs never settable, Booleans 0 or 1;
- * - Real inputs written straight into the model's value array (no backend call per setReal), one
- *   backend call per doStep and, with direct feedthrough, one per getReal after new inputs;
- * - never a NaN for the host: non-finite start values are refused at fmi2ExitInitializationMode,
- *   non-finite inputs refuse the step (fmi2Discard, stepFailed), non-finite outputs are replaced by
- *   the last finite ones and answered fmi2Warning from fmi2GetReal, fmi2Discard (stepFailed) from
- *   fmi2DoStep. In stepFailed the instance can be read, restored (fmi2SetFMUstate), reset or
- *   terminated; fmi2DoStep and fmi2SetXXX are refused (FMI 2.0 sec. 4.2.4);
+ * - Real inputs written straight into the model's value array (no backend call per set), one
+ *   backend call per doStep and, with direct feedthrough, one per get after new inputs;
+ * - never a NaN for the host: non-finite start values are refused at ExitInitializationMode,
+ *   non-finite inputs refuse the step (Discard), non-finite outputs are replaced by the last finite
+ *   ones and answered Warning from a get, Discard from doStep. After a discarded step the instance can
+ *   be read, restored (SetFMUState), reset or terminated; doStep and the setters are refused;
  * - FMU states serialized with a header (magic, version, GUID, size, checksum), foreign or
  *   corrupt states refused.
  *
- * Error messages (status >= fmi2Error) reach the logger even when logging is off.
- * No exit-time code: a host that exits, with or without fmi2FreeInstance, exits cleanly.
+ * Error messages (status >= Error) reach the logger even when logging is off.
+ * No exit-time code: a host that exits, with or without FreeInstance, exits cleanly.
  */
 #ifndef _WIN32
 #define _GNU_SOURCE
@@ -32,18 +33,19 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi2_layer.h"
+#include "layer.h"
 #include "platform.h"
 
 #define STATE_MAGIC "DMPCOSIM"
 #define STATE_VERSION 1u
 
-static const char *STATE_NAMES[] = {"instantiated",  "initializationMode", "stepComplete", "stepFailed",
-                                    "terminated",    "error",              "fatal"};
-#define IN(s) (1u << (s))
-#define ANY_BUT_FATAL (IN(S_INSTANTIATED) | IN(S_INIT) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
-#define GETTABLE (IN(S_INIT) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
-#define SETTABLE (IN(S_INSTANTIATED) | IN(S_INIT) | IN(S_STEP_COMPLETE))
+/* the states by their standard's names (FMI 2.0 sec. 4.2.4, FMI 3.0 sec. 4.2) */
+static const char *STATE_NAMES[2][7] = {
+    {"instantiated", "initializationMode", "stepComplete", "stepFailed", "terminated", "error", "fatal"},
+    {"Instantiated", "InitializationMode", "StepMode", "StepMode after a discarded step", "Terminated",
+     "Terminated (after an error)", "fatal"}};
+
+const char *layer_state_name(const Instance *c) { return STATE_NAMES[c->standard == 3][c->state]; }
 
 #define INSTANCE_MAGIC 0x444d50434f53494dULL /* "DMPCOSIM" */
 
@@ -77,23 +79,23 @@ static char *copy_text(const char *s) {
 
 /* ---- logging ------------------------------------------------------------------------------- */
 static void emit(Instance *c, fmi2Status status, const char *category, const char *text) {
-    if (!c || !c->callbacks.logger) return;
-    if (status < fmi2Error) { /* errors always reach the logger (FMI 2.0 sec. 2.1.5) */
+    if (!c || !c->sink) return;
+    if (c->standard == 3 && !c->logging_on) {
+        /* FMI 3.0 sec. 2.3.1: with loggingOn = false the logger must not be called; errors go to stderr */
+        if (status >= fmi2Error) {
+            fprintf(stderr, "dmp-cosim FMU %s: %s\n", c->name ? c->name : "", text);
+            fflush(stderr);
+        }
+        return;
+    }
+    if (status < fmi2Error) { /* errors always reach the logger (FMI 2.0 sec. 2.1.5, FMI 3.0 sec. 2.3.1) */
         if (!c->logging_on) return;
         unsigned bit = 0;
         for (unsigned i = 0; i < N_CATEGORIES; i++)
             if (strcmp(category, CATEGORIES[i]) == 0) bit = 1u << i;
         if (c->categories && !(c->categories & (bit | (1u << 4)))) return;
     }
-    /* the message is a format string for the host: escape '%' */
-    char escaped[2 * MESSAGE_CHARS + 1];
-    size_t j = 0;
-    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
-        if (text[i] == '%') escaped[j++] = '%';
-        escaped[j++] = text[i];
-    }
-    escaped[j] = 0;
-    c->callbacks.logger(c->callbacks.componentEnvironment, c->name ? c->name : "", status, category, escaped);
+    c->sink(c, status, category, text);
 }
 
 void layer_emit(Instance *c, fmi2Status status, const char *category, const char *text) {
@@ -132,12 +134,13 @@ static void instantiate_failed(Instance *probe, const char *fmt, ...) {
     va_start(ap, fmt);
     vlog(probe, fmi2Error, text, fmt, ap);
     va_end(ap);
+    if (probe->standard == 3 && !probe->logging_on) return; /* emit wrote it to stderr already */
     fprintf(stderr, "dmp-cosim FMU %s: %s\n", probe->name ? probe->name : "", text);
     fflush(stderr);
 }
 
-/* fmi2Error moves the instance to the error state, fmi2Fatal to the fatal state. */
-static fmi2Status fail(Instance *c, fmi2Status status, const char *fmt, ...) {
+/* Error moves the instance to the error state, Fatal to the fatal state. */
+fmi2Status layer_fail(Instance *c, fmi2Status status, const char *fmt, ...) {
     char text[MESSAGE_CHARS];
     va_list ap;
     va_start(ap, fmt);
@@ -172,31 +175,41 @@ static Instance *live(fmi2Component component) {
     return (found && found->magic == INSTANCE_MAGIC) ? found : NULL;
 }
 
-/* Every function begins here: a live instance in an allowed state, or a status to return. */
-static int begin(fmi2Component component, const char *function, unsigned allowed, Instance **out,
-                 fmi2Status *status) {
+/* Every entry point begins here: a live instance in an allowed state (a set of IN(state)), or a status
+ * to return. ``function`` is the entry point's name, in every message of the call (c->function). */
+int layer_begin(void *component, const char *function, unsigned allowed, Instance **out, fmi2Status *status) {
     Instance *c = live(component);
     *out = c;
     if (!c) { *status = fmi2Error; return 0; }
+    c->function = function;
     if (c->state == S_FATAL || !backend_usable()) {
         c->state = S_FATAL;
         *status = fmi2Fatal;
         return 0;
     }
     if (!(allowed & IN(c->state))) {
-        *status = fail(c, fmi2Error, "%s: not allowed in state %s", function, STATE_NAMES[c->state]);
+        *status = layer_fail(c, fmi2Error, "%s: not allowed in state %s", function, layer_state_name(c));
         return 0;
     }
     return 1;
 }
 
-#define BEGIN(F, ALLOWED)                                                                      \
-    Instance *c;                                                                               \
-    fmi2Status begin_status;                                                                   \
-    if (!begin(component, F, ALLOWED, &c, &begin_status)) return begin_status;
-
 #define NOT_NULL(F, P)                                                                         \
-    if (!(P)) return fail(c, fmi2Error, "%s: argument %s must not be NULL", F, #P);
+    if (!(P)) return layer_fail(c, fmi2Error, "%s: argument %s must not be NULL", F, #P);
+
+int layer_declare_array(Config *cfg, unsigned first, unsigned count) {
+    if (count < 1 || first + count > cfg->n_vars || cfg->vars[first].count != 1) return 0;
+    VarInfo head = cfg->vars[first];
+    for (unsigned k = 1; k < count; k++) {
+        VarInfo v = cfg->vars[first + k];
+        if (v.type != head.type || v.causality != head.causality || v.variability != head.variability ||
+            v.count != 1)
+            return 0;
+    }
+    cfg->vars[first].count = count;
+    for (unsigned k = 1; k < count; k++) cfg->vars[first + k].count = 0;
+    return 1;
+}
 
 void layer_free_config(Config *cfg) {
     if (cfg->vars)
@@ -268,7 +281,9 @@ static int index_ports(Instance *c) {
     c->inputs = calloc(cfg->n_vars + 1, sizeof(unsigned));
     c->outputs = calloc(cfg->n_vars + 1, sizeof(unsigned));
     c->last_outputs = calloc(cfg->n_vars + 1, sizeof(double));
-    if (!c->inputs || !c->outputs || !c->last_outputs) return 0;
+    c->scratch_vrs = calloc(cfg->n_vars + 1, sizeof(unsigned));
+    c->scratch_ints = calloc(cfg->n_vars + 1, sizeof(int));
+    if (!c->inputs || !c->outputs || !c->last_outputs || !c->scratch_vrs || !c->scratch_ints) return 0;
     for (unsigned vr = 0; vr < cfg->n_vars; vr++) {
         if (cfg->vars[vr].type != 'R') continue;
         if (cfg->vars[vr].causality == 'i') c->inputs[c->n_inputs++] = vr;
@@ -318,57 +333,58 @@ static void release(Instance *c) {
     free(c->outputs);
     free(c->last_outputs);
     free(c->name);
+    free(c->scratch_vrs);
+    free(c->scratch_ints);
     c->magic = 0;
-    fmi2CallbackFreeMemory release_memory = c->callbacks.freeMemory;
+    void (*release_memory)(void *) = c->release_memory;
     if (release_memory) release_memory(c);
     else free(c);
 }
 
-FMI2_EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
-FMI2_EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
-
-FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
-                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
-                                          fmi2Boolean visible, fmi2Boolean loggingOn) {
-    if (!functions || !functions->logger) return NULL; /* nobody to tell what went wrong */
+Instance *layer_instantiate(const LayerHost *host, const char *instance_name, const char *token,
+                            const char *token_word, const char *resource_location, int visible, int logging_on) {
     Instance probe;
     memset(&probe, 0, sizeof probe);
-    memcpy((void *)&probe.callbacks, functions, sizeof probe.callbacks);
-    probe.name = (char *)(instanceName ? instanceName : "");
-    const char *F = "fmi2Instantiate";
+    probe.standard = host->standard;
+    probe.environment = host->environment;
+    probe.logger = host->logger;
+    probe.sink = host->sink;
+    probe.name = (char *)(instance_name ? instance_name : "");
+    probe.logging_on = logging_on != 0;
+    const char *F = host->function;
     char folder[2048], why[MESSAGE_CHARS];
-    if (!instanceName || !instanceName[0]) { instantiate_failed(&probe, "%s: instanceName must not be empty", F); return NULL; }
-    if (!functions->allocateMemory || !functions->freeMemory) {
-        instantiate_failed(&probe, "%s: the callbacks allocateMemory and freeMemory must not be NULL", F);
-        return NULL;
-    }
-    if (fmuType != fmi2CoSimulation) {
-        instantiate_failed(&probe, "%s: this FMU is for Co-Simulation only (fmuType %d)", F, (int)fmuType);
-        return NULL;
-    }
-    if (!fmuResourceLocation || !resource_folder(fmuResourceLocation, folder, sizeof folder)) {
-        instantiate_failed(&probe, "%s: resource location '%s' is not an existing folder (a file: URI)", F,
-              fmuResourceLocation ? fmuResourceLocation : "(NULL)");
+    if (!instance_name || !instance_name[0]) { instantiate_failed(&probe, "%s: instanceName must not be empty", F); return NULL; }
+    if (host->refusal) { instantiate_failed(&probe, "%s: %s", F, host->refusal); return NULL; }
+    if (!resource_location || !resource_folder(resource_location, folder, sizeof folder)) {
+        instantiate_failed(&probe, "%s: resource location '%s' is not an existing folder (%s)", F,
+                           resource_location ? resource_location : "(NULL)",
+                           host->standard == 3 ? "an absolute path" : "a file: URI");
         return NULL;
     }
     Config cfg;
     memset(&cfg, 0, sizeof cfg);
     if (!backend_read_config(folder, &cfg, why, sizeof why)) {
-        instantiate_failed(&probe, "%s: %s (resource location '%s')", F, why, fmuResourceLocation);
+        instantiate_failed(&probe, "%s: %s (resource location '%s')", F, why, resource_location);
         return NULL;
     }
-    if (!fmuGUID || strcmp(fmuGUID, cfg.guid) != 0) {
-        instantiate_failed(&probe, "%s: GUID '%s' is not this FMU's '%s'", F, fmuGUID ? fmuGUID : "(NULL)", cfg.guid);
+    if (!token || strcmp(token, cfg.guid) != 0) {
+        instantiate_failed(&probe, "%s: %s '%s' is not this FMU's '%s'", F, token_word, token ? token : "(NULL)",
+                           cfg.guid);
         layer_free_config(&cfg);
         return NULL;
     }
-    Instance *c = functions->allocateMemory(1, sizeof(Instance));
+    Instance *c = host->allocate ? host->allocate(1, sizeof(Instance)) : calloc(1, sizeof(Instance));
     if (!c) { layer_free_config(&cfg); return NULL; }
     memset(c, 0, sizeof *c);
-    memcpy((void *)&c->callbacks, functions, sizeof c->callbacks);
-    c->name = copy_text(instanceName);
+    c->standard = host->standard;
+    c->environment = host->environment;
+    c->logger = host->logger;
+    c->sink = host->sink;
+    c->release_memory = host->allocate ? host->release : free;
+    c->function = F;
+    c->name = copy_text(instance_name);
     c->config = cfg;
-    c->logging_on = loggingOn != 0;
+    c->logging_on = logging_on != 0;
     c->state = S_INSTANTIATED;
     if (!c->name || !index_ports(c)) {
         instantiate_failed(&probe, "%s: out of memory", F);
@@ -389,7 +405,7 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     return c;
 }
 
-FMI2_EXPORT void fmi2FreeInstance(fmi2Component component) {
+void layer_free_instance(void *component) {
     Instance *c = live(component);
     if (!c) return;
     layer_lock(&registry_lock);
@@ -400,21 +416,19 @@ FMI2_EXPORT void fmi2FreeInstance(fmi2Component component) {
     release(c);
 }
 
-FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
-                                           const fmi2String categories[]) {
-    BEGIN("fmi2SetDebugLogging", ANY_BUT_FATAL);
-    if (nCategories > 0 && !categories) return fail(c, fmi2Error, "fmi2SetDebugLogging: categories must not be NULL");
+fmi2Status layer_set_debug_logging(Instance *c, int logging_on, size_t n_categories, const char *const categories[]) {
+    const char *F = c->function;
+    if (n_categories > 0 && !categories) return layer_fail(c, fmi2Error, "%s: categories must not be NULL", F);
     unsigned mask = 0;
-    for (size_t i = 0; i < nCategories; i++) {
+    for (size_t i = 0; i < n_categories; i++) {
         unsigned bit = 0;
         for (unsigned k = 0; k < N_CATEGORIES; k++)
             if (categories[i] && !strcmp(categories[i], CATEGORIES[k])) bit = 1u << k;
         if (!bit)
-            return fail(c, fmi2Error, "fmi2SetDebugLogging: unknown log category '%s'",
-                        categories[i] ? categories[i] : "(NULL)");
+            return layer_fail(c, fmi2Error, "%s: unknown log category '%s'", F, categories[i] ? categories[i] : "(NULL)");
         mask |= bit;
     }
-    c->logging_on = loggingOn != 0;
+    c->logging_on = logging_on != 0;
     c->categories = mask;
     return fmi2OK;
 }
@@ -422,21 +436,24 @@ FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean 
 static int refresh(Instance *c, const char *function);
 
 /* ---- the life cycle ------------------------------------------------------------------------ */
-FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
-                                           fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    BEGIN("fmi2SetupExperiment", IN(S_INSTANTIATED));
-    if (!isfinite(startTime)) return fail(c, fmi2Error, "fmi2SetupExperiment: startTime %g is not finite", startTime);
+fmi2Status layer_setup_experiment(Instance *c, int toleranceDefined, double tolerance, double startTime,
+                                  int stopTimeDefined, double stopTime) {
+    const char *F = c->function;
+    if (!isfinite(startTime)) return layer_fail(c, fmi2Error, "%s: startTime %g is not finite", F, startTime);
     if (stopTimeDefined && !(stopTime >= startTime))
-        return fail(c, fmi2Error, "fmi2SetupExperiment: stopTime %g is before startTime %g", stopTime, startTime);
+        return layer_fail(c, fmi2Error, "%s: stopTime %g is before startTime %g", F, stopTime, startTime);
     int code = backend_setup_experiment(c, startTime, stopTimeDefined ? stopTime : NAN, toleranceDefined ? tolerance : NAN);
     c->outputs_stale = 1;
     fmi2Status s = settle(c, code);
-    if (s <= fmi2Warning) c->time = startTime;
+    if (s <= fmi2Warning) {
+        c->time = startTime;
+        c->stop_defined = stopTimeDefined != 0;
+        c->stop_time = stopTime;
+    }
     return s;
 }
 
-FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
-    BEGIN("fmi2EnterInitializationMode", IN(S_INSTANTIATED));
+fmi2Status layer_enter_initialization(Instance *c) {
     int code = backend_enter_initialization(c);
     c->outputs_stale = 1;
     fmi2Status s = settle(c, code);
@@ -454,7 +471,7 @@ static int start_values_finite(Instance *c, char causality, unsigned *largest) {
         if (v.type != 'R' || v.causality != causality) continue;
         double value = c->values[vr];
         if (!isfinite(value)) {
-            layer_log(c, fmi2Error, "fmi2ExitInitializationMode: %s %s = %g is not finite",
+            layer_log(c, fmi2Error, "%s: %s %s = %g is not finite", c->function,
                       causality == 'p' ? "parameter" : "input", var_name(c, vr), value);
             return 0;
         }
@@ -463,8 +480,7 @@ static int start_values_finite(Instance *c, char causality, unsigned *largest) {
     return 1;
 }
 
-FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
-    BEGIN("fmi2ExitInitializationMode", IN(S_INIT));
+fmi2Status layer_exit_initialization(Instance *c) {
     unsigned largest = (unsigned)-1;
     if (!start_values_finite(c, 'i', &largest)) { /* the inputs here, the same in both flavours */
         c->state = S_ERROR;
@@ -482,30 +498,28 @@ FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     c->state = S_STEP_COMPLETE;
     /* the outputs of the initial state at once: start values for which they cannot be computed
      * (they overflow) are refused here rather than at the first fmi2GetReal */
-    code = refresh(c, "fmi2ExitInitializationMode");
+    code = refresh(c, c->function);
     if (code == A_DISCARD) {
         if (largest != (unsigned)-1)
             layer_log(c, fmi2Error,
-                      "fmi2ExitInitializationMode: the initial outputs are not finite for these start values "
+                      "%s: the initial outputs are not finite for these start values "
                       "(the largest in magnitude: %s = %g)",
-                      var_name(c, largest), c->values[largest]);
+                      c->function, var_name(c, largest), c->values[largest]);
         else
-            layer_log(c, fmi2Error, "fmi2ExitInitializationMode: the initial outputs are not finite");
+            layer_log(c, fmi2Error, "%s: the initial outputs are not finite", c->function);
         c->state = S_ERROR;
         return fmi2Error;
     }
     return (code == A_OK || code == A_WARNING) ? s : settle(c, code);
 }
 
-FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component component) {
-    BEGIN("fmi2Terminate", IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED));
+fmi2Status layer_terminate(Instance *c) {
     fmi2Status s = settle(c, backend_terminate(c));
     if (s <= fmi2Warning) c->state = S_TERMINATED;
     return s;
 }
 
-FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component component) {
-    BEGIN("fmi2Reset", ANY_BUT_FATAL);
+fmi2Status layer_reset(Instance *c) {
     int code = backend_reset(c);
     if (code <= A_WARNING) attached(c);
     fmi2Status s = settle(c, code);
@@ -518,31 +532,34 @@ FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component component) {
 
 /* ---- values -------------------------------------------------------------------------------- */
 static const char TYPE_CODES[] = "RIBS";
-static const char *TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
+static const char *TYPE_NAMES[2][4] = {{"Real", "Integer", "Boolean", "String"},
+                                       {"Float64", "Int32", "Boolean", "String"}};
 
 static int type_index(char t) { return (int)(strchr(TYPE_CODES, t) - TYPE_CODES); }
 
 /* Check value references of a get or set: known, of the function's type. */
 static int check_vrs(Instance *c, const char *function, const fmi2ValueReference vr[], size_t nvr, char type,
                      fmi2Status *status) {
-    if (nvr > 0 && !vr) { *status = fail(c, fmi2Error, "%s: argument vr must not be NULL", function); return 0; }
+    if (nvr > 0 && !vr) { *status = layer_fail(c, fmi2Error, "%s: argument vr must not be NULL", function); return 0; }
     for (size_t i = 0; i < nvr; i++) {
         if (vr[i] >= c->config.n_vars || !c->config.vars[vr[i]].type) {
-            *status = fail(c, fmi2Error, "%s: value reference %u does not exist (this FMU has 0..%u)", function,
+            *status = layer_fail(c, fmi2Error, "%s: value reference %u does not exist (this FMU has 0..%u)", function,
                            vr[i], c->config.n_vars ? c->config.n_vars - 1 : 0);
             return 0;
         }
         char t = c->config.vars[vr[i]].type;
         if (t != type) {
-            *status = fail(c, fmi2Error, "%s: value reference %u is a %s variable, not a %s", function, vr[i],
-                           TYPE_NAMES[type_index(t)], TYPE_NAMES[type_index(type)]);
+            *status = layer_fail(c, fmi2Error, "%s: value reference %u is a %s variable, not a %s", function, vr[i],
+                                 TYPE_NAMES[c->standard == 3][type_index(t)],
+                                 TYPE_NAMES[c->standard == 3][type_index(type)]);
             return 0;
         }
     }
     return 1;
 }
 
-/* May this variable be set in the instance's state (FMI 2.0 CS state table, fmi2SetXXX)? */
+/* May this variable be set in the instance's state (FMI 2.0 CS state table, fmi2SetXXX; FMI 3.0 sec. 2.2.4,
+ * the same rules for the variables this FMU has)? */
 static const char *not_settable(const Instance *c, VarInfo v) {
     if (v.variability == 'k') return "a constant";
     if (v.causality == 'o') return "an output";
@@ -556,7 +573,8 @@ static const char *not_settable(const Instance *c, VarInfo v) {
     case S_STEP_COMPLETE:
         if (v.causality == 'i') return NULL;
         if (v.causality == 'p' && v.variability == 't') return NULL;
-        return "a fixed parameter, settable only before fmi2ExitInitializationMode";
+        return c->standard == 3 ? "a fixed parameter, settable only before fmi3ExitInitializationMode"
+                                : "a fixed parameter, settable only before fmi2ExitInitializationMode";
     default: return "not settable";
     }
 }
@@ -568,8 +586,8 @@ static int check_settable(Instance *c, const char *function, const fmi2ValueRefe
         VarInfo v = c->config.vars[vr[i]];
         const char *why = not_settable(c, v);
         if (why) {
-            *status = fail(c, fmi2Error, "%s: value reference %u is %s (state %s)", function, vr[i], why,
-                           STATE_NAMES[c->state]);
+            *status = layer_fail(c, fmi2Error, "%s: value reference %u (%s) is %s (state %s)", function, vr[i],
+                                 var_name(c, vr[i]), why, layer_state_name(c));
             return 0;
         }
         if (v.causality != 'i') *all_inputs = 0;
@@ -601,16 +619,18 @@ static int refresh(Instance *c, const char *function) {
     return code;
 }
 
-FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                   fmi2Real value[]) {
-    BEGIN("fmi2GetReal", GETTABLE);
+/* Real values by FMI 2 (scalar) value reference: the entry file has expanded an FMI 3 array into its
+ * elements' references. */
+fmi2Status layer_get_real(Instance *c, const fmi2ValueReference vr[], size_t nvr, double value[]) {
+    const char *F = c->function;
     fmi2Status status = fmi2OK;
-    if (!check_vrs(c, "fmi2GetReal", vr, nvr, 'R', &status)) return status;
-    if (nvr > 0 && !value) return fail(c, fmi2Error, "fmi2GetReal: argument value must not be NULL");
+    if (!check_vrs(c, F, vr, nvr, 'R', &status)) return status;
+    if (nvr > 0 && !value) return layer_fail(c, fmi2Error, "%s: argument value must not be NULL", F);
     if (c->outputs_stale && c->state != S_ERROR) {
-        int code = refresh(c, "fmi2GetReal");
-        /* outputs that cannot be computed for these inputs: the last ones, and fmi2Warning (FMI 2.0
-         * sec. 2.1.3 allows fmi2Discard from fmi2GetReal in Model Exchange only) */
+        int code = refresh(c, F);
+        /* outputs that cannot be computed for these inputs: the last ones, and Warning (FMI 2.0
+         * sec. 2.1.3 allows fmi2Discard from fmi2GetReal in Model Exchange only; FMI 3.0 sec. 2.2.3
+         * gives Discard no meaning for a get) */
         if (code == A_DISCARD) status = fmi2Warning;
         else if (code != A_OK && code != A_WARNING) return settle(c, code);
     }
@@ -619,14 +639,13 @@ FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueRefer
     return status;
 }
 
-FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                   const fmi2Real value[]) {
-    BEGIN("fmi2SetReal", SETTABLE);
+fmi2Status layer_set_real(Instance *c, const fmi2ValueReference vr[], size_t nvr, const double value[]) {
+    const char *F = c->function;
     fmi2Status status = fmi2OK;
     int all_inputs;
-    if (!check_vrs(c, "fmi2SetReal", vr, nvr, 'R', &status)) return status;
-    if (nvr > 0 && !value) return fail(c, fmi2Error, "fmi2SetReal: argument value must not be NULL");
-    if (!check_settable(c, "fmi2SetReal", vr, nvr, &all_inputs, &status)) return status;
+    if (!check_vrs(c, F, vr, nvr, 'R', &status)) return status;
+    if (nvr > 0 && !value) return layer_fail(c, fmi2Error, "%s: argument value must not be NULL", F);
+    if (!check_settable(c, F, vr, nvr, &all_inputs, &status)) return status;
     if (all_inputs) { /* the hot path: straight into the model's value array */
         double *values = c->values;
         for (size_t i = 0; i < nvr; i++) values[vr[i]] = value[i];
@@ -639,29 +658,29 @@ FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueRefer
     return settle(c, code);
 }
 
-/* Integer, Boolean and String values go through the backend (parameters: not on the hot path). */
-static fmi2Status get_other(Instance *c, const char *function, char type, const fmi2ValueReference vr[], size_t nvr,
-                            void *out) {
+/* Integer, Boolean (int 0/1) and String values go through the backend (parameters: not on the hot path). */
+fmi2Status layer_get_other(Instance *c, char type, const fmi2ValueReference vr[], size_t nvr, void *out) {
+    const char *F = c->function;
     fmi2Status status = fmi2OK;
-    if (!check_vrs(c, function, vr, nvr, type, &status)) return status;
-    if (nvr > 0 && !out) return fail(c, fmi2Error, "%s: argument value must not be NULL", function);
+    if (!check_vrs(c, F, vr, nvr, type, &status)) return status;
+    if (nvr > 0 && !out) return layer_fail(c, fmi2Error, "%s: argument value must not be NULL", F);
     if (nvr == 0) return fmi2OK;
     return settle(c, backend_get_values(c, type, vr, nvr, out));
 }
 
-static fmi2Status set_other(Instance *c, const char *function, char type, const fmi2ValueReference vr[], size_t nvr,
-                            const void *in) {
+fmi2Status layer_set_other(Instance *c, char type, const fmi2ValueReference vr[], size_t nvr, const void *in) {
+    const char *F = c->function;
     fmi2Status status = fmi2OK;
     int all_inputs;
-    if (!check_vrs(c, function, vr, nvr, type, &status)) return status;
-    if (nvr > 0 && !in) return fail(c, fmi2Error, "%s: argument value must not be NULL", function);
-    if (!check_settable(c, function, vr, nvr, &all_inputs, &status)) return status;
+    if (!check_vrs(c, F, vr, nvr, type, &status)) return status;
+    if (nvr > 0 && !in) return layer_fail(c, fmi2Error, "%s: argument value must not be NULL", F);
+    if (!check_settable(c, F, vr, nvr, &all_inputs, &status)) return status;
     for (size_t i = 0; i < nvr; i++) {
         if (type == 'S' && !((const fmi2String *)in)[i])
-            return fail(c, fmi2Error, "%s: the value of value reference %u is NULL", function, vr[i]);
+            return layer_fail(c, fmi2Error, "%s: the value of %s is NULL", F, var_name(c, vr[i]));
         if (type == 'B' && ((const int *)in)[i] != 0 && ((const int *)in)[i] != 1)
-            return fail(c, fmi2Error, "%s: value %d for value reference %u is neither fmi2True nor fmi2False",
-                        function, ((const int *)in)[i], vr[i]);
+            return layer_fail(c, fmi2Error, "%s: value %d for value reference %u is neither fmi2True nor fmi2False",
+                              F, ((const int *)in)[i], vr[i]);
     }
     if (nvr == 0) return fmi2OK;
     int code = backend_set_values(c, type, vr, nvr, in);
@@ -669,60 +688,38 @@ static fmi2Status set_other(Instance *c, const char *function, char type, const 
     return settle(c, code);
 }
 
-FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                      fmi2Integer value[]) {
-    BEGIN("fmi2GetInteger", GETTABLE);
-    return get_other(c, "fmi2GetInteger", 'I', vr, nvr, value);
-}
-FMI2_EXPORT fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                      fmi2Boolean value[]) {
-    BEGIN("fmi2GetBoolean", GETTABLE);
-    return get_other(c, "fmi2GetBoolean", 'B', vr, nvr, value);
-}
-FMI2_EXPORT fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                     fmi2String value[]) {
-    BEGIN("fmi2GetString", GETTABLE);
-    return get_other(c, "fmi2GetString", 'S', vr, nvr, value);
-}
-FMI2_EXPORT fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                      const fmi2Integer value[]) {
-    BEGIN("fmi2SetInteger", SETTABLE);
-    return set_other(c, "fmi2SetInteger", 'I', vr, nvr, value);
-}
-FMI2_EXPORT fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                      const fmi2Boolean value[]) {
-    BEGIN("fmi2SetBoolean", SETTABLE);
-    return set_other(c, "fmi2SetBoolean", 'B', vr, nvr, value);
-}
-FMI2_EXPORT fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
-                                     const fmi2String value[]) {
-    BEGIN("fmi2SetString", SETTABLE);
-    return set_other(c, "fmi2SetString", 'S', vr, nvr, value);
-}
-
 /* ---- stepping ------------------------------------------------------------------------------ */
-FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
-                                  fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    (void)noSetFMUStatePriorToCurrentPoint;
-    BEGIN("fmi2DoStep", IN(S_STEP_COMPLETE));
-    double t = currentCommunicationPoint, h = communicationStepSize;
+/* One communication step over [t, t + h]. A step that cannot be made answers Discard and puts the
+ * instance in S_STEP_FAILED (the entry file says what that means in its standard). */
+fmi2Status layer_do_step(Instance *c, double t, double h) {
+    const char *F = c->function;
+    /* a step refused before any change: logged as an error in FMI 2.0 (so that it is seen with logging off),
+     * with the status it returns in FMI 3.0 (sec. 2.3.1) */
+    fmi2Status refused = c->standard == 3 ? fmi2Discard : fmi2Error;
+    c->step_unchanged = 0;
     if (!(h > 0.0) || !isfinite(h))
-        return fail(c, fmi2Error, "fmi2DoStep: communicationStepSize %g must be positive and finite", h);
+        return layer_fail(c, fmi2Error, "%s: communicationStepSize %g must be positive and finite", F, h);
+    if (c->standard == 3 && c->stop_defined && t + h > c->stop_time + 1e-9 * fmax(1.0, fabs(c->stop_time)))
+        return layer_fail(c, fmi2Error, "%s: the step to %.17g goes past stopTime %.17g (FMI 3.0 sec. 2.3.2)", F,
+                          t + h, c->stop_time);
     if (!isfinite(t) || fabs(t - c->time) > 1e-9 * fmax(1.0, fabs(c->time)))
-        return fail(c, fmi2Error, "fmi2DoStep: currentCommunicationPoint %.17g is not the FMU's time %.17g", t,
-                    c->time);
+        return layer_fail(c, fmi2Error, "%s: currentCommunicationPoint %.17g is not the FMU's time %.17g", F, t,
+                          c->time);
     /* refused before any change (the instance stays in stepComplete and steps once it can) */
     int bad = first_bad_input(c);
     if (bad >= 0) {
         unsigned vr = c->inputs[bad];
-        layer_log(c, fmi2Error, "fmi2DoStep at t = %g refused: input %s = %g is not finite", t, var_name(c, vr),
+        layer_log(c, refused, "%s at t = %g refused: input %s = %g is not finite", F, t, var_name(c, vr),
               c->values[vr]);
+        c->step_unchanged = 1;
         return settle(c, A_STEP_FAILED);
     }
     if (c->feedthrough && c->outputs_stale) { /* the outputs the step holds, for these inputs */
-        int code = refresh(c, "fmi2DoStep");
+        int code = refresh(c, F);
         if (code == A_DISCARD) {
-            layer_log(c, fmi2Error, "fmi2DoStep at t = %g refused: the outputs cannot be computed for these inputs", t);
+            layer_log(c, refused, "%s at t = %g refused: the outputs cannot be computed for these inputs", F,
+                      t);
+            c->step_unchanged = 1;
             return settle(c, A_STEP_FAILED);
         }
         if (code > A_WARNING) return settle(c, code);
@@ -733,7 +730,7 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommu
         double v;
         int k = keep_outputs_finite(c, &v);
         if (k >= 0) {
-            layer_log(c, fmi2Error, "fmi2DoStep at t = %g failed: output %s would be %g", t, var_name(c, c->outputs[k]), v);
+            layer_log(c, fmi2Error, "%s at t = %g failed: output %s would be %g", F, t, var_name(c, c->outputs[k]), v);
             code = A_STEP_FAILED;
         }
     }
@@ -742,69 +739,11 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommu
         c->inputs_changed = 0;
         c->outputs_stale = c->feedthrough;
     }
-    if (code == A_DISCARD) code = A_STEP_FAILED; /* fmi2Discard from fmi2DoStep: stepFailed (FMI 2.0 sec. 4.2.4) */
+    if (code == A_DISCARD) { /* the model refused the step before it changed anything (a backend's Discard) */
+        c->step_unchanged = 1;
+        code = A_STEP_FAILED; /* Discard from doStep: stepFailed (FMI 2.0 sec. 4.2.4) */
+    }
     return settle(c, code);
-}
-
-FMI2_EXPORT fmi2Status fmi2CancelStep(fmi2Component component) {
-    BEGIN("fmi2CancelStep", 0u); /* doStep never runs asynchronously: there is no step to cancel */
-    return fmi2Error;
-}
-
-static fmi2Status status_query(fmi2Component component, const char *function, const void *value) {
-    BEGIN(function, IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED));
-    NOT_NULL(function, value);
-    return fmi2OK;
-}
-
-FMI2_EXPORT fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
-    fmi2Status st = status_query(component, "fmi2GetStatus", value);
-    if (st != fmi2OK) return st;
-    if (s == fmi2DoStepStatus) { *value = fmi2OK; return fmi2OK; }
-    return fmi2Discard;
-}
-FMI2_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
-    fmi2Status st = status_query(component, "fmi2GetRealStatus", value);
-    if (st != fmi2OK) return st;
-    if (s == fmi2LastSuccessfulTime) { *value = ((Instance *)component)->time; return fmi2OK; }
-    return fmi2Discard;
-}
-FMI2_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value) {
-    (void)s;
-    fmi2Status st = status_query(component, "fmi2GetIntegerStatus", value);
-    return st != fmi2OK ? st : fmi2Discard;
-}
-FMI2_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
-    fmi2Status st = status_query(component, "fmi2GetBooleanStatus", value);
-    if (st != fmi2OK) return st;
-    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
-    return fmi2Discard;
-}
-FMI2_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value) {
-    (void)s;
-    fmi2Status st = status_query(component, "fmi2GetStringStatus", value);
-    return st != fmi2OK ? st : fmi2Discard;
-}
-
-/* Capabilities this FMU does not declare (modelDescription: all false / 0). */
-FMI2_EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueReference vr[],
-                                                   size_t nvr, const fmi2Integer order[], const fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    BEGIN("fmi2SetRealInputDerivatives", ANY_BUT_FATAL);
-    return fail(c, fmi2Error, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs = false)");
-}
-FMI2_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2ValueReference vr[],
-                                                    size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
-    (void)vr; (void)nvr; (void)order; (void)value;
-    BEGIN("fmi2GetRealOutputDerivatives", ANY_BUT_FATAL);
-    return fail(c, fmi2Error, "fmi2GetRealOutputDerivatives: not supported (maxOutputDerivativeOrder = 0)");
-}
-FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[],
-                                                    size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                                    size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    BEGIN("fmi2GetDirectionalDerivative", ANY_BUT_FATAL);
-    return fail(c, fmi2Error, "fmi2GetDirectionalDerivative: not supported (providesDirectionalDerivative = false)");
 }
 
 /* ---- FMU states ---------------------------------------------------------------------------- */
@@ -814,7 +753,7 @@ static uint64_t fnv1a(const unsigned char *p, size_t n) {
     return h;
 }
 
-static SavedState *own_state(Instance *c, fmi2FMUstate s) {
+static SavedState *own_state(Instance *c, void *s) {
     for (SavedState *i = c->states; i; i = i->next)
         if ((void *)i == s) return i;
     return NULL;
@@ -836,12 +775,12 @@ static const char *foreign(const Instance *c, const unsigned char *bytes, size_t
 
 /* Store serialized bytes (owned from here on) in ``target``, or in a new state of the instance. */
 static fmi2Status keep_state(Instance *c, const char *function, SavedState *target, unsigned char *bytes, size_t size,
-                             fmi2FMUstate *FMUstate) {
+                             void **FMUstate) {
     if (!target) {
         target = calloc(1, sizeof *target);
         if (!target) {
             free(bytes);
-            return fail(c, fmi2Error, "%s: out of memory", function);
+            return layer_fail(c, fmi2Error, "%s: out of memory", function);
         }
         target->next = c->states;
         c->states = target;
@@ -852,13 +791,13 @@ static fmi2Status keep_state(Instance *c, const char *function, SavedState *targ
     return fmi2OK;
 }
 
-FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
-    BEGIN("fmi2GetFMUstate", ANY_BUT_FATAL);
-    NOT_NULL("fmi2GetFMUstate", FMUstate);
+fmi2Status layer_get_state(Instance *c, void **FMUstate) {
+    const char *F = c->function;
+    NOT_NULL(F, FMUstate);
     SavedState *target = NULL;
     if (*FMUstate) {
         target = own_state(c, *FMUstate);
-        if (!target) return fail(c, fmi2Error, "fmi2GetFMUstate: *FMUstate is not a state of this instance");
+        if (!target) return layer_fail(c, fmi2Error, "%s: *FMUstate is not a state of this instance", F);
     }
     unsigned char *payload = NULL;
     size_t n = 0;
@@ -869,7 +808,7 @@ FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FM
     }
     size_t size = sizeof(StateHeader) + n;
     unsigned char *bytes = malloc(size);
-    if (!bytes) { free(payload); return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory"); }
+    if (!bytes) { free(payload); return layer_fail(c, fmi2Error, "%s: out of memory", F); }
     StateHeader h;
     memset(&h, 0, sizeof h);
     memcpy(h.magic, STATE_MAGIC, 8);
@@ -882,12 +821,12 @@ FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FM
     free(payload);
     h.checksum = fnv1a(bytes + sizeof h, n);
     memcpy(bytes, &h, sizeof h);
-    return keep_state(c, "fmi2GetFMUstate", target, bytes, size, FMUstate);
+    return keep_state(c, F, target, bytes, size, FMUstate);
 }
 
 static fmi2Status restore(Instance *c, const char *function, const unsigned char *bytes, size_t size) {
     const char *why = foreign(c, bytes, size);
-    if (why) return fail(c, fmi2Error, "%s: refused: %s", function, why);
+    if (why) return layer_fail(c, fmi2Error, "%s: refused: %s", function, why);
     StateHeader h;
     memcpy(&h, bytes, sizeof h);
     int code = backend_set_state(c, bytes + sizeof h, (size_t)h.payload_size);
@@ -901,16 +840,16 @@ static fmi2Status restore(Instance *c, const char *function, const unsigned char
     return settle(c, code);
 }
 
-FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
-    BEGIN("fmi2SetFMUstate", ANY_BUT_FATAL);
+fmi2Status layer_set_state(Instance *c, void *FMUstate) {
+    const char *F = c->function;
     SavedState *s = own_state(c, FMUstate);
-    if (!s) return fail(c, fmi2Error, "fmi2SetFMUstate: FMUstate is not a state of this instance");
-    return restore(c, "fmi2SetFMUstate", s->bytes, s->size);
+    if (!s) return layer_fail(c, fmi2Error, "%s: FMUstate is not a state of this instance", F);
+    return restore(c, F, s->bytes, s->size);
 }
 
-FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
-    BEGIN("fmi2FreeFMUstate", ANY_BUT_FATAL);
-    NOT_NULL("fmi2FreeFMUstate", FMUstate);
+fmi2Status layer_free_state(Instance *c, void **FMUstate) {
+    const char *F = c->function;
+    NOT_NULL(F, FMUstate);
     if (!*FMUstate) return fmi2OK;
     for (SavedState **p = &c->states; *p; p = &(*p)->next) {
         if ((void *)*p == *FMUstate) {
@@ -922,44 +861,42 @@ FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *F
             return fmi2OK;
         }
     }
-    return fail(c, fmi2Error, "fmi2FreeFMUstate: *FMUstate is not a state of this instance");
+    return layer_fail(c, fmi2Error, "%s: *FMUstate is not a state of this instance", F);
 }
 
-FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUstate, size_t *size) {
-    BEGIN("fmi2SerializedFMUstateSize", ANY_BUT_FATAL);
-    NOT_NULL("fmi2SerializedFMUstateSize", size);
+fmi2Status layer_state_size(Instance *c, void *FMUstate, size_t *size) {
+    const char *F = c->function;
+    NOT_NULL(F, size);
     SavedState *s = own_state(c, FMUstate);
-    if (!s) return fail(c, fmi2Error, "fmi2SerializedFMUstateSize: FMUstate is not a state of this instance");
+    if (!s) return layer_fail(c, fmi2Error, "%s: FMUstate is not a state of this instance", F);
     *size = s->size;
     return fmi2OK;
 }
 
-FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
-                                             size_t size) {
-    BEGIN("fmi2SerializeFMUstate", ANY_BUT_FATAL);
-    NOT_NULL("fmi2SerializeFMUstate", serializedState);
+fmi2Status layer_serialize_state(Instance *c, void *FMUstate, char serializedState[], size_t size) {
+    const char *F = c->function;
+    NOT_NULL(F, serializedState);
     SavedState *s = own_state(c, FMUstate);
-    if (!s) return fail(c, fmi2Error, "fmi2SerializeFMUstate: FMUstate is not a state of this instance");
+    if (!s) return layer_fail(c, fmi2Error, "%s: FMUstate is not a state of this instance", F);
     if (size < s->size)
-        return fail(c, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes, the state needs %zu", size, s->size);
+        return layer_fail(c, fmi2Error, "%s: buffer of %zu bytes, the state needs %zu", F, size, s->size);
     memcpy(serializedState, s->bytes, s->size);
     return fmi2OK;
 }
 
-FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serializedState[], size_t size,
-                                               fmi2FMUstate *FMUstate) {
-    BEGIN("fmi2DeSerializeFMUstate", ANY_BUT_FATAL);
-    NOT_NULL("fmi2DeSerializeFMUstate", serializedState);
-    NOT_NULL("fmi2DeSerializeFMUstate", FMUstate);
+fmi2Status layer_deserialize_state(Instance *c, const char serializedState[], size_t size, void **FMUstate) {
+    const char *F = c->function;
+    NOT_NULL(F, serializedState);
+    NOT_NULL(F, FMUstate);
     const char *why = foreign(c, (const unsigned char *)serializedState, size);
-    if (why) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: refused: %s", why);
+    if (why) return layer_fail(c, fmi2Error, "%s: refused: %s", F, why);
     SavedState *s = NULL;
     if (*FMUstate) {
         s = own_state(c, *FMUstate);
-        if (!s) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: *FMUstate is not a state of this instance");
+        if (!s) return layer_fail(c, fmi2Error, "%s: *FMUstate is not a state of this instance", F);
     }
     unsigned char *bytes = malloc(size);
-    if (!bytes) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
+    if (!bytes) return layer_fail(c, fmi2Error, "%s: out of memory", F);
     memcpy(bytes, serializedState, size);
-    return keep_state(c, "fmi2DeSerializeFMUstate", s, bytes, size, FMUstate);
+    return keep_state(c, F, s, bytes, size, FMUstate);
 }

@@ -1,13 +1,15 @@
-/* The FMI-facing half of dmp-cosim's FMI 2.0 Co-Simulation layer (fmi2_layer.c) and the seam to
- * the model behind it (a backend: backend_python.c, the pythonfmu slave; backend_native.c, the C
- * model of a standalone FMU). One backend is linked into each binary.
+/* dmp-cosim's FMI layer: the part the two standards share (layer.c), what the entry files of each
+ * standard call (fmi2_entry.c: FMI 2.0 Co-Simulation; fmi3_entry.c: FMI 3.0 Co-Simulation), and the
+ * seam to the model behind it (a backend: backend_python.c, the pythonfmu slave; backend_native.c, the C
+ * model of a standalone FMU). Each binary links layer.c, one entry file and one backend.
  *
  * The layer owns the state machine, the argument checks, the instance registry, logging and the
  * serialized-state header; a backend owns the model, its values and its state payload. Every
- * backend call answers an adapter code (A_*), which the layer maps to an FMI status.
+ * backend call answers an adapter code (A_*), which the layer maps to an FMI status. The layer's
+ * statuses are fmi2Status values, which FMI 3.0's fmi3Status shares (OK 0 ... Fatal 4).
  */
-#ifndef DMPCOSIM_FMI2_LAYER_H
-#define DMPCOSIM_FMI2_LAYER_H
+#ifndef DMPCOSIM_LAYER_H
+#define DMPCOSIM_LAYER_H
 
 #include <stdint.h>
 
@@ -27,6 +29,8 @@ typedef struct {
     char variability; /* k constant, f fixed, t tunable, d discrete, c continuous */
     char initial;     /* e exact, a approx, c calculated, n none */
     char *name;
+    unsigned count;   /* FMI 3: the elements of the array this variable begins (1: a scalar); 0: an element
+                         after the first of an array (not an FMI 3 variable of its own) */
 } VarInfo;
 
 typedef struct {
@@ -37,7 +41,14 @@ typedef struct {
 } Config;
 
 /* ---- the instance -------------------------------------------------------------------------- */
+/* S_STEP_COMPLETE is FMI 3's Step Mode; S_STEP_FAILED follows a discarded step */
 typedef enum { S_INSTANTIATED, S_INIT, S_STEP_COMPLETE, S_STEP_FAILED, S_TERMINATED, S_ERROR, S_FATAL } State;
+#define IN(s) (1u << (s))
+#define ANY_BUT_FATAL (IN(S_INSTANTIATED) | IN(S_INIT) | IN(S_STEP_COMPLETE) | IN(S_STEP_FAILED) | IN(S_TERMINATED) | IN(S_ERROR))
+
+struct Instance;
+/* How a message reaches the host's logger: the entry file's (each standard has its own logger type). */
+typedef void (*LogSink)(struct Instance *c, fmi2Status status, const char *category, const char *text);
 
 struct SavedState;
 
@@ -46,11 +57,19 @@ typedef struct Instance {
     struct Instance *next; /* the registry of live instances */
     State state;
     char *name;
-    fmi2CallbackFunctions callbacks;
+    int standard;          /* 2 or 3: the FMI standard of the entry file (the words of its messages) */
+    void *environment;     /* the host's, handed back to its logger */
+    void (*logger)(void);  /* the host's logger, called by sink only */
+    LogSink sink;
+    void (*release_memory)(void *); /* frees the instance (FMI 2: the host's freeMemory) */
+    const char *function;  /* the entry point being run, named in every message of the call */
     int logging_on;
     unsigned categories; /* bit per log category enabled by fmi2SetDebugLogging */
     Config config;
     double time;
+    int stop_defined;   /* the experiment's stop time, if any */
+    double stop_time;
+    int step_unchanged; /* the last discarded step was refused before it changed anything */
     int outputs_stale;
     int inputs_changed;
     /* set by the backend at instantiate, reset and set-state: */
@@ -64,7 +83,51 @@ typedef struct Instance {
     char **strings;               /* fmi2GetString results, valid until the next call */
     size_t n_strings;
     struct SavedState *states; /* FMU states this instance made and has not freed */
+    unsigned *scratch_vrs;     /* FMI 3: an array's element references, expanded (n_vars) */
+    int *scratch_ints;         /* FMI 3: Booleans as ints (n_vars) */
 } Instance;
+
+/* ---- what the entry files call (layer.c) --------------------------------------------------- */
+typedef struct {
+    int standard;
+    const char *function; /* the entry point instantiating, for messages */
+    void *environment;
+    void (*logger)(void);
+    LogSink sink;
+    void *(*allocate)(size_t, size_t); /* the instance's memory; NULL: calloc */
+    void (*release)(void *);
+    const char *refusal; /* not NULL: the entry file refuses the instance for this reason */
+} LayerHost;
+
+/* A new instance, or NULL with the reason on the host's logger and stderr. token_word names the token
+ * in messages ("GUID", "instantiationToken"). */
+Instance *layer_instantiate(const LayerHost *host, const char *instance_name, const char *token,
+                            const char *token_word, const char *resource_location, int visible, int logging_on);
+void layer_free_instance(void *component);
+/* 1 with *c a live instance in one of the states ``allowed`` (a set of IN(state)); else 0 and *status. */
+int layer_begin(void *component, const char *function, unsigned allowed, Instance **c, fmi2Status *status);
+/* Log; Error moves the instance to the error state, Fatal to the fatal state. */
+fmi2Status layer_fail(Instance *c, fmi2Status status, const char *fmt, ...);
+const char *layer_state_name(const Instance *c);
+fmi2Status layer_set_debug_logging(Instance *c, int logging_on, size_t n_categories, const char *const categories[]);
+fmi2Status layer_setup_experiment(Instance *c, int tolerance_defined, double tolerance, double start_time,
+                                  int stop_time_defined, double stop_time);
+fmi2Status layer_enter_initialization(Instance *c);
+fmi2Status layer_exit_initialization(Instance *c);
+fmi2Status layer_terminate(Instance *c);
+fmi2Status layer_reset(Instance *c);
+fmi2Status layer_do_step(Instance *c, double t, double h);
+/* values by FMI 2 (scalar) value reference; Booleans as int 0/1 */
+fmi2Status layer_get_real(Instance *c, const fmi2ValueReference vr[], size_t nvr, double value[]);
+fmi2Status layer_set_real(Instance *c, const fmi2ValueReference vr[], size_t nvr, const double value[]);
+fmi2Status layer_get_other(Instance *c, char type, const fmi2ValueReference vr[], size_t nvr, void *out);
+fmi2Status layer_set_other(Instance *c, char type, const fmi2ValueReference vr[], size_t nvr, const void *in);
+fmi2Status layer_get_state(Instance *c, void **state);
+fmi2Status layer_set_state(Instance *c, void *state);
+fmi2Status layer_free_state(Instance *c, void **state);
+fmi2Status layer_state_size(Instance *c, void *state, size_t *size);
+fmi2Status layer_serialize_state(Instance *c, void *state, char bytes[], size_t size);
+fmi2Status layer_deserialize_state(Instance *c, const char bytes[], size_t size, void **state);
 
 /* ---- what the layer offers a backend ------------------------------------------------------- */
 /* A message to the host's logger (errors always, others when logging is on). */
@@ -73,8 +136,10 @@ void layer_log(Instance *c, fmi2Status status, const char *fmt, ...);
 void layer_emit(Instance *c, fmi2Status status, const char *category, const char *text);
 /* Keep n strings (copied) as the answer of fmi2GetString, valid until the next call. */
 int layer_keep_strings(Instance *c, const char *const *strings, size_t n, fmi2String *out);
-/* Reading the variable table from resources/dmpcosim_fmi.txt (the Python flavour) into cfg. */
 void layer_free_config(Config *cfg);
+/* Mark vars first..first+count-1 (each count 1 so far, of one type, causality and variability) as one
+ * FMI 3 array; 0 if they are not. */
+int layer_declare_array(Config *cfg, unsigned first, unsigned count);
 
 /* ---- what a backend provides (see the two backends for their meaning in each flavour) ------ */
 /* The GUID and the variable table (cfg->vars), from the resources folder or compiled in. */
