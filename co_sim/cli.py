@@ -137,6 +137,7 @@ def _print_bench_hosts(runs: dict, repeats: int) -> None:
 
 
 def _cmd_build(args) -> int:
+    from co_sim.export.flavour import default_dir
     from co_sim.export.fmu_build import build_fmus
     from co_sim.export.targets import build_robots, robot_listing
 
@@ -144,13 +145,16 @@ def _cmd_build(args) -> int:
         print(robot_listing())
         return 0
     robots = build_robots(args.robot, args.ee_frame, args.name)
+    out = args.out or default_dir(args.standalone, args.fmi)
     if args.standalone:
-        from co_sim.export.standalone import DEFAULT_OUT, build_standalone
+        from co_sim.export.standalone import build_standalone
 
         platforms = tuple(args.platform) if args.platform else None
-        build_standalone(args.out or DEFAULT_OUT, robots=robots, force=args.force, platforms=platforms)
+        build_standalone(out, robots=robots, force=args.force, platforms=platforms, fmi_version=args.fmi)
         return 0
-    build_fmus(args.out or "build/fmus", robots=robots, force=args.force)
+    if args.platform:
+        raise ValueError("--platform is for --standalone: the Python flavour is built for this machine's Linux x86-64")
+    build_fmus(out, robots=robots, force=args.force, fmi_version=args.fmi)
     return 0
 
 
@@ -158,17 +162,28 @@ def _fmu_dir(args) -> str:
     """--fmu-dir, else the flavour's folder: build/standalone with --standalone, build/fmus without."""
     from co_sim.export.flavour import default_dir
 
-    return args.fmu_dir or str(default_dir(args.standalone))
+    return args.fmu_dir or str(default_dir(args.standalone, getattr(args, "fmi", 2)))
 
 
-def _add_flavour(parser: argparse.ArgumentParser) -> None:
-    """--fmu-dir and --standalone, for the commands that run or export the FMUs."""
+def _add_fmi(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--fmu-dir", default=None, help="where the FMUs are built (default: build/fmus; build/standalone)"
+        "--fmi", type=int, choices=(2, 3), default=2,
+        help="the FMI standard of the FMUs: 2 (FMI 2.0, default) or 3 (FMI 3.0: vectors as arrays; build/fmi3/...)",
+    )  # fmt: skip
+
+
+def _add_flavour(parser: argparse.ArgumentParser, fmi: bool = True) -> None:
+    """--fmu-dir, --standalone and (``fmi``) --fmi, for the commands that run or export the FMUs."""
+    parser.add_argument(
+        "--fmu-dir",
+        default=None,
+        help="where the FMUs are built (default: build/fmus; build/standalone; build/fmi3/fmus, build/fmi3/standalone)",
     )
     parser.add_argument(
         "--standalone", action="store_true", help="with the standalone FMUs (plain C, built into build/standalone)"
     )
+    if fmi:
+        _add_fmi(parser)
 
 
 def _cmd_run(args) -> int:
@@ -177,8 +192,9 @@ def _cmd_run(args) -> int:
 
     overrides = dict(parse_assignment(text) for text in args.set or [])
     result = run_scenario(
-        args.scenario, args.out, overrides, fmu_dir=_fmu_dir(args), plots=not args.no_plots, standalone=args.standalone
-    )
+        args.scenario, args.out, overrides, fmu_dir=_fmu_dir(args), plots=not args.no_plots,
+        standalone=args.standalone, fmi_version=args.fmi,
+    )  # fmt: skip
     shown = {k: result[k] for k in ("scenario", "out", "files", "schemes")}
     print(json.dumps(shown, indent=2))
     return 0
@@ -187,7 +203,9 @@ def _cmd_run(args) -> int:
 def _cmd_reproduce(args) -> int:
     from co_sim.paper.reproduce import reproduce, where_outputs_went
 
-    result = reproduce(args.out, fmu_dir=_fmu_dir(args), ablation=args.ablate, standalone=args.standalone)
+    result = reproduce(
+        args.out, fmu_dir=_fmu_dir(args), ablation=args.ablate, standalone=args.standalone, fmi_version=args.fmi
+    )
     print(Path(result["summary"]).read_text())
     print(where_outputs_went(result))
     return 0 if result["accepted"] else 1
@@ -320,7 +338,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     build = sub.add_parser("build", help="build the FMUs with pythonfmu into build/fmus (skips what is up to date)")
     build.add_argument(
-        "--out", default=None, help="output folder (default: build/fmus; build/standalone with --standalone)"
+        "--out",
+        default=None,
+        help="output folder (default: build/fmus; build/standalone with --standalone; build/fmi3/... with --fmi 3)",
     )
     robots = ", ".join(catalogue.robot_names())
     defaults = ", ".join(catalogue.DEFAULT_ROBOTS)
@@ -343,9 +363,11 @@ def build_parser() -> argparse.ArgumentParser:
     build.add_argument(
         "--platform",
         action="append",
-        choices=("linux64", "win64"),
-        help="with --standalone: the platforms to compile for (repeatable; default: both)",
+        choices=("linux64", "win64", "x86_64-linux", "x86_64-windows"),
+        help="with --standalone: the platforms to compile for, by the standard's names (FMI 2: linux64, win64;"
+        " FMI 3: x86_64-linux, x86_64-windows) (repeatable; default: both)",
     )
+    _add_fmi(build)
     build.set_defaults(func=_cmd_build)
 
     run = sub.add_parser("run", help="co-simulate a scenario (every scheme): CSV results, metrics JSON, figures")
@@ -416,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
         export.add_argument("--scheme", default=None, help="the scheme to export (default: proposed, else the first)")
         export.add_argument("--set", action="append", metavar="Component.param=value", help="override a parameter")
         export.add_argument("--out", default=None, help=f"output file (default: {default}, SCENARIO-SCHEME for others)")
-        _add_flavour(export)
+        _add_flavour(export, fmi=False)  # SSP 1.0 and fmpy's container: FMI 2.0 components
         export.set_defaults(func=_cmd_export_ssp if name == "export-ssp" else _cmd_export_fmu)
 
     check = sub.add_parser("check-fmu", help="dynamic conformance check of FMI 2.0 Co-Simulation FMUs (any FMU)")

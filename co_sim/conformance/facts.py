@@ -146,12 +146,19 @@ def read_facts(fmu: str | Path, unpacked: str | Path) -> Facts:
 
 
 def unpack(fmu: str | Path, folder: Path) -> Facts:
-    """Copy ``fmu`` into ``folder``, unpack it there (a rebuild of the original cannot disturb a run)."""
-    from fmpy import extract
+    """Copy ``fmu`` into ``folder``, unpack it there (a rebuild of the original cannot disturb a run).
+    ValueError for an FMU of another standard than FMI 2.0."""
+    from fmpy import extract, read_model_description
 
     fmu = Path(fmu)
     if not fmu.is_file():
         raise ValueError(f"FMU not found: {fmu}")
+    version = str(read_model_description(str(fmu), validate=False).fmiVersion)
+    if not version.startswith("2"):
+        raise ValueError(
+            f"{fmu} is an FMI {version} FMU: check-fmu checks FMI 2.0 Co-Simulation FMUs (the FMI 3.0 FMUs of"
+            " dmp-cosim are checked by tests/fmus/test_fmi3.py)"
+        )
     folder.mkdir(parents=True, exist_ok=True)
     copy = folder / fmu.name
     shutil.copyfile(fmu, copy)

@@ -342,16 +342,46 @@ def run_crosscheck(fmu: Path, folder: Path, host: str, timeout: float = 600.0) -
 
 
 # -- the hosts, in the subprocess ---------------------------------------------------------------------
+def _fmpy_columns(fmu: Path, names: list[str]) -> list[tuple[str, int | None, int]]:
+    """Each of ``names`` (FMI 2.0's element names, as the cross-check files have them) as fmpy names it:
+    (variable, element index, array size), the index None and the size 0 for a scalar. An FMI 3.0 FMU's
+    ``p[2]`` is element 1 of its array ``p`` of 3."""
+    from fmpy import read_model_description
+
+    from co_sim.export.fmi_variables import scalar_variables
+
+    md = read_model_description(str(fmu))
+    if not str(md.fmiVersion).startswith("3"):
+        return [(name, None, 0) for name in names]
+    variables = scalar_variables(md)
+    out = []
+    for n in names:
+        v = variables[n]
+        array = bool(v.variable.dimensions)
+        out.append((v.variable.name, v.element if array else None, v.size if array else 0))
+    return out
+
+
 def _simulate_fmpy(fmu: Path, model: str, inputs: list[str], u: np.ndarray, outputs: list[str], opt: dict):
-    """fmpy.simulate_fmu, the inputs as a step table: (t_i, u_i-1) then (t_i, u_i)."""
+    """fmpy.simulate_fmu, the inputs as a step table: (t_i, u_i-1) then (t_i, u_i); an FMI 3.0 FMU's arrays
+    as fmpy takes and gives them (a field of the array's shape)."""
     import fmpy
 
     times = np.repeat(u[:, 0], 2)[1:]  # t_0, t_1, t_1, t_2, t_2, ..., t_N, t_N
     values = np.repeat(u[:, 1:], 2, axis=0)[:-1]  # u_0, u_0, u_1, u_1, ..., u_N-1, u_N
-    signals = np.zeros(len(times), dtype=[("time", np.float64)] + [(name, np.float64) for name in inputs])
+    in_columns = _fmpy_columns(fmu, inputs)
+    sizes = {variable: size for variable, _, size in in_columns}
+    if len(set(sizes.values())) > 1:  # fmpy's Input stacks every Float64 input into one table: one size only
+        return _simulate_fmpy_slave(fmu, inputs, u, outputs, opt)
+    fields = [(v, np.float64, (n,)) if n else (v, np.float64) for v, n in sizes.items()]
+    signals = np.zeros(len(times), dtype=[("time", np.float64)] + fields)
     signals["time"] = times
-    for j, name in enumerate(inputs):
-        signals[name] = values[:, j]
+    for j, (variable, element, _) in enumerate(in_columns):
+        if element is None:
+            signals[variable] = values[:, j]
+        else:
+            signals[variable][:, element] = values[:, j]
+    out_columns = _fmpy_columns(fmu, outputs)
     result = fmpy.simulate_fmu(
         str(fmu),
         start_time=opt["StartTime"],
@@ -360,9 +390,44 @@ def _simulate_fmpy(fmu: Path, model: str, inputs: list[str], u: np.ndarray, outp
         output_interval=opt["StepSize"],
         fmi_type="CoSimulation",
         input=signals,
-        output=outputs,
+        output=list(dict.fromkeys(variable for variable, _, _ in out_columns)),
     )
-    return np.column_stack([result["time"]] + [result[name] for name in outputs])
+    columns = [result[v] if e is None else result[v][:, e] for v, e, _ in out_columns]
+    return np.column_stack([result["time"]] + columns)
+
+
+def _simulate_fmpy_slave(fmu: Path, inputs: list[str], u: np.ndarray, outputs: list[str], opt: dict) -> np.ndarray:
+    """fmpy's FMU3Slave driven as simulate_fmu drives a Co-Simulation FMU (for FMI 3.0 array inputs of
+    different sizes, which fmpy 0.3's simulate_fmu cannot take): u_0 set in Initialization Mode, then the
+    inputs u_i set, doStep(t_i, h), the outputs read at t_i+1."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    from co_sim.export.fmi_variables import scalar_variables
+
+    md = read_model_description(str(fmu))
+    variables = scalar_variables(md)
+    in_arrays = list(dict.fromkeys(variables[n].valueReference for n in inputs))
+    out_arrays = list(dict.fromkeys(variables[n].valueReference for n in outputs))
+    sizes = {v.valueReference: v.size for v in variables.values()}
+    offsets = dict(zip(out_arrays, np.cumsum([0] + [sizes[vr] for vr in out_arrays[:-1]])))
+    columns = [int(offsets[variables[n].valueReference]) + variables[n].element for n in outputs]
+    slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="crosscheck")  # fmt: skip
+    slave.instantiate()
+    t, h = opt["StartTime"], opt["StepSize"]
+    slave.enterInitializationMode(startTime=t)
+    slave.setFloat64(in_arrays, list(u[0, 1:]))
+    slave.exitInitializationMode()
+    n_out = sum(sizes[vr] for vr in out_arrays)
+    rows = [[t, *np.asarray(slave.getFloat64(out_arrays, n_out))[columns]]]
+    for i in range(len(u) - 1):
+        slave.setFloat64(in_arrays, list(u[i, 1:]))
+        slave.doStep(t + i * h, h)
+        rows.append([t + (i + 1) * h, *np.asarray(slave.getFloat64(out_arrays, n_out))[columns]])
+    slave.terminate()
+    slave.freeInstance()
+    return np.array(rows)
 
 
 def _simulate_ecos(fmu: Path, model: str, inputs: list[str], u: np.ndarray, outputs: list[str], opt: dict):

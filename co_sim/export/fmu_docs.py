@@ -3,7 +3,10 @@ one Markdown page per FMU in the repository (``docs/fmus/<model>.md``).
 
 Both show what the FMU is (its slave's docstring: the equations), the co-simulation convention
 and one row per declared variable (name, causality, type, unit, start, description; min and max
-when the declarations carry them). Regenerate the Markdown pages after changing a declaration::
+when the declarations carry them), in FMI 2.0's form (a vector as the scalars ``x[1]`` ... ``x[n]``) and
+in FMI 3.0's (a vector as one array ``x`` of n; :mod:`co_sim.export.fmi3_description`). The Markdown page
+gives both lists, the FMU's own page the list of its standard. Regenerate the Markdown pages after changing
+a declaration::
 
     python -m co_sim.export.fmu_docs docs/fmus
 """
@@ -33,6 +36,8 @@ PAPER = (
 CAUSALITY_ORDER = {"input": 0, "output": 1, "parameter": 2}
 #: the table's columns; min and max appear when a declaration of the FMU has a bound
 COLUMNS = ("name", "causality", "type", "unit", "start", "min", "max", "description")
+#: FMI 3.0's name of each declared kind
+FMI3_KINDS = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 GENERATED = "<!-- generated from the declarations by `python -m co_sim.export.fmu_docs docs/fmus`; do not edit -->"
 
 
@@ -70,13 +75,24 @@ def _bound(declaration: Variable, which: str) -> str:
 
 
 def variable_rows(
-    declarations: Iterable[Variable], elements: bool = False
+    declarations: Iterable[Variable], elements: bool = False, fmi3: bool = False
 ) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """(columns, rows), inputs, outputs then parameters as the skin orders them: one row per declaration
-    (a vector as ``x[1..n]``), or with ``elements`` one per FMI scalar variable (``x[1]``, ``x[2]``, ...)."""
+    (a vector as ``x[1..n]``), or with ``elements`` one per FMI 2.0 scalar variable (``x[1]``, ``x[2]``, ...),
+    or with ``fmi3`` one per FMI 3.0 variable (a vector as the array ``x``, type ``Float64[n]``; a vector whose
+    elements differ in unit stays scalars, as in :func:`co_sim.export.fmi3_description.fmi3_model_description`)."""
     rows = []
     for d in sorted(declarations, key=lambda d: CAUSALITY_ORDER[d.causality]):
         low, high = _bound(d, "min"), _bound(d, "max")
+        if fmi3:
+            kind = FMI3_KINDS[d.kind]
+            if d.size and len(set(d.element_units())) == 1:
+                rows.append((d.name, d.causality, f"{kind}[{d.size}]", d.element_units()[0], _value(d.start), low,
+                             high, d.description))  # fmt: skip
+                continue
+            for name, unit, start in zip(d.element_names(), d.element_units(), d.element_starts()):
+                rows.append((name, d.causality, kind, unit, _value(start), low, high, d.description))
+            continue
         if elements:
             for name, unit, start in zip(d.element_names(), d.element_units(), d.element_starts()):
                 rows.append((name, d.causality, d.kind, unit, _value(start), low, high, d.description))
@@ -90,8 +106,8 @@ def variable_rows(
     return tuple(COLUMNS[i] for i in keep), [tuple(row[i] for i in keep) for row in rows]
 
 
-def convention(cls: type) -> str:
-    """The co-simulation convention of slave class ``cls``, one paragraph."""
+def convention(cls: type, fmi_version: int = 2) -> str:
+    """The co-simulation convention of slave class ``cls`` in FMI ``fmi_version``, one paragraph."""
     feedthrough = (
         "Outputs are functions of the state and the current inputs (direct feedthrough: read them after "
         "setting the inputs of the same instant)"
@@ -99,13 +115,15 @@ def convention(cls: type) -> str:
         else "Outputs are functions of the state only (no direct feedthrough)"
     )
     tunable = "tunable between steps" if cls.tunable_parameters else "fixed after initialization"
+    f = f"fmi{fmi_version}"
+    state = "FMUState" if fmi_version == 3 else "FMUstate"
     return (
-        f"FMI 2.0 Co-Simulation, default communication step {STEP_SIZE * 1e3:g} ms, default stop time "
+        f"FMI {fmi_version}.0 Co-Simulation, default communication step {STEP_SIZE * 1e3:g} ms, default stop time "
         f"{cls.default_stop_time:g} s. {feedthrough}; doStep(t, h) holds the inputs over [t, t + h]. "
-        f"Parameters are {tunable}. Bad parameters are reported at exitInitializationMode (log status "
-        "error) and make every doStep return fmi2Discard; a NaN or infinite input makes the doStep that "
-        "would use it return fmi2Discard; both name the variable and its value in the log. The FMU state "
-        "(fmi2GetFMUstate / SetFMUstate / serialisation) holds every internal state."
+        f"Parameters are {tunable}. Bad parameters are refused at {f}ExitInitializationMode ({f}Error, the log "
+        f"names the variable, its value and what it accepts); a NaN or infinite input makes the doStep that "
+        f"would use it return {f}Discard, naming the variable and its value. The FMU state "
+        f"({f}Get{state} / Set{state} / serialisation) holds every internal state."
     )
 
 
@@ -121,9 +139,10 @@ def _slave(cls: type, resources: Path | None):
 from fmu_sources.skins.environment import PIP_NAMES  # noqa: E402 (beside its use)
 
 
-def python_runtime(requires: tuple[str, ...]) -> str:
+def python_runtime(requires: tuple[str, ...], platform_name: str = "linux64") -> str:
     """What an FMU of the Python flavour needs at run time: this Python's version and ``requires``
-    (import names) under their pip names, with the versions it was built with."""
+    (import names) under their pip names, with the versions it was built with; ``platform_name``: its binary's
+    platform in the standard's words (``linux64``, FMI 3.0's ``x86_64-linux``)."""
     from importlib import metadata
 
     packages = []
@@ -138,7 +157,7 @@ def python_runtime(requires: tuple[str, ...]) -> str:
     glibc = f" with {libc} {libc_version} or newer (the builder's)" if libc == "glibc" else ""
     return (
         f"Python flavour (pythonfmu): runs in CPython {python} exactly (the Python it was built with), on"
-        f" linux64{glibc}, with the pip packages {' '.join(packages)} installed in the environment it was built"
+        f" {platform_name}{glibc}, with the pip packages {' '.join(packages)} installed in the environment it was built"
         f" in (elsewhere: python{python} -m pip install {' '.join(packages)}); the standalone flavour of the same"
         " model (dmp-cosim build --standalone) needs no Python."
     )
@@ -146,7 +165,12 @@ def python_runtime(requires: tuple[str, ...]) -> str:
 
 def standalone_runtime(platforms: tuple[str, ...]) -> str:
     """What an FMU of the standalone flavour needs at run time: nothing but the C runtime."""
-    where = {"linux64": "linux64 (glibc 2.17 or later)", "win64": "win64"}
+    where = {
+        "linux64": "linux64 (glibc 2.17 or later)",
+        "win64": "win64",
+        "x86_64-linux": "x86_64-linux (glibc 2.17 or later)",
+        "x86_64-windows": "x86_64-windows",
+    }
     return (
         f"Standalone flavour: plain C99, no Python at run time; binaries for {', '.join(where[p] for p in platforms)},"
         " linking only the C runtime and libm; sources/ rebuilds it with any C99 compiler (CMakeLists.txt,"
@@ -154,11 +178,14 @@ def standalone_runtime(platforms: tuple[str, ...]) -> str:
     )
 
 
-def html_page(cls: type, model_name: str, resources: Path | None = None, robot: str = "", runtime: str = "") -> str:
-    """``documentation/index.html`` of the FMU of slave class ``cls``; ``robot``: a paragraph on its robot;
-    ``runtime``: what it needs at run time (:func:`python_runtime`, :func:`standalone_runtime`)."""
+def html_page(
+    cls: type, model_name: str, resources: Path | None = None, robot: str = "", runtime: str = "", fmi_version: int = 2
+) -> str:
+    """``documentation/index.html`` of the FMU of slave class ``cls`` (FMI ``fmi_version``); ``robot``: a paragraph
+    on its robot; ``runtime``: what it needs at run time (:func:`python_runtime`, :func:`standalone_runtime`)."""
     title, body = _title_body(cls, model_name)
-    columns, rows = variable_rows(_slave(cls, resources).declarations(), elements=True)
+    declarations = _slave(cls, resources).declarations()
+    columns, rows = variable_rows(declarations, elements=fmi_version == 2, fmi3=fmi_version == 3)
     head = "".join(f"<th>{c}</th>" for c in columns)
     table = "\n".join("<tr>" + "".join(f"<td>{html.escape(cell)}</td>" for cell in row) + "</tr>" for row in rows)
     return f"""<!DOCTYPE html>
@@ -170,7 +197,7 @@ table{{border-collapse:collapse}} pre{{background:#f6f6f6;padding:1em}}</style><
 <p>{html.escape(title)}</p>
 <pre>{html.escape(body)}</pre>
 {f"<h2>Robot</h2>{chr(10)}<p>{html.escape(robot)}</p>{chr(10)}" if robot else ""}<h2>Co-simulation convention</h2>
-<p>{html.escape(convention(cls))}</p>
+<p>{html.escape(convention(cls, fmi_version))}</p>
 <h2>Variables</h2>
 <table><tr>{head}</tr>
 {table}
@@ -187,10 +214,20 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _markdown_table(columns, rows) -> list[str]:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    for row in rows:
+        cells = [f"`{row[0]}`", *(_cell(cell) for cell in row[1:])]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def markdown_page(cls: type, model_name: str) -> str:
-    """``docs/fmus/<model>.md``: the FMU of slave class ``cls`` as a Markdown page."""
+    """``docs/fmus/<model>.md``: the FMU of slave class ``cls`` as a Markdown page, with both variable lists."""
     title, body = _title_body(cls, model_name)
-    columns, rows = variable_rows(_slave(cls, None).declarations())
+    declarations = _slave(cls, None).declarations()
+    columns, rows = variable_rows(declarations)
+    columns3, rows3 = variable_rows(declarations, fmi3=True)
     lines = [
         f"# {model_name}",
         "",
@@ -208,14 +245,19 @@ def markdown_page(cls: type, model_name: str) -> str:
         "",
         "## Variables",
         "",
+        "### FMI 2.0 (`dmp-cosim build`)",
+        "",
         "Vectors are the scalar variables `x[1]` ... `x[n]`.",
         "",
-        "| " + " | ".join(columns) + " |",
-        "|" + "---|" * len(columns),
+        *_markdown_table(columns, rows),
+        "",
+        "### FMI 3.0 (`dmp-cosim build --fmi 3`)",
+        "",
+        'Vectors are arrays: `x` of n elements (`<Dimension start="n"/>`), set and got whole; the independent'
+        " variable `time` comes after the last value reference. The same units, bounds, starts and descriptions.",
+        "",
+        *_markdown_table(columns3, rows3),
     ]
-    for row in rows:
-        cells = [f"`{row[0]}`", *(_cell(cell) for cell in row[1:])]
-        lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## Reference", "", PAPER, ""]
     return "\n".join(lines)
 
@@ -250,11 +292,12 @@ def write_markdown_pages(out_dir: str | Path, targets) -> list[Path]:
 
 
 def write_documentation(
-    target, script: Path, folder: Path, resources: Path, robot: str = "", runtime: str = ""
+    target, script: Path, folder: Path, resources: Path, robot: str = "", runtime: str = "", fmi_version: int = 2
 ) -> Path:
-    """Write ``folder/index.html`` for FMU ``target`` built from ``script`` (``robot``: a paragraph on its robot;
-    ``runtime``: what it needs at run time)."""
-    page = html_page(load_skin_class(script, target.model_name), target.model_name, resources, robot, runtime)
+    """Write ``folder/index.html`` for FMU ``target`` (FMI ``fmi_version``) built from ``script`` (``robot``: a
+    paragraph on its robot; ``runtime``: what it needs at run time)."""
+    cls = load_skin_class(script, target.model_name)
+    page = html_page(cls, target.model_name, resources, robot, runtime, fmi_version)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "index.html").write_text(page)
     return folder / "index.html"

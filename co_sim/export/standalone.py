@@ -7,16 +7,17 @@ an FMU of the same model whose binaries hold all of its model code:
   built from: its declarations give the names, value references, causality, variability, units,
   bounds, start values and descriptions, so the two flavours swap one for the other. The
   modelDescription is the slave's, with a GUID of its own and ``needsExecutionTool="false"``;
-* **the model code** is C99: the FMI layer's FMI-facing part (``co_sim/export/fmi_layer/fmi2_layer.c``,
-  shared with the Python flavour) over its native backend (``backend_native.c``), the kind's glue
+* **the model code** is C99: the FMI layer's FMI-facing part (``co_sim/export/fmi_layer/layer.c`` and the
+  standard's entry file, shared with the Python flavour) over its native backend (``backend_native.c``), the kind's glue
   (``fmu_sources/native/fmu_<kind>.c``) and the C cores it calls; a robot's rigid-body functions are
   generated at build time from its Pinocchio model (``plant.native.codegen``);
 * the table the backend reads (``model_variables.h`` / ``.c``: value references, kinds, start values,
   declared bounds and what each declaration accepts in words) is generated here from the
   declarations, so the native backend checks a parameter with the words of
   ``fmu_sources.interface.checks.check_value``;
-* **platforms**: linux64 for glibc 2.17 and win64, cross-compiled with zig (the ``ziglang`` wheel);
-  only the platforms built are listed. ``sources/`` holds every C file with a
+* **platforms**: linux64 for glibc 2.17 and win64 (FMI 3.0: x86_64-linux and x86_64-windows, with the
+  layer's FMI 3.0 entry and the modelDescription of :mod:`co_sim.export.fmi3_description`), cross-compiled
+  with zig (the ``ziglang`` wheel); only the platforms built are listed. ``sources/`` holds every C file with a
   ``buildDescription.xml`` (fmpy's ``build_platform_binary``) and a ``CMakeLists.txt``.
 """
 
@@ -51,12 +52,24 @@ PLATFORMS: dict[str, tuple[str, str]] = {
     "linux64": ("x86_64-linux-gnu.2.17", ".so"),
     "win64": ("x86_64-windows-gnu", ".dll"),
 }
+#: the same for FMI 3.0's platform tuples (FMI 3.0 sec. 2.5.1)
+PLATFORMS_FMI3: dict[str, tuple[str, str]] = {
+    "x86_64-linux": ("x86_64-linux-gnu.2.17", ".so"),
+    "x86_64-windows": ("x86_64-windows-gnu", ".dll"),
+}
+#: each standard's platforms, and the FMI 2.0 name of each FMI 3.0 one
+PLATFORMS_OF = {2: PLATFORMS, 3: PLATFORMS_FMI3}
+FMI2_PLATFORM = {"x86_64-linux": "linux64", "x86_64-windows": "win64"}
+#: where each standard's standalone FMUs are built by default
+DEFAULT_OUTS = {2: DEFAULT_OUT, 3: Path("build") / "fmi3" / "standalone"}
+#: the layer's entry file of each standard, and the header it adds
+ENTRY_SOURCES = {2: ("fmi2_entry.c",), 3: ("fmi3_entry.c", "fmi3_types.h")}
 #: the flags of every build (tests/native_lib.py uses the same): no fast-math, no fused multiply-add
 C_FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wno-unused-parameter")
 
 #: the layer's files in every standalone FMU
-LAYER_SOURCES = ("fmi2_layer.c", "backend_native.c")
-LAYER_HEADERS = ("fmi2_layer.h", "fmi2_types.h", "platform.h")
+LAYER_SOURCES = ("layer.c", "backend_native.c")
+LAYER_HEADERS = ("layer.h", "fmi2_types.h", "platform.h")
 COMMON_NATIVE = ("native.c", "native.h", "model.h", "model_table.h")
 
 #: the reference generator's C (the DMP, its learning, the kernels and the phase): CoupledDmp's and the
@@ -163,7 +176,7 @@ def interface_rows(slave) -> list[VariableRow]:
     return rows
 
 
-def variables_header(model_name: str, rows: list[VariableRow], feedthrough: bool) -> str:
+def variables_header(model_name: str, rows: list[VariableRow], feedthrough: bool, arrays: list[tuple[int, int]]) -> str:
     """``model_variables.h``: the size of the table and a value reference per declared variable
     (``VR_<name>``, the first element of a vector, and ``N_<name>``, its size), ``SLOT_<name>`` per String."""
     lines = [
@@ -196,6 +209,9 @@ def variables_header(model_name: str, rows: list[VariableRow], feedthrough: bool
         "",
         "extern const ModelVariable MODEL_VARIABLES[MODEL_N_VARS];",
         "extern const char MODEL_GUID[];",
+        "/* FMI 3.0's arrays: (value reference of the first element, elements) */",
+        f"#define MODEL_N_ARRAYS {len(arrays)}",
+        "extern const unsigned MODEL_ARRAYS[][2];",
         "",
         "#endif",
         "",
@@ -203,8 +219,9 @@ def variables_header(model_name: str, rows: list[VariableRow], feedthrough: bool
     return "\n".join(lines)
 
 
-def variables_source(model_name: str, rows: list[VariableRow], guid: str) -> str:
-    """``model_variables.c``: every scalar variable's row (fmu_sources/native/model_table.h) and the GUID."""
+def variables_source(model_name: str, rows: list[VariableRow], guid: str, arrays: list[tuple[int, int]]) -> str:
+    """``model_variables.c``: every scalar variable's row (fmu_sources/native/model_table.h), the GUID and FMI 3.0's
+    arrays (:func:`co_sim.export.fmi3_description.fmi3_arrays`)."""
     lines = [
         f"/* The variable table of {model_name} (generated by co_sim/export/standalone.py from the declarations;"
         " do not edit). */",
@@ -241,6 +258,8 @@ def variables_source(model_name: str, rows: list[VariableRow], guid: str) -> str
             f"{_c_double(decl.max if has_max else 0.0)}, {_c_string(allowed)}, {_c_string(choices)}}},"
         )
     lines += ["};", ""]
+    entries = ", ".join(f"{{{first}, {count}}}" for first, count in arrays) or "{0, 0}"
+    lines += [f"const unsigned MODEL_ARRAYS[][2] = {{{entries}}};", ""]
     return "\n".join(lines)
 
 
@@ -296,10 +315,10 @@ def build_description(model_name: str, sources: list[str]) -> bytes:
     root = Element("fmiBuildDescription", fmiVersion="3.0")
     config = SubElement(root, "BuildConfiguration", modelIdentifier=model_name)
     file_set = SubElement(config, "SourceFileSet", language="C99")
-    SubElement(file_set, "PreprocessorDefinition", name="DISABLE_PREFIX")
     for name in sources:
         if name.endswith(".c"):
             SubElement(file_set, "SourceFile", name=name)
+    SubElement(file_set, "PreprocessorDefinition", name="DISABLE_PREFIX")  # after the files (fmi3BuildDescription.xsd)
     SubElement(config, "Library", name="m")
     ElementTree.indent(root, "\t")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ElementTree.tostring(root, encoding="utf-8")
@@ -328,14 +347,14 @@ def kind_of(target) -> str:
     return target.base_class
 
 
-def c_sources(target, generated: Path) -> list[Path]:
+def c_sources(target, generated: Path, fmi_version: int = 2) -> list[Path]:
     """Every C file (and header) of FMU ``target``'s binary: the layer, the glue and cores, the generated table
     and, for a robot's FMU, its generated dynamics. ValueError when the kind has no standalone model."""
     kind = kind_of(target)
     if kind not in KIND_SOURCES:
         known = ", ".join(sorted(KIND_SOURCES))
         raise ValueError(f"{target.model_name}: no standalone (C) model of {kind} yet; standalone kinds: {known}")
-    files = [LAYER / name for name in LAYER_SOURCES + LAYER_HEADERS]
+    files = [LAYER / name for name in LAYER_SOURCES + ENTRY_SOURCES[fmi_version] + LAYER_HEADERS]
     files += [NATIVE / name for name in COMMON_NATIVE]
     for name in KIND_SOURCES[kind]:
         files.append(PLANT_NATIVE / name.removeprefix("plant/native/") if name.startswith("plant/") else NATIVE / name)
@@ -343,13 +362,18 @@ def c_sources(target, generated: Path) -> list[Path]:
     return files
 
 
-def generate(target, folder: Path, guid: str, runtime: str = "") -> tuple[list[Path], bytes]:
-    """The generated C of ``target`` into ``folder`` and its modelDescription: (every source, the XML)."""
+def generate(target, folder: Path, guid: str, runtime: str = "", fmi_version: int = 2) -> tuple[list[Path], bytes]:
+    """The generated C of ``target`` into ``folder`` and its modelDescription (of FMI ``fmi_version``):
+    (every source, the XML)."""
+    from co_sim.export.fmi3_description import fmi3_arrays, fmi3_model_description
+
     with tempfile.TemporaryDirectory(prefix="dmpcosim_standalone_") as tmp:
         slave = make_slave(target, Path(tmp))
         rows = interface_rows(slave)
-        (folder / "model_variables.h").write_text(variables_header(target.model_name, rows, slave.feedthrough))
-        (folder / "model_variables.c").write_text(variables_source(target.model_name, rows, guid))
+        arrays = fmi3_arrays(model_description(slave, guid, [], runtime))
+        header = variables_header(target.model_name, rows, slave.feedthrough, arrays)
+        (folder / "model_variables.h").write_text(header)
+        (folder / "model_variables.c").write_text(variables_source(target.model_name, rows, guid, arrays))
         if target.robot_entry:
             if importlib.util.find_spec("casadi") is None:
                 raise ValueError(
@@ -360,8 +384,10 @@ def generate(target, folder: Path, guid: str, runtime: str = "") -> tuple[list[P
             from plant.robots import load_robot
 
             generate_dynamics(load_robot(target.robot_entry), folder)
-        sources = c_sources(target, folder)
+        sources = c_sources(target, folder, fmi_version)
         description = model_description(slave, guid, [p.name for p in sources], runtime)
+    if fmi_version == 3:
+        description = fmi3_model_description(description)
     return sources, description
 
 
@@ -379,7 +405,9 @@ def zig_command() -> list[str]:
 
 
 def compile_binary(sources: list[Path], platform: str, model_name: str, out: Path) -> Path:
-    """Compile ``sources`` into the shared library of ``platform`` (``linux64``, ``win64``) at ``out``."""
+    """Compile ``sources`` into the shared library of ``platform`` (``linux64``, ``win64``, or FMI 3.0's
+    ``x86_64-linux``, ``x86_64-windows``) at ``out``."""
+    platform = FMI2_PLATFORM.get(platform, platform)
     target, _ = PLATFORMS[platform]
     c_files = [str(p) for p in sources if p.suffix == ".c"]
     include = sorted({f"-I{p.parent}" for p in sources})
@@ -415,8 +443,11 @@ def _stamp(target) -> str:
     return digest.hexdigest()
 
 
-def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(PLATFORMS)) -> Path:
-    """One standalone FMU of ``target`` at ``fmu``, with a binary for each of ``platforms``.
+def build_standalone_fmu(
+    target, fmu: Path, platforms: tuple[str, ...] = tuple(PLATFORMS), fmi_version: int = 2
+) -> Path:
+    """One standalone FMU (FMI ``fmi_version``) of ``target`` at ``fmu``, with a binary for each of ``platforms``
+    (that standard's names: :data:`PLATFORMS_OF`).
 
     Written to a temporary name and moved into place when complete.
     """
@@ -431,12 +462,12 @@ def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(P
         generated = tmp / "generated"
         generated.mkdir()
         runtime = standalone_runtime(platforms)
-        sources, description = generate(target, generated, guid, runtime)
+        sources, description = generate(target, generated, guid, runtime, fmi_version)
         binaries = tmp / "binaries"
         binaries.mkdir()
         built = {}
         for platform in platforms:
-            suffix = PLATFORMS[platform][1]
+            suffix = PLATFORMS_OF[fmi_version][platform][1]
             built[platform] = compile_binary(sources, platform, target.model_name, binaries / f"{platform}{suffix}")
         docs = tmp / "documentation"
         entry = target.robot_entry
@@ -446,14 +477,16 @@ def build_standalone_fmu(target, fmu: Path, platforms: tuple[str, ...] = tuple(P
         script.write_text(target.script())
         resources = tmp / "robot_files"  # for the documentation's slave only: the binary needs no files
         write_robot_resources(target, resources)
-        write_documentation(target, script, docs, resources=resources, robot=robot, runtime=runtime)
+        write_documentation(
+            target, script, docs, resources=resources, robot=robot, runtime=runtime, fmi_version=fmi_version
+        )
         write_crosscheck(target.model_name, docs / CROSSCHECK, target)
         partial = fmu.with_name(fmu.name + ".partial")
         names = [p.name for p in sources]
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", description)
             for platform, binary in built.items():
-                z.write(binary, f"binaries/{platform}/{target.model_name}{PLATFORMS[platform][1]}")
+                z.write(binary, f"binaries/{platform}/{target.model_name}{PLATFORMS_OF[fmi_version][platform][1]}")
             for path in sources:
                 z.write(path, f"sources/{path.name}")
             z.writestr("sources/buildDescription.xml", build_description(target.model_name, names))
@@ -476,6 +509,7 @@ def build_standalone(
     platforms: tuple[str, ...] | None = None,
     models: list[str] | None = None,
     progress=print,
+    fmi_version: int = 2,
 ) -> dict[str, Path]:
     """Build the standalone FMUs for ``robots`` (as ``co_sim.export.fmu_build.build_fmus``: catalogue names or
     entries, default the catalogue's default robots) into ``out_dir`` for ``platforms`` (default: all of
@@ -490,10 +524,15 @@ def build_standalone(
     from co_sim.export.fmu_build import LOCK_FILE
     from co_sim.export.targets import targets
 
-    platforms = tuple(platforms or PLATFORMS)
-    unknown = [p for p in platforms if p not in PLATFORMS]
+    if fmi_version not in PLATFORMS_OF:
+        raise ValueError(f"FMI version {fmi_version!r}: the FMUs are built for FMI 2 or 3")
+    known = PLATFORMS_OF[fmi_version]
+    platforms = tuple(platforms or known)
+    unknown = [p for p in platforms if p not in known]
     if unknown:
-        raise ValueError(f"unknown platform {unknown[0]!r}: the standalone FMUs build for {', '.join(PLATFORMS)}")
+        raise ValueError(
+            f"unknown platform {unknown[0]!r}: the standalone FMI {fmi_version} FMUs build for {', '.join(known)}"
+        )
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -512,13 +551,13 @@ def build_standalone(
                 progress(f"skipped     {target.model_name}: no standalone (C) model of {kind_of(target)} yet")
                 continue
             fmu = out_dir / f"{target.model_name}.fmu"
-            stamp = _stamp(target) + ",".join(platforms)
+            stamp = _stamp(target) + ",".join(platforms) + f",fmi{fmi_version}"
             if not force and fmu.is_file() and stamps.get(target.model_name) == stamp:
                 progress(f"up to date  {fmu}")
                 built[target.model_name] = fmu
                 continue
-            progress(f"building    {fmu} (standalone: {', '.join(platforms)})")
-            build_standalone_fmu(target, fmu, platforms)
+            progress(f"building    {fmu} (standalone, FMI {fmi_version}: {', '.join(platforms)})")
+            build_standalone_fmu(target, fmu, platforms, fmi_version)
             stamps[target.model_name] = stamp
             tmp = stamps_path.with_name(stamps_path.name + ".tmp")
             tmp.write_text(json.dumps(stamps, indent=2, sort_keys=True))

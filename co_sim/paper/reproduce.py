@@ -177,13 +177,15 @@ def reproduce(
     ablation: str | None = None,
     findings: Sequence[str] | None = None,
     standalone: bool = False,
+    fmi_version: int = 2,
 ) -> dict:
     """Run every paper scenario into ``out_dir/<scenario>/`` and write ``summary.md`` / ``summary.json``.
 
     ``ablation`` (one of :data:`ABLATIONS`) removes a mechanism from every scheme; the default
     folder is then results/paper-ablate-<ablation>. ``findings``: paragraphs for a "Findings"
     section after the table (None: why the Panda rang, ``co_sim.paper.ringing``, for the table without
-    ablation). ``standalone``: with the standalone (plain C) FMUs in ``fmu_dir``. Written as one set
+    ablation). ``standalone``: with the standalone (plain C) FMUs in ``fmu_dir``; ``fmi_version``: FMUs of
+    FMI 2.0 (2) or FMI 3.0 (3). Written as one set
     (:class:`~co_sim.simulation.outputs.OutputSet`): the folder keeps its previous outputs until every
     new one is written. Returns the folder, the summary's
     path, each scenario's folder and files, the rows, the K_d searches and ``accepted``: every row
@@ -197,8 +199,9 @@ def reproduce(
         for name in PAPER_SCENARIOS:
             overrides = ablation_overrides(name, ablation)
             result = run_scenario(
-                name, outputs.path(name), overrides, fmu_dir=fmu_dir, progress=progress, standalone=standalone
-            )
+                name, outputs.path(name), overrides, fmu_dir=fmu_dir, progress=progress, standalone=standalone,
+                fmi_version=fmi_version,
+            )  # fmt: skip
             all_runs[name] = result["runs"]
             steps[name] = load_scenario(name).system.step_size
             folders[name] = [Path(f).name for f in result["files"]]

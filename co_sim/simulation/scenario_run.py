@@ -50,10 +50,12 @@ def run_scenario(
     progress: bool = True,
     plots: bool = True,
     standalone: bool = False,
+    fmi_version: int = 2,
 ) -> dict:
     """Run every scheme of scenario ``name``; write ``<scheme>.csv``, ``metrics.json`` and the figures.
 
-    ``standalone``: with the standalone (plain C) FMUs built into ``fmu_dir`` instead of the Python flavour.
+    ``standalone``: with the standalone (plain C) FMUs built into ``fmu_dir`` instead of the Python flavour;
+    ``fmi_version``: FMUs of FMI 2.0 (2) or FMI 3.0 (3).
 
     Checked before any work: every scheme's system, the output folder's writability and, once the
     FMUs the scenario needs are built (when missing or out of date; said on stderr when
@@ -81,7 +83,10 @@ def run_scenario(
             )
     controllers = {scheme: controller_parameters(system) for scheme, system in systems.items()}
     with OutputSet(out) as outputs:
-        flavour.build(fmu_dir, robots=robots, standalone=standalone, progress=build_notice if progress else _quiet)
+        flavour.build(
+            fmu_dir, robots=robots, standalone=standalone, progress=build_notice if progress else _quiet,
+            fmi_version=fmi_version,
+        )  # fmt: skip
         for scheme, system in systems.items():
             check_system(system, fmu_dir, where=f"scenario {scenario.name!r}, scheme {scheme!r}")
         runs: dict[str, Results] = {}

@@ -1,6 +1,6 @@
-"""The Python side of dmp-cosim's FMI export layer (``co_sim/export/fmi_layer/fmi2_layer.c, backend_python.c``).
+"""The Python side of dmp-cosim's FMI export layer (``co_sim/export/fmi_layer/layer.c``, ``backend_python.c``).
 
-The C layer keeps the FMI 2.0 state machine and checks every value reference; it calls into
+The C layer keeps the FMI 2.0 / 3.0 state machine and checks every value reference; it calls into
 Python only through one :class:`Adapter` per instance, made by :func:`instantiate`. The adapter
 wraps a pythonfmu slave (``pythonfmu.Fmi2Slave``: its Python API and modelDescription stay):
 
@@ -26,7 +26,19 @@ import math
 
 OK, WARNING, DISCARD, ERROR, FATAL, STEP_FAILED = 0, 1, 2, 3, 4, 6
 MESSAGES = 0x100
-ERROR_STATUS = 3  # fmi2Error, for log messages
+ERROR_STATUS = 3  # fmi2Error / fmi3Error, for log messages
+#: the FMI 2.0 entry point an adapter call serves -> the FMI 3.0 one (messages in the FMU's standard)
+FMI3_CALLS = {
+    "fmi2SetupExperiment": "fmi3EnterInitializationMode",
+    "fmi2EnterInitializationMode": "fmi3EnterInitializationMode",
+    "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
+    "fmi2Terminate": "fmi3Terminate",
+    "fmi2Reset": "fmi3Reset",
+    "fmi2Set": "fmi3Set",
+    "fmi2GetReal": "fmi3GetFloat64",
+    "fmi2DoStep": "fmi3DoStep",
+    "fmi2SetFMUstate": "fmi3SetFMUState",
+}
 
 
 def instantiate(resources: str, module: str, class_name: str, instance_name: str, visible: int) -> Adapter:
@@ -62,7 +74,13 @@ class Adapter:
         self._slave_class = slave_class
         self._kwargs = kwargs
         self._messages: list[tuple[int, str, str]] = []
+        self._fmi3 = False
         self._new_slave()
+
+    def set_fmi_version(self, version: int) -> int:
+        """The FMU's standard (the C layer calls this once for an FMI 3.0 FMU): its messages' words."""
+        self._fmi3 = version == 3
+        return OK
 
     def _new_slave(self) -> None:
         self.slave = self._slave_class(**self._kwargs)
@@ -88,6 +106,8 @@ class Adapter:
         return code | MESSAGES if (self.slave.log_queue or self._messages) else code
 
     def _error(self, call: str, err: BaseException) -> int:
+        if self._fmi3:
+            call = FMI3_CALLS.get(call, call)
         self._messages.append((ERROR_STATUS, "logStatusError", f"{call}: {type(err).__name__}: {err}"))
         return ERROR | MESSAGES
 
