@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,15 @@ from co_sim.simulation.fmu_instance import ExtractedFmu, FmuInstance
 ROOT = Path(__file__).resolve().parent.parent
 FMU_DIR = ROOT / "build" / "fmus"
 H = 1e-3
+
+
+def crosscheck_folder(fmu: Path, folder: Path) -> Path:
+    """The FMU's cross-check files (``documentation/crosscheck/``) unpacked into ``folder``."""
+    with zipfile.ZipFile(fmu) as z:
+        for name in z.namelist():
+            if name.startswith("documentation/crosscheck/"):
+                (folder / Path(name).name).write_bytes(z.read(name))
+    return folder
 
 
 def build_all() -> dict[str, Path]:

@@ -258,7 +258,7 @@ def test_the_variable_table_matches_the_model_description(fmus):
     for fmu in fmus.values():
         with zipfile.ZipFile(fmu.path) as z:
             rows = z.read("resources/dmpcosim_fmi.txt").decode().split("variables ", 1)[1].splitlines()[1:]
-        table = {int(r.split()[0]): r.split(maxsplit=5) for r in rows}
+        table = {int(r.split()[0]): r.split(maxsplit=5) for r in rows if not r.startswith("array ")}
         for v in fmu.description.modelVariables:
             vr, kind, causality, variability, _, name = table[v.valueReference]
             assert (kind, causality, name) == (v.type[0], v.causality[0], v.name)

@@ -31,7 +31,7 @@ from co_sim.export import driver
 from co_sim.export.crosscheck import crosscheck_files, read_options, read_table, run_crosscheck
 from co_sim.export.standalone import KIND_SOURCES, build_standalone, kind_of
 from co_sim.export.targets import targets
-from tests.fmu_fixtures import ROOT, build_all
+from tests.fmu_fixtures import ROOT, build_all, crosscheck_folder
 
 pytestmark = pytest.mark.slow  # builds the standalone FMUs
 OUT = ROOT / "build" / "standalone"
@@ -49,14 +49,6 @@ def standalone() -> dict[str, Path]:
 @pytest.fixture(scope="session")
 def python_flavour() -> dict[str, Path]:
     return build_all()
-
-
-def _crosscheck_folder(fmu: Path, folder: Path) -> Path:
-    with zipfile.ZipFile(fmu) as z:
-        for name in z.namelist():
-            if name.startswith("documentation/crosscheck/"):
-                (folder / Path(name).name).write_bytes(z.read(name))
-    return folder
 
 
 def _worst(table: np.ndarray, ref: np.ndarray) -> float:
@@ -134,7 +126,7 @@ def test_the_binaries_link_only_the_c_runtime_and_the_fmu_is_small(standalone, m
 @pytest.mark.parametrize("host", ["fmpy", "ecos", "libcosim"])
 @pytest.mark.parametrize("model", MODELS)
 def test_the_crosscheck_passes_in_every_host(standalone, model, host, tmp_path):
-    report = run_crosscheck(standalone[model], _crosscheck_folder(standalone[model], tmp_path), host)
+    report = run_crosscheck(standalone[model], crosscheck_folder(standalone[model], tmp_path), host)
     assert report["passed"], report
 
 
@@ -269,7 +261,7 @@ def test_a_copy_runs_with_the_build_venv_and_the_project_hidden(standalone, linu
 def test_ecos_runs_a_copy_under_env_i(standalone, model, tmp_path):
     copy = tmp_path / f"{model}.fmu"
     shutil.copy2(standalone[model], copy)
-    folder = _crosscheck_folder(copy, tmp_path)
+    folder = crosscheck_folder(copy, tmp_path)
     if len(read_table(crosscheck_files(model, folder)["in"])[0]) > 1:
         pytest.skip("Ecos's command line cannot feed an FMU's inputs: tests/fmus/test_standalone_systems.py runs SSPs")
     _, ref = read_table(crosscheck_files(model, folder)["ref"])
