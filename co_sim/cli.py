@@ -441,7 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
         _add_flavour(export, fmi=False)  # SSP 1.0 and fmpy's container: FMI 2.0 components
         export.set_defaults(func=_cmd_export_ssp if name == "export-ssp" else _cmd_export_fmu)
 
-    check = sub.add_parser("check-fmu", help="dynamic conformance check of FMI 2.0 Co-Simulation FMUs (any FMU)")
+    check = sub.add_parser(
+        "check-fmu", help="dynamic conformance check of FMI 2.0 and 3.0 Co-Simulation FMUs (any FMU)"
+    )
     check.add_argument("paths", nargs="+", metavar="PATH", help="FMU files")
     check.add_argument("--fuzz", type=int, default=0, metavar="N", help="random call sequences per FMU (default: 0)")
     check.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the fuzz cases (default: 0)")

@@ -9,7 +9,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from co_sim.conformance.facts import DescribedVariable, Facts, _start
-from co_sim.conformance.states import FMI_TYPES, RULES, is_bad_parameter, legal_states, settable_states
+from co_sim.conformance.states import (
+    NEVER3,
+    function_name,
+    is_bad_parameter,
+    legal_states,
+    rules,
+    settable_states,
+    state_name,
+)
 
 BAD_REALS = (math.nan, math.inf, -math.inf, 1e308)
 
@@ -43,9 +51,22 @@ class Program:
     def __init__(self, facts: Facts) -> None:
         self.facts = facts
         self.ops: list[dict] = []
+        self.experiment: dict = {}  # FMI 3.0: what fmi2SetupExperiment would set, for fmi3EnterInitializationMode
 
     def add(self, op: dict, judge: bool = True) -> Program:
-        if op["op"] not in ("instantiate", "statm", "getVersion", "getTypesPlatform") and judge:
+        """Append ``op`` with its legal states. FMI 3.0: ``setupExperiment`` is kept for the next
+        ``enterInitializationMode``, which carries the experiment; a get or set carries ``n_values``."""
+        name = op["op"]
+        if self.facts.standard == 3:
+            if name == "setupExperiment":
+                self.experiment = {k: v for k, v in op.items() if k not in ("op", "inst")}
+                return self
+            if name == "enterInitializationMode":
+                op = {**self.experiment, **op}
+                self.experiment = {}
+            if name[:3] in ("get", "set") and name[3:] in self.facts.kinds and "n_values" not in op:
+                op["n_values"] = len(self.facts.elements(name[3:], op.get("vrs", [])))
+        if name not in ("instantiate", "statm", "getVersion", "getTypesPlatform") and judge:
             op["legal"] = sorted(legal_states(op, self.facts))
         self.ops.append(op)
         return self
@@ -57,25 +78,29 @@ class Program:
         op = {"op": "instantiate", "inst": inst, "name": inst, "type": 1, "guid": self.facts.guid}
         return self.add({**op, "resource": self.facts.resource_uri, "visible": 0, "logging": 1, **args})
 
-    def start(self, inst: str = "a", parameters: dict[int, float] | None = None) -> Program:
-        """Instantiate, set Real parameters, setupExperiment, enter and exit initialization mode."""
+    def start(self, inst: str = "a", parameters: dict[int, float | list] | None = None) -> Program:
+        """Instantiate, set Real parameters (a value for each element, or one for all), setupExperiment,
+        enter and exit initialization mode."""
         self.instantiate(inst)
+        known = self.facts.of_type(self.facts.real)
         for vr, value in (parameters or {}).items():
-            self.call("setReal", inst, vrs=[vr], values=[value])
+            values = value if isinstance(value, list) else [value] * (known[vr].size if vr in known else 1)
+            self.call(f"set{self.facts.real}", inst, vrs=[vr], values=values)
         self.call("setupExperiment", inst, tol_defined=0, tol=0.0, start=0.0, stop_defined=0, stop=0.0)
         return self.call("enterInitializationMode", inst).call("exitInitializationMode", inst)
 
     def read(self, inst: str = "a", tag: str | None = None) -> Program:
         outputs = [v.vr for v in self.facts.outputs]
         if outputs:
-            self.call("getReal", inst, vrs=outputs, **({"tag": tag} if tag else {}))
+            self.call(f"get{self.facts.real}", inst, vrs=outputs, **({"tag": tag} if tag else {}))
         return self
 
     def set_inputs(self, inst: str = "a", k: int = 0) -> Program:
         """All Real inputs in one setReal: their start values, slightly varied with the step count ``k``."""
         inputs = self.facts.inputs
         if inputs:
-            self.call("setReal", inst, vrs=[v.vr for v in inputs], values=[v.start + 1e-3 * (k % 5) for v in inputs])
+            values = [x + 1e-3 * (k % 5) for v in inputs for x in v.start_values]
+            self.call(f"set{self.facts.real}", inst, vrs=[v.vr for v in inputs], values=values)
         return self
 
     def steps(self, n: int, inst: str = "a", tag: str | None = None, no_prior: int = 1) -> Program:
@@ -126,44 +151,58 @@ def _variable_classes(facts: Facts, kind: str) -> list[tuple[str, DescribedVaria
 
 
 def _calls(facts: Facts) -> list[tuple[str, Callable[[Program], Program]]]:
-    """(description, what to add to a program) for every FMI function of an instance, legal arguments."""
-    h = facts.step
+    """(description, what to add to a program) for every FMI function of an instance, legal arguments
+    (FMI 3.0: also the functions of Event Mode, Configuration Mode and Model Exchange, which a
+    Co-Simulation instance without Event Mode must refuse)."""
+    h, fmi2 = facts.step, facts.standard == 2
+
+    def fn(name: str) -> str:
+        return function_name(name, facts.standard)
+
     calls: list[tuple[str, Callable[[Program], Program]]] = []
-    plain = ("setupExperiment", "enterInitializationMode", "exitInitializationMode", "terminate", "reset")
-    for name in plain + ("cancelStep",):
-        calls.append((f"fmi2{name[0].upper()}{name[1:]}", lambda p, n=name: p.call(n)))
-    calls.append(("fmi2DoStep", lambda p: p.call("doStep", h=h)))
-    calls.append(("fmi2SetDebugLogging", lambda p: p.call("setDebugLogging", on=1, categories=list(facts.categories))))
-    for kind in FMI_TYPES:
+    plain = ("setupExperiment",) if fmi2 else ()
+    plain += ("enterInitializationMode", "exitInitializationMode", "terminate", "reset")
+    plain += ("cancelStep",) if fmi2 else (*NEVER3, "enterConfigurationMode")
+    for name in plain:
+        calls.append((fn(name), lambda p, n=name: p.call(n)))
+    calls.append((fn("doStep"), lambda p: p.call("doStep", h=h)))
+    calls.append((fn("setDebugLogging"), lambda p: p.call("setDebugLogging", on=1, categories=list(facts.categories))))
+    for kind in facts.kinds:
         found = facts.where(kind)
         vrs = [found[0].vr] if found else []
-        calls.append((f"fmi2Get{kind}", lambda p, k=kind, vrs=vrs: p.call(f"get{k}", vrs=vrs)))
+        calls.append((fn(f"get{kind}"), lambda p, k=kind, vrs=vrs: p.call(f"get{k}", vrs=vrs)))
         for label, v in _variable_classes(facts, kind) or [("no variable", None)]:
-            values = [v.start] if v else []
-            what = (
-                f"fmi2Set{kind} on {'an' if label[0] in 'aeiou' else 'a'} {label} ({v.name})" if v else f"fmi2Set{kind}"
-            )
+            values = v.start_values if v else []
+            what = fn(f"set{kind}")
+            if v:
+                what += f" on {'an' if label[0] in 'aeiou' else 'a'} {label} ({v.name})"
             vrs = [v.vr] if v else []
             calls.append((what, lambda p, k=kind, vrs=vrs, values=values: p.call(f"set{k}", vrs=vrs, values=values)))
-    for name, kind in (("getStatus", 0), ("getRealStatus", 2), ("getIntegerStatus", 0), ("getBooleanStatus", 3)):
-        calls.append((f"fmi2{name[0].upper()}{name[1:]}", lambda p, n=name, k=kind: p.call(n, kind=k)))
-    calls.append(("fmi2GetStringStatus", lambda p: p.call("getStringStatus", kind=1)))
+    if fmi2:
+        for name, kind in (("getStatus", 0), ("getRealStatus", 2), ("getIntegerStatus", 0), ("getBooleanStatus", 3)):
+            calls.append((fn(name), lambda p, n=name, k=kind: p.call(n, kind=k)))
+        calls.append(("fmi2GetStringStatus", lambda p: p.call("getStringStatus", kind=1)))
+    elif facts.outputs:
+        vr = facts.outputs[0].vr
+        calls.append(
+            (fn("getNumberOfVariableDependencies"), lambda p: p.call("getNumberOfVariableDependencies", vr=vr))
+        )
     if facts.can_get_set:
-        calls.append(("fmi2GetFMUstate", lambda p: p.call("getFMUstate", slot="s")))
-        calls.append(("fmi2SetFMUstate", lambda p: p.call("getFMUstate", slot="s").call("setFMUstate", slot="s")))
-        calls.append(("fmi2FreeFMUstate", lambda p: p.call("getFMUstate", slot="s").call("freeFMUstate", slot="s")))
+        calls.append((fn("getFMUstate"), lambda p: p.call("getFMUstate", slot="s")))
+        calls.append((fn("setFMUstate"), lambda p: p.call("getFMUstate", slot="s").call("setFMUstate", slot="s")))
+        calls.append((fn("freeFMUstate"), lambda p: p.call("getFMUstate", slot="s").call("freeFMUstate", slot="s")))
     if facts.can_serialize:
         get = lambda p: p.call("getFMUstate", slot="s")  # noqa: E731
-        calls.append(("fmi2SerializedFMUstateSize", lambda p: get(p).call("serializedFMUstateSize", slot="s")))
-        calls.append(("fmi2SerializeFMUstate", lambda p: get(p).call("serializeFMUstate", slot="s", blob="b")))
+        calls.append((fn("serializedFMUstateSize"), lambda p: get(p).call("serializedFMUstateSize", slot="s")))
+        calls.append((fn("serializeFMUstate"), lambda p: get(p).call("serializeFMUstate", slot="s", blob="b")))
         calls.append(
             (
-                "fmi2DeSerializeFMUstate",
+                fn("deSerializeFMUstate"),
                 lambda p: get(p).call("serializeFMUstate", slot="s", blob="b").call("deSerializeFMUstate", blob="b"),
             )
         )
     inputs, outputs = facts.inputs, facts.outputs
-    if inputs:
+    if inputs and fmi2:
         vr = inputs[0].vr
         calls.append(
             (
@@ -174,13 +213,13 @@ def _calls(facts: Facts) -> list[tuple[str, Callable[[Program], Program]]]:
     if outputs and facts.max_output_derivative_order >= 1:
         vr = outputs[0].vr
         calls.append(
-            ("fmi2GetRealOutputDerivatives", lambda p: p.call("getRealOutputDerivatives", vrs=[vr], orders=[1]))
+            (fn("getRealOutputDerivatives"), lambda p: p.call("getRealOutputDerivatives", vrs=[vr], orders=[1]))
         )
     if inputs and outputs and facts.provides_directional_derivative:
         u, y = inputs[0].vr, outputs[0].vr
         calls.append(
             (
-                "fmi2GetDirectionalDerivative",
+                fn("getDirectionalDerivative"),
                 lambda p: p.call("getDirectionalDerivative", unknown=[y], known=[u], dv=[1.0]),
             )
         )
@@ -198,16 +237,20 @@ def _family_calls(facts: Facts) -> list[Job]:
             last = program.ops[-1]
             verdict = "legal" if state in last.get("legal", []) else "illegal"
             program.call("free")
-            segments.append(Segment("calls", f"{what} in {state} ({verdict})", program.ops))
-        jobs.append(Job(f"calls in {state}", segments, grouped=True))
+            segments.append(Segment("calls", f"{what} in {state_name(facts, state)} ({verdict})", program.ops))
+        jobs.append(Job(f"calls in {state_name(facts, state)}", segments, grouped=True))
     jobs.append(Job("argument errors", _argument_errors(facts), grouped=True))
     return jobs
 
 
 def _argument_errors(facts: Facts) -> list[Segment]:
-    """NULL component and arrays, unknown and wrong-type value references, bad step sizes and times."""
-    h = facts.step
+    """NULL component and arrays, unknown and wrong-type value references, bad step sizes and times (FMI 3.0:
+    also a wrong nValues, NULL output arguments of fmi3DoStep, a step past stopTime)."""
+    h, fmi2 = facts.step, facts.standard == 2
     segments = []
+
+    def fn(name: str) -> str:
+        return function_name(name, facts.standard)
 
     def case(what: str, build: Callable[[Program], Program]) -> None:
         program = build(Program(facts).start())
@@ -219,72 +262,96 @@ def _argument_errors(facts: Facts) -> list[Segment]:
         if function not in seen:  # one call per function, not one per kind of variable
             seen.add(function)
             case(f"{function} with a NULL component", lambda p, call=call: _null_component(call, p))
-    case("fmi2FreeInstance(NULL) (legal: ignored)", lambda p: p.call("free", null_c=True))
-    for kind in FMI_TYPES:
+    case(f"{fn('free')}(NULL) (legal: ignored)", lambda p: p.call("free", null_c=True))
+    for kind in facts.kinds:
         found = facts.where(kind)
         vr = found[0].vr if found else 0
-        value = found[0].start if found else _start(kind, None)
+        value = found[0].start_values if found else [_start(kind, None)]
         for side in ("get", "set"):
-            extra = {} if side == "get" else {"values": [value]}
+            extra = {} if side == "get" else {"values": value}
             for what, flag in (("NULL value references", "null_vr"), ("NULL values", "null_values")):
                 case(
-                    f"fmi2{side.capitalize()}{kind} with {what}, nvr = 1",
+                    f"{fn(side + kind)} with {what}, nvr = 1",
                     lambda p, s=side, k=kind, f=flag, e=extra, vr=vr: p.call(f"{s}{k}", vrs=[vr], **{f: True}, **e),
                 )
             for what, bad in (("one past the last", facts.past_last_vr), ("0xFFFFFFFF", 0xFFFFFFFF)):
+                one = {} if side == "get" else {"values": [_start(kind, None)]}
                 case(
-                    f"fmi2{side.capitalize()}{kind} of value reference {what}",
-                    lambda p, s=side, k=kind, b=bad, e=extra: p.call(f"{s}{k}", vrs=[b], **e),
+                    f"{fn(side + kind)} of value reference {what}",
+                    lambda p, s=side, k=kind, b=bad, e=one: p.call(f"{s}{k}", vrs=[b], **e),
                 )
             known = facts.of_type(kind)
-            for other in FMI_TYPES:
+            for other in facts.kinds:
                 wrong = [v for v in facts.where(other) if v.vr not in known]
                 if other != kind and wrong:
                     v = wrong[0]
-                    values = {} if side == "get" else {"values": [_start(kind, None)]}
+                    values = {} if side == "get" else {"values": [_start(kind, None)] * v.size}
                     case(
-                        f"fmi2{side.capitalize()}{kind} on a {other} variable ({v.name})",
-                        lambda p, s=side, k=kind, vr=v.vr, e=values: p.call(f"{s}{k}", vrs=[vr], **e),
+                        f"{fn(side + kind)} on a {other} variable ({v.name})",
+                        lambda p, s=side, k=kind, vr=v.vr, e=values, n=v.size: p.call(
+                            f"{s}{k}", vrs=[vr], **e, **({} if fmi2 else {"n_values": n})
+                        ),
                     )
+            if not fmi2 and found:
+                n = found[0].size
+                short = {} if side == "get" else {"values": value[:-1]}
+                case(
+                    f"{fn(side + kind)} of {found[0].name} with nValues = {n - 1}, one short",
+                    lambda p, s=side, k=kind, vr=vr, e=short, n=n: p.call(f"{s}{k}", vrs=[vr], n_values=n - 1, **e),
+                )
     for what, step in (("h = 0", {"h": 0.0}), ("h < 0", {"h": -h}), ("h = NaN", {"h": math.nan})):
-        case(f"fmi2DoStep with {what}", lambda p, s=step: p.call("doStep", **s))
+        case(f"{fn('doStep')} with {what}", lambda p, s=step: p.call("doStep", **s))
     for what, step in (("h = inf", {"h": math.inf}), ("h = -inf", {"h": -math.inf})):
-        case(f"fmi2DoStep with {what}", lambda p, s=step: p.call("doStep", **s))
+        case(f"{fn('doStep')} with {what}", lambda p, s=step: p.call("doStep", **s))
     for what, step in (
         ("a currentCommunicationPoint one step ahead", {"h": h, "t_offset": h}),
         ("a currentCommunicationPoint 1 s ahead", {"h": h, "t_offset": 1.0}),
         ("currentCommunicationPoint = NaN", {"h": h, "t": math.nan}),
     ):
-        case(f"fmi2DoStep with {what}", lambda p, s=step: p.call("doStep", **s))
+        case(f"{fn('doStep')} with {what}", lambda p, s=step: p.call("doStep", **s))
     case(
-        "fmi2DoStep with a currentCommunicationPoint one step behind",
+        f"{fn('doStep')} with a currentCommunicationPoint one step behind",
         lambda p: p.steps(1).call("doStep", h=h, t_offset=-h),
     )
+    if not fmi2:
+        case("fmi3DoStep with NULL output arguments", lambda p: p.call("doStep", h=h, null_outputs=True))
+        segments.append(_past_stop_time(facts))
     case(
-        "fmi2SetDebugLogging with an unknown category",
+        f"{fn('setDebugLogging')} with an unknown category",
         lambda p: p.call("setDebugLogging", on=1, categories=["noSuchCategory"]),
     )
-    case("fmi2SetDebugLogging with a NULL category", lambda p: p.call("setDebugLogging", on=1, categories=[None]))
+    case(f"{fn('setDebugLogging')} with a NULL category", lambda p: p.call("setDebugLogging", on=1, categories=[None]))
     case(
-        "fmi2SetDebugLogging with NULL categories, n = 1",
+        f"{fn('setDebugLogging')} with NULL categories, n = 1",
         lambda p: p.call("setDebugLogging", on=1, categories=None, n=1),
     )
-    case("fmi2GetStatus with a NULL value pointer", lambda p: p.call("getStatus", kind=0, null_ptr=True))
-    case("fmi2GetRealStatus of an unknown status kind", lambda p: p.call("getRealStatus", kind=99))
+    if fmi2:
+        case("fmi2GetStatus with a NULL value pointer", lambda p: p.call("getStatus", kind=0, null_ptr=True))
+        case("fmi2GetRealStatus of an unknown status kind", lambda p: p.call("getRealStatus", kind=99))
     if facts.can_get_set:
-        case("fmi2GetFMUstate with a NULL pointer", lambda p: p.call("getFMUstate", slot="s", null_ptr=True))
-        case("fmi2SetFMUstate(NULL)", lambda p: p.call("setFMUstate", slot=None))
+        case(f"{fn('getFMUstate')} with a NULL pointer", lambda p: p.call("getFMUstate", slot="s", null_ptr=True))
+        case(f"{fn('setFMUstate')}(NULL)", lambda p: p.call("setFMUstate", slot=None))
     if facts.can_serialize:
         get = lambda p: p.call("getFMUstate", slot="s")  # noqa: E731
         case(
-            "fmi2SerializedFMUstateSize with a NULL size pointer",
+            f"{fn('serializedFMUstateSize')} with a NULL size pointer",
             lambda p: get(p).call("serializedFMUstateSize", slot="s", null_ptr=True, bad="a NULL size pointer"),
         )
         case(
-            "fmi2SerializeFMUstate into a buffer one byte short",
+            f"{fn('serializeFMUstate')} into a buffer one byte short",
             lambda p: get(p).call("serializeFMUstate", slot="s", blob="b", size_delta=-1, bad="a short buffer"),
         )
     return segments
+
+
+def _past_stop_time(facts: Facts) -> Segment:
+    """FMI 3.0 sec. 2.3.2: a step past the stopTime given to fmi3EnterInitializationMode must be refused with
+    fmi3Error; one that ends on it is legal."""
+    h = facts.step
+    p = Program(facts).instantiate().call("setupExperiment", stop_defined=1, stop=2 * h)
+    p.call("enterInitializationMode").call("exitInitializationMode").steps(2)
+    p.set_inputs().call("doStep", h=h, bad="a step past stopTime", ok_class="violation", rule="stop time")
+    return Segment("calls", f"fmi3DoStep past stopTime = {2 * h:g} s must be fmi3Error (violation)", p.call("free").ops)
 
 
 def _null_component(call: Callable[[Program], Program], program: Program) -> Program:
@@ -298,6 +365,9 @@ def _family_instantiate(facts: Facts) -> Job:
     """Family 2: instantiations that should return NULL (and one that must not); each that returns an
     instance is a finding of the class given (a wrong GUID: FMI 2.0 sec. 2.1.5; NULL arguments: a bad
     call; a missing resource: FMI 2.0 does not say fmi2Instantiate must fail)."""
+    if facts.standard == 3:
+        return _family_instantiate3(facts)
+    RULES = rules(facts)
     wrong = [
         ("a wrong GUID", {"guid": "{00000000-0000-0000-0000-000000000000}"}, "violation", RULES["guid"]),
         ("a NULL GUID", {"guid": None}, "robustness", "FMI 2.0 sec. 2.1.5: fmuGUID 'cannot be null'"),
@@ -335,6 +405,53 @@ def _family_instantiate(facts: Facts) -> Job:
     return Job("instantiate", segments, grouped=True)
 
 
+def _family_instantiate3(facts: Facts) -> Job:
+    """Family 2 in FMI 3.0 (sec. 2.3.1): a wrong instantiationToken may be accepted (the FMU 'can' check it:
+    a liberty); a NULL one 'must not' be passed, nor an instanceName that is NULL or blank (robustness);
+    eventModeUsed = true without hasEventMode 'must raise an error', and fmi3InstantiateModelExchange is
+    'allowed ... only if modelDescription.xml includes a <ModelExchange> element' (violations); a missing
+    resource folder (a liberty unless the FMU cannot work without it); logMessage = NULL is legal."""
+    token = "{00000000-0000-0000-0000-000000000000}"
+    refuse = rules(facts)["state machine"]
+    wrong = [
+        ("a wrong instantiationToken", {"guid": token}, "liberty", "guid"),
+        ("a NULL instantiationToken", {"guid": None}, "robustness", "FMI 3.0 sec. 2.3.1: 'must not be a NULL pointer'"),
+        ("a NULL instanceName", {"name": None}, "robustness", "FMI 3.0 sec. 2.3.1: 'must be a non empty string'"),
+        ("a blank instanceName", {"name": "  "}, "robustness", "FMI 3.0 sec. 2.3.1: 'must be a non empty string'"),
+    ]
+    if not facts.has_event_mode:
+        wrong.append(("eventModeUsed = true (hasEventMode = false)", {"event_mode": 1}, "violation", "event mode"))
+    if not facts.has_model_exchange:
+        rule = "FMI 3.0 sec. 2.3.1: fmi3InstantiateModelExchange 'is allowed ... only if modelDescription.xml "
+        wrong.append(
+            ("Model Exchange", {"type": 0}, "violation", rule + "includes a <ModelExchange> element'; " + refuse)
+        )
+    if facts.has_resources:
+        missing = str(facts.unpacked / "no-such-folder" / "resources") + "/"
+        wrong += [
+            ("a non-existent resourcePath", {"resource": missing}, "liberty", "resource"),
+            ("resourcePath = NULL", {"resource": None}, "liberty", "resource"),
+        ]
+    segments = [
+        Segment(
+            "instantiate",
+            "fmi3InstantiateCoSimulation with correct arguments (legal)",
+            Program(facts).instantiate().call("free").ops,
+        ),
+        Segment("instantiate", "fmi3GetVersion (legal)", Program(facts).add({"op": "getVersion"}).ops),
+        Segment(
+            "instantiate",
+            "fmi3InstantiateCoSimulation with logMessage = NULL (legal: no logging), then a run",
+            Program(facts).instantiate(null_callbacks=True).steps(0).call("free").ops,
+        ),
+    ]
+    for what, args, kind, rule in wrong:
+        ops = Program(facts).instantiate(expect_null=kind, rule=rule, bad=what, free_if_ok=True, **args).ops
+        function = "fmi3InstantiateModelExchange" if args.get("type") == 0 else "fmi3InstantiateCoSimulation"
+        segments.append(Segment("instantiate", f"{function} with {what}: NULL expected ({kind})", ops))
+    return Job("instantiate", segments, grouped=True)
+
+
 def _outside(var: DescribedVariable) -> list[tuple[str, float]]:
     values = [("NaN", math.nan), ("+inf", math.inf), ("-inf", -math.inf)]
     if var.min is not None:
@@ -354,7 +471,7 @@ def _family_bad_values(facts: Facts) -> list[Job]:
             p = Program(facts).start().steps(1)
             if facts.can_get_set:
                 p.call("getFMUstate", slot="before")
-            p.call("setReal", vrs=[var.vr], values=[value]).call("doStep", h=facts.step).read()
+            p.call(f"set{facts.real}", vrs=[var.vr], values=[value] * var.size).call("doStep", h=facts.step).read()
             if facts.can_get_set:
                 p.call("setFMUstate", slot="before")
             else:
@@ -362,13 +479,14 @@ def _family_bad_values(facts: Facts) -> list[Job]:
             p.set_inputs().call("doStep", h=facts.step, probe="steps_again").read().end()
             inputs.append(Segment("bad values", f"input {var.name} = {value!r}, then finite again", p.ops))
     parameters = []
-    for var in facts.where("Real", "parameter"):
+    for var in facts.where(facts.real, "parameter"):
         for what, value in _outside(var):
             if "instantiated" in settable_states(var):
                 p = Program(facts).start(parameters={var.vr: value}).steps(1).end()
                 parameters.append(Segment("bad values", f"parameter {var.name} = {what} before initialization", p.ops))
             if "stepComplete" in settable_states(var):
-                p = Program(facts).start().steps(1).call("setReal", vrs=[var.vr], values=[value]).steps(1).end()
+                p = Program(facts).start().steps(1)
+                p.call(f"set{facts.real}", vrs=[var.vr], values=[value] * var.size).steps(1).end()
                 parameters.append(
                     Segment("bad values", f"tunable parameter {var.name} = {what} after initialization", p.ops)
                 )
@@ -383,6 +501,10 @@ def _garbage(rng: random.Random, n: int = 64) -> str:
 def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
     """Families 4-6: FMU state and serialization, reset, two instances: bit-identical continuations."""
     n, segments = 10, []
+
+    def fn(name: str) -> str:
+        return function_name(name, facts.standard)
+
     if facts.can_get_set:
         p = Program(facts).start().steps(3, no_prior=0).call("getFMUstate", slot="s1")
         p.steps(n, tag="A", no_prior=0).call("setFMUstate", slot="s1").steps(n, tag="B", no_prior=0)
@@ -410,7 +532,8 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
             p = Program(facts).start().steps(1).call("getFMUstate", slot="s1")
             p.call("serializeFMUstate", slot="s1", blob="b1")
             p.call("deSerializeFMUstate", slot="g", bad=f"a garbage state ({what})", **args).steps(1).end()
-            segments.append(Segment("state", f"fmi2DeSerializeFMUstate of {what} must not be fmi2OK", p.ops))
+            what = f"{fn('deSerializeFMUstate')} of {what} must not be {facts.prefix}OK"
+            segments.append(Segment("state", what, p.ops))
         for what, garble in (
             ("random bytes", "random"),
             ("zero bytes", "zeros"),
@@ -422,7 +545,9 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
             bad, seed = f"a garbage state of the right size ({what})", rng.randrange(2**31)
             p.call("deSerializeFMUstate", slot="g", blob="b1", garble=garble, seed=seed, bad=bad, ok_class="liberty")
             p.call("setFMUstate", slot="g", bad=bad, ok_class="liberty", optional=True).steps(2).end()
-            what = f"fmi2DeSerializeFMUstate and fmi2SetFMUstate of {what}, of the size of a real one, then steps"
+            what = (
+                f"{fn('deSerializeFMUstate')} and {fn('setFMUstate')} of {what}, of the size of a real one, then steps"
+            )
             segments.append(Segment("state", what, p.ops))
         if other is not None:
             p = Program(facts).start().steps(1)
@@ -435,12 +560,13 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
             p.add({"op": "free", "inst": "o"}, judge=False)
             p.call("deSerializeFMUstate", slot="g", blob="ob", bad="a state of a different FMU").steps(1).end()
             what = (
-                f"fmi2DeSerializeFMUstate of a state of a different FMU ({other.model_identifier}) must not be fmi2OK"
+                f"{fn('deSerializeFMUstate')} of a state of a different FMU ({other.model_identifier}) must not be "
+                f"{facts.prefix}OK"
             )
             segments.append(Segment("state", what, p.ops))
     p = Program(facts).start().steps(n, tag="A").call("reset")
     p.call("setupExperiment").call("enterInitializationMode").call("exitInitializationMode").steps(n, tag="B").end()
-    segments.append(Segment("reset", "run, fmi2Reset, the same run again: bit-identical", p.ops, (("A", "B"),)))
+    segments.append(Segment("reset", f"run, {fn('reset')}, the same run again: bit-identical", p.ops, (("A", "B"),)))
     if facts.only_one_instance:
         return Job("round trips", segments, grouped=True)
     changed = _changed_parameter(facts)
@@ -459,32 +585,42 @@ def _family_round_trips(facts: Facts, other: Facts | None) -> Job:
 def _family_step_failed(facts: Facts) -> Job:
     """Family 8: a step 1000 times the default one; if answered fmi2Discard the slave is in stepFailed
     (FMI 2.0 sec. 4.2.4): fmi2DoStep must not be fmi2OK there, the outputs and statuses can be read,
-    fmi2SetFMUstate (when it can) and fmi2Reset recover."""
-    h, segments = facts.step, []
-    recover = [("fmi2Reset", lambda p: p.call("reset").call("setupExperiment"))]
+    fmi2SetFMUstate (when it can) and fmi2Reset recover. FMI 3.0 has no stepFailed: after fmi3Discard the
+    instance is in the same state (sec. 2.2.4), after fmi3Error Terminated."""
+    h, segments, fmi2 = facts.step, [], facts.standard == 2
+    reset, set_state = function_name("reset", facts.standard), function_name("setFMUstate", facts.standard)
+    recover = [(reset, lambda p: p.call("reset").call("setupExperiment"))]
     if facts.can_get_set:
-        recover.insert(0, ("fmi2SetFMUstate", lambda p: p.call("setFMUstate", slot="s")))
+        recover.insert(0, (set_state, lambda p: p.call("setFMUstate", slot="s")))
     for what, back in recover:
         p = Program(facts).start().steps(1)
         if facts.can_get_set:
             p.call("getFMUstate", slot="s")
         p.set_inputs().call("doStep", h=1000 * h).read().call("doStep", h=h)
-        p.call("getRealStatus", kind=2).call("getBooleanStatus", kind=3)
+        if fmi2:
+            p.call("getRealStatus", kind=2).call("getBooleanStatus", kind=3)
         back(p)
-        if what == "fmi2Reset":
+        if what == reset:
             p.call("enterInitializationMode").call("exitInitializationMode")
         p.steps(2).end()
-        description = f"a step of {1000 * h:g} s; if discarded (stepFailed): no fmi2DoStep, then {what} recovers"
+        if fmi2:
+            description = f"a step of {1000 * h:g} s; if discarded (stepFailed): no fmi2DoStep, then {what} recovers"
+        else:
+            description = (
+                f"a step of {1000 * h:g} s; if refused (fmi3Discard: the same state; fmi3Error: Terminated), "
+                f"{what} recovers"
+            )
         segments.append(Segment("step failed", description, p.ops))
     return Job("step failed", segments, grouped=True)
 
 
-def _changed_parameter(facts: Facts) -> dict[int, float]:
+def _changed_parameter(facts: Facts) -> dict[int, list]:
     """A parameter of the second instance: the first Real parameter with a non-zero start, times 1.05."""
-    for var in facts.where("Real", "parameter"):
-        value = var.start * 1.05
-        if var.start and "instantiated" in settable_states(var) and not is_bad_parameter(var, value):
-            return {var.vr: value}
+    for var in facts.where(facts.real, "parameter"):
+        values = [x * 1.05 for x in var.start_values]
+        good = not any(is_bad_parameter(var, x) for x in values)
+        if var.start and "instantiated" in settable_states(var) and good:
+            return {var.vr: values}
     return {}
 
 
@@ -523,7 +659,8 @@ def fuzz_segment(facts: Facts, seed: int, index: int, calls: int = 40) -> Segmen
     p = Program(facts).instantiate()
     guess = "instantiated"
     h = facts.step
-    reals = facts.where("Real")
+    reals = facts.where(facts.real)
+    real, others = facts.real, tuple(k for k in facts.kinds if k != facts.real)
     invalid = [facts.past_last_vr, 0xFFFFFFFF]
 
     def vrs(kind: str) -> list[int]:
@@ -535,16 +672,21 @@ def fuzz_segment(facts: Facts, seed: int, index: int, calls: int = 40) -> Segmen
 
     def value(kind: str, vr: int):
         var = facts.of_type(kind).get(vr)
-        if kind == "Real":
+        if kind in ("Real", "Float64", "Float32"):
             roll = rng.random()
             if roll < 0.35 and var is not None:
                 return var.start
             return rng.choice(_VALUES) if roll < 0.7 else rng.uniform(-10.0, 10.0)
-        if kind == "Integer":
-            return rng.choice([0, 1, -1, 2**31 - 1, -(2**31), var.start if var else 0])
         if kind == "Boolean":
             return rng.choice([0, 1])
-        return rng.choice(["", "x", "\u00e9" * 3, var.start if var else ""])
+        if kind == "String":
+            return rng.choice(["", "x", "\u00e9" * 3, var.start if var else ""])
+        if kind == "Binary":
+            return rng.choice(["", "00", "ff" * 7, var.start if var else ""])
+        if kind.startswith("UInt"):
+            return rng.choice([0, 1, 2 ** int(kind[4:]) - 1, var.start if var else 0])
+        bits = 32 if kind == "Integer" else int(kind[3:])
+        return rng.choice([0, 1, -1, 2 ** (bits - 1) - 1, -(2 ** (bits - 1)), var.start if var else 0])
 
     def advance() -> None:
         nonlocal guess
@@ -570,10 +712,12 @@ def fuzz_segment(facts: Facts, seed: int, index: int, calls: int = 40) -> Segmen
             p.call("doStep", h=h, t_offset=rng.choice([h, -h, 1.0]), no_prior=0)
 
     def set_get() -> None:
-        kind = rng.choice(("Real",) * 6 + ("Integer", "Boolean", "String"))
-        chosen = vrs(kind) if kind != "Real" or reals else [facts.past_last_vr]
+        kind = rng.choice((real,) * 6 + others)
+        chosen = vrs(kind) if kind != real or reals else [facts.past_last_vr]
         if rng.random() < 0.5:
-            p.call(f"set{kind}", vrs=chosen, values=[value(kind, vr) for vr in chosen])
+            known = facts.of_type(kind)
+            sizes = [known[vr].size if vr in known else 1 for vr in chosen]
+            p.call(f"set{kind}", vrs=chosen, values=[value(kind, vr) for vr, n in zip(chosen, sizes) for _ in range(n)])
         else:
             p.call(f"get{kind}", vrs=chosen)
 
@@ -601,16 +745,18 @@ def fuzz_segment(facts: Facts, seed: int, index: int, calls: int = 40) -> Segmen
 
     def transition() -> None:
         nonlocal guess
-        name = rng.choice(
-            ("setupExperiment", "enterInitializationMode", "exitInitializationMode", "terminate", "reset")
-        )
+        first = ("setupExperiment",) if facts.standard == 2 else ()  # FMI 3.0: part of enterInitializationMode
+        name = rng.choice((*first, "enterInitializationMode", "exitInitializationMode", "terminate", "reset"))
         p.call(name)
         new = {"enterInitializationMode": "initializationMode", "exitInitializationMode": "stepComplete"}
         if guess in legal_states(p.ops[-1], facts):
             guess = {**new, "terminate": "terminated", "reset": "instantiated"}.get(name, guess)
 
     def other() -> None:
-        name = rng.choice(("setDebugLogging", "getStatus", "getRealStatus", "getBooleanStatus", "cancelStep"))
+        if facts.standard == 2:
+            name = rng.choice(("setDebugLogging", "getStatus", "getRealStatus", "getBooleanStatus", "cancelStep"))
+        else:
+            name = rng.choice(("setDebugLogging", "enterEventMode", "enterConfigurationMode", "updateDiscreteStates"))
         if name == "setDebugLogging":
             p.call(name, on=rng.randint(0, 1), categories=rng.choice([[], list(facts.categories), ["noSuchCategory"]]))
         else:
@@ -663,7 +809,7 @@ print('{"done": true}', flush=True)
 
 
 def host_jobs(facts: Facts, options: CheckOptions) -> list[Job]:
-    """Family 10: the FMU alone in Ecos and in libcosim, each run in its own process."""
+    """Family 10: the FMU alone in Ecos and in libcosim (FMI 3.0: in Ecos), each run in its own process."""
     try:
         from co_sim.conformance.hosts import ecos_executable
 
@@ -671,7 +817,8 @@ def host_jobs(facts: Facts, options: CheckOptions) -> list[Job]:
     except ValueError:
         pass
     jobs = []
-    for host, script in (("Ecos", _ECOS), ("libcosim", _LIBCOSIM)):
+    hosts = (("Ecos", _ECOS), ("libcosim", _LIBCOSIM)) if facts.standard == 2 else (("Ecos", _ECOS),)
+    for host, script in hosts:  # libcosim does not load FMI 3.0 FMUs (it crashes on them: its issue 741)
         command = [
             sys.executable,
             "-I",

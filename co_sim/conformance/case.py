@@ -1,11 +1,11 @@
-"""The case runner of ``dmp-cosim check-fmu``: runs FMI 2.0 calls on an FMU binary by raw ctypes.
+"""The case runner of ``dmp-cosim check-fmu``: runs FMI 2.0 or 3.0 calls on an FMU binary by raw ctypes.
 
 It runs in a child process and imports only the Python standard library, so the FMU is exercised
 in a plain host that hides nothing (no exit-time work-arounds, no fmpy). The parent
 (:mod:`co_sim.conformance`) sends one JSON object on stdin::
 
     {"binaries": {"self": "/x/binaries/linux64/M.so", "other": ...}, "segments": [[op, ...], ...], "start": 0,
-     "memory_mb": 4096}
+     "memory_mb": 4096, "standard": 2}
 
 and this runs segments ``start..`` in order, each a list of calls (ops, dicts with key ``op``). It
 reports JSON lines on stdout, flushed after each one, so a crash still leaves the record of what
@@ -25,6 +25,11 @@ corrupted (FMI 2.0 sec. 2.1.3), so the parent runs the next segments in a fresh 
 ``deSerializeFMUstate`` with ``garble`` turns a serialized state into garbage of the same size (``random``
 bytes, ``zeros``, every byte ``flipped``, or its second half ``random_tail``). ``memory_mb`` limits the
 address space of the process (``RLIMIT_AS``).
+
+With ``"standard": 3`` the ops are run as FMI 3.0 calls (:class:`Runner3`): ``instantiate`` is
+fmi3InstantiateCoSimulation (eventModeUsed and earlyReturnAllowed false), ``enterInitializationMode``
+carries the experiment (``setupExperiment`` does not exist there), ``getFloat64`` and the other types take
+``n_values``, ``doStep`` reports its four output arguments.
 """
 
 import ctypes
@@ -118,6 +123,9 @@ def _array(kind, values) -> ctypes.Array:
 class Runner:
     """Executes ops on loaded FMU binaries; keeps instances, FMU states, serialized states and times."""
 
+    prefix = "fmi2"
+    prototypes = PROTOTYPES
+
     def __init__(self, binaries: dict[str, str]) -> None:
         self.paths = binaries
         self.libraries: dict[str, ctypes.CDLL] = {}
@@ -127,12 +135,16 @@ class Runner:
         self.blobs: dict[str, tuple[bytes, float]] = {}
         self.fatal = False  # an fmi2Fatal was answered in this segment
         self.where = {"seg": -1, "i": -1}
-        self.logger = LOGGER(self._log)
+        self.functions = _FUNCTION
+        self.logger = self._make_logger()
         libc = ctypes.CDLL(None)
-        self.callbacks = Callbacks(
-            self.logger, ctypes.cast(libc.calloc, ctypes.c_void_p), ctypes.cast(libc.free, ctypes.c_void_p), None, None
-        )
+        if self.prefix == "fmi2":
+            allocate, release = ctypes.cast(libc.calloc, ctypes.c_void_p), ctypes.cast(libc.free, ctypes.c_void_p)
+            self.callbacks = Callbacks(self.logger, allocate, release, None, None)
         self.library("self")
+
+    def _make_logger(self):
+        return LOGGER(self._log)
 
     def _log(self, environment, instance_name, status, category, message) -> None:
         emit({**self.where, "log": [_text(instance_name), status, _text(category), _text(message)]})
@@ -141,7 +153,7 @@ class Runner:
         """The binary ``key`` (``self`` or ``other``), loaded on first use, its prototypes declared."""
         if key not in self.libraries:
             library = ctypes.CDLL(self.paths[key])
-            for name, (restype, argtypes) in PROTOTYPES.items():
+            for name, (restype, argtypes) in self.prototypes.items():
                 function = getattr(library, name, None)
                 if function is not None:
                     function.restype, function.argtypes = restype, argtypes
@@ -158,7 +170,7 @@ class Runner:
         if name == "instantiate":
             return self.instantiate(op)
         if name in ("getVersion", "getTypesPlatform"):
-            function = getattr(self.library(op.get("fmu", "self")), "fmi2" + name[0].upper() + name[1:], None)
+            function = getattr(self.library(op.get("fmu", "self")), self.prefix + name[0].upper() + name[1:], None)
             return {"missing": True} if function is None else {"value": _text(function())}
         inst = op.get("inst", "a")
         after_fatal = self.fatal and name == "free" and not op.get("null_c")
@@ -169,7 +181,7 @@ class Runner:
         component, library = self.instances.get(inst, (None, self.library("self")))
         if op.get("null_c"):
             component = None
-        function = getattr(library, "fmi2" + _FUNCTION[name], None)
+        function = getattr(library, self.prefix + self.functions[name], None)
         if function is None:
             return {"missing": True}
         record = getattr(self, "_" + name, self._plain)(op, inst, component, function)
@@ -327,7 +339,8 @@ class Runner:
         if op.get("slot") not in self.states:
             return {"skipped": "no state"}
         size = ctypes.c_size_t(0)
-        size_status = self.instances[inst][1].fmi2SerializedFMUstateSize(component, self._state(op), ctypes.byref(size))
+        size_function = getattr(self.instances[inst][1], self.prefix + self.functions["serializedFMUstateSize"])
+        size_status = size_function(component, self._state(op), ctypes.byref(size))
         if size_status not in (0, 1):
             return {"status": None, "size_status": size_status}
         n = max(size.value + op.get("size_delta", 0), 0)
@@ -440,6 +453,280 @@ _FUNCTION = {
 }
 
 
+# -- FMI 3.0 -------------------------------------------------------------------------------------------------
+LOGGER3 = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
+_B = ctypes.c_bool
+#: FMI 3.0 type -> its C element type (Binary: a pointer, with a size per value)
+_ELEMENT3 = {
+    "Float64": _D,
+    "Float32": ctypes.c_float,
+    "Int8": ctypes.c_int8,
+    "UInt8": ctypes.c_uint8,
+    "Int16": ctypes.c_int16,
+    "UInt16": ctypes.c_uint16,
+    "Int32": ctypes.c_int32,
+    "UInt32": ctypes.c_uint32,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
+    "Boolean": _B,
+    "String": ctypes.c_char_p,
+    "Binary": ctypes.c_void_p,
+}
+PROTOTYPES3 = {
+    "fmi3GetVersion": (ctypes.c_char_p, []),
+    "fmi3SetDebugLogging": (_STATUS, [_P, _B, _SIZE, _P]),
+    "fmi3InstantiateCoSimulation": (
+        _P,
+        [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, _B, _B, _B, _B, _P, _SIZE, _P, _P, _P],
+    ),
+    "fmi3InstantiateModelExchange": (_P, [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_char_p, _B, _B, _P, _P]),
+    "fmi3FreeInstance": (None, [_P]),
+    "fmi3EnterInitializationMode": (_STATUS, [_P, _B, _D, _D, _B, _D]),
+    "fmi3ExitInitializationMode": (_STATUS, [_P]),
+    "fmi3Terminate": (_STATUS, [_P]),
+    "fmi3Reset": (_STATUS, [_P]),
+    **{f"fmi3Get{t}": (_STATUS, [_P, _P, _SIZE, _P, _SIZE]) for t in _ELEMENT3 if t != "Binary"},
+    **{f"fmi3Set{t}": (_STATUS, [_P, _P, _SIZE, _P, _SIZE]) for t in _ELEMENT3 if t != "Binary"},
+    "fmi3GetBinary": (_STATUS, [_P, _P, _SIZE, _P, _P, _SIZE]),
+    "fmi3SetBinary": (_STATUS, [_P, _P, _SIZE, _P, _P, _SIZE]),
+    "fmi3GetFMUState": (_STATUS, [_P, _P]),
+    "fmi3SetFMUState": (_STATUS, [_P, _P]),
+    "fmi3FreeFMUState": (_STATUS, [_P, _P]),
+    "fmi3SerializedFMUStateSize": (_STATUS, [_P, _P, _P]),
+    "fmi3SerializeFMUState": (_STATUS, [_P, _P, _P, _SIZE]),
+    "fmi3DeserializeFMUState": (_STATUS, [_P, _P, _SIZE, _P]),
+    "fmi3GetDirectionalDerivative": (_STATUS, [_P, _P, _SIZE, _P, _SIZE, _P, _SIZE, _P, _SIZE]),
+    "fmi3GetOutputDerivatives": (_STATUS, [_P, _P, _SIZE, _P, _P, _SIZE]),
+    "fmi3GetNumberOfVariableDependencies": (_STATUS, [_P, c_vr, _P]),
+    "fmi3DoStep": (_STATUS, [_P, _D, _D, _B, _P, _P, _P, _P]),
+    "fmi3EnterEventMode": (_STATUS, [_P]),
+    "fmi3EnterStepMode": (_STATUS, [_P]),
+    "fmi3EnterConfigurationMode": (_STATUS, [_P]),
+    "fmi3ExitConfigurationMode": (_STATUS, [_P]),
+    "fmi3EnterContinuousTimeMode": (_STATUS, [_P]),
+    "fmi3UpdateDiscreteStates": (_STATUS, [_P, _P, _P, _P, _P, _P, _P]),
+    "fmi3CompletedIntegratorStep": (_STATUS, [_P, _B, _P, _P]),
+    "fmi3SetTime": (_STATUS, [_P, _D]),
+    "fmi3GetContinuousStates": (_STATUS, [_P, _P, _SIZE]),
+    "fmi3GetNumberOfContinuousStates": (_STATUS, [_P, _P]),
+    "fmi3GetNumberOfEventIndicators": (_STATUS, [_P, _P]),
+}
+_FUNCTION3 = {
+    **{k: v.replace("FMUstate", "FMUState") for k, v in _FUNCTION.items()},
+    **{f"{a}{t}": f"{a.capitalize()}{t}" for a in ("get", "set") for t in _ELEMENT3},
+    "deSerializeFMUstate": "DeserializeFMUState",
+    "getRealOutputDerivatives": "GetOutputDerivatives",
+    "getNumberOfVariableDependencies": "GetNumberOfVariableDependencies",
+    **{
+        name: name[0].upper() + name[1:]
+        for name in (
+            "enterEventMode",
+            "enterStepMode",
+            "enterConfigurationMode",
+            "exitConfigurationMode",
+            "enterContinuousTimeMode",
+            "updateDiscreteStates",
+            "completedIntegratorStep",
+            "setTime",
+            "getContinuousStates",
+            "getNumberOfContinuousStates",
+            "getNumberOfEventIndicators",
+        )
+    },
+}
+
+
+class Runner3(Runner):
+    """Runs the ops as FMI 3.0 calls (the same ops and records as :class:`Runner`)."""
+
+    prefix = "fmi3"
+    prototypes = PROTOTYPES3
+
+    def __init__(self, binaries: dict[str, str]) -> None:
+        super().__init__(binaries)
+        self.functions = _FUNCTION3
+
+    def _make_logger(self):
+        return LOGGER3(self._log3)
+
+    def _log3(self, environment, status, category, message) -> None:
+        emit({**self.where, "log": [None, status, _text(category), _text(message)]})
+
+    def __getattr__(self, name: str):
+        if name.startswith(("_get", "_set")) and name[4:] in _ELEMENT3 and name[4:] != "Binary":
+            kind = name[4:]
+            return lambda op, inst, component, function: (self._get3 if name[1] == "g" else self._set3)(
+                op, inst, component, function, kind
+            )
+        raise AttributeError(name)  # getattr's default: the call with the instance alone
+
+    def instantiate(self, op: dict) -> dict:
+        if self.fatal:
+            return {"skipped": "fatal"}
+        library = self.library(op.get("fmu", "self"))
+        name = op.get("name")
+        required = _array(c_vr, op.get("required", []))
+        arguments = (
+            None if name is None else name.encode(),
+            None if op.get("guid") is None else op["guid"].encode(),
+            None if op.get("resource") is None else op["resource"].encode(),
+            bool(op.get("visible", 0)),
+            bool(op.get("logging", 1)),
+        )
+        if op.get("type", 1) == 0:
+            if not hasattr(library, "fmi3InstantiateModelExchange"):
+                return {"missing": True}
+            component = library.fmi3InstantiateModelExchange(*arguments, None, self.logger)
+        else:
+            component = library.fmi3InstantiateCoSimulation(
+                *arguments,
+                bool(op.get("event_mode", 0)),
+                bool(op.get("early_return", 0)),
+                required if op.get("required") else None,
+                len(op.get("required", [])),
+                None,
+                None if op.get("null_callbacks") else self.logger,
+                None,
+            )
+        record = {"ptr": component is not None}
+        if component is not None and op.get("free_if_ok"):
+            library.fmi3FreeInstance(component)
+            record["freed"] = True
+        elif component is not None:
+            self.instances[op.get("inst", "a")] = (component, library)
+            self.times[op.get("inst", "a")] = 0.0
+        return record
+
+    def _enterInitializationMode(self, op, inst, component, function) -> dict:
+        start = op.get("start", 0.0)
+        status = function(
+            component,
+            bool(op.get("tol_defined", 0)),
+            op.get("tol", 0.0),
+            start,
+            bool(op.get("stop_defined", 0)),
+            op.get("stop", 0.0),
+        )
+        if status in (0, 1):
+            self.times[inst] = start
+        return {"status": status}
+
+    def _get3(self, op, inst, component, function, kind) -> dict:
+        vrs = op.get("vrs", [])
+        n, m = op.get("n", len(vrs)), op.get("n_values", len(vrs))
+        vr_array, values = _array(c_vr, vrs + [0] * (n - len(vrs))), (_ELEMENT3[kind] * max(m, 1))()
+        status = function(
+            component, None if op.get("null_vr") else vr_array, n, None if op.get("null_values") else values, m
+        )
+        if op.get("null_values") or status not in (0, 1):
+            return {"status": status}
+        read = [values[i] for i in range(m)]
+        return {"status": status, "values": [_text(v) for v in read] if kind == "String" else read}
+
+    def _set3(self, op, inst, component, function, kind) -> dict:
+        vrs, values = op.get("vrs", []), op.get("values", [])
+        n, m = op.get("n", len(vrs)), op.get("n_values", len(values))
+        pad = "" if kind == "String" else 0
+        vr_array = _array(c_vr, vrs + [0] * (n - len(vrs)))
+        value_array = _array(_ELEMENT3[kind], values + [pad] * (m - len(values)))
+        status = function(
+            component, None if op.get("null_vr") else vr_array, n, None if op.get("null_values") else value_array, m
+        )
+        return {"status": status}
+
+    def _getBoolean(self, op, inst, component, function) -> dict:  # the base class's are FMI 2.0's
+        return self._get3(op, inst, component, function, "Boolean")
+
+    def _setBoolean(self, op, inst, component, function) -> dict:
+        return self._set3(op, inst, component, function, "Boolean")
+
+    def _getString(self, op, inst, component, function) -> dict:
+        return self._get3(op, inst, component, function, "String")
+
+    def _setString(self, op, inst, component, function) -> dict:
+        return self._set3(op, inst, component, function, "String")
+
+    def _getBinary(self, op, inst, component, function) -> dict:
+        vrs = op.get("vrs", [])
+        n, m = op.get("n", len(vrs)), op.get("n_values", len(vrs))
+        sizes, values = (_SIZE * max(m, 1))(), (ctypes.c_void_p * max(m, 1))()
+        vr_array = _array(c_vr, vrs + [0] * (n - len(vrs)))
+        status = function(
+            component, None if op.get("null_vr") else vr_array, n, sizes, None if op.get("null_values") else values, m
+        )
+        if op.get("null_values") or status not in (0, 1):
+            return {"status": status}
+        read = [ctypes.string_at(values[i], sizes[i]).hex() if values[i] else None for i in range(m)]
+        return {"status": status, "values": read}
+
+    def _setBinary(self, op, inst, component, function) -> dict:
+        vrs, values = op.get("vrs", []), [bytes.fromhex(v) for v in op.get("values", [])]
+        n, m = op.get("n", len(vrs)), op.get("n_values", len(values))
+        buffers = [ctypes.create_string_buffer(v, max(len(v), 1)) for v in values]
+        sizes = _array(_SIZE, [len(v) for v in values] + [0] * (m - len(values)))
+        pointers = _array(ctypes.c_void_p, [ctypes.addressof(b) for b in buffers] + [None] * (m - len(values)))
+        vr_array = _array(c_vr, vrs + [0] * (n - len(vrs)))
+        status = function(
+            component, None if op.get("null_vr") else vr_array, n, sizes, None if op.get("null_values") else pointers, m
+        )
+        return {"status": status}
+
+    def _doStep(self, op, inst, component, function) -> dict:
+        now = self.times.get(inst, 0.0)
+        t = op["t"] if "t" in op else now + op.get("t_offset", 0.0)
+        h = op["h"]
+        event, terminate, early, last = _B(False), _B(False), _B(False), _D(math.nan)
+        outputs = (
+            (None,) * 4 if op.get("null_outputs") else tuple(ctypes.byref(x) for x in (event, terminate, early, last))
+        )
+        status = function(component, t, h, bool(op.get("no_prior", 1)), *outputs)
+        accepted = status in (0, 1) and "t" not in op and not op.get("t_offset") and math.isfinite(h) and h > 0
+        if accepted and not op.get("null_c"):
+            self.times[inst] = now + h
+        record = {"status": status, "t": t}
+        if status in (0, 1) and not op.get("null_outputs"):
+            record.update(event=event.value, terminate=terminate.value, early=early.value, last=last.value)
+        return record
+
+    def _getDirectionalDerivative(self, op, inst, component, function) -> dict:
+        unknown, known, dv = op.get("unknown", []), op.get("known", []), op.get("dv", [])
+        out = (_D * max(len(unknown), 1))()
+        args = (_array(c_vr, unknown), len(unknown), _array(c_vr, known), len(known), _array(_D, dv), len(dv))
+        status = function(component, *args, out, len(unknown))
+        return {"status": status, "values": [out[i] for i in range(len(unknown))]}
+
+    def _getRealOutputDerivatives(self, op, inst, component, function) -> dict:
+        vrs = op.get("vrs", [])
+        out = (_D * max(len(vrs), 1))()
+        status = function(component, _array(c_vr, vrs), len(vrs), _array(_I, op.get("orders", [])), out, len(vrs))
+        return {"status": status, "values": [out[i] for i in range(len(vrs))]}
+
+    def _getNumberOfVariableDependencies(self, op, inst, component, function) -> dict:
+        n = _SIZE(0)
+        return {"status": function(component, op.get("vr", 0), ctypes.byref(n)), "value": n.value}
+
+    def _updateDiscreteStates(self, op, inst, component, function) -> dict:
+        flags, time = [_B(False) for _ in range(5)], _D(0.0)
+        return {"status": function(component, *(ctypes.byref(f) for f in flags), ctypes.byref(time))}
+
+    def _completedIntegratorStep(self, op, inst, component, function) -> dict:
+        event, terminate = _B(False), _B(False)
+        return {"status": function(component, True, ctypes.byref(event), ctypes.byref(terminate))}
+
+    def _setTime(self, op, inst, component, function) -> dict:
+        return {"status": function(component, self.times.get(inst, 0.0))}
+
+    def _getContinuousStates(self, op, inst, component, function) -> dict:
+        return {"status": function(component, (_D * 1)(), 0)}
+
+    def _getNumberOfContinuousStates(self, op, inst, component, function) -> dict:
+        n = _SIZE(0)
+        return {"status": function(component, ctypes.byref(n))}
+
+    def _getNumberOfEventIndicators(self, op, inst, component, function) -> dict:
+        return self._getNumberOfContinuousStates(op, inst, component, function)
+
+
 def main() -> None:
     """Read the job from stdin, run its segments, report on stdout, then exit normally."""
     job = json.loads(sys.stdin.read())
@@ -447,7 +734,7 @@ def main() -> None:
         limit = job["memory_mb"] * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     try:
-        runner = Runner(job["binaries"])
+        runner = (Runner3 if job.get("standard", 2) == 3 else Runner)(job["binaries"])
     except OSError as err:
         emit({"load_error": str(err)})
         sys.exit(3)

@@ -20,15 +20,19 @@ from co_sim.conformance.call_plan import Segment
 from co_sim.conformance.facts import Facts
 from co_sim.conformance.states import (
     _ALL,
-    MAY_DISCARD,
     MAY_PEND,
     ON_OK,
     RULES,
     STATES,
     argument_error,
+    function_name,
     is_bad_parameter,
     is_out_of_range,
     liberty_states,
+    may_discard,
+    rules,
+    state_name,
+    status_name,
 )
 
 #: kinds of findings, most severe first (a case's ``classification`` is its most severe kind)
@@ -45,10 +49,9 @@ KINDS = (
 )
 #: what a case came to, worst first
 OUTCOMES = ("violation", "robustness", "not run", "liberty", "ok")
-_STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 _MEANINGFUL = frozenset({"initializationMode", "stepComplete", "terminated"})  # values not "for debugging only"
 _HUGE = 1e100  # a written value this large may overflow legitimately: no silent NaN is judged after it
-_COMPARE_RULES = {"state": RULES["set state"], "reset": RULES["reset"], "two instances": RULES["instances"]}
+_COMPARE_RULES = {"state": "set state", "reset": "reset", "two instances": "instances"}
 
 
 # -- the verdict on one case ----------------------------------------------------------------------------------
@@ -104,8 +107,9 @@ def finding_text(finding: dict) -> str:
     return f"{finding['detail']} [{finding['rule']}]" if finding.get("rule") else finding["detail"]
 
 
-def _states_text(states: Iterable[str]) -> str:
-    return "{" + ", ".join(s for s in STATES if s in states) + "}"
+def _states_text(states: Iterable[str], facts: Facts | None = None) -> str:
+    named = [state_name(facts, s) if facts is not None else s for s in STATES if s in states]
+    return "{" + ", ".join(named) + "}"
 
 
 def _bits(values: list) -> list:
@@ -130,9 +134,17 @@ class Replay:
         self.blobs: dict[str, tuple[frozenset[str], str]] = {}
         self.pending_bad: dict[str, dict[int, float]] = {}
         self.taint: dict[str, str] = {}
+        self.set_since_step: dict[str, bool] = {}  # FMI 3.0: a set in Step Mode, no fmi3DoStep since
+        self.rules = rules(facts)
+        self.prefix = facts.prefix
+        self.ok = f"{facts.prefix}OK"
         self.tags: dict[str, list] = {}
         self.skipped: list[str] = []
         self.fatal_at = ""
+
+    def fn(self, name: str) -> str:
+        """The FMI function an op calls."""
+        return _fmi(name, self.facts.standard)
 
     def record(self, i: int, op: dict, rec: dict) -> None:
         name, inst = op["op"], op.get("inst", "a")
@@ -155,11 +167,11 @@ class Replay:
         self.note_bad(op, before, bool(rec.get("after_fatal")))
         self._judge_status(op, status)
         if status == 4:
-            self.fatal_at = f"{_fmi(name)} (call {i + 1})"
+            self.fatal_at = f"{self.fn(name)} (call {i + 1})"
         if op.get("null_c"):
             if status == 0:
                 why = argument_error(op, self.facts)
-                self.result.add("illegal OK", "robustness", f"{_fmi(name)} with {why} returned fmi2OK")
+                self.result.add("illegal OK", "robustness", f"{self.fn(name)} with {why} returned {self.ok}")
             return
         if before is None:
             return
@@ -167,21 +179,59 @@ class Replay:
             del self.states[inst]
             return
         legal = frozenset(op["legal"]) if "legal" in op else None
+        fmi3 = self.facts.standard == 3
+        if fmi3 and self._get_after_set(op, inst, before, status):
+            return
         if status in (0, 1):
             if legal is not None and not before & legal:
-                if status == 0:
-                    self._illegal_ok(op, before, legal)
-                self._taint(inst, f"{_fmi(name)} was accepted where it is not allowed")
+                if status == 0 or fmi3:  # FMI 3.0: such a call 'must return fmi3Error'
+                    self._illegal_ok(op, before, legal, status)
+                self._taint(inst, f"{self.fn(name)} was accepted where it is not allowed")
                 return
             now = before & legal if legal is not None else before
             self.states[inst] = self._transition(op, inst, now)
             self._values(op, rec, inst, now)
+            if fmi3 and name == "doStep":
+                self._step_outputs(op, rec)
         elif status == 2:
-            self.states[inst] = frozenset({"stepFailed"}) if name == "doStep" and "stepComplete" in before else before
+            stepped = name == "doStep" and "stepComplete" in before and not fmi3  # FMI 3.0: 'the same state'
+            self.states[inst] = frozenset({"stepFailed"}) if stepped else before
         elif status == 3:
             self.states[inst] = before | {"error"}
         elif status == 4:
             self.states[inst] = frozenset({"fatal"})
+
+    def _get_after_set(self, op: dict, inst: str, before: frozenset[str], status: int | None) -> bool:
+        """FMI 3.0, Step Mode: a get after a set with no fmi3DoStep between is the importer's error; answered OK,
+        a liberty (True: judged here, its values are not)."""
+        name = op["op"]
+        if name.startswith("set") and name[3:] in self.facts.kinds and before <= {"stepComplete"}:
+            self.set_since_step[inst] = True
+        elif name in ("doStep", "reset", "setFMUstate", "exitInitializationMode", "terminate"):
+            self.set_since_step[inst] = False
+        elif name.startswith("get") and name[3:] in self.facts.kinds and self.set_since_step.get(inst):
+            if before <= {"stepComplete"} and not argument_error(op, self.facts):
+                if not self.result.bad_call:
+                    self.result.bad_call = (
+                        f"{self.fn(name)}{_args(op)} after {self.prefix}Set, before {self.fn('doStep')}"
+                    )
+                if status in (0, 1):
+                    answered = status_name(self.facts, status)
+                    detail = (
+                        f"{self.fn(name)}{_args(op)} after a set in StepMode, no fmi3DoStep since, returned {answered}"
+                    )
+                    self.result.add("illegal OK", "liberty", detail, self.rules["get after set"])
+                return True
+        return False
+
+    def _step_outputs(self, op: dict, rec: dict) -> None:
+        """FMI 3.0: fmi3DoStep's output arguments under eventModeUsed = earlyReturnAllowed = false."""
+        if rec.get("event"):
+            self.result.add(
+                "illegal OK", "violation", "fmi3DoStep set eventHandlingNeeded = true", self.rules["no event"]
+            )
+        if rec.get("early"):
+            self.result.add("illegal OK", "violation", "fmi3DoStep set earlyReturn = true", self.rules["early return"])
 
     def note_bad(self, op: dict, before: frozenset[str] | None, after_fatal: bool = False) -> None:
         """Keep the first bad call of the caller (see :meth:`bad_reason`)."""
@@ -192,54 +242,57 @@ class Replay:
         """Why ``op`` is a bad call of the caller ("" when it is legal in every state it may meet)."""
         name = op["op"]
         if after_fatal:
-            return "fmi2FreeInstance after fmi2Fatal (" + RULES["fatal"] + ")"
+            return f"{self.fn('free')} after {self.prefix}Fatal ({self.rules['fatal']})"
         if name == "instantiate":
-            return f"fmi2Instantiate with {op['bad']}" if op.get("expect_null") else ""
+            return f"{self.fn('instantiate')} with {op['bad']}" if op.get("expect_null") else ""
         if "legal" not in op:
             return ""
         why = argument_error(op, self.facts)
         if why:
-            return f"{_fmi(name)}{_args(op)} with {why}"
+            return f"{self.fn(name)}{_args(op)} with {why}"
         values = op.get("values", []) if name.startswith("set") else []
         if any(isinstance(v, float) and not math.isfinite(v) for v in values):
-            return f"{_fmi(name)}{_args(op)}: a non-finite value"
+            return f"{self.fn(name)}{_args(op)}: a non-finite value"
         legal = frozenset(op["legal"])
         if before is not None and not before <= legal:
-            return f"{_fmi(name)}{_args(op)} in {_states_text(before - legal)}, where it is not allowed"
+            return f"{self.fn(name)}{_args(op)} in {_states_text(before - legal, self.facts)}, where it is not allowed"
         return ""
 
     def _judge_status(self, op: dict, status: int | None) -> None:
         """A status the function may not return at all (FMI 2.0 sec. 2.1.3)."""
         if status is None:
             return
-        name = _fmi(op["op"])
-        if status not in _STATUS_NAMES:
-            self.result.add("bad status", "violation", f"{name} returned {status}, not an fmi2Status", RULES["status"])
-        elif status == 2 and op["op"] not in MAY_DISCARD:
-            self.result.add("bad status", "violation", f"{name}{_args(op)} answered fmi2Discard", RULES["discard"])
+        name, p = self.fn(op["op"]), self.prefix
+        discard = may_discard(self.facts)
+        if not (isinstance(status, int) and 0 <= status <= (5 if self.facts.standard == 2 else 4)):
+            self.result.add(
+                "bad status", "violation", f"{name} returned {status}, not an {p}Status", self.rules["status"]
+            )
+        elif status == 2 and discard is not None and op["op"] not in discard:
+            self.result.add("bad status", "violation", f"{name}{_args(op)} answered {p}Discard", self.rules["discard"])
         elif status == 5 and op["op"] not in MAY_PEND:
-            self.result.add("bad status", "violation", f"{name}{_args(op)} answered fmi2Pending", RULES["pending"])
+            self.result.add("bad status", "violation", f"{name}{_args(op)} answered {p}Pending", self.rules["pending"])
 
-    def _illegal_ok(self, op: dict, before: frozenset[str], legal: frozenset[str]) -> None:
-        """An fmi2OK to a call that is illegal in every state the instance may be in."""
-        name = _fmi(op["op"])
+    def _illegal_ok(self, op: dict, before: frozenset[str], legal: frozenset[str], status: int = 0) -> None:
+        """An OK (FMI 3.0: or a Warning) to a call that is illegal in every state the instance may be in."""
+        name, answered = self.fn(op["op"]), status_name(self.facts, status)
         why = argument_error(op, self.facts)
         if why:
             cls = op.get("ok_class", "robustness")
-            rule = RULES["same size"] if cls == "liberty" else ""
-            detail = f"{name}{_args(op)} with {why} returned fmi2OK"
+            rule = self.rules.get(op.get("rule", ""), "") or (self.rules["same size"] if cls == "liberty" else "")
+            detail = f"{name}{_args(op)} with {why} returned {answered}"
             self.result.add("illegal OK", cls, detail, rule)
             return
-        where = f"in {_states_text(before)} (allowed only in {_states_text(legal)})"
+        where = f"in {_states_text(before, self.facts)} (allowed only in {_states_text(legal, self.facts)})"
         if before & liberty_states(op, self.facts):
-            detail = f"{name}{_args(op)} {where} returned fmi2OK"
-            self.result.add("illegal OK", "liberty", detail, RULES["value access"])
+            detail = f"{name}{_args(op)} {where} returned {answered}"
+            self.result.add("illegal OK", "liberty", detail, self.rules["value access"])
         elif op["op"] == "doStep" and "stepFailed" in before:
-            detail = f"{name} after a doStep answered fmi2Discard (stepFailed) returned fmi2OK"
-            self.result.add("illegal OK", "violation", detail, RULES["state machine"] + "; " + RULES["ok"])
+            detail = f"{name} after a doStep answered fmi2Discard (stepFailed) returned {self.ok}"
+            self.result.add("illegal OK", "violation", detail, self.rules["state machine"] + "; " + self.rules["ok"])
         else:
-            detail = f"{name}{_args(op)} {where} returned fmi2OK"
-            self.result.add("illegal OK", "violation", detail, RULES["state machine"] + "; " + RULES["ok"])
+            detail = f"{name}{_args(op)} {where} returned {answered}"
+            self.result.add("illegal OK", "violation", detail, self.rules["state machine"] + "; " + self.rules["ok"])
 
     def _instantiate(self, op: dict, rec: dict, inst: str) -> None:
         if op.get("fmu", "self") != "self":
@@ -247,14 +300,16 @@ class Replay:
         if op.get("expect_null"):
             self.note_bad(op, None)
             if rec.get("ptr"):
-                detail = f"fmi2Instantiate with {op['bad']} returned an instance"
-                self.result.add("illegal OK", op["expect_null"], detail, op.get("rule", ""))
+                detail = f"{self.fn('instantiate')} with {op['bad']} returned an instance"
+                self.result.add(
+                    "illegal OK", op["expect_null"], detail, self.rules.get(op.get("rule", ""), op.get("rule", ""))
+                )
         elif rec.get("ptr"):
             self.states[inst] = frozenset({"instantiated"})
             self.pending_bad[inst], self.taint[inst] = {}, ""
         else:
-            detail = "fmi2Instantiate with correct arguments returned NULL"
-            self.result.add("setup failed", "violation", detail, RULES["instantiate"])
+            detail = f"{self.fn('instantiate')} with correct arguments returned NULL"
+            self.result.add("setup failed", "violation", detail, self.rules["instantiate"])
 
     def _taint(self, inst: str, why: str) -> None:
         if not self.taint.get(inst):
@@ -279,28 +334,32 @@ class Replay:
 
     def _values(self, op: dict, rec: dict, inst: str, now: frozenset[str]) -> None:
         name, status = op["op"], rec.get("status")
-        real = self.facts.of_type("Real")
-        if name == "getReal" and "values" in rec:
+        real = self.facts.of_type(self.facts.real)
+        elements = self.facts.elements(self.facts.real, op.get("vrs", []))
+        get, put = f"get{self.facts.real}", f"set{self.facts.real}"
+        if name == get and "values" in rec:
             if op.get("tag"):
                 self.tags.setdefault(op["tag"], []).append(_bits(rec["values"]))
             if status != 0 or self.taint.get(inst) or not now <= _MEANINGFUL:
                 return
-            for vr, value in zip(op["vrs"], rec["values"]):
+            for var, value in zip(elements, rec["values"]):
                 if isinstance(value, float) and not math.isfinite(value):
-                    label = real[vr].name if vr in real else f"value reference {vr}"
-                    detail = f"fmi2GetReal answered fmi2OK with {label} = {value!r} (only finite values were written)"
-                    self.result.add("silent NaN", "violation", detail, RULES["ok"])
+                    label = var.name if var is not None else "an unknown value reference"
+                    detail = (
+                        f"{self.fn(get)} answered {self.ok} with {label} = {value!r} (only finite values were written)"
+                    )
+                    self.result.add("silent NaN", "violation", detail, self.rules["ok"])
                     break
-        elif name == "setReal":
+        elif name == put:
             after_init = not now & {"instantiated", "initializationMode"}
-            for vr, value in zip(op["vrs"], op["values"]):
-                var = real[vr]
+            for var, value in zip(elements, op["values"]):
+                vr = var.vr
                 if not math.isfinite(value) or abs(value) > _HUGE or is_out_of_range(var, value):
                     self._taint(inst, f"the host wrote {var.name} = {value!r}")
                 if not is_bad_parameter(var, value):
                     self.pending_bad[inst].pop(vr, None)
                 elif after_init and var.variability == "tunable" and status == 0:
-                    self._bad_value(f"fmi2SetReal of tunable {var.name} = {value!r} returned fmi2OK", [value])
+                    self._bad_value(f"{self.fn(put)} of tunable {var.name} = {value!r} returned {self.ok}", [value])
                 elif not after_init:
                     self.pending_bad[inst][vr] = value
         elif name == "exitInitializationMode" and status == 0 and self.pending_bad[inst]:
@@ -309,13 +368,15 @@ class Replay:
                 chosen = {vr: v for vr, v in bad.items() if math.isfinite(v) == finite}
                 if chosen:
                     text = ", ".join(f"{real[vr].name} = {v!r}" for vr, v in chosen.items())
-                    self._bad_value(f"fmi2ExitInitializationMode returned fmi2OK with {text}", list(chosen.values()))
+                    self._bad_value(
+                        f"{self.fn('exitInitializationMode')} returned {self.ok} with {text}", list(chosen.values())
+                    )
             self.pending_bad[inst] = {}
 
     def _bad_value(self, detail: str, values: list[float]) -> None:
         """A bad parameter value accepted: robustness if non-finite, a liberty if out of min/max."""
         if all(math.isfinite(v) for v in values):
-            self.result.add("bad value accepted", "liberty", detail, RULES["min max"])
+            self.result.add("bad value accepted", "liberty", detail, self.rules["min max"])
         else:
             rule = (
                 "a non-finite parameter is a bad call; FMI 2.0 sec. 2.1.3 (footnote): fmi2SetXXX 'could check "
@@ -325,7 +386,7 @@ class Replay:
             self.result.add("bad value accepted", "robustness", detail, rule)
 
     def compare(self, pairs: Iterable[tuple[str, str]]) -> None:
-        rule = _COMPARE_RULES.get(self.result.family, "")
+        rule = self.rules.get(_COMPARE_RULES.get(self.result.family, ""), "")
         for a, b in pairs:
             first, second = self.tags.get(a, []), self.tags.get(b, [])
             if len(first) != len(second):
@@ -344,7 +405,7 @@ class Replay:
         if not self.skipped:
             return ""
         if self.fatal_at:
-            why = f"after fmi2Fatal from {self.fatal_at}"
+            why = f"after {self.prefix}Fatal from {self.fatal_at}"
         elif "no instance" in self.skipped:
             why = "without an instance"
         else:
@@ -352,8 +413,8 @@ class Replay:
         return f"{len(self.skipped)} of its {total} calls did not run, {why}"
 
 
-def _fmi(name: str) -> str:
-    return {"free": "fmi2FreeInstance"}.get(name, f"fmi2{name[0].upper()}{name[1:]}")
+def _fmi(name: str, standard: int = 2) -> str:
+    return function_name(name, standard)
 
 
 def _args(op: dict) -> str:
@@ -367,11 +428,11 @@ def _args(op: dict) -> str:
     return f"({', '.join(parts)})" if parts else ""
 
 
-def _compact(op: dict, rec: dict) -> dict:
+def _compact(op: dict, rec: dict, facts: Facts) -> dict:
     call = {k: v for k, v in op.items() if k not in ("legal", "hex", "rule")}
     call.update({k: v for k, v in rec.items() if k not in ("seg", "i", "op")})
-    if "status" in call and call["status"] in _STATUS_NAMES:
-        call["status"] = _STATUS_NAMES[call["status"]]
+    if isinstance(call.get("status"), int):
+        call["status"] = status_name(facts, call["status"])
     for key in ("vrs", "values"):
         if isinstance(call.get(key), list) and len(call[key]) > 8:
             call[key] = call[key][:8] + ["..."]
@@ -391,14 +452,14 @@ def judge_segment(facts: Facts, segment: Segment, records: list[dict], finished:
         elif "op" in rec:
             op, pending = segment.ops[rec["i"]], None
             replay.record(rec["i"], op, rec)
-            result.calls.append(_compact(op, rec))
+            result.calls.append(_compact(op, rec, facts))
             if op["op"] == "statm":
                 result.probes.setdefault("rss_kb", []).append(rec["rss_kb"])
     if pending is not None and not finished:
         op = segment.ops[pending["i"]]
         after_fatal = bool(replay.fatal_at) and op["op"] == "free"
         replay.note_bad(op, replay.states.get(op.get("inst", "a")), after_fatal)
-        result.calls.append({**_compact(op, {}), "status": "did not return"})
+        result.calls.append({**_compact(op, {}, facts), "status": "did not return"})
     if finished:
         replay.compare(segment.compare)
     result.not_run = replay.not_run(len(segment.ops))

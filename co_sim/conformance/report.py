@@ -88,7 +88,8 @@ def check_fmu(
         other_facts = None
         if other is not None:
             other_facts = unpack(other, Path(tmp) / "other")
-            if not other_facts.can_serialize or other_facts.guid == facts.guid:
+            same = other_facts.guid == facts.guid or other_facts.standard != facts.standard
+            if not other_facts.can_serialize or same:
                 other_facts = None
         binaries = {"self": str(facts.binary)}
         if other_facts is not None:
@@ -115,6 +116,8 @@ def check_fmu(
         notes.append("no resources folder: instantiation with a missing resource location was not checked")
     if facts.only_one_instance:
         notes.append("canBeInstantiatedOnlyOncePerProcess: the cases with two instances did not run")
+    if options.hosts and facts.standard == 3:
+        notes.append("FMI 3.0: the host runs are Ecos's only (libcosim does not load FMI 3.0 FMUs: its issue 741)")
     return FmuReport(str(fmu), facts.model_identifier, cases, time.monotonic() - began, notes, options.strict)
 
 

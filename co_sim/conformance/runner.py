@@ -96,8 +96,8 @@ def run_child(command: list[str], payload: str | None, timeout: float) -> ChildO
     return ChildOutcome(records, process.returncode, timed_out, stderr, time.monotonic() - start)
 
 
-def _died(result: CaseResult, outcome: ChildOutcome, timeout: float) -> None:
-    last = _fmi(result.calls[-1]["op"]) if result.calls else "the case's start (before its first call)"
+def _died(result: CaseResult, outcome: ChildOutcome, timeout: float, standard: int = 2) -> None:
+    last = _fmi(result.calls[-1]["op"], standard) if result.calls else "the case's start (before its first call)"
     if outcome.timed_out:
         result.add_failure("hang", f"no end after {timeout:g} s (last call: {last})")
     else:
@@ -156,7 +156,12 @@ def run_job(
     results: list[CaseResult] = []
     first: set[int] = set()  # the segments that ran first in their process
     start = 0
-    payload = {"binaries": binaries, "segments": [s.ops for s in job.segments], "memory_mb": memory_mb}
+    payload = {
+        "binaries": binaries,
+        "segments": [s.ops for s in job.segments],
+        "memory_mb": memory_mb,
+        "standard": facts.standard,
+    }
     command = [sys.executable, "-I", str(RUNNER)]
     while start < n:
         outcome = run_child(command, json.dumps({**payload, "start": start}), timeout)
@@ -176,7 +181,7 @@ def run_job(
                 break
         if process.stopped is None and j < n:  # died (or hung) in segment j
             result = judge_segment(facts, job.segments[j], process.by_segment.get(j, []), False)
-            _died(result, outcome, timeout)
+            _died(result, outcome, timeout, facts.standard)
             results.append(result)
             start = j + 1
             continue
@@ -196,7 +201,7 @@ def run_job(
 def _judge_exit(result: CaseResult, outcome: ChildOutcome, timeout: float, bad: str, after_fatal: bool) -> None:
     """The exit of a process that ended by itself, judged with ``result`` (``bad``: its first bad call)."""
     done = any(r.get("done") for r in outcome.records)
-    when = "after fmi2Fatal" if after_fatal else "after the case"
+    when = "after a Fatal status" if after_fatal else "after the case"
     if outcome.timed_out:
         result.add_failure("hang", f"the process did not exit within {timeout:g} s {when}", bad)
     elif not done or outcome.returncode != 0:

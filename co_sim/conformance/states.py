@@ -1,10 +1,16 @@
-"""The FMI 2.0 Co-Simulation state machine (spec sec. 4.2.4), the legality of a call, and the rules
-the findings cite (each finding is a violation, a robustness defect or a liberty, see :data:`CLASSES`)."""
+"""The FMI 2.0 Co-Simulation state machine (spec sec. 4.2.4) and FMI 3.0's (Co-Simulation without Event
+Mode), the legality of a call, and the rules the findings cite (each finding is a violation, a
+robustness defect or a liberty, see :data:`CLASSES`).
+
+Both standards share the names of the checker's ops and states; FMI 3.0's states are named in findings
+by :data:`STATE_NAMES3` (stepComplete is its Step Mode, error its Terminated after an fmi3Error; it has
+no stepFailed)."""
 
 from __future__ import annotations
 
 import math
 
+from co_sim.conformance.case import _FUNCTION3
 from co_sim.conformance.facts import DescribedVariable, Facts
 
 # -- the FMI 2.0 Co-Simulation state machine -----------------------------------------------------------------
@@ -58,6 +64,52 @@ VALUE_ACCESS = frozenset(
 MAY_DISCARD = frozenset({f"set{t}" for t in FMI_TYPES} | {"doStep"} | set(STATUS_FUNCTIONS))
 MAY_PEND = frozenset({"doStep", "getStatus"})
 
+# -- the FMI 3.0 Co-Simulation state machine (eventModeUsed = false) -------------------------------------------
+STATE_NAMES3 = {
+    "instantiated": "Instantiated",
+    "initializationMode": "InitializationMode",
+    "stepComplete": "StepMode",
+    "stepFailed": "StepMode (after a discarded step)",
+    "terminated": "Terminated",
+    "error": "Terminated (after fmi3Error)",
+    "fatal": "fatal",
+}
+#: FMI 3.0 functions for Model Exchange or Event Mode only: a Co-Simulation instance without Event Mode
+#: must refuse them in every state
+NEVER3 = (
+    "enterEventMode",
+    "enterStepMode",
+    "updateDiscreteStates",
+    "exitConfigurationMode",
+    "enterContinuousTimeMode",
+    "completedIntegratorStep",
+    "setTime",
+    "getContinuousStates",
+    "getNumberOfContinuousStates",
+    "getNumberOfEventIndicators",
+)
+_GET3 = _GET | {"instantiated"}
+#: FMI 3.0: function -> the states where it may be called (FMI 3.0 sec. 2.3 and 4.2; set* further by the
+#: variable). fmi3Get{VariableType} in Instantiated: 3.0.2's table of the state lists it ("Get variable start
+#: values"), its list of allowed calls not; either answer is accepted there
+ALLOWED3: dict[str, frozenset[str]] = {
+    "setDebugLogging": _ALL,
+    "free": _ALL,
+    "reset": _ALL,
+    "enterInitializationMode": frozenset({"instantiated"}),
+    "exitInitializationMode": frozenset({"initializationMode"}),
+    "terminate": frozenset({"stepComplete"}),
+    **dict.fromkeys(
+        ("getFMUstate", "setFMUstate", "freeFMUstate", "serializedFMUstateSize", "serializeFMUstate"), _ALL
+    ),
+    "deSerializeFMUstate": _ALL,
+    "getDirectionalDerivative": _GET,
+    "getRealOutputDerivatives": frozenset({"stepComplete", "terminated", "error"}),
+    "getNumberOfVariableDependencies": _ALL,
+    "doStep": frozenset({"stepComplete"}),
+    **dict.fromkeys(NEVER3, frozenset()),
+}
+
 # -- the classes of a finding, and the rules they cite --------------------------------------------------------
 #: violation: an FMI 2.0 "shall"/"must" broken (or a crash or hang on a legal call sequence); robustness: a
 #: bad call of the caller handled badly; liberty: allowed by FMI 2.0, refused by the strictest reading
@@ -108,6 +160,112 @@ RULES = {
 }
 
 
+RULES3 = {
+    "state machine": (
+        "FMI 3.0 sec. 2.3 and 4.2.1 (the state machine and each state's 'Allowed Function Calls'); " + FMI3_REFUSE
+    ),
+    "status": "FMI 3.0 sec. 2.2.4: an fmi3Status is one of fmi3OK ... fmi3Fatal (0 to 4)",
+    "ok": "FMI 3.0 sec. 2.2.4: fmi3OK: 'The call was successful. The output argument values are defined.'",
+    "guid": (
+        "FMI 3.0 sec. 2.3.1: instantiationToken 'can be used by the FMU to check that the modelDescription.xml "
+        "file ... is compatible with the implementation of the FMU' (can, not must)"
+    ),
+    "fatal": "FMI 3.0 sec. 2.2.4: after fmi3Fatal 'The importer must not call any other function for any instance'",
+    "instantiate": (
+        "FMI 3.0 sec. 2.3.1: fmi3InstantiateCoSimulation with correct arguments must succeed for anything to be checked"
+    ),
+    "set state": (
+        "FMI 3.0 sec. 2.2.9: fmi3SetFMUState 'copies the content of the previously copied FMUState back and uses "
+        "it as actual new FMU state'; fmi3DeserializeFMUState 'deserializes the byte vector ... and copies "
+        "the result into FMUState'"
+    ),
+    "reset": "FMI 3.0 sec. 2.3.1: after fmi3Reset 'The FMU goes into the same state as if fmi3Instantiate would "
+    "have been called'",
+    "instances": "FMI 3.0 sec. 2.2.4: 'Other instances of this FMU are not affected by the error'; sec. 2.3.1: "
+    "'An FMU can be instantiated many times'",
+    "crash": "a crash or hang on a legal call sequence",
+    "min max": (
+        "FMI 3.0 sec. 2.2.6 'Handling min/max Range Violations': 'the FMU should not rely on the min/max range to "
+        "be properly observed'; it may return fmi3Discard or fmi3Error, or handle it gracefully"
+    ),
+    "resource": (
+        "FMI 3.0 sec. 2.3.1: 'If the FMU cannot work without content of the resources folder, fmi3Instantiate "
+        "must return NULL'; an FMU that works without it may instantiate"
+    ),
+    "same size": "FMI 3.0 sec. 2.2.9 does not oblige fmi3DeserializeFMUState to validate the bytes it is given",
+    "get after set": (
+        "FMI 3.0 sec. 4.2.1, Step Mode: 'Calling fmi3Get{VariableType} is not allowed after fmi3Set{VariableType} "
+        "without calling fmi3DoStep in between', a restriction that 'allows for more efficient FMU "
+        "implementations': the importer's, which the FMU need not detect"
+    ),
+    "stop time": (
+        "FMI 3.0 sec. 2.3.2: 'If the environment tries to compute past stopTime, the FMU has to return fmi3Error'"
+    ),
+    "event mode": (
+        "FMI 3.0 sec. 2.3.1: eventModeUsed 'may only be fmi3True, if hasEventMode = true, otherwise the FMU must "
+        "raise an error'"
+    ),
+    "no event": (
+        "FMI 3.0 sec. 4.2.1: 'eventHandlingNeeded = fmi3True must not be signalled, if the importer indicates to "
+        "not support Event Mode by eventModeUsed = fmi3False'"
+    ),
+    "early return": (
+        "FMI 3.0 sec. 4.2.1: 'earlyReturn = fmi3True is only allowed if earlyReturnAllowed = fmi3True in "
+        "fmi3InstantiateCoSimulation'"
+    ),
+}
+
+
+def rules(facts: Facts) -> dict[str, str]:
+    """The rules the findings on ``facts``'s FMU cite: FMI 2.0's, or FMI 3.0's."""
+    return RULES if facts.standard == 2 else {**RULES, **RULES3}
+
+
+def allowed(facts: Facts) -> dict[str, frozenset[str]]:
+    """The state table of ``facts``'s standard (FMI 3.0: Configuration Mode where structural parameters are)."""
+    if facts.standard == 2:
+        return ALLOWED
+    table = dict(ALLOWED3)
+    table.update({f"get{t}": _GET3 for t in facts.kinds})
+    table.update({f"set{t}": _SET for t in facts.kinds})
+    configuration = set()
+    if facts.structural:
+        configuration.add("instantiated")
+    if "tunable" in facts.structural:
+        configuration.add("stepComplete")
+    table["enterConfigurationMode"] = frozenset(configuration)
+    return table
+
+
+def value_access(facts: Facts) -> frozenset[str]:
+    """The functions one of which answered OK outside the table is a liberty: FMI 2.0's value accesses (FMI 3.0:
+    none, it must refuse every call its state machine does not allow)."""
+    return VALUE_ACCESS if facts.standard == 2 else frozenset()
+
+
+def may_discard(facts: Facts) -> frozenset[str] | None:
+    """The functions that may answer Discard (None: every function, FMI 3.0 sec. 2.2.4)."""
+    return MAY_DISCARD if facts.standard == 2 else None
+
+
+def function_name(name: str, standard: int = 2) -> str:
+    """The FMI function an op calls, in FMI 2.0 or 3.0 (``doStep``: fmi2DoStep, fmi3DoStep)."""
+    if standard == 3:
+        special = {"instantiate": "InstantiateCoSimulation", **_FUNCTION3}
+        return "fmi3" + special.get(name, name[0].upper() + name[1:])
+    return {"free": "fmi2FreeInstance", "instantiate": "fmi2Instantiate"}.get(name, f"fmi2{name[0].upper()}{name[1:]}")
+
+
+def status_name(facts: Facts, status: int) -> str:
+    """fmi2OK ... fmi2Pending, or fmi3OK ... fmi3Fatal (the number when it is none)."""
+    names = ("OK", "Warning", "Discard", "Error", "Fatal") + (("Pending",) if facts.standard == 2 else ())
+    return f"{facts.prefix}{names[status]}" if isinstance(status, int) and 0 <= status < len(names) else str(status)
+
+
+def state_name(facts: Facts, state: str) -> str:
+    return state if facts.standard == 2 else STATE_NAMES3.get(state, state)
+
+
 # -- legality of a call ---------------------------------------------------------------------------------------
 def settable_states(var: DescribedVariable) -> frozenset[str]:
     """Where fmi2Set<type> may set ``var`` (FMI 2.0 sec. 4.2.4 table, conditions 1, 3 and 6):
@@ -133,7 +291,7 @@ def argument_error(op: dict, facts: Facts) -> str:
         return "" if name == "free" else "a NULL component"  # fmi2FreeInstance(NULL) 'is ignored' (sec. 2.1.5)
     if op.get("bad"):
         return op["bad"] if isinstance(op["bad"], str) else "a bad argument"
-    if name[:3] in ("get", "set") and name[3:] in FMI_TYPES:
+    if name[:3] in ("get", "set") and name[3:] in facts.kinds:
         known = facts.of_type(name[3:])
         vrs = op.get("vrs", [])
         n = op.get("n", len(vrs))
@@ -147,11 +305,17 @@ def argument_error(op: dict, facts: Facts) -> str:
         if unknown:
             other = any(v.vr == unknown[0] for v in facts.variables)
             return f"value reference {unknown[0]} {'is not a ' + name[3:] if other else 'is unknown'}"
+        if facts.standard == 3 and op.get("n_values", len(facts.elements(name[3:], vrs))) != len(
+            facts.elements(name[3:], vrs)
+        ):
+            return "nValues differs from the number of the variables' elements"
     elif name == "doStep":
         if not (math.isfinite(op["h"]) and op["h"] > 0):
             return f"communicationStepSize = {op['h']!r}"
         if "t" in op or op.get("t_offset"):
             return "a currentCommunicationPoint that is not the current time"
+        if op.get("null_outputs"):
+            return "NULL pointers for the output arguments"
     elif name in ("getFMUstate", "setFMUstate", "freeFMUstate") and not facts.can_get_set:
         return "canGetAndSetFMUstate is false"
     elif name in ("serializedFMUstateSize", "serializeFMUstate", "deSerializeFMUstate") and not facts.can_serialize:
@@ -196,8 +360,8 @@ def legal_states(op: dict, facts: Facts) -> frozenset[str]:
     name = op["op"]
     if argument_error(op, facts):
         return frozenset()
-    legal = ALLOWED[name]
-    if name.startswith("set") and name[3:] in FMI_TYPES:
+    legal = allowed(facts)[name]
+    if name.startswith("set") and name[3:] in facts.kinds:
         known = facts.of_type(name[3:])
         for vr in op.get("vrs", []):
             legal = legal & settable_states(known[vr])
@@ -207,14 +371,14 @@ def legal_states(op: dict, facts: Facts) -> frozenset[str]:
 def liberty_states(op: dict, facts: Facts) -> frozenset[str]:
     """The states where an fmi2OK to ``op``, illegal there, is a liberty (a value access with right
     arguments outside the table, e.g. a fixed parameter set in stepComplete, or fmi2GetRealStatus in error)."""
-    if op["op"] not in VALUE_ACCESS or argument_error(op, facts):
+    if op["op"] not in value_access(facts) or argument_error(op, facts):
         return frozenset()
     return _ALL - legal_states(op, facts)
 
 
 def is_bad_parameter(var: DescribedVariable, value: float) -> bool:
-    """A non-finite value, or one outside the declared min/max, for a Real parameter."""
-    if var.causality != "parameter" or var.type != "Real":
+    """A non-finite value, or one outside the declared min/max, for a Real (Float64) parameter."""
+    if var.causality != "parameter" or var.type not in ("Real", "Float64"):
         return False
     return not math.isfinite(value) or is_out_of_range(var, value)
 

@@ -313,10 +313,12 @@ def test_random_calls_never_crash_and_never_give_a_silent_nan(unpacked, flavour,
         assert sum(result["statuses"].values()) > 200
 
 
-def test_check_fmu_says_it_checks_fmi2_fmus_only(fmi3_standalone):
-    done = subprocess.run([str(DMP_CLI), "check-fmu", str(fmi3_standalone["GoalStep"])], capture_output=True,
-                          text=True, timeout=300)  # fmt: skip
-    assert done.returncode != 0 and "is an FMI 3.0 FMU: check-fmu checks FMI 2.0 Co-Simulation FMUs" in done.stderr
+def test_check_fmu_checks_an_fmi3_fmu_from_the_command_line(fmi3_standalone, tmp_path):
+    report = tmp_path / "check.json"
+    done = subprocess.run([str(DMP_CLI), "check-fmu", str(fmi3_standalone["GoalStep"]), "--fuzz", "5", "--json",
+                           str(report)], capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert "PASS" in done.stdout and "fmi3" in report.read_text()
 
 
 def test_fmpy_simulate_of_one_fmu_with_an_input_csv_of_arrays(fmi3_python, fmi2_python, tmp_path):
@@ -344,3 +346,18 @@ def test_fmpy_simulate_of_one_fmu_with_an_input_csv_of_arrays(fmi3_python, fmi2_
     y2 = np.genfromtxt(out2, delimiter=",", skip_header=1)
     assert y3.shape == y2.shape == (10001, 5)
     assert np.abs(y3 - y2).max() <= 1e-12
+
+
+@pytest.mark.parametrize("flavour", ["python", "standalone"])
+def test_every_fmi3_fmu_passes_check_fmu(flavour, fmi3_python, fmi3_standalone):
+    """check-fmu in FMI 3.0 (its state table, arrays, mandatory refusals): no violation, no robustness finding,
+    every case run (fuzz 40 and 12 here, for CI's time; the closing note quotes --fuzz 300 --hosts)."""
+    from co_sim.conformance import CheckOptions, check_fmus
+
+    fmus = fmi3_python if flavour == "python" else fmi3_standalone
+    options = CheckOptions(fuzz=12 if flavour == "python" else 40, timeout=60.0)
+    reports = check_fmus(sorted(fmus.values()), options, progress=False)
+    for report in reports:
+        bad = [f"{c.description}: {f['detail']}" for c in report.cases for f in c.findings if f["class"] != "liberty"]
+        assert report.passed and bad == [], (report.model_identifier, bad[:5])
+        assert not any(c.not_run for c in report.cases), report.model_identifier

@@ -58,9 +58,9 @@ FMI3_EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fm
                                                      fmi3IntermediateUpdateCallback intermediateUpdate) {
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
-    if (!logMessage) return NULL; /* nobody to tell what went wrong */
+    /* logMessage = NULL is legal (sec. 2.3.1: "Each of these pointers can be NULL"): errors go to stderr */
     LayerHost host = {3, "fmi3InstantiateCoSimulation", instanceEnvironment, (void (*)(void))logMessage,
-                      log_to_host, NULL, NULL, NULL};
+                      logMessage ? log_to_host : NULL, NULL, NULL, NULL};
     /* earlyReturnAllowed: the importer could take an early return; this FMU never returns early (sec. 2.3.1) */
     (void)earlyReturnAllowed;
     if (eventModeUsed) /* sec. 2.3.1: "may only be fmi3True, if hasEventMode = true, otherwise the FMU must raise an error" */

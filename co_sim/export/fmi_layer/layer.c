@@ -26,6 +26,7 @@
 #ifndef _WIN32
 #define _GNU_SOURCE
 #endif
+#include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -77,11 +78,19 @@ static char *copy_text(const char *s) {
     return out;
 }
 
+static int blank(const char *text) {
+    if (!text) return 1;
+    for (; *text; text++)
+        if (!isspace((unsigned char)*text)) return 0;
+    return 1;
+}
+
 /* ---- logging ------------------------------------------------------------------------------- */
 static void emit(Instance *c, fmi2Status status, const char *category, const char *text) {
-    if (!c || !c->sink) return;
-    if (c->standard == 3 && !c->logging_on) {
-        /* FMI 3.0 sec. 2.3.1: with loggingOn = false the logger must not be called; errors go to stderr */
+    if (!c) return;
+    if (!c->sink || (c->standard == 3 && !c->logging_on)) {
+        /* FMI 3.0 sec. 2.3.1: with loggingOn = false the logger must not be called, with logMessage = NULL it
+         * cannot be: errors go to stderr */
         if (status >= fmi2Error) {
             fprintf(stderr, "dmp-cosim FMU %s: %s\n", c->name ? c->name : "", text);
             fflush(stderr);
@@ -134,7 +143,7 @@ static void instantiate_failed(Instance *probe, const char *fmt, ...) {
     va_start(ap, fmt);
     vlog(probe, fmi2Error, text, fmt, ap);
     va_end(ap);
-    if (probe->standard == 3 && !probe->logging_on) return; /* emit wrote it to stderr already */
+    if (!probe->sink || (probe->standard == 3 && !probe->logging_on)) return; /* emit wrote it to stderr */
     fprintf(stderr, "dmp-cosim FMU %s: %s\n", probe->name ? probe->name : "", text);
     fflush(stderr);
 }
@@ -353,7 +362,10 @@ Instance *layer_instantiate(const LayerHost *host, const char *instance_name, co
     probe.logging_on = logging_on != 0;
     const char *F = host->function;
     char folder[2048], why[MESSAGE_CHARS];
-    if (!instance_name || !instance_name[0]) { instantiate_failed(&probe, "%s: instanceName must not be empty", F); return NULL; }
+    if (blank(instance_name)) { /* FMI 2.0 sec. 2.1.5, FMI 3.0 sec. 2.3.1: at least one non-white-space character */
+        instantiate_failed(&probe, "%s: instanceName must not be empty or blank", F);
+        return NULL;
+    }
     if (host->refusal) { instantiate_failed(&probe, "%s: %s", F, host->refusal); return NULL; }
     if (!resource_location || !resource_folder(resource_location, folder, sizeof folder)) {
         instantiate_failed(&probe, "%s: resource location '%s' is not an existing folder (%s)", F,
