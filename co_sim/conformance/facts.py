@@ -242,9 +242,16 @@ def unpack(fmu: str | Path, folder: Path) -> Facts:
     fmu = Path(fmu)
     if not fmu.is_file():
         raise ValueError(f"FMU not found: {fmu}")
-    version = str(read_model_description(str(fmu), validate=False).fmiVersion)
+    md = read_model_description(str(fmu), validate=False)
+    version = str(md.fmiVersion)
     if not version.startswith(("2", "3")):
         raise ValueError(f"{fmu} is an FMI {version} FMU: check-fmu checks FMI 2.0 and 3.0 Co-Simulation FMUs")
+    if md.coSimulation is None:
+        offered = [name for name in ("modelExchange", "scheduledExecution") if getattr(md, name, None) is not None]
+        raise ValueError(
+            f"{fmu} is not a Co-Simulation FMU (it offers {', '.join(offered) or 'no interface'}): "
+            "check-fmu checks Co-Simulation FMUs"
+        )
     folder.mkdir(parents=True, exist_ok=True)
     copy = folder / fmu.name
     shutil.copyfile(fmu, copy)
