@@ -530,22 +530,31 @@ MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
 """
 
 
-def build_fmu(folder: Path, name: str, defines: tuple[str, ...] = (), guid: str = GUID) -> Path:
-    """Compile the C FMU with ``defines`` into ``folder/name.fmu`` (model identifier ``conf``)."""
+def compile_fmu(folder: Path, name: str, source: str, flags: list[str], files: dict[str, str], binary: str) -> Path:
+    """Compile ``source`` with ``flags`` into ``folder/name.fmu``: the shared library at ``binary``, and
+    ``files`` (archive name: text)."""
     compiler = shutil.which("gcc") or shutil.which("cc")
     if compiler is None:
         pytest.skip("no C compiler")
-    source = folder / f"{name}.c"
-    source.write_text(C_SOURCE)
-    binary = folder / f"{name}.so"
-    flags = [f"-D{d}" for d in defines] + [f'-DGUID="{guid}"']
-    subprocess.run([compiler, "-shared", "-fPIC", "-O1", *flags, "-o", str(binary), str(source), "-lm"], check=True)
+    c_file, library = folder / f"{name}.c", folder / f"{name}.so"
+    c_file.write_text(source)
+    subprocess.run([compiler, "-shared", "-fPIC", "-O1", *flags, "-o", str(library), str(c_file), "-lm"], check=True)
     fmu = folder / f"{name}.fmu"
     with zipfile.ZipFile(fmu, "w") as z:
-        z.writestr("modelDescription.xml", MODEL_DESCRIPTION.replace("{guid}", guid))
-        z.write(binary, "binaries/linux64/conf.so")
-        z.writestr("resources/readme.txt", "resources of the conformance test FMU")
+        for entry, text in files.items():
+            z.writestr(entry, text)
+        z.write(library, binary)
     return fmu
+
+
+def build_fmu(folder: Path, name: str, defines: tuple[str, ...] = (), guid: str = GUID) -> Path:
+    """Compile the C FMU with ``defines`` into ``folder/name.fmu`` (model identifier ``conf``)."""
+    files = {
+        "modelDescription.xml": MODEL_DESCRIPTION.replace("{guid}", guid),
+        "resources/readme.txt": "resources of the conformance test FMU",
+    }
+    flags = [f"-D{d}" for d in defines] + [f'-DGUID="{guid}"']
+    return compile_fmu(folder, name, C_SOURCE, flags, files, "binaries/linux64/conf.so")
 
 
 @pytest.fixture(scope="module")

@@ -14,17 +14,14 @@ and fixed parameter (k, min 0), the independent variable time. Each ``BUG_*`` ma
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import zipfile
 from pathlib import Path
 
 import pytest
 
 from co_sim import conformance
 from co_sim.conformance import CheckOptions, check_fmu, legal_states
+from tests.hosts.test_conformance import compile_fmu
 
-ROOT = Path(__file__).resolve().parents[2]
 TOKEN = "{3c4e810f-3df3-4a00-8276-176fa3c9f003}"
 QUICK = CheckOptions(fuzz=12, timeout=20.0, cycles=8)
 
@@ -267,19 +264,8 @@ MODEL_DESCRIPTION = """<?xml version="1.0" encoding="UTF-8"?>
 
 def build_fmu3(folder: Path, name: str, defines: tuple[str, ...] = ()) -> Path:
     """Compile the C FMU with ``defines`` into ``folder/name.fmu`` (model identifier ``conf3``)."""
-    compiler = shutil.which("gcc") or shutil.which("cc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    source = folder / f"{name}.c"
-    source.write_text(C_SOURCE)
-    binary = folder / f"{name}.so"
-    flags = [f"-D{d}" for d in defines]
-    subprocess.run([compiler, "-shared", "-fPIC", "-O1", *flags, "-o", str(binary), str(source), "-lm"], check=True)
-    fmu = folder / f"{name}.fmu"
-    with zipfile.ZipFile(fmu, "w") as z:
-        z.writestr("modelDescription.xml", MODEL_DESCRIPTION.replace("{token}", TOKEN))
-        z.write(binary, "binaries/x86_64-linux/conf3.so")
-    return fmu
+    files = {"modelDescription.xml": MODEL_DESCRIPTION.replace("{token}", TOKEN)}
+    return compile_fmu(folder, name, C_SOURCE, [f"-D{d}" for d in defines], files, "binaries/x86_64-linux/conf3.so")
 
 
 @pytest.fixture(scope="module")
