@@ -1,11 +1,12 @@
-"""A dynamic conformance check of any FMI 2.0 Co-Simulation FMU (``dmp-cosim check-fmu``).
+"""A dynamic conformance check of any FMI 2.0 or 3.0 Co-Simulation FMU (``dmp-cosim check-fmu``).
 
 ``fmpy validate`` reads only the XML; this calls the binary. Every check is a list of FMI calls
 (a *segment*) that :mod:`co_sim.conformance.case` runs by raw ctypes in a child process, a plain
 Python host that imports only the standard library. The child reports each call as it happens, so
 the record of a crash stops at the call that crashed. The parent plans the segments from the model
 description, runs them (two workers), and judges the records against the FMI 2.0 Co-Simulation
-state machine (spec sec. 4.2.4, :data:`ALLOWED`).
+state machine (spec sec. 4.2.4, :data:`ALLOWED`), or FMI 3.0's for an FMI 3.0 FMU (sec. 2.3 and 4.2,
+:data:`~co_sim.conformance.states.ALLOWED3`; its mandatory refusals are violations, see docs/check-fmu.md).
 
 Every finding has one class (:data:`CLASSES`, see docs/check-fmu.md):
 

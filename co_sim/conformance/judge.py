@@ -345,7 +345,10 @@ class Replay:
             for var, value in zip(elements, rec["values"]):
                 if isinstance(value, float) and not math.isfinite(value):
                     label = var.name if var is not None else "an unknown value reference"
-                    detail = f"{self.fn(get)} answered {self.ok} with {label} = {value!r} (only finite values were written since it was instantiated or reset)"
+                    detail = (
+                        f"{self.fn(get)} answered {self.ok} with {label} = {value!r} (only finite values were "
+                        "written since it was instantiated or reset)"
+                    )
                     self.result.add("silent NaN", "violation", detail, self.rules["ok"])
                     break
         elif name == put:
