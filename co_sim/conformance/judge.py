@@ -353,16 +353,20 @@ class Replay:
                     break
         elif name == put:
             after_init = not now & {"instantiated", "initializationMode"}
+            first_bad: dict[int, float] = {}  # an array is bad if one of its elements is
             for var, value in zip(elements, op["values"]):
-                vr = var.vr
                 if not math.isfinite(value) or abs(value) > _HUGE or is_out_of_range(var, value):
                     self._taint(inst, f"the host wrote {var.name} = {value!r}")
-                if not is_bad_parameter(var, value):
-                    self.pending_bad[inst].pop(vr, None)
+                if is_bad_parameter(var, value):
+                    first_bad.setdefault(var.vr, value)
+            for var in dict.fromkeys(elements):
+                value = first_bad.get(var.vr)
+                if value is None:
+                    self.pending_bad[inst].pop(var.vr, None)
                 elif after_init and var.variability == "tunable" and status == 0:
                     self._bad_value(f"{self.fn(put)} of tunable {var.name} = {value!r} returned {self.ok}", [value])
                 elif not after_init:
-                    self.pending_bad[inst][vr] = value
+                    self.pending_bad[inst][var.vr] = value
         elif name == "exitInitializationMode" and status == 0 and self.pending_bad[inst]:
             bad = self.pending_bad[inst]
             for finite in (False, True):
